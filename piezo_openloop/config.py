@@ -1,0 +1,278 @@
+"""Parameter schema of every node: one table, used by the nodes (ROS 2 descriptors) and
+by the offline tools (validation of the same YAML files).  No ROS import here.
+
+A :class:`ParamSpec` gives a parameter's type, default, range and whether it is a
+read-only hardware limit.  :func:`validate` checks a flat {name: value} mapping against
+a node's specs and raises :class:`~piezo_openloop.params.ParamsError` naming the
+parameter at fault.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from piezo_openloop.core.reference import SCENARIO_DEFAULTS, SCENARIO_TYPES
+from piezo_openloop.params import ParamsError, flatten
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One declared parameter.  ``kind`` is bool | int | float | str | float[] | str[]."""
+
+    name: str
+    kind: str
+    default: Any
+    description: str
+    min: float | None = None
+    max: float | None = None
+    choices: tuple[str, ...] = ()
+    read_only: bool = False
+
+
+def _f(name, default, desc, lo=None, hi=None, ro=False) -> ParamSpec:
+    return ParamSpec(name, "float", float(default), desc, lo, hi, (), ro)
+
+
+def _i(name, default, desc, lo=None, hi=None, ro=False) -> ParamSpec:
+    return ParamSpec(name, "int", int(default), desc, lo, hi, (), ro)
+
+
+def _s(name, default, desc, choices=(), ro=False) -> ParamSpec:
+    return ParamSpec(name, "str", str(default), desc, None, None, tuple(choices), ro)
+
+
+def _b(name, default, desc, ro=False) -> ParamSpec:
+    return ParamSpec(name, "bool", bool(default), desc, read_only=ro)
+
+
+COMMON = [
+    ParamSpec("channels", "str[]", ["tip"], "actuator channel names, one per JointState entry"),
+    _f("sample_rate_hz", 1000.0, "sample rate of the run (Hz)", 1.0, 100000.0, ro=True),
+]
+
+STAGE = [
+    _b("enabled", True, "false: pass samples through unchanged (bypass)"),
+    _s(
+        "model_file", "", "model YAML written by `piezo-openloop identify` ('' = inline parameters)"
+    ),
+]
+
+REFERENCE_GENERATOR = [
+    *COMMON,
+    _s(
+        "pacing",
+        "realtime",
+        "realtime: timer at the sample rate; lockstep: paced by displacement",
+        ("realtime", "lockstep"),
+    ),
+    _i("window", 50, "lockstep: samples in flight at most", 1, 100000),
+    _f("start_delay_s", 0.0, "wait before the first sample (s)", 0.0, 3600.0),
+    _i("wait_for_subscribers", 1, "publish only once this many subscribers match", 0, 100),
+    _f(
+        "settle_s",
+        0.5,
+        "after the subscribers match, wait this long before the first sample (s)",
+        0.0,
+        60.0,
+    ),
+    _i("t_start_ns", 0, "stamp of sample 0 (ns); 0 = the node clock at the start", 0, 2**62),
+    _b("wait_for_displacement", True, "finish only when every sample came back as displacement"),
+    _f(
+        "completion_timeout_s", 20.0, "give up waiting for displacement after this (s)", 0.0, 3600.0
+    ),
+    _s("scenario.type", SCENARIO_DEFAULTS["type"], "trajectory", SCENARIO_TYPES),
+    _f("scenario.duration_s", SCENARIO_DEFAULTS["duration_s"], "run length (s)", 1e-3, 1e6),
+    _f("scenario.amplitude_m", SCENARIO_DEFAULTS["amplitude_m"], "peak excursion (m)", -1e-2, 1e-2),
+    _f("scenario.offset_m", SCENARIO_DEFAULTS["offset_m"], "initial value (m)", -1e-2, 1e-2),
+    _f("scenario.frequency_hz", SCENARIO_DEFAULTS["frequency_hz"], "triangle/sine (Hz)", 1e-6, 5e4),
+    _f(
+        "scenario.start_time_s", SCENARIO_DEFAULTS["start_time_s"], "excitation start (s)", 0.0, 1e6
+    ),
+    ParamSpec(
+        "scenario.levels_m", "float[]", SCENARIO_DEFAULTS["levels_m"], "staircase levels (m)"
+    ),
+    _f("scenario.dwell_s", SCENARIO_DEFAULTS["dwell_s"], "staircase dwell (s)", 1e-6, 1e6),
+    ParamSpec(
+        "scenario.frequencies_hz",
+        "float[]",
+        SCENARIO_DEFAULTS["frequencies_hz"],
+        "multisine components (Hz)",
+    ),
+    _f("scenario.f_start_hz", SCENARIO_DEFAULTS["f_start_hz"], "chirp start (Hz)", 1e-6, 5e4),
+    _f("scenario.f_end_hz", SCENARIO_DEFAULTS["f_end_hz"], "chirp end (Hz)", 1e-6, 5e4),
+]
+
+INPUT_SHAPER = [
+    *COMMON,
+    *STAGE,
+    _s(
+        "shaper.type",
+        "zvd",
+        "zv | zvd | zvdd | ei | impulses (explicit amplitudes/times)",
+        ("zv", "zvd", "zvdd", "ei", "impulses"),
+    ),
+    _f("shaper.natural_frequency_hz", 500.0, "mode frequency wn/(2 pi) (Hz)", 1e-3, 1e5),
+    _f("shaper.damping_ratio", 0.05, "mode damping ratio zeta", 0.0, 0.99),
+]
+
+CREEP_COMPENSATOR = [*COMMON, *STAGE]
+HYSTERESIS_INVERSE = [
+    *COMMON,
+    *STAGE,
+    _f("static_gain_m_per_v", 120e-6 / 90.0, "bypassed: V = y / static_gain (m/V)", 1e-12, 1.0),
+]
+
+ACTUATOR_DRIVER = [
+    *COMMON,
+    _f("limits.v_min", 0.0, "lowest output voltage (V), hardware limit", -1000.0, 1000.0, ro=True),
+    _f(
+        "limits.v_max", 90.0, "highest output voltage (V), hardware limit", -1000.0, 1000.0, ro=True
+    ),
+    _f(
+        "limits.slew_rate_v_per_s",
+        1.0e5,
+        "slew-rate limit (V/s), hardware limit",
+        1e-3,
+        1e9,
+        ro=True,
+    ),
+    _f("limits.max_frequency_hz", 0.0, "frequency guard (Hz), 0 = off", 0.0, 1e6, ro=True),
+    _f(
+        "limits.max_amplitude_v",
+        0.0,
+        "amplitude above which the guard acts (V), 0 = off",
+        0.0,
+        1000.0,
+        ro=True,
+    ),
+    _f("limits.safe_voltage", 0.0, "voltage of the safe state (V)", -1000.0, 1000.0, ro=True),
+    _f(
+        "watchdog_timeout_s",
+        0.5,
+        "no input for this long -> ramp to the safe state (s), 0 = off",
+        0.0,
+        3600.0,
+    ),
+]
+
+PLANT_SIMULATOR = [
+    *COMMON,
+    _s("preset", "bimorph", "plant preset name (config/plants/NAME.yaml) or a path"),
+    _i("seed", 0, "noise seed (same seed, same output)", 0, 2**31 - 1),
+    _b("publish_velocity", False, "fill JointState.velocity (m/s)"),
+]
+
+RECORDER = [
+    *COMMON,
+    _s("bag_path", "", "output bag directory ('' = bags/run_<time>)"),
+    _s("storage", "mcap", "rosbag2 storage", ("mcap", "sqlite3")),
+    _s("config_snapshot", "", "run configuration as YAML text, stored in the run-info record"),
+    _s("scenario_name", "", "scenario name, stored in the run-info record"),
+    ParamSpec(
+        "topics",
+        "str[]",
+        [
+            "reference",
+            "shaped_reference",
+            "creep_compensated_reference",
+            "voltage_command",
+            "drive_voltage",
+            "displacement",
+            "temperature",
+        ],
+        "topics to record (relative names)",
+    ),
+]
+
+NODE_SPECS: dict[str, list[ParamSpec]] = {
+    "reference_generator": REFERENCE_GENERATOR,
+    "input_shaper": INPUT_SHAPER,
+    "creep_compensator": CREEP_COMPENSATOR,
+    "hysteresis_inverse": HYSTERESIS_INVERSE,
+    "actuator_driver": ACTUATOR_DRIVER,
+    "plant_simulator": PLANT_SIMULATOR,
+    "recorder": RECORDER,
+}
+
+# Parameter subtrees that carry identified models; accepted as written by `identify`.
+MODEL_PREFIXES: dict[str, tuple[str, ...]] = {
+    "input_shaper": ("shaper.",),
+    "creep_compensator": ("creep.",),
+    "hysteresis_inverse": ("hysteresis.",),
+    "plant_simulator": ("plant.",),
+}
+
+
+def check_value(spec: ParamSpec, value: Any) -> Any:
+    """Return ``value`` coerced to the spec's type, or raise ParamsError naming it."""
+    name = spec.name
+    kind = spec.kind
+    if kind == "bool":
+        if not isinstance(value, bool):
+            raise ParamsError(f"parameter '{name}': expected true/false, got {value!r}")
+        return value
+    if kind == "str":
+        if not isinstance(value, str):
+            raise ParamsError(f"parameter '{name}': expected a string, got {value!r}")
+        if spec.choices and value not in spec.choices:
+            raise ParamsError(f"parameter '{name}': '{value}' is not one of {list(spec.choices)}")
+        return value
+    if kind in ("float[]", "str[]"):
+        if not isinstance(value, Sequence) or isinstance(value, str):
+            raise ParamsError(f"parameter '{name}': expected a list, got {value!r}")
+        if kind == "str[]":
+            if not all(isinstance(v, str) for v in value) or len(value) == 0:
+                raise ParamsError(f"parameter '{name}': expected a non-empty list of strings")
+            return list(value)
+        try:
+            out = [float(v) for v in value]
+        except (TypeError, ValueError):
+            raise ParamsError(f"parameter '{name}': expected a list of numbers") from None
+        if not all(math.isfinite(v) for v in out):
+            raise ParamsError(f"parameter '{name}': contains a non-finite value")
+        return out
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ParamsError(f"parameter '{name}': expected a number, got {value!r}")
+    if kind == "int" and float(value) != int(value):
+        raise ParamsError(f"parameter '{name}': expected an integer, got {value!r}")
+    number = int(value) if kind == "int" else float(value)
+    if not math.isfinite(number):
+        raise ParamsError(f"parameter '{name}': must be finite, got {value!r}")
+    if spec.min is not None and number < spec.min:
+        raise ParamsError(f"parameter '{name}': {number} is below the minimum {spec.min}")
+    if spec.max is not None and number > spec.max:
+        raise ParamsError(f"parameter '{name}': {number} is above the maximum {spec.max}")
+    return number
+
+
+def validate(node: str, params: Mapping[str, Any]) -> dict[str, Any]:
+    """Validate nested or flat parameters of ``node``; return flat values with defaults.
+
+    Names under the node's model prefixes are passed through (the model classes check
+    them); any other unknown name is refused, so a typo never goes unnoticed.
+    """
+    specs = {s.name: s for s in NODE_SPECS[node]}
+    flat = flatten(params) if any(isinstance(v, Mapping) for v in params.values()) else dict(params)
+    out = {name: s.default for name, s in specs.items()}
+    prefixes = MODEL_PREFIXES.get(node, ())
+    for name, value in flat.items():
+        if name in specs:
+            out[name] = check_value(specs[name], value)
+        elif name.startswith(prefixes) or name in ("use_sim_time",):
+            out[name] = value
+        else:
+            raise ParamsError(f"{node}: unknown parameter '{name}'")
+    if node == "actuator_driver" and out["limits.v_min"] >= out["limits.v_max"]:
+        raise ParamsError("parameter 'limits.v_min': must be below limits.v_max")
+    return out
+
+
+def subtree(flat: Mapping[str, Any], prefix: str) -> dict[str, Any]:
+    """The parameters below ``prefix.`` as a nested mapping (e.g. a model's parameters)."""
+    from piezo_openloop.params import unflatten
+
+    p = prefix.rstrip(".") + "."
+    return unflatten({k[len(p) :]: v for k, v in flat.items() if k.startswith(p)})

@@ -1,0 +1,113 @@
+"""Reference trajectories (m) for the experiments: step, staircase, triangle, sine,
+multisine, chirp and hold.  Pure functions of the sample times, so that the node and
+the offline simulator produce bit-identical samples for the same scenario.
+
+Every scenario is a mapping (a ROS 2 parameter subtree ``scenario.*``)::
+
+    type: triangle          # step | staircase | triangle | sine | multisine | chirp | hold
+    duration_s: 20.0        # length of the run (s)
+    amplitude_m: 60.0e-6    # peak excursion above offset_m (m)
+    offset_m: 0.0           # value before the excitation starts (m)
+    frequency_hz: 0.1       # triangle, sine
+    start_time_s: 0.0       # excitation starts here; offset_m before
+    levels_m: [...]         # staircase: successive levels (m), dwell_s each
+    dwell_s: 1.0
+    frequencies_hz: [...]   # multisine: one component per entry, equal amplitudes
+    f_start_hz / f_end_hz   # chirp: logarithmic sweep
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+SCENARIO_TYPES = ("step", "staircase", "triangle", "sine", "multisine", "chirp", "hold")
+
+SCENARIO_DEFAULTS: dict[str, Any] = {
+    "type": "step",
+    "duration_s": 2.0,
+    "amplitude_m": 30.0e-6,
+    "offset_m": 0.0,
+    "frequency_hz": 1.0,
+    "start_time_s": 0.1,
+    "levels_m": [10.0e-6, 20.0e-6, 30.0e-6],
+    "dwell_s": 1.0,
+    "frequencies_hz": [1.0, 3.0, 7.0],
+    "f_start_hz": 1.0,
+    "f_end_hz": 100.0,
+}
+
+
+def scenario_with_defaults(scenario: Mapping[str, Any]) -> dict[str, Any]:
+    """Fill in defaults and validate a scenario mapping; ValueError names the field."""
+    s = dict(SCENARIO_DEFAULTS)
+    unknown = set(scenario) - set(SCENARIO_DEFAULTS)
+    if unknown:
+        raise ValueError(f"scenario: unknown field(s) {sorted(unknown)}")
+    s.update(scenario)
+    if s["type"] not in SCENARIO_TYPES:
+        raise ValueError(f"scenario.type: '{s['type']}' is not one of {', '.join(SCENARIO_TYPES)}")
+    for key in ("duration_s", "dwell_s"):
+        if not float(s[key]) > 0.0:
+            raise ValueError(f"scenario.{key}: must be > 0, got {s[key]}")
+    for key in ("frequency_hz", "f_start_hz", "f_end_hz"):
+        if not float(s[key]) > 0.0:
+            raise ValueError(f"scenario.{key}: must be > 0, got {s[key]}")
+    if float(s["start_time_s"]) < 0.0:
+        raise ValueError(f"scenario.start_time_s: must be >= 0, got {s['start_time_s']}")
+    if s["type"] == "staircase" and len(s["levels_m"]) == 0:
+        raise ValueError("scenario.levels_m: a staircase needs at least one level")
+    if s["type"] == "multisine" and len(s["frequencies_hz"]) == 0:
+        raise ValueError("scenario.frequencies_hz: a multisine needs at least one frequency")
+    return s
+
+
+def sample_count(scenario: Mapping[str, Any], sample_rate_hz: float) -> int:
+    """Number of samples of a scenario: round(duration * fs)."""
+    s = scenario_with_defaults(scenario)
+    return round(float(s["duration_s"]) * float(sample_rate_hz))
+
+
+def sample_times(n: int, sample_rate_hz: float, t_start: float = 0.0) -> np.ndarray:
+    """t_k = t_start + k / fs (s), k = 0..n-1: the stamps of INTERFACES.md."""
+    return t_start + np.arange(n, dtype=float) / float(sample_rate_hz)
+
+
+def reference_signal(scenario: Mapping[str, Any], t: np.ndarray) -> np.ndarray:
+    """Reference (m) of ``scenario`` at run times ``t`` (s, from the start of the run)."""
+    s = scenario_with_defaults(scenario)
+    t = np.asarray(t, dtype=float)
+    amp = float(s["amplitude_m"])
+    off = float(s["offset_m"])
+    tau = t - float(s["start_time_s"])
+    on = tau >= 0.0
+    kind = s["type"]
+    if kind == "hold":
+        y = np.full_like(t, off)
+    elif kind == "step":
+        y = np.where(on, off + amp, off)
+    elif kind == "staircase":
+        levels = np.asarray(s["levels_m"], dtype=float)
+        idx = np.clip(np.floor(tau / float(s["dwell_s"])).astype(int), 0, levels.size - 1)
+        y = np.where(on, levels[idx], off)
+    elif kind == "triangle":
+        # 0 -> amp -> 0 over one period: the unipolar triangle of the bimorph paper.
+        phase = np.mod(tau * float(s["frequency_hz"]), 1.0)
+        y = np.where(on, off + amp * (1.0 - np.abs(2.0 * phase - 1.0)), off)
+    elif kind == "sine":
+        # Starts at the offset with zero slope: off + amp/2 (1 - cos), peak = off + amp.
+        w = 2.0 * np.pi * float(s["frequency_hz"])
+        y = np.where(on, off + 0.5 * amp * (1.0 - np.cos(w * tau)), off)
+    elif kind == "multisine":
+        freqs = np.asarray(s["frequencies_hz"], dtype=float)
+        comp = np.sin(2.0 * np.pi * np.outer(np.where(on, tau, 0.0), freqs)).sum(axis=1)
+        y = np.where(on, off + amp * comp / freqs.size, off)
+    else:  # chirp: logarithmic sweep over the excitation time, amplitude amp/2 about mid
+        f0, f1 = float(s["f_start_hz"]), float(s["f_end_hz"])
+        span = max(float(s["duration_s"]) - float(s["start_time_s"]), 1e-12)
+        k = np.log(f1 / f0) / span
+        phase = 2.0 * np.pi * f0 * (np.expm1(k * np.where(on, tau, 0.0)) / k)
+        y = np.where(on, off + 0.5 * amp * (1.0 - np.cos(phase)), off)
+    return y

@@ -1,0 +1,8 @@
+"""actuator_driver: not implemented yet (issue 5, the node graph)."""
+
+import sys
+
+
+def main() -> None:
+    print("actuator_driver: not implemented yet (issue 5)", file=sys.stderr)
+    raise SystemExit(2)

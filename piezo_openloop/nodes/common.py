@@ -1,0 +1,187 @@
+"""What every node shares: environment, QoS, parameter declaration and the main loop.
+
+Nodes are thin adapters: declare parameters (with descriptors built from the schema in
+:mod:`piezo_openloop.config`), subscribe, call a core block per sample, publish.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from collections.abc import Callable, Mapping
+from typing import Any
+
+import rclpy
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+    SetParametersResult,
+)
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from piezo_openloop.config import MODEL_PREFIXES, NODE_SPECS, ParamSpec, check_value
+from piezo_openloop.params import ParamsError, load_params, unflatten
+
+
+def ros_environment_defaults() -> None:
+    """DDS stays on loopback unless the user chose otherwise (set before rclpy.init)."""
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+
+
+# Sample topics: nothing may be lost.  RELIABLE with a deep KEEP_LAST history (10 000
+# samples = 10 s at 1 kHz of slack for a slow subscriber) and TRANSIENT_LOCAL, so a
+# subscriber whose match completes a moment after the first samples still receives them
+# (discovery can take ~3 s here).  Lockstep pacing bounds the samples in flight far below
+# the depth; realtime runs rely on the depth.
+SAMPLE_QOS = QoSProfile(
+    reliability=ReliabilityPolicy.RELIABLE,
+    history=HistoryPolicy.KEEP_LAST,
+    depth=10000,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+
+_PTYPE = {
+    "bool": ParameterType.PARAMETER_BOOL,
+    "int": ParameterType.PARAMETER_INTEGER,
+    "float": ParameterType.PARAMETER_DOUBLE,
+    "str": ParameterType.PARAMETER_STRING,
+    "float[]": ParameterType.PARAMETER_DOUBLE_ARRAY,
+    "str[]": ParameterType.PARAMETER_STRING_ARRAY,
+}
+
+
+def descriptor(spec: ParamSpec) -> ParameterDescriptor:
+    """ROS 2 descriptor (type, description, range, read-only) of a schema entry."""
+    d = ParameterDescriptor(
+        name=spec.name,
+        type=_PTYPE[spec.kind],
+        description=spec.description,
+        read_only=spec.read_only,
+    )
+    if spec.choices:
+        d.additional_constraints = "one of: " + ", ".join(spec.choices)
+    if spec.kind == "float" and (spec.min is not None or spec.max is not None):
+        d.floating_point_range = [
+            FloatingPointRange(
+                from_value=float(spec.min if spec.min is not None else -sys.float_info.max),
+                to_value=float(spec.max if spec.max is not None else sys.float_info.max),
+            )
+        ]
+    if spec.kind == "int" and (spec.min is not None or spec.max is not None):
+        d.integer_range = [
+            IntegerRange(
+                from_value=int(spec.min if spec.min is not None else -(2**63)),
+                to_value=int(spec.max if spec.max is not None else 2**63 - 1),
+            )
+        ]
+    return d
+
+
+class PiezoNode(Node):
+    """A node whose parameters come from the schema table; refuses bad values by name."""
+
+    def __init__(self, node_name: str) -> None:
+        super().__init__(node_name, namespace=os.environ.get("PIEZO_NAMESPACE", "/piezo"))
+        self._specs = {s.name: s for s in NODE_SPECS[node_name]}
+        self.params: dict[str, Any] = {}
+        for spec in self._specs.values():
+            self.declare_parameter(spec.name, spec.default, descriptor(spec))
+            value = self.get_parameter(spec.name).value
+            self.params[spec.name] = check_value(spec, value)
+        self._declare_model_overrides(MODEL_PREFIXES.get(node_name, ()))
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+    # Models arrive as parameter subtrees (hysteresis.*, creep.*, ...) of variable shape,
+    # written by `identify`: every override below a model prefix is declared read-only.
+    def _declare_model_overrides(self, prefixes: tuple[str, ...]) -> None:
+        overrides = getattr(self, "_parameter_overrides", {})
+        for name, param in overrides.items():
+            if name.startswith(prefixes) and not self.has_parameter(name):
+                self.declare_parameter(
+                    name,
+                    param.value,
+                    ParameterDescriptor(description="model parameter", read_only=True),
+                )
+                self.params[name] = param.value
+
+    def _on_set_parameters(self, params: list) -> SetParametersResult:
+        for p in params:
+            spec = self._specs.get(p.name)
+            if spec is None:
+                continue
+            try:
+                check_value(spec, p.value)
+            except ParamsError as exc:
+                return SetParametersResult(successful=False, reason=str(exc))
+            # Sample-processing parameters are fixed for the run: a change mid-run would
+            # break the offline/graph equivalence.
+            return SetParametersResult(
+                successful=False, reason=f"parameter '{p.name}' is fixed for the run"
+            )
+        return SetParametersResult(successful=True)
+
+    def model_params(self, prefix: str) -> dict[str, Any]:
+        """The model subtree ``prefix`` from inline parameters, or from ``model_file``."""
+        inline = unflatten(
+            {k[len(prefix) + 1 :]: v for k, v in self.params.items() if k.startswith(prefix + ".")}
+        )
+        path = self.params.get("model_file", "")
+        if path:
+            from_file = load_params(path).get(prefix, {})
+            if not isinstance(from_file, Mapping):
+                raise ParamsError(f"{path}: '{prefix}' is not a mapping")
+            return {**from_file, **inline} if inline else dict(from_file)
+        return inline
+
+
+def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
+    """Create the node, spin until shutdown, always clean up (Fast DDS hangs otherwise)."""
+    ros_environment_defaults()
+    rclpy.init(args=args)
+    node = None
+    status = 0
+    try:
+        node = factory()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (
+        ParamsError,
+        ValueError,
+        InvalidParameterValueException,
+        InvalidParameterTypeException,
+    ) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        status = 2
+    except StopNode as stop:
+        status = stop.status
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return status
+
+
+class StopNode(Exception):
+    """Raised from a callback to end the node's spin with an exit status."""
+
+    def __init__(self, status: int = 0) -> None:
+        super().__init__(status)
+        self.status = status
+
+
+def stamp_ns(stamp: Any) -> int:
+    """builtin_interfaces/Time -> integer nanoseconds."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def set_stamp(stamp: Any, ns: int) -> None:
+    """Integer nanoseconds -> builtin_interfaces/Time, in place."""
+    stamp.sec, stamp.nanosec = divmod(int(ns), 1_000_000_000)

@@ -1,0 +1,8 @@
+"""recorder: not implemented yet (issue 5, the node graph)."""
+
+import sys
+
+
+def main() -> None:
+    print("recorder: not implemented yet (issue 5)", file=sys.stderr)
+    raise SystemExit(2)

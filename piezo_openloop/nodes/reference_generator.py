@@ -1,0 +1,121 @@
+"""reference_generator: publishes the scenario's reference samples on ``reference``.
+
+Pacing ``realtime``: samples are published on a timer at the sample rate (a late timer
+catches up, so the average rate is exact).  Pacing ``lockstep``: at most ``window``
+samples are in flight; the next ones go out only as ``displacement`` samples come back,
+so long experiments run faster than real time without losing a sample.  Stamps are
+t_start + k / fs exactly.  The node exits (status 0) once every sample has come back as
+displacement (status 1 if some did not within ``completion_timeout_s``).
+"""
+
+from __future__ import annotations
+
+import time
+
+from sensor_msgs.msg import JointState
+
+from piezo_openloop.config import subtree
+from piezo_openloop.core.reference import reference_signal, sample_count, sample_times
+from piezo_openloop.nodes.common import SAMPLE_QOS, PiezoNode, StopNode, run_node, set_stamp
+
+
+class ReferenceGenerator(PiezoNode):
+    def __init__(self) -> None:
+        super().__init__("reference_generator")
+        p = self.params
+        self.fs = p["sample_rate_hz"]
+        scenario = subtree(p, "scenario")
+        self.n = sample_count(scenario, self.fs)
+        self.values = reference_signal(scenario, sample_times(self.n, self.fs)).tolist()
+        self.channels = list(p["channels"])
+        self.window = p["window"]
+        self.lockstep = p["pacing"] == "lockstep"
+        self.published = 0
+        self.returned = 0
+        self.t0_ns = 0
+        self.started = False
+        self.done_at: float | None = None
+        self._msg = JointState()
+        self._msg.name = self.channels
+        self.pub = self.create_publisher(JointState, "reference", SAMPLE_QOS)
+        self.sub = self.create_subscription(
+            JointState, "displacement", self.on_displacement, SAMPLE_QOS
+        )
+        self._matched_at: float | None = None
+        self._not_before = time.monotonic() + p["start_delay_s"]
+        self.wait_timer = self.create_timer(0.05, self.try_start)
+        self.get_logger().info(
+            f"{scenario.get('type', 'step')} scenario: {self.n} samples at {self.fs:g} Hz, "
+            f"{p['pacing']} pacing"
+        )
+
+    def stamp_of(self, k: int) -> int:
+        return (
+            self.t0_ns + (k * 1_000_000_000) // int(self.fs)
+            if self.fs.is_integer()
+            else (self.t0_ns + round(k * 1e9 / self.fs))
+        )
+
+    def try_start(self) -> None:
+        now = time.monotonic()
+        if (
+            now < self._not_before
+            or self.pub.get_subscription_count() < self.params["wait_for_subscribers"]
+        ):
+            return
+        if self._matched_at is None:
+            self._matched_at = now
+        if now - self._matched_at < self.params["settle_s"]:
+            return
+        self.wait_timer.cancel()
+        self.t0_ns = self.params["t_start_ns"] or self.get_clock().now().nanoseconds
+        self.started = True
+        self._wall0 = time.monotonic()
+        if self.lockstep:
+            self.publish_upto(min(self.n, self.window))
+        else:
+            self.timer = self.create_timer(1.0 / self.fs, self.on_timer)
+        self.watch = self.create_timer(0.1, self.check_done)
+
+    def publish_upto(self, k_end: int) -> None:
+        msg, pub, values, nch = self._msg, self.pub, self.values, len(self.channels)
+        for k in range(self.published, min(k_end, self.n)):
+            set_stamp(msg.header.stamp, self.stamp_of(k))
+            msg.position = [values[k]] * nch
+            pub.publish(msg)
+        self.published = max(self.published, min(k_end, self.n))
+
+    def on_timer(self) -> None:
+        due = int((time.monotonic() - self._wall0) * self.fs) + 1
+        self.publish_upto(due)
+        if self.published >= self.n:
+            self.timer.cancel()
+
+    def on_displacement(self, msg: JointState) -> None:
+        if not self.started:
+            return
+        self.returned += 1
+        if self.lockstep:
+            self.publish_upto(self.returned + self.window)
+
+    def check_done(self) -> None:
+        if self.published < self.n:
+            return
+        if not self.params["wait_for_displacement"] or self.returned >= self.n:
+            self.get_logger().info(f"done: {self.published} published, {self.returned} returned")
+            raise StopNode(0)
+        if self.done_at is None:
+            self.done_at = time.monotonic()
+        elif time.monotonic() - self.done_at > self.params["completion_timeout_s"]:
+            self.get_logger().error(
+                f"incomplete: {self.n - self.returned} of {self.n} samples never came back"
+            )
+            raise StopNode(1)
+
+
+def main(args: list[str] | None = None) -> None:
+    raise SystemExit(run_node(ReferenceGenerator, args))
+
+
+if __name__ == "__main__":
+    main()

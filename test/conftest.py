@@ -1,0 +1,29 @@
+"""Test-session fixtures.  Every test that touches DDS depends on ``ros_env``: loopback
+discovery and a ROS_DOMAIN_ID private to this test session, for this process and every
+child process it starts (they inherit os.environ)."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterator
+
+import pytest
+
+from piezo_openloop.rosenv import apply_to_environ, reserve_domain_id
+
+
+@pytest.fixture(scope="session")
+def ros_env() -> Iterator[dict[str, str]]:
+    """Reserve a private domain id; yield the environment for child processes."""
+    lease = reserve_domain_id()
+    saved = {k: os.environ.get(k) for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID")}
+    apply_to_environ(lease)
+    try:
+        yield dict(os.environ)
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+        lease.release()

@@ -1,0 +1,135 @@
+"""Build the package with real colcon, resolve every executable exactly as `ros2 run`
+does (ament_index get_package_prefix + lib/piezo_openloop/<name>), start one node from
+the install space as its own process and see it on the ROS graph."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from piezo_openloop.procs import start_process, stop_process, wait_until
+
+REPO = Path(__file__).resolve().parents[2]
+EXECUTABLES = [
+    "reference_generator",
+    "input_shaper",
+    "creep_compensator",
+    "hysteresis_inverse",
+    "actuator_driver",
+    "plant_simulator",
+    "recorder",
+    "piezo-openloop",
+]
+IGNORE = shutil.ignore_patterns(
+    ".venv",
+    ".git",
+    "build",
+    "install",
+    "log",
+    "__pycache__",
+    "*.egg-info",
+    ".*_cache",
+    "demo_output",
+    "bags",
+)
+
+pytestmark = pytest.mark.ros
+
+
+@pytest.fixture(scope="module")
+def workspace(tmp_path_factory: pytest.TempPathFactory, ros_env: dict[str, str]) -> Path:
+    ws = tmp_path_factory.mktemp("colcon_ws")
+    shutil.copytree(REPO, ws / "src" / "piezo_openloop", ignore=IGNORE)
+    colcon = Path(sys.executable).with_name("colcon")
+    env = dict(ros_env, AMENT_PREFIX_PATH=sys.prefix)
+    result = subprocess.run(
+        [
+            str(colcon),
+            "build",
+            "--base-paths",
+            "src",
+            "--build-base",
+            "build",
+            "--install-base",
+            "install",
+        ],
+        cwd=ws,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert result.returncode == 0, result.stdout + result.stderr
+    return ws
+
+
+def install_env(ws: Path, base: dict[str, str]) -> dict[str, str]:
+    """What `source install/setup.bash` gives: the package on AMENT_PREFIX_PATH and
+    PYTHONPATH, the wheels' venv behind it."""
+    prefix = ws / "install" / "piezo_openloop"
+    site = prefix / "lib" / f"python{sys.version_info[0]}.{sys.version_info[1]}" / "site-packages"
+    env = dict(base)
+    env["AMENT_PREFIX_PATH"] = f"{prefix}{os.pathsep}{sys.prefix}"
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (str(site), env.get("PYTHONPATH")) if p)
+    return env
+
+
+RESOLVE = """
+import os, sys
+from ament_index_python.packages import get_package_prefix
+prefix = get_package_prefix('piezo_openloop')
+for name in sys.argv[1:]:
+    path = os.path.join(prefix, 'lib', 'piezo_openloop', name)
+    print(path if os.path.isfile(path) and os.access(path, os.X_OK) else 'MISSING ' + path)
+"""
+
+
+def resolve(ws: Path, env: dict[str, str], names: list[str]) -> list[str]:
+    out = subprocess.run(
+        [sys.executable, "-c", RESOLVE, *names],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=True,
+    )
+    return out.stdout.split("\n")[:-1]
+
+
+def test_every_executable_resolves_like_ros2_run(workspace: Path, ros_env: dict[str, str]):
+    env = install_env(workspace, ros_env)
+    paths = resolve(workspace, env, EXECUTABLES)
+    expected = [
+        str(workspace / "install" / "piezo_openloop" / "lib" / "piezo_openloop" / n)
+        for n in EXECUTABLES
+    ]
+    assert paths == expected
+    share = workspace / "install" / "piezo_openloop" / "share" / "piezo_openloop"
+    assert (share / "package.xml").is_file()
+    assert list((share / "config").glob("*.yaml")), "config/ is not installed"
+
+
+def test_node_from_install_space_appears_on_graph(
+    workspace: Path, ros_env: dict[str, str], probe_node, tmp_path: Path
+):
+    env = install_env(workspace, ros_env)
+    exe = resolve(workspace, env, ["reference_generator"])[0]
+    # Waits for 99 subscribers: it stays up without publishing.
+    proc = start_process(
+        [exe, "--ros-args", "-p", "wait_for_subscribers:=99"], env, tmp_path / "node.log"
+    )
+    try:
+        seen = wait_until(
+            lambda: ("reference_generator", "/piezo") in probe_node.get_node_names_and_namespaces(),
+            timeout=20.0,
+        )
+        assert proc.poll() is None, (tmp_path / "node.log").read_text()
+        assert seen, "reference_generator from the install space never appeared on the graph"
+    finally:
+        status = stop_process(proc)
+    assert status == 0, (tmp_path / "node.log").read_text()
