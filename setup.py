@@ -6,15 +6,16 @@ from setuptools import find_packages, setup
 
 PACKAGE = "piezo_openloop"
 
-NODES = [
-    "reference_generator",
-    "input_shaper",
-    "creep_compensator",
-    "hysteresis_inverse",
-    "actuator_driver",
-    "plant_simulator",
-    "recorder",
-]
+# executable -> module:function (the three compensator stages share one adapter module)
+NODES = {
+    "reference_generator": "reference_generator:main",
+    "input_shaper": "stage:input_shaper",
+    "creep_compensator": "stage:creep_compensator",
+    "hysteresis_inverse": "stage:hysteresis_inverse",
+    "actuator_driver": "actuator_driver:main",
+    "plant_simulator": "plant_simulator:main",
+    "recorder": "recorder:main",
+}
 
 
 def _version() -> str:
@@ -47,9 +48,8 @@ setup(
     description="Sensorless precision positioning of piezoelectric actuators (ROS 2).",
     license="Apache-2.0",
     python_requires=">=3.10",
-    tests_require=["pytest"],
     entry_points={
-        "console_scripts": [f"{n} = {PACKAGE}.nodes.{n}:main" for n in NODES]
+        "console_scripts": [f"{n} = {PACKAGE}.nodes.{module}" for n, module in NODES.items()]
         + [f"piezo-openloop = {PACKAGE}.cli.main:main"],
     },
 )

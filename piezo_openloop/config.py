@@ -105,18 +105,7 @@ REFERENCE_GENERATOR = [
     _f("scenario.f_end_hz", SCENARIO_DEFAULTS["f_end_hz"], "chirp end (Hz)", 1e-6, 5e4),
 ]
 
-INPUT_SHAPER = [
-    *COMMON,
-    *STAGE,
-    _s(
-        "shaper.type",
-        "zvd",
-        "zv | zvd | zvdd | ei | impulses (explicit amplitudes/times)",
-        ("zv", "zvd", "zvdd", "ei", "impulses"),
-    ),
-    _f("shaper.natural_frequency_hz", 500.0, "mode frequency wn/(2 pi) (Hz)", 1e-3, 1e5),
-    _f("shaper.damping_ratio", 0.05, "mode damping ratio zeta", 0.0, 0.99),
-]
+INPUT_SHAPER = [*COMMON, *STAGE]  # the shaper design: shaper.* (core.shaping.shaper_from_params)
 
 CREEP_COMPENSATOR = [*COMMON, *STAGE]
 HYSTERESIS_INVERSE = [

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import os
 import sys
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from typing import Any
 
 import rclpy
@@ -25,7 +25,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from piezo_openloop.config import MODEL_PREFIXES, NODE_SPECS, ParamSpec, check_value
-from piezo_openloop.params import ParamsError, load_params, unflatten
+from piezo_openloop.params import ParamsError
 
 
 def ros_environment_defaults() -> None:
@@ -124,19 +124,6 @@ class PiezoNode(Node):
                 successful=False, reason=f"parameter '{p.name}' is fixed for the run"
             )
         return SetParametersResult(successful=True)
-
-    def model_params(self, prefix: str) -> dict[str, Any]:
-        """The model subtree ``prefix`` from inline parameters, or from ``model_file``."""
-        inline = unflatten(
-            {k[len(prefix) + 1 :]: v for k, v in self.params.items() if k.startswith(prefix + ".")}
-        )
-        path = self.params.get("model_file", "")
-        if path:
-            from_file = load_params(path).get(prefix, {})
-            if not isinstance(from_file, Mapping):
-                raise ParamsError(f"{path}: '{prefix}' is not a mapping")
-            return {**from_file, **inline} if inline else dict(from_file)
-        return inline
 
 
 def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:

@@ -25,10 +25,10 @@ class StageNode(PiezoNode):
         in_field: str,
         out_topic: str,
         out_field: str,
-        make_block: Callable[[], StreamingBlock],
+        make_block: Callable[[dict], StreamingBlock],
     ) -> None:
         super().__init__(node_name)
-        self.blocks = [make_block() for _ in self.params["channels"]]
+        self.blocks = [make_block(self.params) for _ in self.params["channels"]]
         self.in_field = in_field
         self.out_field = out_field
         self.last_stamp = -1
@@ -62,3 +62,41 @@ class StageNode(PiezoNode):
         out.name = msg.name
         setattr(out, self.out_field, [b.step(v) for b, v in zip(blocks, values, strict=True)])
         self.pub.publish(out)
+
+
+# The three compensator stages of MODELS.md s.1, one executable each (setup.py):
+#   input_shaper:        reference -> shaped_reference                 (m -> m)
+#   creep_compensator:   shaped_reference -> creep_compensated_reference (m -> m)
+#   hysteresis_inverse:  creep_compensated_reference -> voltage_command (m -> V, effort)
+STAGE_TOPICS = {
+    "input_shaper": ("reference", "position", "shaped_reference", "position"),
+    "creep_compensator": (
+        "shaped_reference",
+        "position",
+        "creep_compensated_reference",
+        "position",
+    ),
+    "hysteresis_inverse": ("creep_compensated_reference", "position", "voltage_command", "effort"),
+}
+
+
+def _stage_main(name: str, args: list[str] | None) -> None:
+    from piezo_openloop.chain import BUILDERS
+    from piezo_openloop.nodes.common import run_node
+
+    raise SystemExit(run_node(lambda: StageNode(name, *STAGE_TOPICS[name], BUILDERS[name]), args))
+
+
+def input_shaper(args: list[str] | None = None) -> None:
+    """ZV/ZVD/EI input shaping against the beam's lightly damped mode."""
+    _stage_main("input_shaper", args)
+
+
+def creep_compensator(args: list[str] | None = None) -> None:
+    """Creep compensation without inversion (linear or logarithmic form)."""
+    _stage_main("creep_compensator", args)
+
+
+def hysteresis_inverse(args: list[str] | None = None) -> None:
+    """Prandtl-Ishlinskii inverse; bypassed, the open-loop gain V = y / static_gain."""
+    _stage_main("hysteresis_inverse", args)

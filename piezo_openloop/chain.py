@@ -1,0 +1,125 @@
+"""The compensation chain built from validated node parameters (no ROS import).
+
+The nodes and the offline simulator call the same factories here, so a topic-level run
+and an offline run of the same configuration use identical block objects and agree
+sample for sample.  Each factory takes the flat, validated parameters of one node
+(:func:`piezo_openloop.config.validate`) and returns a fresh block for one channel.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from piezo_openloop.config import subtree, validate
+from piezo_openloop.core.block import Gain, Identity, StreamingBlock
+from piezo_openloop.params import ParamsError, load_params
+
+STAGES = ("input_shaper", "creep_compensator", "hysteresis_inverse")
+NODES = (
+    "reference_generator",
+    *STAGES,
+    "actuator_driver",
+    "plant_simulator",
+    "recorder",
+)
+
+
+def model_subtree(p: Mapping[str, Any], prefix: str) -> dict[str, Any]:
+    """A model's parameters: inline ``prefix.*`` over those in ``model_file`` (if set)."""
+    inline = subtree(p, prefix)
+    path = p.get("model_file", "")
+    if not path:
+        return inline
+    from_file = load_params(path).get(prefix, {})
+    if not isinstance(from_file, Mapping):
+        raise ParamsError(f"{path}: '{prefix}' is not a mapping")
+    return {**from_file, **inline}
+
+
+def _model_error(node: str, prefix: str, exc: Exception) -> ParamsError:
+    return ParamsError(f"{node}: bad '{prefix}' model parameters: {exc}")
+
+
+def build_input_shaper(p: Mapping[str, Any]) -> StreamingBlock:
+    """m -> m.  ``shaper.*``: see :func:`piezo_openloop.core.shaping.shaper_from_params`."""
+    if not p["enabled"]:
+        return Identity()
+    from piezo_openloop.core.shaping import InputShaper, shaper_from_params
+
+    tree = model_subtree(p, "shaper")
+    try:
+        amplitudes, times = shaper_from_params(tree)
+        mode = {k: float(tree[k]) for k in ("wn", "zeta") if k in tree}
+        return InputShaper(amplitudes, times, 1.0 / p["sample_rate_hz"], **mode)
+    except (KeyError, ValueError, TypeError) as exc:
+        raise _model_error("input_shaper", "shaper", exc) from None
+
+
+def build_creep_compensator(p: Mapping[str, Any]) -> StreamingBlock:
+    """m -> m.  ``creep.*``: see :func:`piezo_openloop.core.creep.creep_compensator_from_params`."""
+    if not p["enabled"]:
+        return Identity()
+    from piezo_openloop.core.creep import creep_compensator_from_params
+
+    tree = model_subtree(p, "creep")
+    try:
+        return creep_compensator_from_params(tree, sample_period=1.0 / p["sample_rate_hz"])
+    except (KeyError, ValueError, TypeError) as exc:
+        raise _model_error("creep_compensator", "creep", exc) from None
+
+
+def build_hysteresis_inverse(p: Mapping[str, Any]) -> StreamingBlock:
+    """m -> V.  Bypassed: the plain open-loop gain V = y / static_gain_m_per_v."""
+    if not p["enabled"]:
+        return Gain(1.0 / p["static_gain_m_per_v"])
+    from piezo_openloop.core.hysteresis import HysteresisCompensator
+
+    tree = model_subtree(p, "hysteresis")
+    try:
+        return HysteresisCompensator.from_params(tree)
+    except (KeyError, ValueError, TypeError) as exc:
+        raise _model_error("hysteresis_inverse", "hysteresis", exc) from None
+
+
+def build_driver(p: Mapping[str, Any]):
+    """V -> V: the safety limits of :class:`piezo_openloop.core.driver.SafeDriver`."""
+    from piezo_openloop.core.driver import DriverLimits, SafeDriver
+
+    limits = DriverLimits(
+        v_min=p["limits.v_min"],
+        v_max=p["limits.v_max"],
+        slew_rate_v_per_s=p["limits.slew_rate_v_per_s"],
+        max_frequency_hz=p["limits.max_frequency_hz"] or None,
+        max_amplitude_v=p["limits.max_amplitude_v"] or None,
+        safe_voltage=p["limits.safe_voltage"],
+        watchdog_timeout_s=p["watchdog_timeout_s"] or 1e9,
+    )
+    return SafeDriver(limits, 1.0 / p["sample_rate_hz"])
+
+
+def build_plant(p: Mapping[str, Any], channel: int = 0):
+    """V -> m: the simulated actuator of preset ``preset`` (name or path), seeded per channel."""
+    from piezo_openloop.plant import load_plant
+
+    tree = subtree(p, "plant")
+    return load_plant(
+        p["preset"],
+        seed=p["seed"] + channel,
+        sample_rate_hz=p["sample_rate_hz"],
+        overrides=tree or None,
+    )
+
+
+BUILDERS = {
+    "input_shaper": build_input_shaper,
+    "creep_compensator": build_creep_compensator,
+    "hysteresis_inverse": build_hysteresis_inverse,
+}
+
+
+def node_params(config: str | Path | Mapping[str, Any], node: str) -> dict[str, Any]:
+    """Validated flat parameters of ``node`` from a params file (or a nested mapping)."""
+    raw = load_params(config, node) if isinstance(config, (str, Path)) else config
+    return validate(node, raw)

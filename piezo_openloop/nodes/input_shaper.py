@@ -1,8 +1,0 @@
-"""input_shaper: not implemented yet (issue 5, the node graph)."""
-
-import sys
-
-
-def main() -> None:
-    print("input_shaper: not implemented yet (issue 5)", file=sys.stderr)
-    raise SystemExit(2)

@@ -1,0 +1,77 @@
+"""Params files and the parameter schema: one source of truth, bad values refused by name."""
+
+from __future__ import annotations
+
+import pytest
+
+from piezo_openloop.config import validate
+from piezo_openloop.params import ParamsError, dump_params, flatten, load_params, unflatten
+
+
+def test_flatten_roundtrip():
+    tree = {"a": 1.0, "b": {"c": [1.0, 2.0], "d": {"e": "x"}}}
+    assert flatten(tree) == {"a": 1.0, "b.c": [1.0, 2.0], "b.d.e": "x"}
+    assert unflatten(flatten(tree)) == tree
+
+
+def test_sections_merge_by_node_name(tmp_path):
+    f = tmp_path / "p.yaml"
+    f.write_text(
+        "/**:\n  ros__parameters:\n    sample_rate_hz: 1000.0\n    x: {y: 1}\n"
+        "/piezo/input_shaper:\n  ros__parameters:\n    enabled: false\n    x: {z: 2}\n"
+        "/piezo/recorder:\n  ros__parameters:\n    storage: sqlite3\n"
+    )
+    shaper = load_params(f, "input_shaper")
+    assert shaper == {"sample_rate_hz": 1000.0, "enabled": False, "x": {"y": 1, "z": 2}}
+    assert "storage" not in shaper
+    assert load_params(f, "recorder")["storage"] == "sqlite3"
+
+
+def test_dump_then_load(tmp_path):
+    f = tmp_path / "m.yaml"
+    dump_params({"hysteresis": {"thresholds": [0.0, 1.0], "type": "pi"}}, f)
+    assert load_params(f) == {"hysteresis": {"thresholds": [0.0, 1.0], "type": "pi"}}
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("just text", "mapping of node names"),
+        ("/**:\n  params: {}\n", "no 'ros__parameters'"),
+        ("/**:\n  ros__parameters:\n    a: null\n", "'a' is null"),
+        ("/**:\n  ros__parameters:\n    a: [{b: 1}]\n", "list of mappings"),
+        ("/**:\n  ros__parameters:\n    a: [1, x]\n", "mixes types"),
+        ("/**: [", "not valid YAML"),
+    ],
+)
+def test_malformed_files_are_refused_naming_the_fault(tmp_path, text, message):
+    f = tmp_path / "bad.yaml"
+    f.write_text(text)
+    with pytest.raises(ParamsError, match=message) as err:
+        load_params(f)
+    assert str(f) in str(err.value)
+
+
+def test_missing_file_is_named(tmp_path):
+    with pytest.raises(ParamsError, match="missing.yaml"):
+        load_params(tmp_path / "missing.yaml")
+
+
+def test_validate_fills_defaults_and_refuses_bad_values():
+    out = validate("actuator_driver", {"limits": {"v_max": 150.0}})
+    assert out["limits.v_max"] == 150.0 and out["limits.v_min"] == 0.0
+    with pytest.raises(ParamsError, match="'limits.slew_rate_v_per_s'.*below"):
+        validate("actuator_driver", {"limits": {"slew_rate_v_per_s": -1.0}})
+    with pytest.raises(ParamsError, match="'limits.v_min': must be below"):
+        validate("actuator_driver", {"limits": {"v_min": 10.0, "v_max": 5.0}})
+    with pytest.raises(ParamsError, match="unknown parameter 'limit.v_max'"):
+        validate("actuator_driver", {"limit": {"v_max": 5.0}})
+    with pytest.raises(ParamsError, match="'pacing'"):
+        validate("reference_generator", {"pacing": "fast"})
+    with pytest.raises(ParamsError, match="'window': expected an integer"):
+        validate("reference_generator", {"window": 2.5})
+
+
+def test_model_subtrees_pass_through_to_the_model_classes():
+    out = validate("hysteresis_inverse", {"hysteresis": {"type": "pi", "weights": [1.0]}})
+    assert out["hysteresis.weights"] == [1.0]
