@@ -160,6 +160,7 @@ RECORDER = [
     _s("storage", "mcap", "rosbag2 storage", ("mcap", "sqlite3")),
     _s("config_snapshot", "", "run configuration as YAML text, stored in the run-info record"),
     _s("scenario_name", "", "scenario name, stored in the run-info record"),
+    _s("plant_preset", "", "plant preset name, stored in the run-info record ('' = hardware)"),
     ParamSpec(
         "topics",
         "str[]",

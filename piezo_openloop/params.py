@@ -75,6 +75,12 @@ def load_params(path: str | Path, node_name: str | None = None) -> dict[str, Any
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ParamsError(f"{path}: cannot read params file ({exc.strerror})") from None
+    return parse_params(text, node_name, source=str(path))
+
+
+def parse_params(text: str, node_name: str | None = None, source: str = "<text>") -> dict[str, Any]:
+    """:func:`load_params` on the text of a params file (``source`` names it in errors)."""
+    path = source
     try:
         doc = yaml.safe_load(text)
     except yaml.YAMLError as exc:

@@ -1,10 +1,61 @@
-"""piezo-openloop: the user command (subcommands per INTERFACES.md)."""
+"""piezo-openloop: the user command (INTERFACES.md "CLI contract").
+
+Exit status 0 on success; on bad input a one-line error naming the file, field or
+parameter at fault and exit status 2, never a traceback for a user error.
+"""
 
 from __future__ import annotations
 
+import argparse
 import sys
+from collections.abc import Callable
+
+from piezo_openloop import __version__
+from piezo_openloop.cli import commands
+from piezo_openloop.io import RunDataError
+from piezo_openloop.launcher import GraphError
+from piezo_openloop.params import ParamsError
+
+
+class UserError(Exception):
+    """A problem with what the user asked for; printed as one line, exit status 2."""
+
+
+USER_ERRORS: tuple[type[BaseException], ...] = (
+    UserError,
+    ParamsError,
+    RunDataError,
+    GraphError,
+    FileNotFoundError,
+    commands.CommandError,
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="piezo-openloop",
+        description="Sensorless open-loop positioning of piezo actuators: run, simulate, "
+        "identify, compare.",
+    )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for name, (register, _) in commands.COMMANDS.items():
+        register(sub.add_parser(name, help=commands.HELP[name], description=commands.HELP[name]))
+    return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    print("piezo-openloop: not implemented yet", file=sys.stderr)
-    return 2
+    args = build_parser().parse_args(argv)
+    handler: Callable[[argparse.Namespace], int] = commands.COMMANDS[args.command][1]
+    try:
+        return handler(args)
+    except USER_ERRORS as exc:
+        print(f"piezo-openloop {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"piezo-openloop {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

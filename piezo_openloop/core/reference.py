@@ -111,3 +111,13 @@ def reference_signal(scenario: Mapping[str, Any], t: np.ndarray) -> np.ndarray:
         phase = 2.0 * np.pi * f0 * (np.expm1(k * np.where(on, tau, 0.0)) / k)
         y = np.where(on, off + 0.5 * amp * (1.0 - np.cos(phase)), off)
     return y
+
+
+def stamp_offsets_ns(n: int, sample_rate_hz: float) -> np.ndarray:
+    """Integer ns offsets of samples 0..n-1 from t_start: floor(k * 1e9 / fs), exact for
+    integer rates (the node and the offline simulator stamp samples with this)."""
+    k = np.arange(n, dtype=np.int64)
+    fs = float(sample_rate_hz)
+    if fs.is_integer():
+        return k * 1_000_000_000 // int(fs)
+    return np.floor(k * (1e9 / fs)).astype(np.int64)

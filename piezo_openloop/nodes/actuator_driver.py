@@ -1,8 +1,104 @@
-"""actuator_driver: not implemented yet (issue 5, the node graph)."""
+"""actuator_driver: the last stage before the hardware, with its safety limits.
 
-import sys
+Subscribes ``voltage_command`` (JointState.effort, V), publishes ``drive_voltage`` (the
+same stamps).  Whatever arrives (NaN, inf, bursts, values out of range), the output stays
+within the read-only hardware limits ``limits.*`` (voltage range, slew rate, optional
+frequency/amplitude guard): :class:`piezo_openloop.core.driver.SafeDriver`, one per
+channel.  Watchdog: when no command arrives for ``watchdog_timeout_s`` of wall time, the
+driver ramps every channel to ``limits.safe_voltage`` at the slew limit, publishing the
+ramp with stamps that continue the sample grid, and then holds (the defined safe state).
+In a real set-up this node writes to the DAQ; here it feeds the plant simulator.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+from sensor_msgs.msg import JointState
+
+from piezo_openloop.chain import build_driver
+from piezo_openloop.nodes.common import SAMPLE_QOS, PiezoNode, run_node, set_stamp, stamp_ns
 
 
-def main() -> None:
-    print("actuator_driver: not implemented yet (issue 5)", file=sys.stderr)
-    raise SystemExit(2)
+class ActuatorDriver(PiezoNode):
+    def __init__(self) -> None:
+        super().__init__("actuator_driver")
+        p = self.params
+        self.drivers = [build_driver(p) for _ in p["channels"]]
+        self.period_ns = round(1e9 / p["sample_rate_hz"])
+        self.timeout = p["watchdog_timeout_s"]
+        self.last_stamp = -1
+        self.last_input_wall = time.monotonic()
+        self.names = list(p["channels"])
+        self.ramp_timer = None
+        self._out = JointState()
+        self.pub = self.create_publisher(JointState, "drive_voltage", SAMPLE_QOS)
+        self.sub = self.create_subscription(
+            JointState, "voltage_command", self.on_command, SAMPLE_QOS
+        )
+        if self.timeout > 0.0:
+            self.watchdog_timer = self.create_timer(min(0.05, self.timeout / 2), self.on_watchdog)
+        lim = self.drivers[0].limits
+        self.get_logger().info(
+            f"limits {lim.v_min:g}..{lim.v_max:g} V, slew {lim.slew_rate_v_per_s:g} V/s, "
+            f"watchdog {self.timeout:g} s -> {lim.safe_voltage:g} V"
+        )
+
+    def on_command(self, msg: JointState) -> None:
+        ns = stamp_ns(msg.header.stamp)
+        if ns <= self.last_stamp:
+            return
+        self.last_stamp = ns
+        self.last_input_wall = time.monotonic()
+        if self.ramp_timer is not None:
+            self.ramp_timer.cancel()
+            self.ramp_timer = None
+        values = msg.effort
+        drivers = self.drivers
+        if len(values) != len(drivers):
+            # A malformed sample is a non-finite command on every channel: hold.
+            values = [math.nan] * len(drivers)
+        out = self._out
+        out.header = msg.header
+        out.name = msg.name
+        out.effort = [d.step(v) for d, v in zip(drivers, values, strict=True)]
+        self.pub.publish(out)
+
+    def on_watchdog(self) -> None:
+        if self.ramp_timer is not None or self.last_stamp < 0:
+            return
+        if time.monotonic() - self.last_input_wall <= self.timeout:
+            return
+        if all(d.state == "safe" for d in self.drivers):
+            return
+        for d in self.drivers:
+            d.check_watchdog(math.inf)
+        self.get_logger().warning(
+            f"watchdog: no command for {self.timeout:g} s, ramping to the safe state"
+        )
+        self.ramp_timer = self.create_timer(self.period_ns * 1e-9, self.on_ramp)
+
+    def on_ramp(self) -> None:
+        self.last_stamp += self.period_ns
+        out = self._out
+        set_stamp(out.header.stamp, self.last_stamp)
+        out.name = self.names
+        out.effort = [d.idle() for d in self.drivers]
+        self.pub.publish(out)
+        if all(d.state == "safe" for d in self.drivers):
+            self.ramp_timer.cancel()
+            self.get_logger().info("safe state reached")
+
+    def destroy_node(self) -> None:
+        counts = [d.counters() for d in self.drivers]
+        self.get_logger().info(f"driver counters per channel: {counts}")
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> None:
+    raise SystemExit(run_node(ActuatorDriver, args))
+
+
+if __name__ == "__main__":
+    main()

@@ -15,7 +15,12 @@ import time
 from sensor_msgs.msg import JointState
 
 from piezo_openloop.config import subtree
-from piezo_openloop.core.reference import reference_signal, sample_count, sample_times
+from piezo_openloop.core.reference import (
+    reference_signal,
+    sample_count,
+    sample_times,
+    stamp_offsets_ns,
+)
 from piezo_openloop.nodes.common import SAMPLE_QOS, PiezoNode, StopNode, run_node, set_stamp
 
 
@@ -27,6 +32,7 @@ class ReferenceGenerator(PiezoNode):
         scenario = subtree(p, "scenario")
         self.n = sample_count(scenario, self.fs)
         self.values = reference_signal(scenario, sample_times(self.n, self.fs)).tolist()
+        self.offsets_ns = stamp_offsets_ns(self.n, self.fs).tolist()
         self.channels = list(p["channels"])
         self.window = p["window"]
         self.lockstep = p["pacing"] == "lockstep"
@@ -47,13 +53,6 @@ class ReferenceGenerator(PiezoNode):
         self.get_logger().info(
             f"{scenario.get('type', 'step')} scenario: {self.n} samples at {self.fs:g} Hz, "
             f"{p['pacing']} pacing"
-        )
-
-    def stamp_of(self, k: int) -> int:
-        return (
-            self.t0_ns + (k * 1_000_000_000) // int(self.fs)
-            if self.fs.is_integer()
-            else (self.t0_ns + round(k * 1e9 / self.fs))
         )
 
     def try_start(self) -> None:
@@ -79,8 +78,9 @@ class ReferenceGenerator(PiezoNode):
 
     def publish_upto(self, k_end: int) -> None:
         msg, pub, values, nch = self._msg, self.pub, self.values, len(self.channels)
+        t0, offsets = self.t0_ns, self.offsets_ns
         for k in range(self.published, min(k_end, self.n)):
-            set_stamp(msg.header.stamp, self.stamp_of(k))
+            set_stamp(msg.header.stamp, t0 + offsets[k])
             msg.position = [values[k]] * nch
             pub.publish(msg)
         self.published = max(self.published, min(k_end, self.n))

@@ -1,0 +1,150 @@
+"""The subcommands: one register (arguments) and one handler (work) each."""
+
+from __future__ import annotations
+
+import argparse
+from datetime import datetime
+from pathlib import Path
+
+
+class CommandError(Exception):
+    """A subcommand cannot do what was asked; the message says why."""
+
+
+def _new_folder(prefix: str, root: str = "bags") -> Path:
+    return Path(root) / f"{prefix}_{datetime.now().strftime('%Y%m%d_%H%M%S_%f')[:-3]}"
+
+
+def _overrides(args: argparse.Namespace) -> dict:
+    out: dict = {}
+    if getattr(args, "pacing", None):
+        out.setdefault("reference_generator", {})["pacing"] = args.pacing
+    if getattr(args, "bypass", None):
+        for stage in args.bypass.split(","):
+            stage = stage.strip()
+            if stage not in ("input_shaper", "creep_compensator", "hysteresis_inverse"):
+                raise CommandError(f"--bypass: unknown stage '{stage}'")
+            out.setdefault(stage, {})["enabled"] = False
+    return out
+
+
+def _run_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--config",
+        default="default",
+        help="run configuration: a params file, or a name in config/ (default: default)",
+    )
+    p.add_argument(
+        "--scenario",
+        default="default",
+        help="a scenario params file, or a name in config/scenarios/ (default: default)",
+    )
+    p.add_argument(
+        "--bypass",
+        metavar="STAGES",
+        help="comma-separated stages to bypass (input_shaper,creep_compensator,"
+        "hysteresis_inverse); all three = the open-loop baseline",
+    )
+
+
+def bag_topic_counts(bag: Path) -> dict[str, int]:
+    """Messages per topic, from the bag's metadata."""
+    from rosbags.rosbag2 import Reader
+
+    with Reader(bag) as reader:
+        return {topic: info.msgcount for topic, info in sorted(reader.topics.items())}
+
+
+# ---------------------------------------------------------------- run
+def register_run(p: argparse.ArgumentParser) -> None:
+    _run_options(p)
+    p.add_argument("--bag", help="output bag folder (default: bags/run_<time>)")
+    p.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap")
+    p.add_argument("--pacing", choices=("realtime", "lockstep"), help="override the pacing")
+    p.add_argument(
+        "--single-process",
+        action="store_true",
+        help="all nodes in one process (still separate nodes over topics)",
+    )
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from piezo_openloop.launcher import run_graph
+    from piezo_openloop.runconfig import resolve_run
+
+    run = resolve_run(args.config, args.scenario, _overrides(args))
+    bag = Path(args.bag) if args.bag else _new_folder("run")
+    result = run_graph(
+        run,
+        bag,
+        scenario_name=str(args.scenario),
+        storage=args.storage,
+        single_process=args.single_process,
+    )
+    print(f"bag: {result.bag}  ({result.wall_s:.1f} s wall, logs in {result.log_dir})")
+    for topic, count in bag_topic_counts(result.bag).items():
+        print(f"  {topic:40s} {count:8d}")
+    return 0
+
+
+# ---------------------------------------------------------------- simulate
+def register_simulate(p: argparse.ArgumentParser) -> None:
+    _run_options(p)
+    p.add_argument(
+        "--out",
+        help="output: a bag folder, or a .csv file (lab CSV format); default: bags/sim_<time>",
+    )
+    p.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap")
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    from piezo_openloop.io import write_lab_csv, write_run_bag
+    from piezo_openloop.runconfig import resolve_run, run_params_yaml
+    from piezo_openloop.simulate import simulate_run
+
+    run = resolve_run(args.config, args.scenario, _overrides(args))
+    data = simulate_run(run)
+    data.run_info = {
+        "config_yaml": run_params_yaml(run),
+        "scenario": str(args.scenario),
+        "plant_preset": run["plant_simulator"]["preset"],
+        "notes": "offline simulation (piezo-openloop simulate)",
+    }
+    out = Path(args.out) if args.out else _new_folder("sim")
+    if out.suffix == ".csv":
+        write_lab_csv(out, data)
+    else:
+        write_run_bag(out, data, storage=args.storage)
+    print(f"{out}: {data.time.size} samples at {data.sample_rate_hz:g} Hz")
+    return 0
+
+
+# ---------------------------------------------------------------- not yet
+def _not_yet(issue: str):
+    def register(p: argparse.ArgumentParser) -> None:
+        p.add_argument("rest", nargs=argparse.REMAINDER)
+
+    def handler(args: argparse.Namespace) -> int:
+        raise CommandError(f"not implemented yet ({issue})")
+
+    return register, handler
+
+
+COMMANDS = {
+    "run": (register_run, cmd_run),
+    "simulate": (register_simulate, cmd_simulate),
+    "demo": _not_yet("the main job, issue 5"),
+    "identify": _not_yet("identification, issue 6"),
+    "feedforward": _not_yet("identification, issue 6"),
+    "compare": _not_yet("comparison, issue 6"),
+    "diagnose": _not_yet("model-discrepancy workflow, issue 7"),
+}
+HELP = {
+    "run": "the node graph for one configuration and scenario, recorded to a bag",
+    "simulate": "the same chain offline (no ROS), to a bag or CSV",
+    "demo": "baseline and compensated runs on the simulated actuator, compared",
+    "identify": "fit the compensator models from recorded runs",
+    "feedforward": "the compensator chain offline on a reference trajectory (CSV)",
+    "compare": "offline comparison of a run against a baseline",
+    "diagnose": "find and name what a model is missing, add it",
+}

@@ -1,0 +1,261 @@
+"""Discrete PI / PID position controllers: the thesis's closed-loop baseline.
+
+Thesis eq. 3.1 / 3.11 (and eq. 3.28 for the feedforward term):
+
+    u(k) = Kp e(k) + Ki I(k) + ff r(k),   e(k) = r(k) - y(k),   I(k) = I(k-1) + Ts e(k)
+
+(backward-Euler integral, so a constant error acts in the same sample), r and y in m, u in V,
+Kp V/m, Ki V/(m s), ff V/m (the thesis's V* = (k/alpha) r uses ff = k/alpha).  The output
+is clipped to the driver limits [u_min, u_max].
+
+Anti-windup: *conditional integration* (clamping).  The integral is not advanced in a
+sample where the unclipped output would exceed a limit and the error pushes it further
+out (sign(Ki e) = sign of the violation); it keeps integrating as soon as the error turns.
+
+Non-finite reference or measurement: the sample is rejected (state untouched, the
+previous output repeated, ``rejected_count`` incremented).
+
+These controllers take two inputs (reference, measurement), so they are not
+StreamingBlocks.  ``process`` replays recorded data only (in a real loop the
+measurement depends on u); :func:`simulate_closed_loop` runs a loop against a plant.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+
+def _finite(name: str, value: Any) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number, got {value!r}") from None
+    if not math.isfinite(v):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    return v
+
+
+def _nonneg(name: str, value: Any) -> float:
+    v = _finite(name, value)
+    if v < 0.0:
+        raise ValueError(f"{name} must be >= 0, got {value!r}")
+    return v
+
+
+def _pair(name_a: str, a: Sequence[float] | np.ndarray, name_b: str, b: Any) -> tuple:
+    x = np.asarray(a, dtype=float)
+    y = np.asarray(b, dtype=float)
+    if x.ndim != 1:
+        raise ValueError(f"{name_a} must be a 1-D array, got shape {x.shape}")
+    if y.shape != x.shape:
+        raise ValueError(f"{name_b} must have the shape of {name_a} {x.shape}, got {y.shape}")
+    return x, y
+
+
+class PIController:
+    """Discrete PI with feedforward, output limits and conditional-integration anti-windup.
+
+    kp V/m, ki V/(m s) (both >= 0: positive-gain plant), sample_period s, u_min/u_max V,
+    feedforward_gain V/m.  ``anti_windup=False`` only for comparison studies.
+    """
+
+    def __init__(
+        self,
+        kp: float,
+        ki: float,
+        sample_period: float,
+        u_min: float,
+        u_max: float,
+        feedforward_gain: float = 0.0,
+        anti_windup: bool = True,
+    ) -> None:
+        self.kp = _nonneg("kp", kp)
+        self.ki = _nonneg("ki", ki)
+        self.sample_period = _finite("sample_period", sample_period)
+        if self.sample_period <= 0.0:
+            raise ValueError(f"sample_period must be > 0 s, got {sample_period!r}")
+        self.u_min = _finite("u_min", u_min)
+        self.u_max = _finite("u_max", u_max)
+        if not self.u_min < self.u_max:
+            raise ValueError(f"u_max ({u_max!r}) must be greater than u_min ({u_min!r})")
+        self.feedforward_gain = _finite("feedforward_gain", feedforward_gain)
+        self.anti_windup = bool(anti_windup)
+        self.reset()
+
+    def reset(self) -> None:
+        """Zero the integral (m s) and the held output; clear the counters."""
+        self.integral = 0.0
+        self.u = min(max(0.0, self.u_min), self.u_max)
+        self.rejected_count = 0
+        self.saturated_count = 0
+
+    def _limit(self, v: float, e: float, integral_new: float, rest: float) -> float:
+        """Clip v; with anti-windup keep the old integral when it would deepen saturation."""
+        if v > self.u_max:
+            if self.anti_windup and self.ki * e > 0.0:
+                integral_new = self.integral
+                v = rest + self.ki * integral_new
+            self.saturated_count += 1
+        elif v < self.u_min:
+            if self.anti_windup and self.ki * e < 0.0:
+                integral_new = self.integral
+                v = rest + self.ki * integral_new
+            self.saturated_count += 1
+        self.integral = integral_new
+        return min(max(v, self.u_min), self.u_max)
+
+    def step(self, reference: float, measurement: float) -> float:
+        """One sample: reference and measurement in m -> drive voltage in V."""
+        r = float(reference)
+        y = float(measurement)
+        if not (math.isfinite(r) and math.isfinite(y)):
+            self.rejected_count += 1
+            return self.u
+        e = r - y
+        integral_new = self.integral + self.sample_period * e
+        rest = self.kp * e + self.feedforward_gain * r
+        self.u = self._limit(rest + self.ki * integral_new, e, integral_new, rest)
+        return self.u
+
+    def process(
+        self, reference: Sequence[float] | np.ndarray, measurement: Sequence[float] | np.ndarray
+    ) -> np.ndarray:
+        """Replay recorded (reference, measurement) arrays (m) -> u (V); equals stepping."""
+        r, y = _pair("reference", reference, "measurement", measurement)
+        out = np.empty_like(r)
+        step = self.step
+        for k in range(r.size):
+            out[k] = step(r[k], y[k])
+        return out
+
+    def to_params(self) -> dict[str, Any]:
+        return {
+            "kp": self.kp,
+            "ki": self.ki,
+            "sample_period": self.sample_period,
+            "u_min": self.u_min,
+            "u_max": self.u_max,
+            "feedforward_gain": self.feedforward_gain,
+            "anti_windup": self.anti_windup,
+        }
+
+    @classmethod
+    def from_params(cls, params: Mapping[str, Any]) -> PIController:
+        p = dict(params)
+        try:
+            return cls(
+                p.pop("kp"),
+                p.pop("ki"),
+                p.pop("sample_period"),
+                p.pop("u_min"),
+                p.pop("u_max"),
+                feedforward_gain=p.pop("feedforward_gain", 0.0),
+                anti_windup=p.pop("anti_windup", True),
+            )
+        except KeyError as exc:
+            raise ValueError(f"PI controller params: missing '{exc.args[0]}'") from None
+
+
+class PIDController(PIController):
+    """PI plus a filtered derivative on the measurement (for calibration hold experiments).
+
+    D(s) = -kd s / (tau s + 1) acting on y (no derivative kick on reference steps),
+    backward Euler:  d(k) = a d(k-1) - (kd / (tau + Ts)) (y(k) - y(k-1)),  a = tau/(tau+Ts).
+    kd V s/m, derivative_filter_tau s (> 0).  Anti-windup as in PIController.
+    """
+
+    def __init__(
+        self,
+        kp: float,
+        ki: float,
+        kd: float,
+        sample_period: float,
+        u_min: float,
+        u_max: float,
+        derivative_filter_tau: float,
+        feedforward_gain: float = 0.0,
+        anti_windup: bool = True,
+    ) -> None:
+        self.kd = _nonneg("kd", kd)
+        self.derivative_filter_tau = _finite("derivative_filter_tau", derivative_filter_tau)
+        if self.derivative_filter_tau <= 0.0:
+            raise ValueError(f"derivative_filter_tau must be > 0 s, got {derivative_filter_tau!r}")
+        super().__init__(kp, ki, sample_period, u_min, u_max, feedforward_gain, anti_windup)
+        denom = self.derivative_filter_tau + self.sample_period
+        self._d_pole = self.derivative_filter_tau / denom
+        self._d_gain = self.kd / denom
+
+    def reset(self) -> None:
+        super().reset()
+        self.derivative = 0.0
+        self._y_prev = math.nan  # first sample: no derivative
+
+    def step(self, reference: float, measurement: float) -> float:
+        """One sample: reference and measurement in m -> drive voltage in V."""
+        r = float(reference)
+        y = float(measurement)
+        if not (math.isfinite(r) and math.isfinite(y)):
+            self.rejected_count += 1
+            return self.u
+        if self._y_prev == self._y_prev:  # not NaN
+            self.derivative = self._d_pole * self.derivative - self._d_gain * (y - self._y_prev)
+        self._y_prev = y
+        e = r - y
+        integral_new = self.integral + self.sample_period * e
+        rest = self.kp * e + self.derivative + self.feedforward_gain * r
+        self.u = self._limit(rest + self.ki * integral_new, e, integral_new, rest)
+        return self.u
+
+    def to_params(self) -> dict[str, Any]:
+        p = super().to_params()
+        p["kd"] = self.kd
+        p["derivative_filter_tau"] = self.derivative_filter_tau
+        return p
+
+    @classmethod
+    def from_params(cls, params: Mapping[str, Any]) -> PIDController:
+        p = dict(params)
+        try:
+            return cls(
+                p.pop("kp"),
+                p.pop("ki"),
+                p.pop("kd"),
+                p.pop("sample_period"),
+                p.pop("u_min"),
+                p.pop("u_max"),
+                p.pop("derivative_filter_tau"),
+                feedforward_gain=p.pop("feedforward_gain", 0.0),
+                anti_windup=p.pop("anti_windup", True),
+            )
+        except KeyError as exc:
+            raise ValueError(f"PID controller params: missing '{exc.args[0]}'") from None
+
+
+def simulate_closed_loop(
+    controller: PIController,
+    plant_step_fn: Callable[[float], float],
+    reference: Sequence[float] | np.ndarray,
+    initial_measurement: float = 0.0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Run the sampled loop: u[k] = controller.step(r[k], y[k-1]); y[k] = plant_step_fn(u[k]).
+
+    The measurement used at sample k is the plant output after the previous sample
+    (one-sample delay of a sampled loop; y[-1] = initial_measurement, m).  Returns (u V,
+    y m) arrays of len(reference).  ``plant_step_fn`` is e.g. a StreamingBlock's ``step``.
+    """
+    r = np.asarray(reference, dtype=float)
+    if r.ndim != 1:
+        raise ValueError(f"reference must be a 1-D array, got shape {r.shape}")
+    u = np.empty_like(r)
+    y = np.empty_like(r)
+    meas = float(initial_measurement)
+    step = controller.step
+    for k in range(r.size):
+        u[k] = step(r[k], meas)
+        meas = float(plant_step_fn(u[k]))
+        y[k] = meas
+    return u, y

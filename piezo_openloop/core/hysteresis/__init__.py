@@ -1,0 +1,68 @@
+"""Hysteresis models and compensators (MODELS.md s.2): PI, modified PI, rate-dependent PI.
+
+Forward models map drive voltage x (V) to displacement y (m); their ``inverse()`` blocks
+map y (m) to x (V).  The chain's hysteresis-inverse stage uses
+:class:`HysteresisCompensator` (built from a forward model or its params).
+"""
+
+from __future__ import annotations
+
+from piezo_openloop.core.hysteresis.asymmetric import (
+    DeadZoneSuperposition,
+    ModifiedPrandtlIshlinskii,
+    ModifiedPrandtlIshlinskiiInverse,
+    branch_errors,
+    identify_modified_pi,
+)
+from piezo_openloop.core.hysteresis.compensator import (
+    HysteresisCompensator,
+    hysteresis_from_params,
+)
+from piezo_openloop.core.hysteresis.identification import (
+    extract_loading_curve,
+    fit_percent,
+    identify_pi,
+    partition_thresholds,
+    select_operator_count,
+    uniform_thresholds,
+)
+from piezo_openloop.core.hysteresis.play import (
+    dead_zone_operator,
+    play_operator,
+    play_operator_matrix,
+)
+from piezo_openloop.core.hysteresis.prandtl_ishlinskii import PrandtlIshlinskii
+from piezo_openloop.core.hysteresis.rate_dependent import (
+    DiscreteTransferFunction,
+    RateDependentPI,
+    RateDependentPIInverse,
+    identify_arx,
+    identify_rate_dependent_pi,
+    stable_inverse,
+)
+
+__all__ = [
+    "DeadZoneSuperposition",
+    "DiscreteTransferFunction",
+    "HysteresisCompensator",
+    "ModifiedPrandtlIshlinskii",
+    "ModifiedPrandtlIshlinskiiInverse",
+    "PrandtlIshlinskii",
+    "RateDependentPI",
+    "RateDependentPIInverse",
+    "branch_errors",
+    "dead_zone_operator",
+    "extract_loading_curve",
+    "fit_percent",
+    "hysteresis_from_params",
+    "identify_arx",
+    "identify_modified_pi",
+    "identify_pi",
+    "identify_rate_dependent_pi",
+    "partition_thresholds",
+    "play_operator",
+    "play_operator_matrix",
+    "select_operator_count",
+    "stable_inverse",
+    "uniform_thresholds",
+]

@@ -1,0 +1,97 @@
+"""Which object a node uses: model from parameters, and the hysteresis compensator.
+
+The model YAML always holds the *forward* model (what identification produces, x in V ->
+y in m).  The ``hysteresis_inverse`` stage of the chain (MODELS.md s.1) runs
+:class:`HysteresisCompensator`, which maps desired displacement (m) to voltage (V) with
+the model's analytic inverse.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from piezo_openloop.core.block import StreamingBlock
+from piezo_openloop.core.hysteresis.asymmetric import (
+    ModifiedPrandtlIshlinskii,
+    ModifiedPrandtlIshlinskiiInverse,
+)
+from piezo_openloop.core.hysteresis.prandtl_ishlinskii import PrandtlIshlinskii
+from piezo_openloop.core.hysteresis.rate_dependent import RateDependentPI, RateDependentPIInverse
+
+HysteresisModel = PrandtlIshlinskii | ModifiedPrandtlIshlinskii | RateDependentPI
+
+_TYPES: dict[str, Any] = {
+    cls.type_name: cls
+    for cls in (
+        PrandtlIshlinskii,
+        ModifiedPrandtlIshlinskii,
+        ModifiedPrandtlIshlinskiiInverse,
+        RateDependentPI,
+        RateDependentPIInverse,
+    )
+}
+
+
+def hysteresis_from_params(params: Mapping[str, Any]) -> StreamingBlock:
+    """Build the model named by ``params['type']``.
+
+    Types: "pi", "modified_pi", "rate_dependent_pi" (forward models) and
+    "modified_pi_inverse", "rate_dependent_pi_inverse" (an inverse of type "pi" is "pi").
+    """
+    if not isinstance(params, Mapping):
+        raise ValueError(f"hysteresis params must be a mapping, got {type(params).__name__}")
+    kind = params.get("type")
+    if kind not in _TYPES:
+        raise ValueError(f"hysteresis params: 'type' is {kind!r}, expected one of {sorted(_TYPES)}")
+    return _TYPES[kind].from_params(params)
+
+
+class HysteresisCompensator(StreamingBlock):
+    """Hysteresis-inverse stage: desired displacement y_d (m) -> voltage (V).
+
+    ``model`` is a forward model (V -> m: PI, modified PI or rate-dependent PI); the
+    compensator runs ``model.inverse()`` (created when constructed, from the model's
+    current state).  ``to_params``/``from_params`` carry the forward model's parameters,
+    so the same YAML section serves identification, simulation and compensation.
+    """
+
+    def __init__(self, model: HysteresisModel) -> None:
+        if not isinstance(model, (PrandtlIshlinskii, ModifiedPrandtlIshlinskii, RateDependentPI)):
+            raise ValueError(
+                "model must be a forward hysteresis model (PrandtlIshlinskii, "
+                f"ModifiedPrandtlIshlinskii or RateDependentPI), got {type(model).__name__}"
+            )
+        self.model = model
+        self.inverse_block = model.inverse()
+        self._step = self.inverse_block.step
+
+    @property
+    def delay_samples(self) -> int:
+        """Pure delay of the compensated path (samples): nonzero only for rate_dependent_pi."""
+        return int(getattr(self.inverse_block, "delay_samples", 0))
+
+    def reset(self) -> None:
+        self.inverse_block.reset()
+
+    def step(self, u: float) -> float:
+        """One sample: desired displacement (m) -> voltage (V)."""
+        return self._step(u)
+
+    def process(self, u: Sequence[float] | np.ndarray) -> np.ndarray:
+        return self.inverse_block.process(u)
+
+    def to_params(self) -> dict[str, Any]:
+        return self.model.to_params()
+
+    @classmethod
+    def from_params(cls, params: Mapping[str, Any]) -> HysteresisCompensator:
+        model = hysteresis_from_params(params)
+        if not isinstance(model, (PrandtlIshlinskii, ModifiedPrandtlIshlinskii, RateDependentPI)):
+            raise ValueError(
+                f"hysteresis params: type {params.get('type')!r} is an inverse; the "
+                "compensator takes the forward model"
+            )
+        return cls(model)

@@ -1,0 +1,302 @@
+"""Rate-dependent PI model: static PI in series with a linear discrete model (bimorph paper).
+
+MODELS.md s.2 "Rate dependence" (bimorph paper section 2.3, Table 2)::
+
+    y = G[ P[x] ],     G(z) = B(z^-1) / A(z^-1) at sample period Ts
+
+P is the static PI (x in V -> v in m, its quasi-static displacement), G a linear model with
+static gain about 1 m/m identified by ARX (least squares) from v to the measured
+displacement.  If the record was taken through the PI inverse (x = P^-1[y_d]), then
+v = y_d, which is the paper's "ARX from the PI-inverse drive to the displacement".
+
+Compensation: x = P^-1[ G^+[y_d] ] with G^+ a stable, causal approximate inverse of G
+(:func:`stable_inverse`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+from scipy.signal import lfilter, lfilter_zi
+
+from piezo_openloop.core.block import StreamingBlock
+from piezo_openloop.core.hysteresis.identification import _check_xy, fit_percent
+from piezo_openloop.core.hysteresis.play import _as_1d
+from piezo_openloop.core.hysteresis.prandtl_ishlinskii import PrandtlIshlinskii, _check_type
+
+ArrayLike = Sequence[float] | np.ndarray
+
+
+class DiscreteTransferFunction(StreamingBlock):
+    """Linear discrete filter y = B(z^-1)/A(z^-1) u (scipy.signal.lfilter convention).
+
+    ``b``, ``a``: coefficients in ascending powers of z^-1 (a[0] != 0, normalised to 1);
+    ``sample_period`` Ts in s.  Starts at rest (zero state).  ``step`` is the transposed
+    direct form II recursion that ``process`` runs through ``lfilter`` with ``zi``.
+    """
+
+    def __init__(self, b: ArrayLike, a: ArrayLike, sample_period: float) -> None:
+        bs = _as_1d(b, "b")
+        as_ = _as_1d(a, "a")
+        if bs.size == 0 or as_.size == 0 or as_[0] == 0:
+            raise ValueError("a: leading coefficient a[0] must be non-zero (and b non-empty)")
+        if not (np.all(np.isfinite(bs)) and np.all(np.isfinite(as_))):
+            raise ValueError("b and a must be finite")
+        if not np.isfinite(sample_period) or sample_period <= 0:
+            raise ValueError(f"sample_period must be > 0 (s), got {sample_period!r}")
+        n = max(bs.size, as_.size)
+        self.b = np.pad(bs / as_[0], (0, n - bs.size))
+        self.a = np.pad(as_ / as_[0], (0, n - as_.size))
+        self.sample_period = float(sample_period)
+        self._bl = [float(v) for v in self.b]
+        self._al = [float(v) for v in self.a]
+        self._order = n - 1
+        self.reset()
+
+    def reset(self) -> None:
+        self._d = [0.0] * self._order
+
+    @property
+    def dc_gain(self) -> float:
+        """B(1)/A(1) (inf if A(1) = 0)."""
+        den = float(np.sum(self.a))
+        return float(np.sum(self.b)) / den if den != 0 else float("inf")
+
+    def step(self, u: float) -> float:
+        x = float(u)
+        b, a, d, n = self._bl, self._al, self._d, self._order
+        if n == 0:
+            return b[0] * x
+        y = b[0] * x + d[0]
+        for i in range(n - 1):
+            d[i] = b[i + 1] * x + d[i + 1] - a[i + 1] * y
+        d[n - 1] = b[n] * x - a[n] * y
+        return y
+
+    def process(self, u: ArrayLike) -> np.ndarray:
+        x = _as_1d(u, "u")
+        if self._order == 0:
+            return self.b[0] * x
+        y, zf = lfilter(self.b, self.a, x, zi=np.array(self._d))
+        self._d = [float(v) for v in zf]
+        return y
+
+    def to_params(self) -> dict[str, Any]:
+        return {
+            "b": [float(v) for v in self.b],
+            "a": [float(v) for v in self.a],
+            "sample_period": self.sample_period,
+        }
+
+    @classmethod
+    def from_params(cls, params: Mapping[str, Any]) -> DiscreteTransferFunction:
+        for key in ("b", "a", "sample_period"):
+            if key not in params:
+                raise ValueError(f"linear model params: missing '{key}'")
+        return cls(params["b"], params["a"], float(params["sample_period"]))
+
+
+def identify_arx(
+    u: ArrayLike, y: ArrayLike, na: int, nb: int, nk: int, sample_period: float
+) -> tuple[DiscreteTransferFunction, float]:
+    """ARX model by linear least squares (bimorph paper: MATLAB ``arx``).
+
+        y(k) + a_1 y(k-1) + ... + a_na y(k-na) = b_0 u(k-nk) + ... + b_{nb-1} u(k-nk-nb+1)
+
+    ``u``, ``y`` same length (units of input and output), ``sample_period`` Ts in s.
+    Returns ``(G, fit_percent)`` with G = (b, a) in lfilter convention (b has nk leading
+    zeros); the fit is on the simulated output, started at rest or at the steady state
+    for u[0], whichever fits better.
+    """
+    us, ys = _check_xy(u, y)
+    for name, val, low in (("na", na, 0), ("nb", nb, 1), ("nk", nk, 0)):
+        if int(val) != val or val < low:
+            raise ValueError(f"{name} must be an integer >= {low}, got {val!r}")
+    na, nb, nk = int(na), int(nb), int(nk)
+    start = max(na, nk + nb - 1)
+    rows = us.size - start
+    if rows < na + nb + 1:
+        raise ValueError(f"u, y: {us.size} samples are too few for na={na}, nb={nb}, nk={nk}")
+    k = np.arange(start, us.size)
+    cols = [-ys[k - i] for i in range(1, na + 1)] + [us[k - nk - j] for j in range(nb)]
+    phi = np.column_stack(cols)
+    theta, *_ = np.linalg.lstsq(phi, ys[k], rcond=None)
+    a = np.concatenate([[1.0], theta[:na]])
+    b = np.concatenate([np.zeros(nk), theta[na:]])
+    g = DiscreteTransferFunction(b, a, sample_period)
+    n = max(b.size, a.size)
+    bp, ap = np.pad(b, (0, n - b.size)), np.pad(a, (0, n - a.size))
+    try:
+        zi = lfilter_zi(bp, ap) * us[0] if n > 1 else None
+    except (ValueError, np.linalg.LinAlgError):
+        zi = None
+    fit = fit_percent(ys, lfilter(bp, ap, us))  # from rest
+    if zi is not None and np.all(np.isfinite(zi)):  # or from the steady state for u[0]
+        fit = max(fit, fit_percent(ys, lfilter(bp, ap, us, zi=zi)[0]))
+    return g, fit
+
+
+def stable_inverse(
+    g: DiscreteTransferFunction, max_zero_radius: float = 0.9
+) -> tuple[DiscreteTransferFunction, int]:
+    """Stable, causal approximate inverse G^+ of G = z^-nk B'(z^-1) / A(z^-1).
+
+    - the pure delay z^-nk (leading zeros of b) cannot be inverted causally: the improper
+      advance z^nk is made proper by nk poles at z = 0 (the fastest discrete poles), so
+      G G^+ = z^-nk: the compensated path lags the reference by ``delay`` = nk samples;
+    - zeros of B' with |q| > ``max_zero_radius`` (non-minimum-phase ones, and lightly
+      damped ones such as the sampling zero near z = -1 that would make G^+ ring) are
+      *replaced* by their static gain: the factor (1 - q z^-1) becomes (1 - q), which keeps
+      the DC gain of G G^+ exactly 1;
+    - the poles of G become the zeros of G^+ (an unstable G is allowed).
+
+    Returns ``(G_plus, delay)``.
+    """
+    if not 0 < max_zero_radius <= 1:
+        raise ValueError(f"max_zero_radius must be in (0, 1], got {max_zero_radius!r}")
+    b = np.trim_zeros(g.b, "b")
+    nz = np.nonzero(b)[0]
+    if nz.size == 0:
+        raise ValueError("g: numerator B is zero, the model has no inverse")
+    delay = int(nz[0])
+    bp = b[delay:]
+    roots = np.roots(bp) if bp.size > 1 else np.empty(0)
+    keep = roots[np.abs(roots) <= max_zero_radius]
+    drop = roots[np.abs(roots) > max_zero_radius]
+    num_poly = bp[0] * np.poly(keep) if keep.size else np.array([bp[0]])
+    gain = np.prod(1.0 - drop) if drop.size else 1.0
+    num = np.real_if_close(num_poly * gain, tol=1e6)
+    if np.iscomplexobj(num):
+        num = np.real(num)
+    a = np.trim_zeros(g.a, "b")
+    return DiscreteTransferFunction(a, num, g.sample_period), delay
+
+
+class RateDependentPI(StreamingBlock):
+    """Rate-dependent PI model y = G[P[x]] (bimorph paper), e.g. V -> m."""
+
+    type_name = "rate_dependent_pi"
+
+    def __init__(
+        self,
+        pi: PrandtlIshlinskii,
+        linear: DiscreteTransferFunction,
+        max_zero_radius: float = 0.9,
+    ) -> None:
+        if not isinstance(pi, PrandtlIshlinskii):
+            raise ValueError("pi must be a PrandtlIshlinskii")
+        if not isinstance(linear, DiscreteTransferFunction):
+            raise ValueError("linear must be a DiscreteTransferFunction")
+        if not 0 < max_zero_radius <= 1:
+            raise ValueError(f"max_zero_radius must be in (0, 1], got {max_zero_radius!r}")
+        self.pi = pi
+        self.linear = linear
+        self.max_zero_radius = float(max_zero_radius)
+
+    def reset(self) -> None:
+        self.pi.reset()
+        self.linear.reset()
+
+    def step(self, u: float) -> float:
+        return self.linear.step(self.pi.step(u))
+
+    def process(self, u: ArrayLike) -> np.ndarray:
+        return self.linear.process(self.pi.process(u))
+
+    def inverse(self) -> RateDependentPIInverse:
+        """Compensator x = P^-1[G^+[y_d]], G^+ from :func:`stable_inverse`."""
+        return RateDependentPIInverse(self.pi, self.linear, self.max_zero_radius)
+
+    def to_params(self) -> dict[str, Any]:
+        return {
+            "type": self.type_name,
+            "pi": self.pi.to_params(),
+            "linear": self.linear.to_params(),
+            "max_zero_radius": self.max_zero_radius,
+        }
+
+    @classmethod
+    def from_params(cls, params: Mapping[str, Any]) -> RateDependentPI:
+        _check_type(params, cls.type_name)
+        for key in ("pi", "linear"):
+            if key not in params:
+                raise ValueError(f"rate_dependent_pi params: missing '{key}'")
+        return cls(
+            PrandtlIshlinskii.from_params(params["pi"]),
+            DiscreteTransferFunction.from_params(params["linear"]),
+            float(params.get("max_zero_radius", 0.9)),
+        )
+
+
+class RateDependentPIInverse(StreamingBlock):
+    """Rate-dependent compensator y_d (m) -> x (V): x = P^-1[ G^+[y_d] ].
+
+    Built from the forward parts ``pi`` (P) and ``linear`` (G).  G^+ is the stable causal
+    inverse of :func:`stable_inverse`: the delay of G is not inverted (``delay_samples``
+    poles at z = 0), and zeros outside ``max_zero_radius`` are replaced by their static
+    gain.  So the compensated plant tracks y_d delayed by ``delay_samples`` samples.
+    """
+
+    type_name = "rate_dependent_pi_inverse"
+
+    def __init__(
+        self,
+        pi: PrandtlIshlinskii,
+        linear: DiscreteTransferFunction,
+        max_zero_radius: float = 0.9,
+    ) -> None:
+        self.model = RateDependentPI(pi, linear, max_zero_radius)
+        self.linear_inverse, self.delay_samples = stable_inverse(linear, max_zero_radius)
+        self.pi_inverse = pi.inverse()
+
+    def reset(self) -> None:
+        self.linear_inverse.reset()
+        self.pi_inverse.reset()
+
+    def step(self, u: float) -> float:
+        return self.pi_inverse.step(self.linear_inverse.step(u))
+
+    def process(self, u: ArrayLike) -> np.ndarray:
+        return self.pi_inverse.process(self.linear_inverse.process(u))
+
+    def inverse(self) -> RateDependentPI:
+        return RateDependentPI.from_params(self.model.to_params())
+
+    def to_params(self) -> dict[str, Any]:
+        params = self.model.to_params()
+        params["type"] = self.type_name
+        return params
+
+    @classmethod
+    def from_params(cls, params: Mapping[str, Any]) -> RateDependentPIInverse:
+        _check_type(params, cls.type_name)
+        model = RateDependentPI.from_params({**params, "type": RateDependentPI.type_name})
+        return cls(model.pi, model.linear, model.max_zero_radius)
+
+
+def identify_rate_dependent_pi(
+    x: ArrayLike,
+    y: ArrayLike,
+    pi: PrandtlIshlinskii,
+    sample_period: float,
+    na: int = 2,
+    nb: int = 2,
+    nk: int = 1,
+    max_zero_radius: float = 0.9,
+) -> tuple[RateDependentPI, float]:
+    """Identify G of y = G[P[x]] by ARX from v = P[x] (P run from its initial state) to y.
+
+    ``x`` drive (V), ``y`` displacement (m), ``sample_period`` Ts (s); the static ``pi`` is
+    identified beforehand at low rate (:func:`identify_pi`).  Returns ``(model, fit %)``
+    with the fit of the whole rate-dependent model on the simulated output.
+    """
+    xs, ys = _check_xy(x, y)
+    p = PrandtlIshlinskii.from_params(pi.to_params())
+    v = p.process(xs)
+    g, _ = identify_arx(v, ys, na, nb, nk, sample_period)
+    model = RateDependentPI(PrandtlIshlinskii.from_params(pi.to_params()), g, max_zero_radius)
+    y_hat = model.process(xs)
+    model.reset()
+    return model, fit_percent(ys, y_hat)

@@ -1,0 +1,170 @@
+"""Run the node graph as a launch file would: every node its own process (or all of
+them in one process with ``single_process``), over real DDS on loopback, recorded to a
+bag.  No rclpy import here: nodes are child processes.
+
+Order: recorder, plant, driver, stages, and the reference generator last; the generator
+starts publishing once its subscribers match and exits when every sample has come back
+as displacement; then the recorder is stopped (it drains and finalizes the bag) and the
+other nodes after it (SIGINT, then SIGTERM, then SIGKILL).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from piezo_openloop.chain import NODES
+from piezo_openloop.config import subtree
+from piezo_openloop.core.reference import sample_count
+from piezo_openloop.procs import start_process, stop_process
+from piezo_openloop.rosenv import LOCALHOST_ENV, DomainLease, reserve_domain_id
+from piezo_openloop.runconfig import RunParams, run_params_yaml
+
+# Start order: the generator last, the recorder first.
+START_ORDER = (
+    "recorder",
+    "plant_simulator",
+    "actuator_driver",
+    "hysteresis_inverse",
+    "creep_compensator",
+    "input_shaper",
+    "reference_generator",
+)
+
+
+class GraphError(RuntimeError):
+    """The graph did not complete the run; the message says which node and where its log is."""
+
+
+@dataclass
+class GraphResult:
+    bag: Path
+    log_dir: Path
+    statuses: dict[str, int] = field(default_factory=dict)
+    wall_s: float = 0.0
+
+
+def ros_child_env(lease: DomainLease | None) -> dict[str, str]:
+    """The environment for node processes: loopback discovery, a private domain id."""
+    env = dict(os.environ)
+    env.update(LOCALHOST_ENV)
+    if lease is not None:
+        env["ROS_DOMAIN_ID"] = str(lease.domain_id)
+    env.setdefault("PYTHONUNBUFFERED", "1")
+    return env
+
+
+def node_command(name: str, params_file: Path) -> list[str]:
+    """The same interpreter, the same package: python -m piezo_openloop.nodes NAME."""
+    return [
+        sys.executable,
+        "-m",
+        "piezo_openloop.nodes",
+        name,
+        "--ros-args",
+        "--params-file",
+        str(params_file),
+    ]
+
+
+def run_graph(
+    run: RunParams,
+    bag: str | Path,
+    scenario_name: str = "",
+    storage: str = "mcap",
+    single_process: bool = False,
+    log_dir: str | Path | None = None,
+    timeout_s: float | None = None,
+) -> GraphResult:
+    """Run the resolved configuration through the node graph into ``bag``."""
+    bag = Path(bag)
+    if bag.exists():
+        raise GraphError(f"{bag}: the bag folder exists already; choose a new --bag")
+    log_dir = Path(log_dir) if log_dir else bag.parent / f"{bag.name}_logs"
+    log_dir.mkdir(parents=True, exist_ok=True)
+    run = {node: dict(params) for node, params in run.items()}
+    rec = run["recorder"]
+    rec["bag_path"] = str(bag)
+    rec["storage"] = storage
+    rec["scenario_name"] = scenario_name
+    rec["plant_preset"] = run["plant_simulator"]["preset"]
+    gen = run["reference_generator"]
+    gen["wait_for_subscribers"] = max(gen["wait_for_subscribers"], 2)  # shaper + recorder
+    rec["config_snapshot"] = ""
+    rec["config_snapshot"] = run_params_yaml(run)
+    params_file = log_dir / "run_params.yaml"
+    params_file.write_text(run_params_yaml(run), encoding="utf-8")
+
+    n = sample_count(subtree(gen, "scenario"), gen["sample_rate_hz"])
+    duration = n / gen["sample_rate_hz"]
+    if timeout_s is None:
+        timeout_s = 60.0 + (duration if gen["pacing"] == "realtime" else 0.0) + n / 200.0
+
+    lease = reserve_domain_id() if "ROS_DOMAIN_ID" not in os.environ else None
+    env = ros_child_env(lease)
+    procs = {}
+    result = GraphResult(bag=bag, log_dir=log_dir)
+    t_start = time.monotonic()
+    try:
+        if single_process:
+            procs["graph"] = start_process(
+                [
+                    sys.executable,
+                    "-m",
+                    "piezo_openloop.nodes",
+                    "all",
+                    "--ros-args",
+                    "--params-file",
+                    str(params_file),
+                ],
+                env,
+                log_dir / "graph.log",
+            )
+            generator = procs["graph"]
+        else:
+            for name in START_ORDER:
+                procs[name] = start_process(
+                    node_command(name, params_file), env, log_dir / f"{name}.log"
+                )
+                time.sleep(0.05)
+            generator = procs["reference_generator"]
+        try:
+            status = generator.wait(timeout=timeout_s)
+        except Exception:
+            status = None
+        for name, proc in procs.items():
+            if proc is not generator and proc.poll() is not None and proc.returncode != 0:
+                raise GraphError(_failure(name, proc.returncode, log_dir))
+        if status is None:
+            raise GraphError(f"the run did not finish within {timeout_s:.0f} s; logs in {log_dir}")
+        if status != 0:
+            name = "graph" if single_process else "reference_generator"
+            raise GraphError(_failure(name, status, log_dir))
+    finally:
+        order = ["recorder"] + [k for k in procs if k != "recorder"]
+        for name in order:
+            if name in procs:
+                result.statuses[name] = stop_process(procs[name])
+        if lease is not None:
+            lease.release()
+        result.wall_s = time.monotonic() - t_start
+    bad = {k: v for k, v in result.statuses.items() if v not in (0, -2)}
+    if bad:
+        name, code = next(iter(bad.items()))
+        raise GraphError(_failure(name, code, log_dir))
+    return result
+
+
+def _failure(name: str, status: int, log_dir: Path) -> str:
+    log = log_dir / f"{name}.log"
+    tail = ""
+    if log.is_file():
+        lines = [ln for ln in log.read_text(errors="replace").splitlines() if ln.strip()]
+        tail = f": {lines[-1]}" if lines else ""
+    return f"node {name} exited with status {status}{tail} (log: {log})"
+
+
+__all__ = ["NODES", "GraphError", "GraphResult", "run_graph"]

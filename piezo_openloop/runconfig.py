@@ -1,0 +1,73 @@
+"""One run's configuration, resolved once for the node graph and the offline chain.
+
+:func:`resolve_run` reads the run configuration file (a ROS 2 params file), the scenario
+file and per-node overrides, and validates every node's parameters against the schema.
+The node graph gets the result as one params file (:func:`write_run_params`, also the
+configuration snapshot stored in the bag); the offline simulator uses it directly, so
+both run the same configuration.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from piezo_openloop.chain import NODES
+from piezo_openloop.config import validate
+from piezo_openloop.params import _plain, load_params, unflatten
+from piezo_openloop.resources import resolve_config
+
+NAMESPACE = "/piezo"
+
+RunParams = dict[str, dict[str, Any]]  # node name -> flat validated parameters
+
+
+def _merge(a: Mapping[str, Any], b: Mapping[str, Any]) -> dict[str, Any]:
+    out = dict(a)
+    for k, v in b.items():
+        out[k] = (
+            _merge(out[k], v) if isinstance(v, Mapping) and isinstance(out.get(k), Mapping) else v
+        )
+    return out
+
+
+def resolve_run(
+    config: str | Path = "default",
+    scenario: str | Path | None = "default",
+    overrides: Mapping[str, Mapping[str, Any]] | None = None,
+) -> RunParams:
+    """Validated parameters of every node: config, then scenario, then ``overrides``.
+
+    ``config`` and ``scenario`` are paths or names in config/ and config/scenarios/.
+    ``overrides`` maps a node name (or ``"*"`` for all nodes) to nested parameters.
+    """
+    config_path = resolve_config(config)
+    scenario_path = resolve_config(scenario, "scenarios") if scenario is not None else None
+    overrides = overrides or {}
+    out: RunParams = {}
+    for node in NODES:
+        raw = load_params(config_path, node)
+        if scenario_path is not None:
+            raw = _merge(raw, load_params(scenario_path, node))
+        raw = _merge(raw, overrides.get("*", {}))
+        raw = _merge(raw, overrides.get(node, {}))
+        out[node] = validate(node, raw)
+    return out
+
+
+def run_params_yaml(run: RunParams) -> str:
+    """The resolved run as one ROS 2 params file: a ``/piezo/<node>`` section per node."""
+    doc = {
+        f"{NAMESPACE}/{node}": {"ros__parameters": _plain(unflatten(params))}
+        for node, params in run.items()
+    }
+    return yaml.safe_dump(doc, sort_keys=False)
+
+
+def write_run_params(run: RunParams, path: str | Path) -> Path:
+    path = Path(path)
+    path.write_text(run_params_yaml(run), encoding="utf-8")
+    return path

@@ -1,0 +1,60 @@
+"""The node graph's chain offline (no ROS): the same blocks, the same samples.
+
+reference -> input shaper -> creep compensator -> hysteresis inverse -> driver -> plant,
+built by :mod:`piezo_openloop.chain` from the resolved run parameters, so a topic-level
+run and this offline run of the same configuration agree sample for sample.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from piezo_openloop.chain import BUILDERS, build_driver, build_plant
+from piezo_openloop.config import subtree
+from piezo_openloop.core.reference import (
+    reference_signal,
+    sample_count,
+    sample_times,
+    stamp_offsets_ns,
+)
+from piezo_openloop.io import RunData
+from piezo_openloop.runconfig import RunParams
+
+
+def simulate_run(run: RunParams, t0_ns: int = 0, channel: int = 0) -> RunData:
+    """Simulate one channel of a resolved run; stamps t0_ns + k / fs (exact ns grid)."""
+    gen = run["reference_generator"]
+    fs = gen["sample_rate_hz"]
+    scenario = subtree(gen, "scenario")
+    n = sample_count(scenario, fs)
+    # The generator publishes Python floats computed by the same function.
+    reference = reference_signal(scenario, sample_times(n, fs))
+    signals = {"reference": reference}
+    x = reference
+    for stage, name in zip(
+        ("input_shaper", "creep_compensator", "hysteresis_inverse"),
+        ("shaped_reference", "creep_compensated_reference", "voltage_command"),
+        strict=True,
+    ):
+        x = BUILDERS[stage](run[stage]).process(x)
+        signals[name] = x
+    driver = build_driver(run["actuator_driver"])
+    drive = driver.process(x)
+    plant = build_plant(run["plant_simulator"], channel)
+    displacement = np.empty(n)
+    temperature = np.empty(n)
+    step = plant.step
+    for k in range(n):
+        displacement[k] = step(float(drive[k]))
+        temperature[k] = plant.temperature
+    offsets_ns = stamp_offsets_ns(n, fs)
+    return RunData(
+        time=offsets_ns * 1e-9,
+        drive_voltage=drive,
+        displacement=displacement,
+        temperature=temperature,
+        channel=gen["channels"][channel],
+        sample_rate_hz=fs,
+        t0_ns=t0_ns,
+        **signals,
+    )

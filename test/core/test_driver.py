@@ -1,0 +1,202 @@
+"""SafeDriver: limits, slew, rejection, frequency guard, watchdog, under garbage input."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from piezo_openloop.core.driver import DriverLimits, SafeDriver
+from piezo_openloop.params import dump_params, load_params
+
+TS = 1e-4  # 10 kHz
+
+
+def limits(**kw):
+    base = {"v_min": -20.0, "v_max": 150.0, "slew_rate_v_per_s": 2e5, "watchdog_timeout_s": 0.01}
+    base.update(kw)
+    return DriverLimits(**base)
+
+
+def assert_safe_trace(v, lim, prev0):
+    tol = 1e-9 * lim.slew_rate_v_per_s * TS
+    assert np.all(np.isfinite(v))
+    assert np.all(v >= lim.v_min) and np.all(v <= lim.v_max)
+    dv = np.abs(np.diff(np.concatenate([[prev0], v])))
+    assert np.all(dv <= lim.slew_rate_v_per_s * TS + tol)
+
+
+def test_range_and_slew_limits_are_counted():
+    d = SafeDriver(limits(), TS)
+    out = d.process([1000.0] * 100)  # +20 V per sample at most
+    assert out[0] == pytest.approx(20.0)
+    assert out[-1] == 150.0
+    assert d.range_count == 100 and d.slew_count == 7
+    assert d.state == "running"
+    assert d.step(-1e30) == pytest.approx(130.0)
+
+
+def test_small_commands_pass_through_exactly():
+    d = SafeDriver(limits(), TS)
+    x = 5.0 * np.sin(2 * np.pi * 50 * TS * np.arange(1000))
+    np.testing.assert_array_equal(d.process(x), x)
+    assert d.counters() == dict.fromkeys(d.counters(), 0)
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf, None, "12", object()])
+def test_nonfinite_commands_hold_last_value(bad):
+    d = SafeDriver(limits(), TS)
+    d.step(10.0)
+    assert d.step(bad) == 10.0
+    assert d.rejected_count == 1
+    assert d.step(11.0) == 11.0
+
+
+def test_watchdog_ramps_to_safe_voltage_at_slew_limit():
+    lim = limits(safe_voltage=5.0, slew_rate_v_per_s=1e4)  # 1 V per sample
+    d = SafeDriver(lim, TS)
+    d.process(np.linspace(5.0, 100.0, 200))
+    assert d.state == "running"
+    t_last = d.t
+    assert not d.check_watchdog(t_last + 0.005)
+    out = [d.idle() for _ in range(99)]  # silence: hold until the timeout
+    assert np.all(np.array(out) == 100.0) and d.state == "running"
+    out = np.array([d.idle() for _ in range(200)])
+    assert d.watchdog_count == 1
+    assert_safe_trace(out, lim, 100.0)
+    k_safe = np.argmax(out == 5.0)
+    assert np.all(np.diff(out[:k_safe]) == pytest.approx(-1.0))
+    assert out[-1] == 5.0 and d.state == "safe"
+    assert d.check_watchdog(d.t + 1.0)
+    # a new command resumes, slew-limited
+    assert d.step(50.0) == pytest.approx(6.0) and d.state == "running"
+
+
+def test_garbage_stream_trips_watchdog():
+    lim = limits(safe_voltage=0.0)
+    d = SafeDriver(lim, TS)
+    d.process(np.full(50, 80.0))
+    out = d.process(np.full(2000, np.nan))
+    assert d.rejected_count == 2000 and d.watchdog_count == 1
+    assert out[0] == 80.0 and out[-1] == 0.0 and d.state == "watchdog"
+    assert d.idle() == 0.0 and d.state == "safe"
+
+
+def sine(f, amp, n, offset=60.0):
+    return offset + amp * np.sin(2 * np.pi * f * TS * np.arange(n))
+
+
+def test_frequency_guard_trips_on_fast_large_oscillation():
+    lim = limits(max_frequency_hz=150.0, max_amplitude_v=20.0, slew_rate_v_per_s=1e6)
+    d = SafeDriver(lim, TS)
+    d.process(np.full(10, 60.0))
+    out = d.process(sine(300.0, 40.0, 2000))  # 300 Hz, 40 V amplitude: too fast and large
+    assert d.guard_trips >= 1 and d.guard_count > 1500
+    assert d.state == "frequency_guard"
+    # held near the centre of the oscillation after the trip
+    assert np.max(np.abs(out[500:] - 60.0)) < 1.0
+    # after the hold time with a slow command, it follows again
+    out2 = d.process(np.full(int(2 * lim.guard_hold_s / TS), 70.0))
+    assert out2[-1] == 70.0 and d.state == "running"
+
+
+@pytest.mark.parametrize("f, amp", [(100.0, 40.0), (600.0, 15.0)])
+def test_frequency_guard_lets_slow_or_small_oscillations_through(f, amp):
+    lim = limits(max_frequency_hz=150.0, max_amplitude_v=20.0, slew_rate_v_per_s=1e6)
+    d = SafeDriver(lim, TS)
+    x = sine(f, amp, 3000)
+    d.v_out = x[0]
+    np.testing.assert_array_equal(d.process(x), x)
+    assert d.guard_trips == 0
+
+
+def test_property_random_garbage_never_breaks_limits():
+    rng = np.random.default_rng(12345)
+    for trial in range(20):
+        vmin, vmax = float(rng.uniform(-50, 0)), float(rng.uniform(10, 200))
+        guard = trial % 2 == 0
+        lim = DriverLimits(
+            v_min=vmin,
+            v_max=vmax,
+            slew_rate_v_per_s=float(10 ** rng.uniform(3, 6)),
+            max_frequency_hz=150.0 if guard else None,
+            max_amplitude_v=10.0 if guard else None,
+            safe_voltage=float(rng.uniform(vmin, vmax)),
+            watchdog_timeout_s=float(rng.uniform(1e-3, 2e-2)),
+        )
+        d = SafeDriver(lim, TS)
+        out = []
+        for _ in range(30):  # segments of random kind
+            n = int(rng.integers(1, 300))
+            kind = rng.integers(0, 6)
+            if kind == 0:
+                seg = rng.choice([np.nan, np.inf, -np.inf], size=n)
+            elif kind == 1:
+                seg = rng.choice([1e30, -1e30, 1e300], size=n)
+            elif kind == 2:
+                seg = rng.uniform(-500, 500, size=n)
+            elif kind == 3:
+                seg = sine(float(rng.uniform(1, 2000)), float(rng.uniform(0, 100)), n)
+            elif kind == 4:
+                seg = None  # silence
+            else:
+                seg = np.where(rng.random(n) < 0.3, np.nan, rng.normal(50, 30, n))
+            if seg is None:
+                out.extend(d.idle() for _ in range(n))
+            else:
+                out.extend(d.process(seg))
+            assert d.state in ("safe", "running", "frequency_guard", "watchdog")
+        assert_safe_trace(np.array(out), lim, lim.safe_voltage)
+        # finally: long silence reaches the safe voltage
+        n_need = int((lim.v_max - lim.v_min) / (lim.slew_rate_v_per_s * TS)) + 2
+        n_need += int(lim.watchdog_timeout_s / TS) + 2
+        tail = np.array([d.idle() for _ in range(n_need)])
+        assert_safe_trace(tail, lim, out[-1])
+        assert tail[-1] == lim.safe_voltage and d.state == "safe"
+
+
+def test_process_equals_step_with_times():
+    lim = limits(max_frequency_hz=150.0, max_amplitude_v=20.0, slew_rate_v_per_s=3e5)
+    rng = np.random.default_rng(3)
+    x = np.concatenate([sine(400.0, 60.0, 500), rng.uniform(-100, 300, 500)])
+    x[::37] = np.nan
+    t = 100.0 + TS * np.arange(x.size)
+    a, b = SafeDriver(lim, TS), SafeDriver.from_params(SafeDriver(lim, TS).to_params())
+    stepped = np.array([a.step(xi, ti) for xi, ti in zip(x, t, strict=True)])
+    batch = np.concatenate([b.process(x[:300], t[:300]), b.process(x[300:], t[300:])])
+    np.testing.assert_array_equal(stepped, batch)
+    assert a.counters() == b.counters()
+    a.reset()
+    assert a.v_out == lim.safe_voltage and a.state == "safe" and a.rejected_count == 0
+
+
+def test_limits_params_round_trip_yaml(tmp_path):
+    lim = limits(max_frequency_hz=150.0, max_amplitude_v=20.0)
+    dump_params({"driver": lim.to_params()}, tmp_path / "d.yaml")
+    back = DriverLimits.from_params(load_params(tmp_path / "d.yaml")["driver"])
+    assert back == lim
+    off = DriverLimits.from_params(limits().to_params())
+    assert off.max_frequency_hz is None and not off.guard_enabled
+
+
+@pytest.mark.parametrize(
+    "kw, name",
+    [
+        ({"v_min": 10.0, "v_max": 0.0}, "v_max"),
+        ({"slew_rate_v_per_s": 0.0}, "slew_rate_v_per_s"),
+        ({"safe_voltage": 500.0}, "safe_voltage"),
+        ({"max_frequency_hz": 100.0}, "max_amplitude_v"),
+        ({"watchdog_timeout_s": math.nan}, "watchdog_timeout_s"),
+    ],
+)
+def test_bad_limits(kw, name):
+    with pytest.raises(ValueError, match=name):
+        limits(**kw)
+
+
+def test_bad_driver_arguments():
+    with pytest.raises(ValueError, match="sample_period"):
+        SafeDriver(limits(), 0.0)
+    with pytest.raises(ValueError, match="unknown"):
+        DriverLimits.from_params({**limits().to_params(), "vmax": 1.0})
