@@ -65,7 +65,7 @@ def build_creep_compensator(p: Mapping[str, Any]) -> StreamingBlock:
 
     tree = model_subtree(p, "creep")
     try:
-        return creep_compensator_from_params(tree, sample_period=1.0 / p["sample_rate_hz"])
+        return creep_compensator_from_params(tree)
     except (KeyError, ValueError, TypeError) as exc:
         raise _model_error("creep_compensator", "creep", exc) from None
 
@@ -100,16 +100,25 @@ def build_driver(p: Mapping[str, Any]):
 
 
 def build_plant(p: Mapping[str, Any], channel: int = 0):
-    """V -> m: the simulated actuator of preset ``preset`` (name or path), seeded per channel."""
-    from piezo_openloop.plant import load_plant
+    """V -> m: the simulated actuator of preset ``preset`` (name or path), seeded per
+    channel; ``plant.*`` parameters given to the node override the preset's."""
+    from piezo_openloop.params import _deep_merge
+    from piezo_openloop.plant import Plant
+    from piezo_openloop.plant.presets import preset_path
 
-    tree = subtree(p, "plant")
-    return load_plant(
-        p["preset"],
-        seed=p["seed"] + channel,
-        sample_rate_hz=p["sample_rate_hz"],
-        overrides=tree or None,
-    )
+    try:
+        params = load_params(preset_path(p["preset"]))
+    except ValueError as exc:
+        raise ParamsError(f"parameter 'preset': {exc}") from None
+    overrides = subtree(p, "plant")
+    if overrides:
+        params = _deep_merge(params, {"plant": overrides})
+    try:
+        return Plant.from_params(
+            params, seed=p["seed"] + channel, sample_rate_hz=p["sample_rate_hz"]
+        )
+    except (KeyError, ValueError, TypeError) as exc:
+        raise ParamsError(f"plant_simulator: bad plant parameters: {exc}") from None
 
 
 BUILDERS = {

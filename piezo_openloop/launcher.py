@@ -131,13 +131,16 @@ def run_graph(
                 )
                 time.sleep(0.05)
             generator = procs["reference_generator"]
-        try:
-            status = generator.wait(timeout=timeout_s)
-        except Exception:
-            status = None
-        for name, proc in procs.items():
-            if proc is not generator and proc.poll() is not None and proc.returncode != 0:
-                raise GraphError(_failure(name, proc.returncode, log_dir))
+        status = None
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            status = generator.poll()
+            if status is not None:
+                break
+            for name, proc in procs.items():
+                if proc is not generator and proc.poll() is not None:
+                    raise GraphError(_failure(name, proc.returncode, log_dir))
+            time.sleep(0.1)
         if status is None:
             raise GraphError(f"the run did not finish within {timeout_s:.0f} s; logs in {log_dir}")
         if status != 0:

@@ -7,8 +7,6 @@ run and this offline run of the same configuration agree sample for sample.
 
 from __future__ import annotations
 
-import numpy as np
-
 from piezo_openloop.chain import BUILDERS, build_driver, build_plant
 from piezo_openloop.config import subtree
 from piezo_openloop.core.reference import (
@@ -41,12 +39,8 @@ def simulate_run(run: RunParams, t0_ns: int = 0, channel: int = 0) -> RunData:
     driver = build_driver(run["actuator_driver"])
     drive = driver.process(x)
     plant = build_plant(run["plant_simulator"], channel)
-    displacement = np.empty(n)
-    temperature = np.empty(n)
-    step = plant.step
-    for k in range(n):
-        displacement[k] = step(float(drive[k]))
-        temperature[k] = plant.temperature
+    sim = plant.simulate(drive)
+    displacement, temperature = sim["measured"], sim["temperature"]
     offsets_ns = stamp_offsets_ns(n, fs)
     return RunData(
         time=offsets_ns * 1e-9,

@@ -6,6 +6,8 @@ import argparse
 from datetime import datetime
 from pathlib import Path
 
+import yaml
+
 
 class CommandError(Exception):
     """A subcommand cannot do what was asked; the message says why."""
@@ -19,6 +21,16 @@ def _overrides(args: argparse.Namespace) -> dict:
     out: dict = {}
     if getattr(args, "pacing", None):
         out.setdefault("reference_generator", {})["pacing"] = args.pacing
+    for item in getattr(args, "set", None) or []:
+        node, sep, rest = item.partition(":")
+        name, eq, value = rest.partition("=")
+        if not (sep and eq and node and name):
+            raise CommandError(f"--set {item!r}: expected NODE:NAME=VALUE (NODE may be *)")
+        target = out.setdefault(node, {})
+        *parents, leaf = name.split(".")
+        for part in parents:
+            target = target.setdefault(part, {})
+        target[leaf] = yaml.safe_load(value)
     if getattr(args, "bypass", None):
         for stage in args.bypass.split(","):
             stage = stage.strip()
@@ -44,6 +56,13 @@ def _run_options(p: argparse.ArgumentParser) -> None:
         metavar="STAGES",
         help="comma-separated stages to bypass (input_shaper,creep_compensator,"
         "hysteresis_inverse); all three = the open-loop baseline",
+    )
+    p.add_argument(
+        "--set",
+        action="append",
+        metavar="NODE:NAME=VALUE",
+        help="override one parameter, e.g. plant_simulator:seed=3 or "
+        "'*:sample_rate_hz=250' (repeatable; VALUE is YAML)",
     )
 
 

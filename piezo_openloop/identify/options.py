@@ -1,0 +1,108 @@
+"""Options of the identification workflow (``piezo-openloop identify``)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, fields
+from typing import Any
+
+THRESHOLD_METHODS = ("partition", "uniform")
+CREEP_FORMS = ("linear", "log")
+SHAPER_TYPES = ("zv", "zvd", "zvdd", "ei")
+
+
+@dataclass(frozen=True)
+class IdentifyOptions:
+    """What to fit and how.
+
+    n_operators: PI operator count; None selects it like the bimorph paper (Fig. 6): the
+        smallest n in 1..max_operators whose mean absolute error is within
+        ``operator_rel_tol`` of the best error at any larger n.
+    max_operators: upper end of that search (the bimorph paper stops improving at 7).
+    threshold_method: "partition" (bimorph paper, slope partition of the initial
+        loading curve) or "uniform" (equal steps up to the largest voltage excursion).
+    asymmetric: fit Kuhnen's modified PI (dead-zone output map) instead of a plain PI.
+    n_dead_zones: dead zones per side of the modified PI.
+    creep_form: "linear" (cantilever paper: Kelvin-Voigt elements, compensated without
+        inversion) or "log" (bimorph paper: d0 (1 + lam log10(t/t0)), streamed as a
+        Kelvin-Voigt bank).
+    creep_elements: first-order elements of the linear creep model.
+    creep_skip_s: seconds after the step left out of the creep fit (the fast transient;
+        t0 = 0.05 s of the bimorph paper).
+    min_hold_s: shortest step hold accepted for creep (s).
+    dynamics_window_s: seconds after the step used for the second-order fit.
+    shaper: input shaper design for the identified mode: zv, zvd, zvdd or ei.
+    refine_passes: with both hysteresis and creep fitted, how many times to refit the
+        hysteresis on the creep-compensated slow runs and then the creep again (0: the
+        plain one-pass order of MODELS.md s.1).  The slow runs still contain creep,
+        which a one-pass PI absorbs; one pass removes most of it.
+    """
+
+    n_operators: int | None = None
+    max_operators: int = 12
+    operator_rel_tol: float = 0.05
+    threshold_method: str = "partition"
+    asymmetric: bool = False
+    n_dead_zones: int = 3
+    creep_form: str = "linear"
+    creep_elements: int = 3
+    creep_skip_s: float = 0.05
+    min_hold_s: float = 60.0
+    dynamics_window_s: float = 0.5
+    shaper: str = "zvd"
+    refine_passes: int = 1
+
+    def __post_init__(self) -> None:
+        n = self.n_operators
+        if n is not None and (isinstance(n, bool) or int(n) != n or n < 1):
+            raise ValueError(f"n_operators: must be an integer >= 1 or None, got {n!r}")
+        if int(self.max_operators) != self.max_operators or self.max_operators < 1:
+            raise ValueError(f"max_operators: must be an integer >= 1, got {self.max_operators!r}")
+        if not self.operator_rel_tol >= 0:
+            raise ValueError(f"operator_rel_tol: must be >= 0, got {self.operator_rel_tol!r}")
+        if self.threshold_method not in THRESHOLD_METHODS:
+            raise ValueError(
+                f"threshold_method: must be one of {THRESHOLD_METHODS}, "
+                f"got {self.threshold_method!r}"
+            )
+        if not isinstance(self.asymmetric, bool):
+            raise ValueError(f"asymmetric: must be true or false, got {self.asymmetric!r}")
+        if int(self.n_dead_zones) != self.n_dead_zones or self.n_dead_zones < 0:
+            raise ValueError(f"n_dead_zones: must be an integer >= 0, got {self.n_dead_zones!r}")
+        if self.creep_form not in CREEP_FORMS:
+            raise ValueError(f"creep_form: must be one of {CREEP_FORMS}, got {self.creep_form!r}")
+        if int(self.creep_elements) != self.creep_elements or self.creep_elements < 1:
+            raise ValueError(
+                f"creep_elements: must be an integer >= 1, got {self.creep_elements!r}"
+            )
+        if not self.creep_skip_s >= 0:
+            raise ValueError(f"creep_skip_s: must be >= 0 (s), got {self.creep_skip_s!r}")
+        if not self.min_hold_s > 0:
+            raise ValueError(f"min_hold_s: must be > 0 (s), got {self.min_hold_s!r}")
+        if not self.dynamics_window_s > 0:
+            raise ValueError(f"dynamics_window_s: must be > 0 (s), got {self.dynamics_window_s!r}")
+        if self.shaper not in SHAPER_TYPES:
+            raise ValueError(f"shaper: must be one of {SHAPER_TYPES}, got {self.shaper!r}")
+
+        if int(self.refine_passes) != self.refine_passes or self.refine_passes < 0:
+            raise ValueError(f"refine_passes: must be an integer >= 0, got {self.refine_passes!r}")
+
+    @classmethod
+    def from_any(cls, options: IdentifyOptions | Mapping[str, Any] | None) -> IdentifyOptions:
+        """Options from None (defaults), an IdentifyOptions or a mapping of field names."""
+        if options is None:
+            return cls()
+        if isinstance(options, IdentifyOptions):
+            return options
+        if not isinstance(options, Mapping):
+            raise ValueError(
+                f"options: expected a mapping or IdentifyOptions, got {type(options).__name__}"
+            )
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(options) - known)
+        if unknown:
+            raise ValueError(f"options: unknown option(s) {unknown}; known: {sorted(known)}")
+        return cls(**dict(options))
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)

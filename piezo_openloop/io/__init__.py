@@ -1,0 +1,48 @@
+"""Run data IO: rosbag2 bags (through rosbags) and lab CSV files.  No rclpy here.
+
+- :func:`load_run` reads a run from a bag directory or a lab CSV into a :class:`RunData`.
+- :class:`BagRecorder` writes raw CDR bytes (the ``recorder`` node) plus one RunInfo.
+- :func:`write_run_bag` / :func:`write_lab_csv` write an offline run.
+- Feedforward CSVs: :func:`read_reference_csv`, :func:`write_drive_csv`.
+"""
+
+from .bag import (
+    BagRecorder,
+    read_bag_run,
+    read_topic_series,
+    run_topics,
+    topic_name,
+    write_run_bag,
+)
+from .errors import RunDataError
+from .lab_csv import (
+    read_drive_csv,
+    read_lab_csv,
+    read_reference_csv,
+    write_drive_csv,
+    write_lab_csv,
+    write_reference_csv,
+)
+from .run_data import SIGNALS, RunData, load_run
+from .runinfo import RUN_INFO_MSGTYPE, RunInfo
+
+__all__ = [
+    "RUN_INFO_MSGTYPE",
+    "SIGNALS",
+    "BagRecorder",
+    "RunData",
+    "RunDataError",
+    "RunInfo",
+    "load_run",
+    "read_bag_run",
+    "read_drive_csv",
+    "read_lab_csv",
+    "read_reference_csv",
+    "read_topic_series",
+    "run_topics",
+    "topic_name",
+    "write_drive_csv",
+    "write_lab_csv",
+    "write_reference_csv",
+    "write_run_bag",
+]

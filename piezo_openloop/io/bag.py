@@ -1,0 +1,558 @@
+"""rosbag2 bags (mcap or sqlite3) through the ``rosbags`` library; no rclpy.
+
+- :class:`BagRecorder` writes raw CDR bytes received by the ``recorder`` node straight
+  into a bag (no decode), plus one RunInfo message.
+- :func:`write_run_bag` writes an offline :class:`RunData` as JointState / Temperature
+  messages serialised with rosbags, header stamps and bag timestamps exact.
+- :func:`read_bag_run` (used by ``load_run``) and :func:`read_topic_series` read back.
+
+Topic layout (INTERFACES.md): ``<namespace>/<signal>`` for the signals in
+:data:`~piezo_openloop.io.run_data.SIGNALS`, plus ``<namespace>/run_info``; the default
+namespace is ``/piezo``.  Every connection carries its message definition and RIHS01
+hash, so Foxglove and ``ros2 bag info`` can read the mcap files.  Bags are rosbag2
+format version 9 (Kilted); rosbags writes only versions 8 and 9.
+"""
+
+from __future__ import annotations
+
+import shutil
+import threading
+import time as _time
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from types import TracebackType
+from typing import Any
+
+import numpy as np
+from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+from .. import __version__
+from .cdr import (
+    decode_joint_states,
+    decode_temperatures,
+    encode_joint_states,
+    encode_temperatures,
+    joint_state_cdr,
+    temperature_cdr,
+)
+from .errors import RunDataError
+from .run_data import DEFAULT_CHANNEL, NS_PER_S, SIGNALS, RunData, ns_to_seconds
+from .runinfo import (
+    JOINT_STATE_MSGTYPE,
+    RUN_INFO_MSGTYPE,
+    TEMPERATURE_MSGTYPE,
+    RunInfo,
+    deserialize_run_info,
+    serialize_run_info,
+    typestore,
+)
+
+DEFAULT_NAMESPACE = "/piezo"
+RUN_INFO_TOPIC = "run_info"
+BAG_VERSION = 9
+STORAGES: dict[str, StoragePlugin] = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}
+
+# Message type and field carrying each signal (INTERFACES.md "Topics").
+SIGNAL_FIELDS: dict[str, tuple[str, str]] = {
+    "reference": (JOINT_STATE_MSGTYPE, "position"),
+    "shaped_reference": (JOINT_STATE_MSGTYPE, "position"),
+    "creep_compensated_reference": (JOINT_STATE_MSGTYPE, "position"),
+    "voltage_command": (JOINT_STATE_MSGTYPE, "effort"),
+    "drive_voltage": (JOINT_STATE_MSGTYPE, "effort"),
+    "displacement": (JOINT_STATE_MSGTYPE, "position"),
+    "temperature": (TEMPERATURE_MSGTYPE, "temperature"),
+}
+
+
+def topic_name(signal: str, namespace: str = DEFAULT_NAMESPACE) -> str:
+    """Fully qualified topic of ``signal`` ("reference", ..., "run_info") in ``namespace``."""
+    return f"{namespace.rstrip('/')}/{signal}"
+
+
+def run_topics(namespace: str = DEFAULT_NAMESPACE) -> dict[str, str]:
+    """Topic -> message type for every signal of a run plus run_info."""
+    topics = {topic_name(s, namespace): SIGNAL_FIELDS[s][0] for s in SIGNALS}
+    topics[topic_name(RUN_INFO_TOPIC, namespace)] = RUN_INFO_MSGTYPE
+    return topics
+
+
+def normalize_msgtype(msgtype: str) -> str:
+    """``sensor_msgs/JointState`` -> ``sensor_msgs/msg/JointState`` (ROS 2 form)."""
+    parts = msgtype.split("/")
+    if len(parts) == 2:
+        return f"{parts[0]}/msg/{parts[1]}"
+    return msgtype
+
+
+def _storage_plugin(storage: str) -> StoragePlugin:
+    try:
+        return STORAGES[storage]
+    except (KeyError, TypeError):
+        raise ValueError(f"storage: expected one of {sorted(STORAGES)}, got {storage!r}") from None
+
+
+def _refuse_existing(path: Path) -> None:
+    if path.exists():
+        raise RunDataError(f"{path}: bag directory already exists (not overwriting)")
+
+
+# ---------------------------------------------------------------- recorder
+
+
+class BagRecorder:
+    """Write raw CDR messages to a new rosbag2 bag (mcap default, or sqlite3).
+
+    ``topics`` maps fully qualified topic names to message types (default:
+    :func:`run_topics` for ``/piezo``); the RunInfo topic ``run_info_topic`` is always
+    added.  Every connection carries the message definition and its RIHS01 hash.
+
+    Thread safety: ``write_raw`` and ``close`` take one re-entrant lock, so executor
+    threads and a shutdown path may call them concurrently.  A ``close()`` that
+    interrupts a ``write_raw`` in the same thread (a signal handler) is deferred until that
+    write returns.  Messages written after ``close()`` are dropped and counted in
+    ``dropped_after_close``.  With sqlite3, rosbags commits only on close, so a process
+    killed without ``close()`` loses the sqlite3 data; mcap keeps the finished chunks.
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        storage: str = "mcap",
+        topics: Mapping[str, str] | None = None,
+        *,
+        run_info_topic: str = topic_name(RUN_INFO_TOPIC),
+    ) -> None:
+        self.path = Path(path)
+        self.storage = storage
+        self._plugin = _storage_plugin(storage)
+        store = typestore()
+        wanted = dict(run_topics() if topics is None else topics)
+        wanted.setdefault(run_info_topic, RUN_INFO_MSGTYPE)
+        self.topics: dict[str, str] = {}
+        for topic, msgtype in wanted.items():
+            if not isinstance(topic, str) or not topic.startswith("/"):
+                raise ValueError(f"topics: topic name {topic!r} is not fully qualified")
+            full = normalize_msgtype(str(msgtype))
+            if full not in store.types:
+                raise ValueError(f"topics[{topic!r}]: unknown message type {msgtype!r}")
+            self.topics[topic] = full
+        if self.topics[run_info_topic] != RUN_INFO_MSGTYPE:
+            raise ValueError(f"run_info_topic: {run_info_topic!r} is not of type RunInfo")
+        self.run_info_topic = run_info_topic
+        _refuse_existing(self.path)
+        self._writer: Writer | None = None
+        self._connections: dict[str, Any] = {}
+        self._lock = threading.RLock()
+        self._writing = False
+        self._close_pending = False
+        self._closed = False
+        self._counts: dict[str, int] = {}
+        self.dropped_after_close = 0
+
+    # -- life cycle
+    def open(self) -> BagRecorder:
+        """Create the bag directory and register every topic; returns self."""
+        if self._writer is not None or self._closed:
+            raise RunDataError(f"{self.path}: recorder already opened")
+        _refuse_existing(self.path)
+        store = typestore()
+        writer = Writer(self.path, version=BAG_VERSION, storage_plugin=self._plugin)
+        try:
+            writer.open()
+        except Exception as exc:
+            raise RunDataError(f"{self.path}: cannot create bag ({exc})") from None
+        for topic, msgtype in self.topics.items():
+            self._connections[topic] = writer.add_connection(topic, msgtype, typestore=store)
+        self._writer = writer
+        return self
+
+    def close(self) -> None:
+        """Finalise the bag (index, metadata.yaml).  Idempotent; never raises twice."""
+        with self._lock:
+            if self._writing:  # re-entered from a signal handler inside write_raw
+                self._close_pending = True
+                return
+            self._close_now()
+
+    def _close_now(self) -> None:
+        writer, self._writer = self._writer, None
+        self._closed = True
+        self._close_pending = False
+        if writer is None:
+            return
+        self._counts = {c.topic: writer.counts[c.id] for c in writer.connections}
+        try:
+            writer.close()
+        except Exception as exc:
+            try:
+                writer.abort()
+            finally:
+                raise RunDataError(f"{self.path}: failed to finalise bag ({exc})") from None
+
+    def __enter__(self) -> BagRecorder:
+        return self.open()
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        # Keep what was recorded, also on an exception or Ctrl-C.
+        self.close()
+
+    @property
+    def is_open(self) -> bool:
+        return self._writer is not None
+
+    @property
+    def message_counts(self) -> dict[str, int]:
+        """Messages written per topic so far."""
+        with self._lock:
+            writer = self._writer
+            if writer is None:
+                return dict(self._counts)
+            return {c.topic: writer.counts[c.id] for c in writer.connections}
+
+    # -- writing
+    def write_raw(self, topic: str, data: bytes | memoryview, timestamp_ns: int) -> None:
+        """Store one serialised (CDR) message as received, at bag time ``timestamp_ns``.
+
+        No decoding: the hot path of the recorder node.  Raises RunDataError before
+        ``open()`` and for a topic that was not declared.
+        """
+        with self._lock:
+            self._writing = True
+            try:
+                writer = self._writer
+                if writer is None:
+                    if self._closed:
+                        self.dropped_after_close += 1
+                        return
+                    raise RunDataError(f"{self.path}: write before open()")
+                try:
+                    connection = self._connections[topic]
+                except KeyError:
+                    raise RunDataError(f"{self.path}: topic {topic!r} was not declared") from None
+                writer.write(connection, timestamp_ns, data)
+            finally:
+                self._writing = False
+                if self._close_pending:
+                    self._close_now()
+
+    def write_run_info(
+        self,
+        info: RunInfo | Mapping[str, Any] | None = None,
+        /,
+        *,
+        timestamp_ns: int | None = None,
+        **fields: Any,
+    ) -> RunInfo:
+        """Serialise one RunInfo (from ``info`` updated by ``fields``) and write it.
+
+        ``timestamp_ns`` is the bag time (default: the wall clock now).  Returns the RunInfo
+        written.  Field names are those of :class:`~piezo_openloop.io.runinfo.RunInfo`.
+        """
+        values = dict(info.to_dict() if isinstance(info, RunInfo) else (info or {}))
+        values.update(fields)
+        values.setdefault("package_version", __version__)
+        run_info = RunInfo(**values)
+        stamp = _time.time_ns() if timestamp_ns is None else int(timestamp_ns)
+        self.write_raw(self.run_info_topic, serialize_run_info(run_info), stamp)
+        return run_info
+
+
+# ---------------------------------------------------------------- offline writer
+
+
+def run_info_for(run: RunData, run_info: RunInfo | Mapping[str, Any] | None = None) -> RunInfo:
+    """The RunInfo to store with ``run``: ``run_info`` (default ``run.run_info``) with
+    ``start_time_ns = run.t0_ns`` and ``sample_rate_hz = run.sample_rate_hz``, and
+    ``channel_names = [run.channel]`` and ``package_version`` filled in when empty."""
+    if isinstance(run_info, RunInfo):
+        info = RunInfo.from_dict(run_info.to_dict())
+    else:
+        info = RunInfo.from_dict(run.run_info if run_info is None else run_info)
+    info.start_time_ns = run.t0_ns
+    info.sample_rate_hz = float(run.sample_rate_hz or 0.0)
+    if not info.channel_names:
+        info.channel_names = [run.channel]
+    if not info.package_version:
+        info.package_version = __version__
+    return info
+
+
+def write_run_bag(
+    path: str | Path,
+    run: RunData,
+    storage: str = "mcap",
+    run_info: RunInfo | Mapping[str, Any] | None = None,
+    namespace: str = DEFAULT_NAMESPACE,
+) -> RunInfo:
+    """Write an offline run to a new bag, one message per sample and recorded signal.
+
+    Each sample becomes a JointState (``name=[run.channel]``, value in ``position`` or
+    ``effort`` per INTERFACES.md) or a Temperature, serialised with rosbags; header stamp
+    and bag timestamp both equal ``run.stamp_ns[k]``.  NaN samples (missing) are not
+    written.  RunInfo (see :func:`run_info_for`) is written first, at ``run.t0_ns``.
+    Returns the RunInfo written.
+    """
+    _storage_plugin(storage)
+    stamps = run.stamp_ns
+    if stamps.size and (stamps[0] < 0 or stamps[-1] >= 2**31 * NS_PER_S):
+        raise ValueError("run: stamps (t0_ns + time) outside builtin_interfaces/Time range")
+    info = run_info_for(run, run_info)
+    signals = run.signals()
+    topics = {topic_name(s, namespace): SIGNAL_FIELDS[s][0] for s in signals}
+    rec = BagRecorder(path, storage, topics, run_info_topic=topic_name(RUN_INFO_TOPIC, namespace))
+    rec.open()
+    try:
+        rec.write_run_info(info, timestamp_ns=run.t0_ns)
+        for signal, values in signals.items():
+            topic = topic_name(signal, namespace)
+            msgtype, field_name = SIGNAL_FIELDS[signal]
+            keep = ~np.isnan(values)  # NaN: a missing sample, not written
+            kept = stamps[keep]
+            if msgtype == TEMPERATURE_MSGTYPE:
+                rows = encode_temperatures(kept, values[keep], frame_id=run.channel)
+            else:
+                rows = encode_joint_states(kept, [run.channel], field_name, values[keep])
+            write = rec.write_raw
+            for stamp, row in zip(kept.tolist(), rows, strict=True):
+                write(topic, row.tobytes(), stamp)
+    except BaseException:
+        rec.close()
+        shutil.rmtree(rec.path, ignore_errors=True)  # the half-written bag we created
+        raise
+    rec.close()
+    return info
+
+
+# ---------------------------------------------------------------- reading
+
+
+def _open_reader(path: Path) -> Reader:
+    """Open a bag directory, or its single storage file when metadata.yaml is missing
+    (a recorder that was killed before close)."""
+    target = path
+    if path.is_dir() and not (path / "metadata.yaml").exists():
+        files = sorted(path.glob("*.mcap")) + sorted(path.glob("*.db3"))
+        if len(files) != 1:
+            raise RunDataError(f"{path}: not a rosbag2 directory (no metadata.yaml)")
+        target = files[0]
+    try:
+        reader = Reader(target)
+        reader.open()
+    except Exception as exc:
+        raise RunDataError(f"{path}: cannot open bag ({exc})") from None
+    return reader
+
+
+def _find_namespace(path: Path, topics: Iterable[str]) -> str:
+    found: dict[str, set[str]] = {}
+    for topic in topics:
+        head, _, base = topic.rpartition("/")
+        if base in SIGNALS:
+            found.setdefault(head or "/", set()).add(base)
+    if not found:
+        raise RunDataError(
+            f"{path}: no run topics in bag (expected e.g. {topic_name('displacement')})"
+        )
+    if len(found) == 1:
+        return next(iter(found))
+    if DEFAULT_NAMESPACE in found:
+        return DEFAULT_NAMESPACE
+    raise RunDataError(f"{path}: run topics in several namespaces: {', '.join(sorted(found))}")
+
+
+def _topic_connections(
+    path: Path, reader: Reader, topic: str, expected_msgtype: str | None = None
+) -> tuple[list[Any], str]:
+    """The connections of ``topic`` and their one message type (checked)."""
+    connections = [c for c in reader.connections if c.topic == topic]
+    if not connections:
+        raise RunDataError(f"{path}: no topic {topic!r} in bag")
+    msgtypes = {c.msgtype for c in connections}
+    if len(msgtypes) != 1:
+        raise RunDataError(f"{path}: topic {topic!r} has several types {sorted(msgtypes)}")
+    msgtype = msgtypes.pop()
+    if expected_msgtype is not None and msgtype != expected_msgtype:
+        raise RunDataError(
+            f"{path}: topic {topic!r} has type {msgtype}, expected {expected_msgtype}"
+        )
+    return connections, msgtype
+
+
+def _read_raws(reader: Reader, connections: list[Any]) -> dict[str, list[bytes]]:
+    """Raw messages per topic in bag order, in one pass over the bag."""
+    raws: dict[str, list[bytes]] = {c.topic: [] for c in connections}
+    for conn, _, raw in reader.messages(connections=connections):
+        raws[conn.topic].append(raw)
+    return raws
+
+
+def _decode_series(
+    where: str, msgtype: str, raws: list[bytes], field_name: str | None, channel: str | None
+) -> tuple[np.ndarray, np.ndarray, str | None]:
+    """Raw messages -> (stamps int64 ns, values float64, channel), order kept.
+
+    JointState: ``field_name`` of entry ``channel`` (default: first name of the first
+    message).  Temperature: the ``temperature`` field (channel not used).
+    """
+    if msgtype == TEMPERATURE_MSGTYPE:
+        if field_name not in (None, "temperature"):
+            raise ValueError(f"field: Temperature has no float field {field_name!r} to read")
+        stamps, values = decode_temperatures(raws, where)
+        return stamps, values, channel
+    if msgtype != JOINT_STATE_MSGTYPE:
+        raise RunDataError(f"{where} has type {msgtype}, expected {JOINT_STATE_MSGTYPE}")
+    if not raws:
+        return np.empty(0, np.int64), np.empty(0), channel
+    return decode_joint_states(raws, field_name or "position", channel, where)
+
+
+def read_topic_series(
+    bag: str | Path,
+    topic: str,
+    field: str | None = None,
+    channel: str | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(header stamps int64 ns, values float64) of one topic, in bag order (unsorted).
+
+    ``field`` defaults to the INTERFACES.md field for known signal topics, else
+    ``position`` (JointState) / ``temperature`` (Temperature); ``channel`` defaults to
+    the first JointState name.
+    """
+    path = Path(bag)
+    if field is None:
+        base = topic.rpartition("/")[2]
+        field = SIGNAL_FIELDS[base][1] if base in SIGNAL_FIELDS else None
+    reader = _open_reader(path)
+    try:
+        connections, msgtype = _topic_connections(path, reader, topic)
+        raws = _read_raws(reader, connections)[topic]
+    finally:
+        reader.close()
+    stamps, values, _ = _decode_series(f"{path}: topic {topic!r}", msgtype, raws, field, channel)
+    return stamps, values
+
+
+def _read_run_info(path: Path, reader: Reader, topic: str) -> RunInfo | None:
+    connections = [c for c in reader.connections if c.msgtype == RUN_INFO_MSGTYPE]
+    preferred = [c for c in connections if c.topic == topic] or connections
+    if not preferred:
+        return None
+    conn = preferred[0]
+    store = typestore()
+    if conn.digest and conn.digest != store.hash_rihs01(RUN_INFO_MSGTYPE) and conn.msgdef.data:
+        # Another version of RunInfo: decode with the definition stored in the bag.
+        store = get_typestore(Stores.EMPTY)
+        store.register(get_types_from_msg(conn.msgdef.data, RUN_INFO_MSGTYPE))
+    for _, _, raw in reader.messages(connections=[conn]):
+        try:
+            return deserialize_run_info(raw, store)
+        except RunDataError as exc:
+            raise RunDataError(f"{path}: topic {conn.topic!r}: {exc}") from None
+    return None
+
+
+def _align(
+    series: Mapping[str, tuple[np.ndarray, np.ndarray]],
+) -> tuple[np.ndarray, dict[str, np.ndarray], dict[str, int], dict[str, int]]:
+    """Put every series on the union of all stamps (exact int ns).
+
+    A repeated stamp within one series keeps its first sample in bag order; a stamp
+    without a sample is NaN.  Returns (grid, values, missing counts, duplicate counts).
+    """
+    if not series:
+        return np.empty(0, dtype=np.int64), {}, {}, {}
+    grid = np.unique(np.concatenate([s for s, _ in series.values()]))
+    aligned: dict[str, np.ndarray] = {}
+    missing: dict[str, int] = {}
+    duplicates: dict[str, int] = {}
+    for name, (stamps, values) in series.items():
+        unique, first = np.unique(stamps, return_index=True)
+        out = np.full(grid.size, np.nan)
+        out[np.searchsorted(grid, unique)] = values[first]
+        aligned[name] = out
+        missing[name] = int(grid.size - unique.size)
+        duplicates[name] = int(stamps.size - unique.size)
+    return grid, aligned, missing, duplicates
+
+
+def read_bag_run(
+    path: str | Path, channel: str | None = None, namespace: str | None = None
+) -> RunData:
+    """Read a run from a rosbag2 bag (mcap or sqlite3, detected by rosbags).
+
+    Signals are aligned by header stamp (see :func:`_align`); ``time`` is relative to
+    RunInfo ``start_time`` when present and not after the first stamp, else to the first
+    stamp.  ``namespace`` defaults to the one holding the run topics (``/piezo`` if
+    several).  ``channel`` selects a JointState entry by name (default: the first).
+    """
+    path = Path(path)
+    reader = _open_reader(path)
+    try:
+        ns = namespace or _find_namespace(path, (c.topic for c in reader.connections))
+        present = {c.topic for c in reader.connections}
+        signals = [s for s in SIGNALS if topic_name(s, ns) in present]
+        connections: list[Any] = []
+        for signal in signals:
+            conns, _ = _topic_connections(
+                path, reader, topic_name(signal, ns), SIGNAL_FIELDS[signal][0]
+            )
+            connections += conns
+        raws = _read_raws(reader, connections)
+        info = _read_run_info(path, reader, topic_name(RUN_INFO_TOPIC, ns))
+    finally:
+        reader.close()
+    series: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    # displacement first: its first name is the default channel
+    for signal in sorted(signals, key=lambda s: s != "displacement"):
+        topic = topic_name(signal, ns)
+        msgtype, field_name = SIGNAL_FIELDS[signal]
+        stamps, values, channel = _decode_series(
+            f"{path}: topic {topic!r}", msgtype, raws[topic], field_name, channel
+        )
+        if stamps.size:  # a declared topic nothing was published on counts as absent
+            series[signal] = (stamps, values)
+    if not series:
+        raise RunDataError(f"{path}: no samples on the run topics under {ns}")
+    grid, aligned, missing, duplicates = _align(series)
+    t0 = int(grid[0])
+    if (
+        info is not None
+        and 0 <= grid[0] - info.start_time_ns
+        and (grid[-1] - info.start_time_ns < 2**53)
+    ):
+        t0 = info.start_time_ns
+    rate = info.sample_rate_hz if info is not None and info.sample_rate_hz > 0 else 0.0
+    return RunData(
+        time=ns_to_seconds(grid - t0),
+        **{s: aligned[s] for s in SIGNALS if s in aligned},
+        channel=channel or DEFAULT_CHANNEL,
+        sample_rate_hz=rate,
+        run_info=info.to_dict() if info is not None else {},
+        source=str(path),
+        t0_ns=t0,
+        missing_samples={k: v for k, v in missing.items() if v},
+        duplicate_samples={k: v for k, v in duplicates.items() if v},
+    )
+
+
+__all__ = [
+    "BAG_VERSION",
+    "DEFAULT_NAMESPACE",
+    "SIGNAL_FIELDS",
+    "STORAGES",
+    "BagRecorder",
+    "joint_state_cdr",
+    "read_bag_run",
+    "read_topic_series",
+    "run_info_for",
+    "run_topics",
+    "temperature_cdr",
+    "topic_name",
+    "write_run_bag",
+]
