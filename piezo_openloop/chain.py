@@ -62,10 +62,12 @@ def build_creep_compensator(p: Mapping[str, Any]) -> StreamingBlock:
     if not p["enabled"]:
         return Identity()
     from piezo_openloop.core.creep import creep_compensator_from_params
+    from piezo_openloop.identify.workflow import at_sample_period
 
     tree = model_subtree(p, "creep")
     try:
-        return creep_compensator_from_params(tree)
+        # a model identified at another rate is re-discretised for this run's rate
+        return creep_compensator_from_params(at_sample_period(tree, 1.0 / p["sample_rate_hz"]))
     except (KeyError, ValueError, TypeError) as exc:
         raise _model_error("creep_compensator", "creep", exc) from None
 

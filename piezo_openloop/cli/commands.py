@@ -138,6 +138,103 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+# ---------------------------------------------------------------- demo
+def register_demo(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--out", help="output folder (default: demo_output/<time>)")
+    p.add_argument("--preset", default="bimorph", help="plant preset (default: bimorph)")
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    from piezo_openloop.demo import run_demo
+
+    run_demo(args.out, preset=args.preset)
+    return 0
+
+
+# ---------------------------------------------------------------- identify
+def register_identify(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--data",
+        action="append",
+        required=True,
+        metavar="[PART=]RUN",
+        help="a bag folder or lab CSV; PART= (hysteresis, creep, dynamics) says "
+        "what it is for (repeatable)",
+    )
+    p.add_argument(
+        "--parts",
+        default="hysteresis,creep,dynamics",
+        help="models to fit (default: hysteresis,creep,dynamics)",
+    )
+    p.add_argument("--out", required=True, help="model YAML to write (a ROS 2 params file)")
+
+
+def cmd_identify(args: argparse.Namespace) -> int:
+    from piezo_openloop.identify import PARTS, IdentificationError, identify_model, write_model
+    from piezo_openloop.io import load_run
+
+    runs = []
+    for item in args.data:
+        part, sep, path = item.partition("=")
+        if not sep:
+            part, path = None, item
+        elif part not in PARTS:
+            raise CommandError(f"--data {item}: '{part}' is not one of {', '.join(PARTS)}")
+        runs.append((part, load_run(path)))
+    parts = [p.strip() for p in args.parts.split(",") if p.strip()]
+    try:
+        model = identify_model(runs, parts)
+    except IdentificationError as exc:
+        raise CommandError(str(exc)) from None
+    write_model(model, args.out)
+    print(model.report())
+    print(f"model written to {args.out}")
+    return 0
+
+
+# ---------------------------------------------------------------- feedforward
+def register_feedforward(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--model", required=True, help="model YAML written by identify")
+    p.add_argument("--reference", required=True, help="CSV with time (s), reference (m)")
+    p.add_argument("--out", required=True, help="CSV to write: time, reference, voltage")
+    p.add_argument(
+        "--config",
+        default="default",
+        help="run configuration for the driver limits (default: default)",
+    )
+    p.add_argument(
+        "--stages",
+        default="input_shaper,creep_compensator,hysteresis_inverse",
+        help="stages to apply; the others are bypassed",
+    )
+
+
+def cmd_feedforward(args: argparse.Namespace) -> int:
+    from piezo_openloop.chain import BUILDERS, STAGES, build_driver
+    from piezo_openloop.io import read_reference_csv, write_drive_csv
+    from piezo_openloop.runconfig import resolve_run
+
+    ref = read_reference_csv(args.reference)
+    wanted = {s.strip() for s in args.stages.split(",") if s.strip()}
+    unknown = wanted - set(STAGES)
+    if unknown:
+        raise CommandError(f"--stages: unknown stage(s) {sorted(unknown)}")
+    if not Path(args.model).is_file():
+        raise CommandError(f"--model {args.model}: no such file")
+    overrides = {
+        s: ({"model_file": args.model} if s in wanted else {"enabled": False}) for s in STAGES
+    }
+    overrides["*"] = {"sample_rate_hz": float(ref.sample_rate_hz)}
+    run = resolve_run(args.config, None, overrides)
+    x = ref.reference
+    for stage in STAGES:
+        x = BUILDERS[stage](run[stage]).process(x)
+    voltage = build_driver(run["actuator_driver"]).process(x)
+    write_drive_csv(args.out, ref.time, ref.reference, voltage)
+    print(f"{args.out}: {voltage.size} samples, {voltage.min():.3f} .. {voltage.max():.3f} V")
+    return 0
+
+
 # ---------------------------------------------------------------- not yet
 def _not_yet(issue: str):
     def register(p: argparse.ArgumentParser) -> None:
@@ -152,9 +249,9 @@ def _not_yet(issue: str):
 COMMANDS = {
     "run": (register_run, cmd_run),
     "simulate": (register_simulate, cmd_simulate),
-    "demo": _not_yet("the main job, issue 5"),
-    "identify": _not_yet("identification, issue 6"),
-    "feedforward": _not_yet("identification, issue 6"),
+    "demo": (register_demo, cmd_demo),
+    "identify": (register_identify, cmd_identify),
+    "feedforward": (register_feedforward, cmd_feedforward),
     "compare": _not_yet("comparison, issue 6"),
     "diagnose": _not_yet("model-discrepancy workflow, issue 7"),
 }

@@ -74,6 +74,10 @@ class Plant(StreamingBlock):
         el, hy, cr, me, th, se = (
             cfg[k] for k in ("electronics", "hysteresis", "creep", "mechanics", "thermal", "sensor")
         )
+        if not el["amplifier_gain"] > 0:
+            raise ValueError(
+                f"plant.electronics.amplifier_gain must be > 0, got {el['amplifier_gain']!r}"
+            )
         self.dac = Dac(el["dac_bits"], el["dac_range_v"])
         self.amplifier = Amplifier(
             el["amplifier_gain"],
@@ -83,10 +87,6 @@ class Plant(StreamingBlock):
             el["output_min_v"],
             el["output_max_v"],
         )
-        if not el["amplifier_gain"] > 0:
-            raise ValueError(
-                f"plant.electronics.amplifier_gain must be > 0, got {el['amplifier_gain']!r}"
-            )
         self._amp_gain = el["amplifier_gain"]
         tau = self.amplifier.time_constant_s
         model = hy["model"]

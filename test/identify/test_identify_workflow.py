@@ -212,6 +212,7 @@ def test_write_and_read_model_file(model, tmp_path):
     back = read_model(path)
     assert isinstance(back, IdentifiedModel)
     assert back.fits == pytest.approx(model.fits)
+    assert "fit" in back.report() and "shaper zvd" in back.report()
     assert back.params["shaper"] == pytest.approx(model.params["shaper"])
     assert back.params["hysteresis"]["weights"] == model.params["hysteresis"]["weights"]
     assert back.params["creep"] == model.params["creep"]
