@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from piezo_openloop.core.reference import SCENARIO_DEFAULTS, SCENARIO_TYPES
+from piezo_openloop.io.run_data import SIGNALS
 from piezo_openloop.params import ParamsError, flatten
 
 
@@ -164,15 +165,7 @@ RECORDER = [
     ParamSpec(
         "topics",
         "str[]",
-        [
-            "reference",
-            "shaped_reference",
-            "creep_compensated_reference",
-            "voltage_command",
-            "drive_voltage",
-            "displacement",
-            "temperature",
-        ],
+        list(SIGNALS),
         "topics to record (relative names)",
     ),
 ]

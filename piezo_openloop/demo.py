@@ -24,11 +24,15 @@ from piezo_openloop.io import RunData, load_run
 from piezo_openloop.launcher import run_graph
 from piezo_openloop.runconfig import resolve_run
 
-STROKE_M = 100e-6
+STROKE_M = 80e-6
+# The triangle runs from 20 um to 100 um: a unipolar 0..90 V driver cannot pull the
+# loaded actuator back to 0 um (its falling branch sits near 20 um at 0 V), so a
+# compensated triangle down to 0 would measure the driver's limit, not the compensator.
 SCENARIOS = {
     "triangle": {
         "type": "triangle",
         "amplitude_m": STROKE_M,
+        "offset_m": 20e-6,
         "frequency_hz": 0.1,
         "start_time_s": 0.0,
         "duration_s": 10.0,
@@ -70,7 +74,7 @@ def _plots(out: Path, runs: dict[tuple[str, str], RunData]) -> list[Path]:
         ax[0].plot(run.time, 1e6 * (run.displacement - run.reference), style, label=mode, lw=0.8)
         ax[1].plot(1e6 * run.reference, 1e6 * run.displacement, style, label=mode, lw=0.8)
     ax[0].set(xlabel="time (s)", ylabel="tracking error (um)", title="0.1 Hz triangle")
-    ax[1].plot([0, 1e6 * STROKE_M], [0, 1e6 * STROKE_M], "k:", lw=0.8)
+    ax[1].plot([20, 20 + 1e6 * STROKE_M], [20, 20 + 1e6 * STROKE_M], "k:", lw=0.8)
     ax[1].set(xlabel="reference (um)", ylabel="displacement (um)", title="hysteresis loop")
     for a in ax:
         a.legend()

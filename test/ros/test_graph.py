@@ -17,23 +17,13 @@ import pytest
 
 from piezo_openloop.core.creep import KelvinVoigtCreep, LinearCreepCompensator
 from piezo_openloop.core.hysteresis import HysteresisCompensator, PrandtlIshlinskii
-from piezo_openloop.io import load_run, read_topic_series
+from piezo_openloop.io import SIGNALS, load_run, read_topic_series
 from piezo_openloop.launcher import run_graph
 from piezo_openloop.params import dump_params
 from piezo_openloop.runconfig import resolve_run
 from piezo_openloop.simulate import simulate_run
 
 pytestmark = pytest.mark.ros
-
-SIGNALS = (
-    "reference",
-    "shaped_reference",
-    "creep_compensated_reference",
-    "voltage_command",
-    "drive_voltage",
-    "displacement",
-    "temperature",
-)
 
 
 @pytest.fixture(scope="module")
