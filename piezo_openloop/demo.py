@@ -46,6 +46,9 @@ def figures(run: RunData, scenario: str) -> dict[str, float]:
     t, y, r = run.time, run.displacement, run.reference
     out: dict[str, float] = {}
     if scenario == "triangle":
+        # from 0.1 s on: the jump to the 20 um start of the triangle rings first
+        keep = t >= 0.1
+        t, y, r = t[keep], y[keep], r[keep]
         err = y - r
         lo, hi = metrics.error_range(y, r)
         out["error_min_um"], out["error_max_um"] = lo * 1e6, hi * 1e6
