@@ -14,15 +14,7 @@ from launch.actions import DeclareLaunchArgument, SetEnvironmentVariable
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-NODES = (
-    "recorder",
-    "plant_simulator",
-    "actuator_driver",
-    "hysteresis_inverse",
-    "creep_compensator",
-    "input_shaper",
-    "reference_generator",
-)
+from piezo_openloop.launcher import START_ORDER  # recorder first, generator last
 
 
 def generate_launch_description() -> LaunchDescription:
@@ -42,7 +34,7 @@ def generate_launch_description() -> LaunchDescription:
             "scenario", default_value=os.path.join(share, "config", "scenarios", "default.yaml")
         ),
     ]
-    for name in NODES:
+    for name in START_ORDER:
         actions.append(
             Node(
                 package="piezo_openloop",

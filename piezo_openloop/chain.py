@@ -14,7 +14,7 @@ from typing import Any
 
 from piezo_openloop.config import subtree, validate
 from piezo_openloop.core.block import Gain, Identity, StreamingBlock
-from piezo_openloop.params import ParamsError, load_params
+from piezo_openloop.params import ParamsError, deep_merge, load_params
 
 STAGES = ("input_shaper", "creep_compensator", "hysteresis_inverse")
 NODES = (
@@ -104,7 +104,6 @@ def build_driver(p: Mapping[str, Any]):
 def build_plant(p: Mapping[str, Any], channel: int = 0):
     """V -> m: the simulated actuator of preset ``preset`` (name or path), seeded per
     channel; ``plant.*`` parameters given to the node override the preset's."""
-    from piezo_openloop.params import _deep_merge
     from piezo_openloop.plant import Plant
     from piezo_openloop.plant.presets import preset_path
 
@@ -114,7 +113,7 @@ def build_plant(p: Mapping[str, Any], channel: int = 0):
         raise ParamsError(f"parameter 'preset': {exc}") from None
     overrides = subtree(p, "plant")
     if overrides:
-        params = _deep_merge(params, {"plant": overrides})
+        params = deep_merge(params, {"plant": overrides})
     try:
         return Plant.from_params(
             params, seed=p["seed"] + channel, sample_rate_hz=p["sample_rate_hz"]

@@ -16,7 +16,7 @@ from typing import Any
 
 from piezo_openloop.core.reference import SCENARIO_DEFAULTS, SCENARIO_TYPES
 from piezo_openloop.io.run_data import SIGNALS
-from piezo_openloop.params import ParamsError, flatten
+from piezo_openloop.params import ParamsError, flatten, unflatten
 
 
 @dataclass(frozen=True)
@@ -255,7 +255,5 @@ def validate(node: str, params: Mapping[str, Any]) -> dict[str, Any]:
 
 def subtree(flat: Mapping[str, Any], prefix: str) -> dict[str, Any]:
     """The parameters below ``prefix.`` as a nested mapping (e.g. a model's parameters)."""
-    from piezo_openloop.params import unflatten
-
     p = prefix.rstrip(".") + "."
     return unflatten({k[len(p) :]: v for k, v in flat.items() if k.startswith(p)})

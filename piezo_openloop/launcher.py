@@ -16,7 +16,6 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from piezo_openloop.chain import NODES
 from piezo_openloop.config import subtree
 from piezo_openloop.core.reference import sample_count
 from piezo_openloop.procs import start_process, stop_process
@@ -93,7 +92,7 @@ def run_graph(
     rec["plant_preset"] = run["plant_simulator"]["preset"]
     gen = run["reference_generator"]
     gen["wait_for_subscribers"] = max(gen["wait_for_subscribers"], 2)  # shaper + recorder
-    rec["config_snapshot"] = ""
+    rec["config_snapshot"] = ""  # the snapshot is the run without itself
     rec["config_snapshot"] = run_params_yaml(run)
     params_file = log_dir / "run_params.yaml"
     params_file.write_text(run_params_yaml(run), encoding="utf-8")
@@ -170,4 +169,4 @@ def _failure(name: str, status: int, log_dir: Path) -> str:
     return f"node {name} exited with status {status}{tail} (log: {log})"
 
 
-__all__ = ["NODES", "GraphError", "GraphResult", "run_graph"]
+__all__ = ["START_ORDER", "GraphError", "GraphResult", "run_graph"]

@@ -98,7 +98,7 @@ def parse_params(text: str, node_name: str | None = None, source: str = "<text>"
             raise ParamsError(f"{path}: '{key}.ros__parameters' is not a mapping")
         for name, value in flatten(params).items():
             _check_leaf(name, value, str(path))
-        merged = _deep_merge(merged, params)
+        merged = deep_merge(merged, params)
     return merged
 
 
@@ -106,26 +106,27 @@ def dump_params(params: Mapping[str, Any], path: str | Path, section: str = "/**
     """Write nested parameters as a ROS 2 params file under ``section``."""
     for name, value in flatten(params).items():
         _check_leaf(name, value, str(path))
-    doc = {section: {"ros__parameters": _plain(params)}}
+    doc = {section: {"ros__parameters": plain_values(params)}}
     Path(path).write_text(yaml.safe_dump(doc, sort_keys=False), encoding="utf-8")
 
 
-def _plain(value: Any) -> Any:
+def plain_values(value: Any) -> Any:
     """Convert numpy scalars/arrays and tuples to plain YAML-safe Python values."""
     if isinstance(value, Mapping):
-        return {str(k): _plain(v) for k, v in value.items()}
+        return {str(k): plain_values(v) for k, v in value.items()}
     if hasattr(value, "tolist"):
         return value.tolist()
     if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
+        return [plain_values(v) for v in value]
     return value
 
 
-def _deep_merge(a: Mapping[str, Any], b: Mapping[str, Any]) -> dict[str, Any]:
+def deep_merge(a: Mapping[str, Any], b: Mapping[str, Any]) -> dict[str, Any]:
+    """``a`` updated by ``b``, nested mappings merged key by key."""
     out = dict(a)
     for k, v in b.items():
         if isinstance(v, Mapping) and isinstance(out.get(k), Mapping):
-            out[k] = _deep_merge(out[k], v)
+            out[k] = deep_merge(out[k], v)
         else:
             out[k] = v
     return out

@@ -17,21 +17,12 @@ import yaml
 
 from piezo_openloop.chain import NODES
 from piezo_openloop.config import validate
-from piezo_openloop.params import _plain, load_params, unflatten
+from piezo_openloop.params import deep_merge, load_params, plain_values, unflatten
 from piezo_openloop.resources import resolve_config
 
 NAMESPACE = "/piezo"
 
 RunParams = dict[str, dict[str, Any]]  # node name -> flat validated parameters
-
-
-def _merge(a: Mapping[str, Any], b: Mapping[str, Any]) -> dict[str, Any]:
-    out = dict(a)
-    for k, v in b.items():
-        out[k] = (
-            _merge(out[k], v) if isinstance(v, Mapping) and isinstance(out.get(k), Mapping) else v
-        )
-    return out
 
 
 def resolve_run(
@@ -51,9 +42,9 @@ def resolve_run(
     for node in NODES:
         raw = load_params(config_path, node)
         if scenario_path is not None:
-            raw = _merge(raw, load_params(scenario_path, node))
-        raw = _merge(raw, overrides.get("*", {}))
-        raw = _merge(raw, overrides.get(node, {}))
+            raw = deep_merge(raw, load_params(scenario_path, node))
+        raw = deep_merge(raw, overrides.get("*", {}))
+        raw = deep_merge(raw, overrides.get(node, {}))
         out[node] = validate(node, raw)
     return out
 
@@ -61,7 +52,7 @@ def resolve_run(
 def run_params_yaml(run: RunParams) -> str:
     """The resolved run as one ROS 2 params file: a ``/piezo/<node>`` section per node."""
     doc = {
-        f"{NAMESPACE}/{node}": {"ros__parameters": _plain(unflatten(params))}
+        f"{NAMESPACE}/{node}": {"ros__parameters": plain_values(unflatten(params))}
         for node, params in run.items()
     }
     return yaml.safe_dump(doc, sort_keys=False)

@@ -46,24 +46,16 @@ from typing import Any
 
 import numpy as np
 
+from piezo_openloop.core.checks import finite_number
+
 STATES = ("safe", "running", "frequency_guard", "watchdog")
-
-
-def _num(name: str, value: Any) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
-    if not math.isfinite(v):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-    return v
 
 
 def _optional_positive(name: str, value: Any) -> float | None:
     """None or <= 0 -> disabled (None); ROS params have no null, so 0.0 means 'off'."""
     if value is None:
         return None
-    v = _num(name, value)
+    v = finite_number(name, value)
     if v < 0.0:
         raise ValueError(f"{name} must be >= 0 (0 = disabled), got {value!r}")
     return v if v > 0.0 else None
@@ -88,11 +80,11 @@ class DriverLimits:
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
-        set_(self, "v_min", _num("v_min", self.v_min))
-        set_(self, "v_max", _num("v_max", self.v_max))
+        set_(self, "v_min", finite_number("v_min", self.v_min))
+        set_(self, "v_max", finite_number("v_max", self.v_max))
         if not self.v_min < self.v_max:
             raise ValueError(f"v_max ({self.v_max}) must be greater than v_min ({self.v_min})")
-        set_(self, "slew_rate_v_per_s", _num("slew_rate_v_per_s", self.slew_rate_v_per_s))
+        set_(self, "slew_rate_v_per_s", finite_number("slew_rate_v_per_s", self.slew_rate_v_per_s))
         if self.slew_rate_v_per_s <= 0.0:
             raise ValueError(f"slew_rate_v_per_s must be > 0, got {self.slew_rate_v_per_s}")
         set_(
@@ -104,10 +96,12 @@ class DriverLimits:
             raise ValueError(
                 f"{missing} must be set too: the guard needs a frequency and an amplitude"
             )
-        set_(self, "safe_voltage", _num("safe_voltage", self.safe_voltage))
+        set_(self, "safe_voltage", finite_number("safe_voltage", self.safe_voltage))
         if not self.v_min <= self.safe_voltage <= self.v_max:
             raise ValueError(f"safe_voltage ({self.safe_voltage}) must lie in [v_min, v_max]")
-        set_(self, "watchdog_timeout_s", _num("watchdog_timeout_s", self.watchdog_timeout_s))
+        set_(
+            self, "watchdog_timeout_s", finite_number("watchdog_timeout_s", self.watchdog_timeout_s)
+        )
         if self.watchdog_timeout_s <= 0.0:
             raise ValueError(f"watchdog_timeout_s must be > 0, got {self.watchdog_timeout_s}")
         hold = _optional_positive("guard_hold_s", self.guard_hold_s)
@@ -142,7 +136,7 @@ class SafeDriver:
         if not isinstance(limits, DriverLimits):
             raise ValueError(f"limits must be a DriverLimits, got {type(limits).__name__}")
         self.limits = limits
-        self.sample_period = _num("sample_period", sample_period)
+        self.sample_period = finite_number("sample_period", sample_period)
         if self.sample_period <= 0.0:
             raise ValueError(f"sample_period must be > 0 s, got {sample_period!r}")
         self._v_min = limits.v_min

@@ -28,22 +28,7 @@ from typing import Any
 
 import numpy as np
 
-
-def _finite(name: str, value: Any) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
-    if not math.isfinite(v):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-    return v
-
-
-def _nonneg(name: str, value: Any) -> float:
-    v = _finite(name, value)
-    if v < 0.0:
-        raise ValueError(f"{name} must be >= 0, got {value!r}")
-    return v
+from piezo_openloop.core.checks import finite_number, nonnegative_number
 
 
 def _pair(name_a: str, a: Sequence[float] | np.ndarray, name_b: str, b: Any) -> tuple:
@@ -73,16 +58,16 @@ class PIController:
         feedforward_gain: float = 0.0,
         anti_windup: bool = True,
     ) -> None:
-        self.kp = _nonneg("kp", kp)
-        self.ki = _nonneg("ki", ki)
-        self.sample_period = _finite("sample_period", sample_period)
+        self.kp = nonnegative_number("kp", kp)
+        self.ki = nonnegative_number("ki", ki)
+        self.sample_period = finite_number("sample_period", sample_period)
         if self.sample_period <= 0.0:
             raise ValueError(f"sample_period must be > 0 s, got {sample_period!r}")
-        self.u_min = _finite("u_min", u_min)
-        self.u_max = _finite("u_max", u_max)
+        self.u_min = finite_number("u_min", u_min)
+        self.u_max = finite_number("u_max", u_max)
         if not self.u_min < self.u_max:
             raise ValueError(f"u_max ({u_max!r}) must be greater than u_min ({u_min!r})")
-        self.feedforward_gain = _finite("feedforward_gain", feedforward_gain)
+        self.feedforward_gain = finite_number("feedforward_gain", feedforward_gain)
         self.anti_windup = bool(anti_windup)
         self.reset()
 
@@ -108,6 +93,10 @@ class PIController:
         self.integral = integral_new
         return min(max(v, self.u_min), self.u_max)
 
+    def _derivative_term(self, y: float) -> float:
+        """Extra control term from the measurement (V); none for PI."""
+        return 0.0
+
     def step(self, reference: float, measurement: float) -> float:
         """One sample: reference and measurement in m -> drive voltage in V."""
         r = float(reference)
@@ -117,7 +106,7 @@ class PIController:
             return self.u
         e = r - y
         integral_new = self.integral + self.sample_period * e
-        rest = self.kp * e + self.feedforward_gain * r
+        rest = self.kp * e + self._derivative_term(y) + self.feedforward_gain * r
         self.u = self._limit(rest + self.ki * integral_new, e, integral_new, rest)
         return self.u
 
@@ -143,21 +132,16 @@ class PIController:
             "anti_windup": self.anti_windup,
         }
 
+    _REQUIRED: tuple[str, ...] = ("kp", "ki", "sample_period", "u_min", "u_max")
+    _OPTIONAL: tuple[str, ...] = ("feedforward_gain", "anti_windup")
+
     @classmethod
     def from_params(cls, params: Mapping[str, Any]) -> PIController:
-        p = dict(params)
-        try:
-            return cls(
-                p.pop("kp"),
-                p.pop("ki"),
-                p.pop("sample_period"),
-                p.pop("u_min"),
-                p.pop("u_max"),
-                feedforward_gain=p.pop("feedforward_gain", 0.0),
-                anti_windup=p.pop("anti_windup", True),
-            )
-        except KeyError as exc:
-            raise ValueError(f"PI controller params: missing '{exc.args[0]}'") from None
+        missing = [k for k in cls._REQUIRED if k not in params]
+        if missing:
+            kind = "PID" if "kd" in cls._REQUIRED else "PI"
+            raise ValueError(f"{kind} controller params: missing '{missing[0]}'")
+        return cls(**{k: params[k] for k in cls._REQUIRED + cls._OPTIONAL if k in params})
 
 
 class PIDController(PIController):
@@ -180,8 +164,8 @@ class PIDController(PIController):
         feedforward_gain: float = 0.0,
         anti_windup: bool = True,
     ) -> None:
-        self.kd = _nonneg("kd", kd)
-        self.derivative_filter_tau = _finite("derivative_filter_tau", derivative_filter_tau)
+        self.kd = nonnegative_number("kd", kd)
+        self.derivative_filter_tau = finite_number("derivative_filter_tau", derivative_filter_tau)
         if self.derivative_filter_tau <= 0.0:
             raise ValueError(f"derivative_filter_tau must be > 0 s, got {derivative_filter_tau!r}")
         super().__init__(kp, ki, sample_period, u_min, u_max, feedforward_gain, anti_windup)
@@ -194,21 +178,11 @@ class PIDController(PIController):
         self.derivative = 0.0
         self._y_prev = math.nan  # first sample: no derivative
 
-    def step(self, reference: float, measurement: float) -> float:
-        """One sample: reference and measurement in m -> drive voltage in V."""
-        r = float(reference)
-        y = float(measurement)
-        if not (math.isfinite(r) and math.isfinite(y)):
-            self.rejected_count += 1
-            return self.u
-        if self._y_prev == self._y_prev:  # not NaN
+    def _derivative_term(self, y: float) -> float:
+        if self._y_prev == self._y_prev:  # not NaN: no derivative on the first sample
             self.derivative = self._d_pole * self.derivative - self._d_gain * (y - self._y_prev)
         self._y_prev = y
-        e = r - y
-        integral_new = self.integral + self.sample_period * e
-        rest = self.kp * e + self.derivative + self.feedforward_gain * r
-        self.u = self._limit(rest + self.ki * integral_new, e, integral_new, rest)
-        return self.u
+        return self.derivative
 
     def to_params(self) -> dict[str, Any]:
         p = super().to_params()
@@ -216,23 +190,7 @@ class PIDController(PIController):
         p["derivative_filter_tau"] = self.derivative_filter_tau
         return p
 
-    @classmethod
-    def from_params(cls, params: Mapping[str, Any]) -> PIDController:
-        p = dict(params)
-        try:
-            return cls(
-                p.pop("kp"),
-                p.pop("ki"),
-                p.pop("kd"),
-                p.pop("sample_period"),
-                p.pop("u_min"),
-                p.pop("u_max"),
-                p.pop("derivative_filter_tau"),
-                feedforward_gain=p.pop("feedforward_gain", 0.0),
-                anti_windup=p.pop("anti_windup", True),
-            )
-        except KeyError as exc:
-            raise ValueError(f"PID controller params: missing '{exc.args[0]}'") from None
+    _REQUIRED = (*PIController._REQUIRED, "kd", "derivative_filter_tau")
 
 
 def simulate_closed_loop(

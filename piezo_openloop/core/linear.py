@@ -30,13 +30,21 @@ class DiscreteTransferFunction(StreamingBlock):
     ``LinearCreepCompensator``).
     """
 
-    def __init__(self, b: Sequence[float] | np.ndarray, a: Sequence[float] | np.ndarray):
+    def __init__(
+        self,
+        b: Sequence[float] | np.ndarray,
+        a: Sequence[float] | np.ndarray,
+        sample_period: float | None = None,
+    ):
         b_arr = np.atleast_1d(np.asarray(b, dtype=float)).ravel()
         a_arr = np.atleast_1d(np.asarray(a, dtype=float)).ravel()
         if b_arr.size == 0 or not np.all(np.isfinite(b_arr)):
             raise ValueError("b: numerator coefficients must be a non-empty finite sequence")
         if a_arr.size == 0 or not np.all(np.isfinite(a_arr)) or a_arr[0] == 0.0:
             raise ValueError("a: denominator must be finite with a[0] != 0")
+        if sample_period is not None and not (np.isfinite(sample_period) and sample_period > 0):
+            raise ValueError(f"sample_period must be > 0 (s), got {sample_period!r}")
+        self.sample_period = None if sample_period is None else float(sample_period)
         n = max(b_arr.size, a_arr.size)
         self.b = np.zeros(n)
         self.a = np.zeros(n)
@@ -132,16 +140,21 @@ class DiscreteTransferFunction(StreamingBlock):
         return y
 
     def to_params(self) -> dict[str, object]:
-        """{"type": "transfer_function", "b": [...], "a": [...]} (a[0] = 1)."""
-        return {
+        """{"type": "transfer_function", "b": [...], "a": [...]} (a[0] = 1), plus
+        ``sample_period`` (s) when the block was given one."""
+        out: dict[str, object] = {
             "type": "transfer_function",
             "b": [float(v) for v in self.b],
             "a": [float(v) for v in self.a],
         }
+        if self.sample_period is not None:
+            out["sample_period"] = self.sample_period
+        return out
 
     @classmethod
     def from_params(cls, params: dict[str, object]) -> DiscreteTransferFunction:
         try:
-            return cls(params["b"], params["a"])  # type: ignore[arg-type]
+            ts = params.get("sample_period")
+            return cls(params["b"], params["a"], None if ts is None else float(ts))  # type: ignore[arg-type]
         except KeyError as exc:
             raise ValueError(f"{exc.args[0]}: missing from transfer function parameters") from None

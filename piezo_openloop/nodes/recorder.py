@@ -13,11 +13,13 @@ from __future__ import annotations
 import signal
 import sys
 import time
+from collections.abc import Callable
 from datetime import datetime
 from pathlib import Path
 
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState, Temperature
 
@@ -27,6 +29,7 @@ from piezo_openloop.io.runinfo import JOINT_STATE_MSGTYPE, TEMPERATURE_MSGTYPE
 from piezo_openloop.nodes.common import (
     SAMPLE_QOS,
     PiezoNode,
+    StopNode,
     ros_environment_defaults,
     stamp_ns,
 )
@@ -126,31 +129,46 @@ def drain(executor: SingleThreadedExecutor, recorder: Recorder, quiet_s: float =
             last, quiet_since = recorder.received, time.monotonic()
 
 
-def main(args: list[str] | None = None) -> None:
-    """Spin until SIGINT/SIGTERM, drain what is in flight, finalize the bag."""
+def run_recording(make_others: Callable[[], list[Node]], args: list[str] | None) -> int:
+    """Spin a recorder (and the nodes ``make_others`` creates in the same executor) until
+    SIGINT/SIGTERM or a node raises StopNode; then drain what is in flight and finalize the
+    bag.  Returns the exit status."""
     ros_environment_defaults()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = StopFlag()
-    node = None
+    nodes: list[Node] = []
+    recorder = None
     status = 0
     try:
-        node = Recorder()
+        recorder = Recorder()
+        nodes = [recorder, *make_others()]
         executor = SingleThreadedExecutor()
-        executor.add_node(node)
+        for node in nodes:
+            executor.add_node(node)
         while not stop.set:
-            executor.spin_once(timeout_sec=0.1)
-        drain(executor, node)
+            try:
+                executor.spin_once(timeout_sec=0.1)
+            except StopNode as done:
+                status = done.status
+                break
+        drain(executor, recorder)
     except (ParamsError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         status = 2
     finally:
-        if node is not None:
-            node.bag.close()
-            counts = node.bag.message_counts
-            node.get_logger().info(f"bag {node.bag_path} finalized: {counts}")
+        if recorder is not None:
+            recorder.bag.close()
+            recorder.get_logger().info(
+                f"bag {recorder.bag_path} finalized: {recorder.bag.message_counts}"
+            )
+        for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
-    raise SystemExit(status)
+    return status
+
+
+def main(args: list[str] | None = None) -> None:
+    raise SystemExit(run_recording(list, args))
 
 
 if __name__ == "__main__":

@@ -37,7 +37,7 @@ def test_transfer_function_step_equals_process():
     g.reset()
     stepped = np.array([g.step(v) for v in u])
     np.testing.assert_allclose(stepped, y, rtol=0, atol=1e-12 * np.max(np.abs(y)))
-    assert g.dc_gain == pytest.approx(1.0, rel=1e-9)
+    assert g.dc_gain() == pytest.approx(1.0, rel=1e-9)
 
 
 def test_identify_arx_recovers_a_known_model():
@@ -62,12 +62,12 @@ def test_stable_inverse_delay_and_replaced_zeros():
     g_inv2, _ = stable_inverse(g, max_zero_radius=0.5)  # zero replaced by its DC gain
     poles = np.roots(np.trim_zeros(g_inv2.a, "b"))
     assert np.all(np.abs(poles) < 0.5)  # the zero at -0.86 is not a pole of the inverse
-    assert g_inv2.dc_gain * g.dc_gain == pytest.approx(1.0, rel=1e-9)
+    assert g_inv2.dc_gain() * g.dc_gain() == pytest.approx(1.0, rel=1e-9)
     # non-minimum-phase zero outside the unit circle is replaced: inverse stays stable
     nmp = DiscreteTransferFunction([0.0, 1.0, -1.5], [1.0, -0.5], TS)
     nmp_inv, _ = stable_inverse(nmp)
     step = nmp_inv.process(np.ones(200))
-    assert np.all(np.isfinite(step)) and abs(step[-1] - 1 / nmp.dc_gain) < 1e-9
+    assert np.all(np.isfinite(step)) and abs(step[-1] - 1 / nmp.dc_gain()) < 1e-9
 
 
 def test_rate_dependent_compensation_beats_static_inverse_at_20_hz():

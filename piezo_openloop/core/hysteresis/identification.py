@@ -16,20 +16,9 @@ from scipy.optimize import lsq_linear
 
 from piezo_openloop.core.hysteresis.play import _as_1d, play_operator_matrix
 from piezo_openloop.core.hysteresis.prandtl_ishlinskii import PrandtlIshlinskii
+from piezo_openloop.core.metrics import fit_percent
 
 ArrayLike = Sequence[float] | np.ndarray
-
-
-def fit_percent(y: ArrayLike, y_hat: ArrayLike) -> float:
-    """fit % = 100 * (1 - ||y - y_hat|| / ||y - mean(y)||)   (MODELS.md s.6)."""
-    ys = _as_1d(y, "y")
-    yh = _as_1d(y_hat, "y_hat")
-    if ys.shape != yh.shape:
-        raise ValueError(f"y_hat must have the shape of y {ys.shape}, got {yh.shape}")
-    den = np.linalg.norm(ys - ys.mean())
-    if den == 0:
-        raise ValueError("y is constant: fit % is undefined")
-    return float(100.0 * (1.0 - np.linalg.norm(ys - yh) / den))
 
 
 def _check_xy(x: ArrayLike, y: ArrayLike) -> tuple[np.ndarray, np.ndarray]:

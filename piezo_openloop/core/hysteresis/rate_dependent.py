@@ -23,79 +23,10 @@ from scipy.signal import lfilter, lfilter_zi
 
 from piezo_openloop.core.block import StreamingBlock
 from piezo_openloop.core.hysteresis.identification import _check_xy, fit_percent
-from piezo_openloop.core.hysteresis.play import _as_1d
 from piezo_openloop.core.hysteresis.prandtl_ishlinskii import PrandtlIshlinskii, _check_type
+from piezo_openloop.core.linear import DiscreteTransferFunction
 
 ArrayLike = Sequence[float] | np.ndarray
-
-
-class DiscreteTransferFunction(StreamingBlock):
-    """Linear discrete filter y = B(z^-1)/A(z^-1) u (scipy.signal.lfilter convention).
-
-    ``b``, ``a``: coefficients in ascending powers of z^-1 (a[0] != 0, normalised to 1);
-    ``sample_period`` Ts in s.  Starts at rest (zero state).  ``step`` is the transposed
-    direct form II recursion that ``process`` runs through ``lfilter`` with ``zi``.
-    """
-
-    def __init__(self, b: ArrayLike, a: ArrayLike, sample_period: float) -> None:
-        bs = _as_1d(b, "b")
-        as_ = _as_1d(a, "a")
-        if bs.size == 0 or as_.size == 0 or as_[0] == 0:
-            raise ValueError("a: leading coefficient a[0] must be non-zero (and b non-empty)")
-        if not (np.all(np.isfinite(bs)) and np.all(np.isfinite(as_))):
-            raise ValueError("b and a must be finite")
-        if not np.isfinite(sample_period) or sample_period <= 0:
-            raise ValueError(f"sample_period must be > 0 (s), got {sample_period!r}")
-        n = max(bs.size, as_.size)
-        self.b = np.pad(bs / as_[0], (0, n - bs.size))
-        self.a = np.pad(as_ / as_[0], (0, n - as_.size))
-        self.sample_period = float(sample_period)
-        self._bl = [float(v) for v in self.b]
-        self._al = [float(v) for v in self.a]
-        self._order = n - 1
-        self.reset()
-
-    def reset(self) -> None:
-        self._d = [0.0] * self._order
-
-    @property
-    def dc_gain(self) -> float:
-        """B(1)/A(1) (inf if A(1) = 0)."""
-        den = float(np.sum(self.a))
-        return float(np.sum(self.b)) / den if den != 0 else float("inf")
-
-    def step(self, u: float) -> float:
-        x = float(u)
-        b, a, d, n = self._bl, self._al, self._d, self._order
-        if n == 0:
-            return b[0] * x
-        y = b[0] * x + d[0]
-        for i in range(n - 1):
-            d[i] = b[i + 1] * x + d[i + 1] - a[i + 1] * y
-        d[n - 1] = b[n] * x - a[n] * y
-        return y
-
-    def process(self, u: ArrayLike) -> np.ndarray:
-        x = _as_1d(u, "u")
-        if self._order == 0:
-            return self.b[0] * x
-        y, zf = lfilter(self.b, self.a, x, zi=np.array(self._d))
-        self._d = [float(v) for v in zf]
-        return y
-
-    def to_params(self) -> dict[str, Any]:
-        return {
-            "b": [float(v) for v in self.b],
-            "a": [float(v) for v in self.a],
-            "sample_period": self.sample_period,
-        }
-
-    @classmethod
-    def from_params(cls, params: Mapping[str, Any]) -> DiscreteTransferFunction:
-        for key in ("b", "a", "sample_period"):
-            if key not in params:
-                raise ValueError(f"linear model params: missing '{key}'")
-        return cls(params["b"], params["a"], float(params["sample_period"]))
 
 
 def identify_arx(
