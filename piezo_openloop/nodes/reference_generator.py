@@ -103,6 +103,7 @@ class ReferenceGenerator(PiezoNode):
             return
         if not self.params["wait_for_displacement"] or self.returned >= self.n:
             self.get_logger().info(f"done: {self.published} published, {self.returned} returned")
+            self.watch.cancel()  # in one process with the recorder, the spin goes on a while
             raise StopNode(0)
         if self.done_at is None:
             self.done_at = time.monotonic()
@@ -110,6 +111,7 @@ class ReferenceGenerator(PiezoNode):
             self.get_logger().error(
                 f"incomplete: {self.n - self.returned} of {self.n} samples never came back"
             )
+            self.watch.cancel()
             raise StopNode(1)
 
 

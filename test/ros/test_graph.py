@@ -58,9 +58,12 @@ def _run(tmp_path: Path, scenario: str, overrides: dict, **kw):
     return run, result
 
 
-def test_graph_and_offline_chain_agree_sample_for_sample(tmp_path, ros_env, model_file):
+@pytest.mark.parametrize("single_process", [False, True], ids=["processes", "one_process"])
+def test_graph_and_offline_chain_agree_sample_for_sample(
+    tmp_path, ros_env, model_file, single_process
+):
     overrides = _with_models(model_file, {"reference_generator": {"pacing": "lockstep"}})
-    run, result = _run(tmp_path, "staircase", overrides)
+    run, result = _run(tmp_path, "staircase", overrides, single_process=single_process)
     # The driver's watchdog ramp to the safe state after the run adds drive samples
     # past the last reference stamp: the run proper is where the reference exists.
     graph = load_run(result.bag).drop_missing(("reference",))
