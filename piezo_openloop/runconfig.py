@@ -34,19 +34,29 @@ def resolve_run(
 
     ``config`` and ``scenario`` are paths or names in config/ and config/scenarios/.
     ``overrides`` maps a node name (or ``"*"`` for all nodes) to nested parameters.
+    A relative ``model_file`` in a params file is relative to that file's folder (so
+    config/default.yaml can name models/bimorph.yaml); in ``overrides``, to the cwd.
     """
     config_path = resolve_config(config)
     scenario_path = resolve_config(scenario, "scenarios") if scenario is not None else None
     overrides = overrides or {}
     out: RunParams = {}
     for node in NODES:
-        raw = load_params(config_path, node)
+        raw = _load_relative(config_path, node)
         if scenario_path is not None:
-            raw = deep_merge(raw, load_params(scenario_path, node))
+            raw = deep_merge(raw, _load_relative(scenario_path, node))
         raw = deep_merge(raw, overrides.get("*", {}))
         raw = deep_merge(raw, overrides.get(node, {}))
         out[node] = validate(node, raw)
     return out
+
+
+def _load_relative(path: Path, node: str) -> dict[str, Any]:
+    params = load_params(path, node)
+    model = params.get("model_file")
+    if isinstance(model, str) and model and not Path(model).is_absolute():
+        params["model_file"] = str((path.parent / model).resolve())
+    return params
 
 
 def run_params_yaml(run: RunParams) -> str:

@@ -75,3 +75,17 @@ def test_validate_fills_defaults_and_refuses_bad_values():
 def test_model_subtrees_pass_through_to_the_model_classes():
     out = validate("hysteresis_inverse", {"hysteresis": {"type": "pi", "weights": [1.0]}})
     assert out["hysteresis.weights"] == [1.0]
+
+
+def test_relative_model_file_is_relative_to_the_params_file(tmp_path):
+    from piezo_openloop.runconfig import resolve_run
+
+    (tmp_path / "models").mkdir()
+    cfg = tmp_path / "run.yaml"
+    cfg.write_text(
+        "/**:\n  ros__parameters:\n    sample_rate_hz: 1000.0\n"
+        "/piezo/hysteresis_inverse:\n  ros__parameters:\n    model_file: models/m.yaml\n"
+    )
+    run = resolve_run(cfg, None, {"input_shaper": {"model_file": "x.yaml"}})
+    assert run["hysteresis_inverse"]["model_file"] == str(tmp_path / "models" / "m.yaml")
+    assert run["input_shaper"]["model_file"] == "x.yaml"

@@ -1,0 +1,159 @@
+"""Node-graph throughput, loss and latency over real DDS (loopback), on this machine.
+
+Run:  .venv/bin/python benchmarks/bench_graph.py [--quick]
+
+1. lockstep throughput (samples/s) of the seven-process graph and of the single-process
+   graph (``run --single-process``): N samples, window 50; the rate is N over the span of
+   the recorder's receive times of the displacement samples (start-up excluded);
+2. the highest realtime sample rate of those tried that runs ``--duration`` s (default 60)
+   with zero loss on every topic;
+3. end-to-end latency at 250 Hz realtime: recorder receive time of the displacement sample
+   minus that of the reference sample with the same stamp (both taken by the recorder, one
+   clock): median / p99 / max.
+
+All stages run (ZVD shaper, linear creep compensator, 7-operator PI inverse) on the
+bimorph preset.  The figures depend on the machine's load: report them with it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+from rosbags.rosbag2 import Reader
+
+from piezo_openloop.core.creep import KelvinVoigtCreep, LinearCreepCompensator
+from piezo_openloop.core.hysteresis import HysteresisCompensator, PrandtlIshlinskii
+from piezo_openloop.io.runinfo import typestore
+from piezo_openloop.launcher import GraphError, run_graph
+from piezo_openloop.params import dump_params
+from piezo_openloop.runconfig import resolve_run
+
+STAGES = ("input_shaper", "creep_compensator", "hysteresis_inverse")
+TOPICS = (
+    "reference",
+    "shaped_reference",
+    "creep_compensated_reference",
+    "voltage_command",
+    "drive_voltage",
+    "displacement",
+    "temperature",
+)
+
+
+def write_model(path: Path, fs: float) -> Path:
+    pi = PrandtlIshlinskii(
+        np.linspace(0, 75, 7), [1.0e-6, 0.2e-6, 0.1e-6, 0.05e-6, 0.03e-6, 0.02e-6, 0.01e-6]
+    )
+    creep = KelvinVoigtCreep(1.0, [0.02, 0.015, 0.01], [1.0, 15.0, 150.0], 1.0 / fs)
+    wn = 2 * math.pi * min(100.0, fs / 8)
+    dump_params(
+        {
+            "hysteresis": HysteresisCompensator(pi).to_params(),
+            "creep": LinearCreepCompensator.from_model(creep).to_params(),
+            "shaper": {"type": "zvd", "wn": wn, "zeta": 0.05},
+        },
+        path,
+    )
+    return path
+
+
+def receive_times(bag: Path) -> dict[str, dict[int, int]]:
+    """topic basename -> {header stamp ns: recorder receive time ns}."""
+    store = typestore()
+    out: dict[str, dict[int, int]] = {}
+    with Reader(bag) as reader:
+        for conn in reader.connections:
+            base = conn.topic.rpartition("/")[2]
+            if base not in TOPICS:
+                continue
+            series = out.setdefault(base, {})
+            for _, t_ns, raw in reader.messages(connections=[conn]):
+                msg = store.deserialize_cdr(raw, conn.msgtype)
+                stamp = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+                series.setdefault(stamp, t_ns)
+    return out
+
+
+def graph_run(tmp: Path, name: str, fs: float, n: int, pacing: str, single: bool) -> Path:
+    model = write_model(tmp / f"{name}_model.yaml", fs)
+    overrides = {s: {"model_file": str(model)} for s in STAGES}
+    overrides["*"] = {"sample_rate_hz": fs}
+    overrides["reference_generator"] = {
+        "pacing": pacing,
+        "window": 50,
+        "scenario": {
+            "type": "sine",
+            "amplitude_m": 60e-6,
+            "frequency_hz": 1.0,
+            "start_time_s": 0.0,
+            "duration_s": n / fs,
+        },
+    }
+    run = resolve_run("default", None, overrides)
+    bag = tmp / name
+    run_graph(run, bag, scenario_name=name, single_process=single)
+    return bag
+
+
+def lockstep_rate(tmp: Path, n: int, single: bool) -> float:
+    bag = graph_run(tmp, f"lockstep_{'one' if single else 'seven'}", 1000.0, n, "lockstep", single)
+    disp = np.array(sorted(receive_times(bag)["displacement"].values()), dtype=np.int64)[:n]
+    return (n - 1) / ((disp[-1] - disp[0]) * 1e-9)
+
+
+def lost(bag: Path, n: int) -> dict[str, int]:
+    times = receive_times(bag)
+    return {t: n - min(len(times.get(t, {})), n) for t in TOPICS}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true", help="short runs (10 s, 5000 samples)")
+    ap.add_argument("--duration", type=float, default=60.0, help="realtime run length (s)")
+    ap.add_argument("--rates", default="250,500,750,1000", help="realtime rates to try (Hz)")
+    args = ap.parse_args()
+    n_lock = 5000 if args.quick else 20000
+    duration = 10.0 if args.quick else args.duration
+    print(f"load average before: {os.getloadavg()[0]:.2f} (2 cores)")
+    with tempfile.TemporaryDirectory() as d:
+        tmp = Path(d)
+        for single in (False, True):
+            rate = lockstep_rate(tmp, n_lock, single)
+            label = "single-process" if single else "seven processes"
+            print(f"lockstep, {label:16s}: {rate:7.0f} samples/s ({n_lock} samples, window 50)")
+        best = None
+        for fs in (float(r) for r in args.rates.split(",")):
+            n = round(fs * duration)
+            try:
+                bag = graph_run(tmp, f"realtime_{fs:g}", fs, n, "realtime", False)
+                missing = lost(bag, n)
+            except GraphError as exc:
+                print(f"realtime {fs:6g} Hz x {duration:g} s: failed ({exc})")
+                break
+            total = sum(missing.values())
+            print(
+                f"realtime {fs:6g} Hz x {duration:g} s: {total} samples lost",
+                missing if total else "",
+            )
+            if total:
+                break
+            best = fs
+        print(f"highest zero-loss realtime rate tried: {best} Hz")
+        bag = graph_run(tmp, "latency_250", 250.0, int(250 * duration), "realtime", False)
+        times = receive_times(bag)
+        ref, disp = times["reference"], times["displacement"]
+        lat = np.array([disp[s] - ref[s] for s in ref if s in disp], dtype=float) * 1e-6
+        print(
+            f"latency reference -> displacement at 250 Hz: median {np.median(lat):.2f} ms, "
+            f"p99 {np.percentile(lat, 99):.2f} ms, max {lat.max():.2f} ms ({lat.size} samples)"
+        )
+    print(f"load average after: {os.getloadavg()[0]:.2f}")
+
+
+if __name__ == "__main__":
+    main()
