@@ -4,8 +4,9 @@ bag.  No rclpy import here: nodes are child processes.
 
 Order: recorder, plant, driver, stages, and the reference generator last; the generator
 starts publishing once its subscribers match and exits when every sample has come back
-as displacement; then the recorder is stopped (it drains and finalizes the bag) and the
-other nodes after it (SIGINT, then SIGTERM, then SIGKILL).
+as displacement; then the other nodes are stopped from upstream to downstream, each
+flushing what it published, and the recorder last, which drains and finalizes the bag
+(SIGINT, then SIGTERM, then SIGKILL).
 """
 
 from __future__ import annotations
@@ -146,7 +147,9 @@ def run_graph(
             name = "graph" if single_process else "reference_generator"
             raise GraphError(_failure(name, status, log_dir))
     finally:
-        order = ["recorder"] + [k for k in procs if k != "recorder"]
+        # Upstream first: every node flushes what it published (acknowledged by the
+        # recorder) as it exits; the recorder last drains and finalizes the bag.
+        order = [k for k in reversed(procs) if k != "recorder"] + ["recorder"]
         for name in order:
             if name in procs:
                 result.statuses[name] = stop_process(procs[name])

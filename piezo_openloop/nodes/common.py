@@ -7,8 +7,9 @@ Nodes are thin adapters: declare parameters (with descriptors built from the sch
 from __future__ import annotations
 
 import os
+import signal
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import rclpy
@@ -19,10 +20,12 @@ from rcl_interfaces.msg import (
     ParameterType,
     SetParametersResult,
 )
+from rclpy.duration import Duration
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 
 from piezo_openloop.config import MODEL_PREFIXES, NODE_SPECS, ParamSpec, check_value
 from piezo_openloop.params import ParamsError
@@ -109,6 +112,10 @@ class PiezoNode(Node):
                 )
                 self.params[name] = param.value
 
+    def on_stop(self, executor: SingleThreadedExecutor) -> None:
+        """At shutdown, before the node is destroyed: flush what it published."""
+        flush_publishers(self)
+
     def _on_set_parameters(self, params: list) -> SetParametersResult:
         for p in params:
             spec = self._specs.get(p.name)
@@ -126,19 +133,56 @@ class PiezoNode(Node):
         return SetParametersResult(successful=True)
 
 
-def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
-    """Create the node, spin until shutdown, always clean up (Fast DDS hangs otherwise)."""
+class StopFlag:
+    """Set by SIGINT/SIGTERM in place of rclpy's handler, so that a node can finish its
+    work (flush what it published, drain a bag) before the context goes down."""
+
+    def __init__(self) -> None:
+        self.set = False
+        signal.signal(signal.SIGINT, self._on_signal)
+        signal.signal(signal.SIGTERM, self._on_signal)
+
+    def _on_signal(self, signum, frame) -> None:
+        self.set = True
+
+
+FLUSH_TIMEOUT = Duration(seconds=2.0)
+
+
+def flush_publishers(node: Node, timeout: Duration = FLUSH_TIMEOUT) -> bool:
+    """Wait until every matched reliable subscriber acknowledged what ``node`` published
+    (so a node that exits loses no sample in flight).  True if all were acknowledged."""
+    return all(pub.wait_for_all_acked(timeout) for pub in list(node.publishers))
+
+
+def run_nodes(factories: Sequence[Callable[[], Node]], args: list[str] | None = None) -> int:
+    """Create the nodes, spin them in one executor until SIGINT/SIGTERM or a StopNode;
+    then let each finish in reverse order of creation (``on_stop``: by default flush its
+    publishers; the recorder drains and finalizes its bag) and always clean up (Fast DDS
+    hangs at exit otherwise).  Returns the exit status."""
     ros_environment_defaults()
-    rclpy.init(args=args)
-    node = None
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = StopFlag()
+    nodes: list[Node] = []
     status = 0
     try:
-        node = factory()
+        for factory in factories:
+            nodes.append(factory())
         executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        for node in nodes:
+            executor.add_node(node)
+        while not stop.set:
+            try:
+                executor.spin_once(timeout_sec=0.1)
+            except StopNode as done:
+                status = done.status
+                break
+        for node in reversed(nodes):
+            on_stop = getattr(node, "on_stop", None)
+            if on_stop is not None:
+                on_stop(executor)
+            else:
+                flush_publishers(node)
     except (
         ParamsError,
         ValueError,
@@ -147,13 +191,16 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     ) as exc:
         print(f"error: {exc}", file=sys.stderr)
         status = 2
-    except StopNode as stop:
-        status = stop.status
     finally:
-        if node is not None:
+        for node in reversed(nodes):
             node.destroy_node()
         rclpy.try_shutdown()
     return status
+
+
+def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
+    """One node in its own process: :func:`run_nodes` with one factory."""
+    return run_nodes([factory], args)
 
 
 class StopNode(Exception):

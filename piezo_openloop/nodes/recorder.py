@@ -10,29 +10,17 @@ finalizes the bag before it exits.
 
 from __future__ import annotations
 
-import signal
-import sys
 import time
-from collections.abc import Callable
 from datetime import datetime
 from pathlib import Path
 
-import rclpy
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState, Temperature
 
 from piezo_openloop.chain import STAGES
 from piezo_openloop.io import BagRecorder
 from piezo_openloop.io.runinfo import JOINT_STATE_MSGTYPE, TEMPERATURE_MSGTYPE
-from piezo_openloop.nodes.common import (
-    SAMPLE_QOS,
-    PiezoNode,
-    StopNode,
-    ros_environment_defaults,
-    stamp_ns,
-)
+from piezo_openloop.nodes.common import SAMPLE_QOS, PiezoNode, run_node, stamp_ns
 from piezo_openloop.params import ParamsError, parse_params
 
 
@@ -77,6 +65,20 @@ class Recorder(PiezoNode):
 
         return on_raw
 
+    def on_stop(self, executor: SingleThreadedExecutor, quiet_s: float = 0.5) -> None:
+        """Drain: keep taking samples until nothing new has arrived for ``quiet_s``."""
+        last, quiet_since = self.received, time.monotonic()
+        while time.monotonic() - quiet_since < quiet_s:
+            executor.spin_once(timeout_sec=0.05)
+            if self.received != last:
+                last, quiet_since = self.received, time.monotonic()
+
+    def destroy_node(self) -> None:
+        """Finalize the bag (also after an error), then destroy the node."""
+        self.bag.close()
+        self.get_logger().info(f"bag {self.bag_path} finalized: {self.bag.message_counts}")
+        super().destroy_node()
+
     def write_run_info(self, first_reference: bytes) -> None:
         from rclpy.serialization import deserialize_message
 
@@ -108,67 +110,8 @@ class Recorder(PiezoNode):
         self.run_info_written = True
 
 
-class StopFlag:
-    """Set by SIGINT/SIGTERM instead of rclpy's handler, so the bag can be drained first."""
-
-    def __init__(self) -> None:
-        self.set = False
-        signal.signal(signal.SIGINT, self._on_signal)
-        signal.signal(signal.SIGTERM, self._on_signal)
-
-    def _on_signal(self, signum, frame) -> None:
-        self.set = True
-
-
-def drain(executor: SingleThreadedExecutor, recorder: Recorder, quiet_s: float = 0.5) -> None:
-    """Keep taking samples until nothing new has arrived for ``quiet_s``."""
-    last, quiet_since = recorder.received, time.monotonic()
-    while time.monotonic() - quiet_since < quiet_s:
-        executor.spin_once(timeout_sec=0.05)
-        if recorder.received != last:
-            last, quiet_since = recorder.received, time.monotonic()
-
-
-def run_recording(make_others: Callable[[], list[Node]], args: list[str] | None) -> int:
-    """Spin a recorder (and the nodes ``make_others`` creates in the same executor) until
-    SIGINT/SIGTERM or a node raises StopNode; then drain what is in flight and finalize the
-    bag.  Returns the exit status."""
-    ros_environment_defaults()
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = StopFlag()
-    nodes: list[Node] = []
-    recorder = None
-    status = 0
-    try:
-        recorder = Recorder()
-        nodes = [recorder, *make_others()]
-        executor = SingleThreadedExecutor()
-        for node in nodes:
-            executor.add_node(node)
-        while not stop.set:
-            try:
-                executor.spin_once(timeout_sec=0.1)
-            except StopNode as done:
-                status = done.status
-                break
-        drain(executor, recorder)
-    except (ParamsError, ValueError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        status = 2
-    finally:
-        if recorder is not None:
-            recorder.bag.close()
-            recorder.get_logger().info(
-                f"bag {recorder.bag_path} finalized: {recorder.bag.message_counts}"
-            )
-        for node in nodes:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return status
-
-
 def main(args: list[str] | None = None) -> None:
-    raise SystemExit(run_recording(list, args))
+    raise SystemExit(run_node(Recorder, args))
 
 
 if __name__ == "__main__":

@@ -6,8 +6,9 @@ drained and finalized the bag."""
 from __future__ import annotations
 
 from piezo_openloop.nodes.actuator_driver import ActuatorDriver
+from piezo_openloop.nodes.common import run_nodes
 from piezo_openloop.nodes.plant_simulator import PlantSimulator
-from piezo_openloop.nodes.recorder import run_recording
+from piezo_openloop.nodes.recorder import Recorder
 from piezo_openloop.nodes.reference_generator import ReferenceGenerator
 from piezo_openloop.nodes.stage import STAGE_TOPICS, StageNode
 
@@ -15,8 +16,12 @@ from piezo_openloop.nodes.stage import STAGE_TOPICS, StageNode
 def main(args: list[str] | None = None) -> None:
     from piezo_openloop.chain import BUILDERS
 
-    def graph() -> list:
-        stages = [StageNode(n, *STAGE_TOPICS[n], BUILDERS[n]) for n in reversed(STAGE_TOPICS)]
-        return [PlantSimulator(), ActuatorDriver(), *stages, ReferenceGenerator()]
+    def stage(name: str):
+        return lambda: StageNode(name, *STAGE_TOPICS[name], BUILDERS[name])
 
-    raise SystemExit(run_recording(graph, args))
+    # Created in this order; at the end each finishes in reverse: the generator first,
+    # the recorder last (it drains and finalizes the bag).
+    factories = [Recorder, PlantSimulator, ActuatorDriver]
+    factories += [stage(n) for n in reversed(STAGE_TOPICS)]
+    factories.append(ReferenceGenerator)
+    raise SystemExit(run_nodes(factories, args))
