@@ -141,8 +141,8 @@ ACTUATOR_DRIVER = [
     _f("limits.safe_voltage", 0.0, "voltage of the safe state (V)", -1000.0, 1000.0, ro=True),
     _f(
         "watchdog_timeout_s",
-        0.5,
-        "no input for this long -> ramp to the safe state (s), 0 = off",
+        1.0,
+        "no input for this long (wall time) -> ramp to the safe state (s), 0 = off",
         0.0,
         3600.0,
     ),

@@ -29,6 +29,7 @@ class ActuatorDriver(PiezoNode):
         self.period_ns = round(1e9 / p["sample_rate_hz"])
         self.timeout = p["watchdog_timeout_s"]
         self.last_stamp = -1
+        self.late_count = 0
         self.last_input_wall = time.monotonic()
         self.names = list(p["channels"])
         self.ramp_timer = None
@@ -48,6 +49,14 @@ class ActuatorDriver(PiezoNode):
     def on_command(self, msg: JointState) -> None:
         ns = stamp_ns(msg.header.stamp)
         if ns <= self.last_stamp:
+            # Only after a watchdog ramp (which used these stamps): the stall was a fault,
+            # the run is incomplete and the generator will say so.
+            self.late_count += 1
+            self.get_logger().error(
+                f"{self.late_count} command(s) arrived after the watchdog ramp took their "
+                "stamps: dropped",
+                throttle_duration_sec=5.0,
+            )
             return
         self.last_stamp = ns
         self.last_input_wall = time.monotonic()

@@ -146,13 +146,16 @@ class StopFlag:
         self.set = True
 
 
-FLUSH_TIMEOUT = Duration(seconds=2.0)
+FLUSH_TIMEOUT = Duration(seconds=10.0)
 
 
 def flush_publishers(node: Node, timeout: Duration = FLUSH_TIMEOUT) -> bool:
     """Wait until every matched reliable subscriber acknowledged what ``node`` published
     (so a node that exits loses no sample in flight).  True if all were acknowledged."""
-    return all(pub.wait_for_all_acked(timeout) for pub in list(node.publishers))
+    ok = all(pub.wait_for_all_acked(timeout) for pub in list(node.publishers))
+    if not ok:
+        node.get_logger().warning("exiting with samples not acknowledged by every subscriber")
+    return ok
 
 
 def run_nodes(factories: Sequence[Callable[[], Node]], args: list[str] | None = None) -> int:
