@@ -112,7 +112,7 @@ class PiezoNode(Node):
                 )
                 self.params[name] = param.value
 
-    def on_stop(self, executor: SingleThreadedExecutor) -> None:
+    def on_stop(self, loop: NodeLoop) -> None:
         """At shutdown, before the node is destroyed: flush what it published."""
         flush_publishers(self)
 
@@ -158,6 +158,45 @@ def flush_publishers(node: Node, timeout: Duration = FLUSH_TIMEOUT) -> bool:
     return ok
 
 
+class NodeLoop:
+    """The spin of the sample-stream nodes: a standard executor for timers, services and
+    waiting, plus a fast path that takes every message already received on every
+    subscription and calls its callback directly.
+
+    rclpy's executor costs far more per callback (task and wait-set bookkeeping, about
+    0.2 ms here) than the blocks do per sample; taking the queued samples in one pass per
+    wake-up removes most of that cost.  Each subscription's messages are still handled in
+    arrival order, one at a time, on this thread.
+    """
+
+    def __init__(self, nodes: Sequence[Node]) -> None:
+        self.executor = SingleThreadedExecutor()
+        for node in nodes:
+            self.executor.add_node(node)
+        self.subscriptions = [sub for node in nodes for sub in node.subscriptions]
+
+    def take_ready(self) -> int:
+        """Handle every message already received; return how many (no waiting)."""
+        n = 0
+        for sub in self.subscriptions:
+            handle, msg_type, raw, callback = sub.handle, sub.msg_type, sub.raw, sub.callback
+            while True:
+                with handle:
+                    taken = handle.take_message(msg_type, raw)
+                if taken is None:
+                    break
+                callback(taken[0])
+                n += 1
+        return n
+
+    def spin_once(self, timeout_sec: float) -> int:
+        """Take what is ready; if nothing was, wait up to ``timeout_sec`` for work.  Timers
+        and services run on every call.  Returns the number of messages taken directly."""
+        n = self.take_ready()
+        self.executor.spin_once(timeout_sec=0.0 if n else timeout_sec)
+        return n
+
+
 def run_nodes(factories: Sequence[Callable[[], Node]], args: list[str] | None = None) -> int:
     """Create the nodes, spin them in one executor until SIGINT/SIGTERM or a StopNode;
     then let each finish in reverse order of creation (``on_stop``: by default flush its
@@ -171,19 +210,17 @@ def run_nodes(factories: Sequence[Callable[[], Node]], args: list[str] | None = 
     try:
         for factory in factories:
             nodes.append(factory())
-        executor = SingleThreadedExecutor()
-        for node in nodes:
-            executor.add_node(node)
+        loop = NodeLoop(nodes)
         while not stop.set:
             try:
-                executor.spin_once(timeout_sec=0.1)
+                loop.spin_once(timeout_sec=0.1)
             except StopNode as done:
                 status = done.status
                 break
         for node in reversed(nodes):
             on_stop = getattr(node, "on_stop", None)
             if on_stop is not None:
-                on_stop(executor)
+                on_stop(loop)
             else:
                 flush_publishers(node)
     except (

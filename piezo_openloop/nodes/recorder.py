@@ -14,13 +14,12 @@ import time
 from datetime import datetime
 from pathlib import Path
 
-from rclpy.executors import SingleThreadedExecutor
 from sensor_msgs.msg import JointState, Temperature
 
 from piezo_openloop.chain import STAGES
 from piezo_openloop.io import BagRecorder
 from piezo_openloop.io.runinfo import JOINT_STATE_MSGTYPE, TEMPERATURE_MSGTYPE
-from piezo_openloop.nodes.common import SAMPLE_QOS, PiezoNode, run_node, stamp_ns
+from piezo_openloop.nodes.common import SAMPLE_QOS, NodeLoop, PiezoNode, run_node, stamp_ns
 from piezo_openloop.params import ParamsError, parse_params
 
 
@@ -65,11 +64,11 @@ class Recorder(PiezoNode):
 
         return on_raw
 
-    def on_stop(self, executor: SingleThreadedExecutor, quiet_s: float = 0.5) -> None:
+    def on_stop(self, loop: NodeLoop, quiet_s: float = 0.5) -> None:
         """Drain: keep taking samples until nothing new has arrived for ``quiet_s``."""
         last, quiet_since = self.received, time.monotonic()
         while time.monotonic() - quiet_since < quiet_s:
-            executor.spin_once(timeout_sec=0.05)
+            loop.spin_once(timeout_sec=0.05)
             if self.received != last:
                 last, quiet_since = self.received, time.monotonic()
 
