@@ -15,6 +15,7 @@ NODES = {
     "actuator_driver": "actuator_driver:main",
     "plant_simulator": "plant_simulator:main",
     "recorder": "recorder:main",
+    "pi_controller": "pi_controller:main",
 }
 
 

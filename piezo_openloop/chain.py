@@ -17,6 +17,14 @@ from piezo_openloop.core.block import Gain, Identity, StreamingBlock
 from piezo_openloop.params import ParamsError, deep_merge, load_params
 
 STAGES = ("input_shaper", "creep_compensator", "hysteresis_inverse")
+# The closed-loop baseline (piezo_openloop.closed_loop) replaces the three stages.
+CLOSED_LOOP_NODES = (
+    "reference_generator",
+    "pi_controller",
+    "actuator_driver",
+    "plant_simulator",
+    "recorder",
+)
 NODES = (
     "reference_generator",
     *STAGES,

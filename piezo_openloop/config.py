@@ -14,6 +14,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from piezo_openloop.core.pi_design import THESIS_DESIGN2_GAINS
 from piezo_openloop.core.reference import SCENARIO_DEFAULTS, SCENARIO_TYPES
 from piezo_openloop.io.run_data import SIGNALS
 from piezo_openloop.params import ParamsError, flatten, unflatten
@@ -170,6 +171,45 @@ RECORDER = [
     ),
 ]
 
+
+# The thesis's closed-loop PI baseline (piezo_openloop.closed_loop), in place of the
+# three compensator stages.
+def _float(name: str, default: float, desc: str, lo: float, hi: float) -> ParamSpec:
+    return ParamSpec(name, "float", float(default), desc, lo, hi)
+
+
+PI_CONTROLLER: list[ParamSpec] = [
+    *COMMON,
+    _float("kp", THESIS_DESIGN2_GAINS[0], "proportional gain Kp (V/m)", 0.0, 1e12),
+    _float("ki", THESIS_DESIGN2_GAINS[1], "integral gain Ki (V/(m s))", 0.0, 1e15),
+    _float(
+        "feedforward_gain",
+        0.0,
+        "feedforward V* = gain * r (V/m); thesis eq. 3.28: k/alpha = 5.307e5",
+        -1e12,
+        1e12,
+    ),
+    _float("u_min", 0.0, "lowest output (V): the driver's limits.v_min", -1000.0, 1000.0),
+    _float("u_max", 150.0, "highest output (V): the driver's limits.v_max", -1000.0, 1000.0),
+    ParamSpec("anti_windup", "bool", True, "hold the integral while the output saturates"),
+    ParamSpec(
+        "pairing",
+        "str",
+        "lockstep",
+        "lockstep: reference k waits for the displacement of sample k-1 (the offline loop "
+        "sample for sample); latest: use the newest displacement on arrival (realtime)",
+        choices=("lockstep", "latest"),
+    ),
+    _float(
+        "initial_measurement_m",
+        0.0,
+        "displacement assumed before the first one arrives (m)",
+        -1e-2,
+        1e-2,
+    ),
+]
+
+
 NODE_SPECS: dict[str, list[ParamSpec]] = {
     "reference_generator": REFERENCE_GENERATOR,
     "input_shaper": INPUT_SHAPER,
@@ -178,6 +218,7 @@ NODE_SPECS: dict[str, list[ParamSpec]] = {
     "actuator_driver": ACTUATOR_DRIVER,
     "plant_simulator": PLANT_SIMULATOR,
     "recorder": RECORDER,
+    "pi_controller": PI_CONTROLLER,
 }
 
 # Parameter subtrees that carry identified models; accepted as written by `identify`.
@@ -250,6 +291,8 @@ def validate(node: str, params: Mapping[str, Any]) -> dict[str, Any]:
             raise ParamsError(f"{node}: unknown parameter '{name}'")
     if node == "actuator_driver" and out["limits.v_min"] >= out["limits.v_max"]:
         raise ParamsError("parameter 'limits.v_min': must be below limits.v_max")
+    if node == "pi_controller" and not out["u_min"] < out["u_max"]:
+        raise ParamsError("parameter 'u_min': must be below u_max")
     return out
 
 

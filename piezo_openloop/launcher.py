@@ -28,6 +28,7 @@ START_ORDER = (
     "recorder",
     "plant_simulator",
     "actuator_driver",
+    "pi_controller",
     "hysteresis_inverse",
     "creep_compensator",
     "input_shaper",
@@ -116,6 +117,7 @@ def run_graph(
                     "-m",
                     "piezo_openloop.nodes",
                     "all",
+                    ",".join(n for n in START_ORDER if n in run),
                     "--ros-args",
                     "--params-file",
                     str(params_file),
@@ -125,7 +127,7 @@ def run_graph(
             )
             generator = procs["graph"]
         else:
-            for name in START_ORDER:
+            for name in (n for n in START_ORDER if n in run):
                 procs[name] = start_process(
                     node_command(name, params_file), env, log_dir / f"{name}.log"
                 )

@@ -15,12 +15,14 @@ from typing import Any
 
 import yaml
 
-from piezo_openloop.chain import NODES
+from piezo_openloop.chain import CLOSED_LOOP_NODES, NODES
 from piezo_openloop.config import validate
-from piezo_openloop.params import deep_merge, load_params, plain_values, unflatten
+from piezo_openloop.params import ParamsError, deep_merge, load_params, plain_values, unflatten
 from piezo_openloop.resources import resolve_config
 
 NAMESPACE = "/piezo"
+
+GRAPHS = {"open_loop": NODES, "closed_loop": CLOSED_LOOP_NODES}
 
 RunParams = dict[str, dict[str, Any]]  # node name -> flat validated parameters
 
@@ -29,19 +31,31 @@ def resolve_run(
     config: str | Path = "default",
     scenario: str | Path | None = "default",
     overrides: Mapping[str, Mapping[str, Any]] | None = None,
+    graph: str | None = None,
 ) -> RunParams:
     """Validated parameters of every node: config, then scenario, then ``overrides``.
 
     ``config`` and ``scenario`` are paths or names in config/ and config/scenarios/.
     ``overrides`` maps a node name (or ``"*"`` for all nodes) to nested parameters.
+    The node set is the open-loop chain, or the closed-loop PI baseline when the config
+    file has a ``pi_controller`` section (:data:`piezo_openloop.chain.CLOSED_LOOP_NODES`);
+    ``graph`` ("open_loop" or "closed_loop") chooses it explicitly.
     A relative ``model_file`` in a params file is relative to that file's folder (so
     config/default.yaml can name models/bimorph.yaml); in ``overrides``, to the cwd.
     """
     config_path = resolve_config(config)
+    if graph is None:
+        graph = "closed_loop" if names_node(config_path, "pi_controller") else "open_loop"
+    if graph not in GRAPHS:
+        raise ParamsError(f"graph: '{graph}' is not one of {list(GRAPHS)}")
+    nodes = GRAPHS[graph]
     scenario_path = resolve_config(scenario, "scenarios") if scenario is not None else None
     overrides = overrides or {}
+    stray = set(overrides) - {"*", *nodes}
+    if stray:
+        raise ParamsError(f"overrides for node(s) {sorted(stray)} that the {graph} graph has not")
     out: RunParams = {}
-    for node in NODES:
+    for node in nodes:
         raw = _load_relative(config_path, node)
         if scenario_path is not None:
             raw = deep_merge(raw, _load_relative(scenario_path, node))
@@ -49,6 +63,16 @@ def resolve_run(
         raw = deep_merge(raw, overrides.get(node, {}))
         out[node] = validate(node, raw)
     return out
+
+
+def names_node(path: Path, node: str) -> bool:
+    """Whether the params file has a section for ``node`` itself (not only ``/**``)."""
+    doc = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
+    return any(str(key).rstrip("/").rpartition("/")[2] == node for key in doc)
+
+
+def is_closed_loop(run: RunParams) -> bool:
+    return "pi_controller" in run
 
 
 def _load_relative(path: Path, node: str) -> dict[str, Any]:

@@ -20,7 +20,14 @@ from piezo_openloop.runconfig import RunParams
 
 
 def simulate_run(run: RunParams, t0_ns: int = 0, channel: int = 0) -> RunData:
-    """Simulate one channel of a resolved run; stamps t0_ns + k / fs (exact ns grid)."""
+    """Simulate one channel of a resolved run; stamps t0_ns + k / fs (exact ns grid).
+    A closed-loop run (a ``pi_controller`` node) is the sampled PI loop instead."""
+    if "pi_controller" in run:
+        from piezo_openloop.closed_loop import simulate_pi_run
+
+        data = simulate_pi_run(run, run["pi_controller"], channel)
+        data.t0_ns = int(t0_ns)
+        return data
     gen = run["reference_generator"]
     fs = gen["sample_rate_hz"]
     scenario = subtree(gen, "scenario")

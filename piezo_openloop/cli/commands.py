@@ -235,13 +235,16 @@ def cmd_feedforward(args: argparse.Namespace) -> int:
     return 0
 
 
-# ---------------------------------------------------------------- not yet
-def _not_yet(issue: str):
+# ---------------------------------------------------------------- in their own packages
+def _lazy(module: str):
+    """A subcommand whose register/handler live in ``module`` (imported when used)."""
+    import importlib
+
     def register(p: argparse.ArgumentParser) -> None:
-        p.add_argument("rest", nargs=argparse.REMAINDER)
+        importlib.import_module(module).register(p)
 
     def handler(args: argparse.Namespace) -> int:
-        raise CommandError(f"not implemented yet ({issue})")
+        return importlib.import_module(module).handler(args)
 
     return register, handler
 
@@ -252,8 +255,9 @@ COMMANDS = {
     "demo": (register_demo, cmd_demo),
     "identify": (register_identify, cmd_identify),
     "feedforward": (register_feedforward, cmd_feedforward),
-    "compare": _not_yet("comparison, issue 6"),
-    "diagnose": _not_yet("model-discrepancy workflow, issue 7"),
+    "compare": _lazy("piezo_openloop.compare.cli"),
+    "diagnose": _lazy("piezo_openloop.diagnose.cli"),
+    "thesis-pi": _lazy("piezo_openloop.studies.thesis_pi"),
 }
 HELP = {
     "run": "the node graph for one configuration and scenario, recorded to a bag",
@@ -263,4 +267,5 @@ HELP = {
     "feedforward": "the compensator chain offline on a reference trajectory (CSV)",
     "compare": "offline comparison of a run against a baseline",
     "diagnose": "find and name what a model is missing, add it",
+    "thesis-pi": "the thesis's PI feedback baseline beside the open-loop chain (offline study)",
 }

@@ -14,6 +14,7 @@ EXECUTABLES = {
     "actuator_driver": "piezo_openloop.nodes.actuator_driver:main",
     "plant_simulator": "piezo_openloop.nodes.plant_simulator:main",
     "recorder": "piezo_openloop.nodes.recorder:main",
+    "pi_controller": "piezo_openloop.nodes.pi_controller:main",
     "all": "piezo_openloop.nodes.single_process:main",
 }
 

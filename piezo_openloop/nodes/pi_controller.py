@@ -5,7 +5,7 @@ m), publishes ``voltage_command`` (JointState.effort, V) with the reference samp
 and channel names, for the actuator_driver.  One
 :class:`piezo_openloop.core.feedback.PIController` per channel
 (:func:`piezo_openloop.closed_loop.build_pi_controller`); parameters
-:data:`piezo_openloop.closed_loop.PI_CONTROLLER`.
+:data:`piezo_openloop.config.PI_CONTROLLER`.
 
 Pairing of reference and measurement (parameter ``pairing``):
 

@@ -161,3 +161,20 @@ def test_bag_opens_with_rosbags_and_says_how_it_was_made(tmp_path, ros_env, mode
     assert info["scenario"] == "default"
     assert "/piezo/plant_simulator" in info["config_yaml"]
     assert info["sample_rate_hz"] == 1000.0
+
+
+def test_closed_loop_pi_graph_agrees_with_the_offline_loop(tmp_path, ros_env):
+    """config/closed_loop_pi.yaml: pi_controller in place of the three stages."""
+    scenario = {"type": "step", "amplitude_m": 70e-6, "start_time_s": 0.01, "duration_s": 0.1}
+    run = resolve_run("closed_loop_pi", None, {"reference_generator": {"scenario": scenario}})
+    assert "pi_controller" in run and "input_shaper" not in run
+    result = run_graph(run, tmp_path / "bag")
+    graph = load_run(result.bag).drop_missing(("reference",))
+    offline = simulate_run(run, t0_ns=graph.t0_ns)
+    np.testing.assert_array_equal(graph.time, offline.time)
+    for name in ("voltage_command", "drive_voltage", "displacement"):
+        np.testing.assert_allclose(
+            getattr(graph, name), getattr(offline, name), rtol=1e-12, atol=1e-18, err_msg=name
+        )
+    assert graph.shaped_reference is None
+    assert abs(graph.displacement[-1] - 70e-6) < 1e-6  # the loop holds the step

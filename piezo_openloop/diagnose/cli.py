@@ -1,0 +1,50 @@
+"""``piezo-openloop diagnose --measured RUN --model MODEL.yaml [--json F] [--plots DIR]
+[--out-model F]``: export ``register(parser)`` and ``handler(args) -> int``."""
+
+from __future__ import annotations
+
+import argparse
+
+from piezo_openloop.params import ParamsError, load_params
+
+
+def register(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--measured", required=True, help="measured run: bag folder or CSV")
+    parser.add_argument("--model", required=True, help="model YAML written by identify")
+    parser.add_argument("--channel", default=None, help="channel of a multi-channel run")
+    parser.add_argument("--json", default=None, help="write the JSON report here")
+    parser.add_argument("--plots", default=None, help="write residual/spectrum/loop PNGs here")
+    parser.add_argument("--out-model", default=None, help="write the augmented model here")
+
+
+def handler(args: argparse.Namespace) -> int:
+    from piezo_openloop.cli.commands import CommandError
+    from piezo_openloop.diagnose.report import write_json, write_model_out, write_plots
+    from piezo_openloop.diagnose.workflow import diagnose
+    from piezo_openloop.identify.model_io import MODEL_KEYS
+    from piezo_openloop.io import load_run
+
+    run = load_run(args.measured, args.channel)
+    params = load_params(args.model)
+    model = {k: params[k] for k in MODEL_KEYS if k in params}
+    if not model:
+        raise ParamsError(f"{args.model}: no model parameters (expected some of {MODEL_KEYS})")
+    try:
+        d = diagnose(run, model)
+    except ValueError as exc:
+        raise CommandError(f"{args.measured} / {args.model}: {exc}") from None
+    if args.out_model:
+        write_model_out(d, args.out_model)
+    if args.json:
+        write_json(d, args.json, args.out_model)
+    if args.plots:
+        write_plots(d, args.plots)
+    names = ", ".join(d.names) or "none (the model explains the record)"
+    print(f"missing effects: {names}")
+    print(
+        f"residual rms {d.residual_rms_before * 1e6:.4g} -> {d.residual_rms_after * 1e6:.4g} um;"
+        f" held out {d.holdout_rms_before * 1e6:.4g} -> {d.holdout_rms_after * 1e6:.4g} um"
+    )
+    for e in d.effects:
+        print(f"  {e['name']}: score {e['score']:.3f}, written to {e['written_to']}")
+    return 0

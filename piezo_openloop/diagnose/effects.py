@@ -1,0 +1,679 @@
+"""The catalogue of missing effects: one augmentation of the model per effect.
+
+The augmented model is the nominal prediction (:mod:`.predictor`) with one optional
+stage per effect, in this order (drive voltage V in, displacement m out)::
+
+    saturation -> hysteresis -> hysteresis_asymmetry -> static_gain -> rate_dependence
+      -> creep -> vibration -> thermal_drift -> time_delay
+
+``hysteresis``, ``creep`` and ``vibration`` are the nominal model's stages (the static
+model, the creep model, the mode), which their effect extends or replaces; the others
+are the identity until their effect is added.  Every stage after ``hysteresis`` is a
+linear map of its input (the creep and mode stages act about their first sample), so an
+effect whose augmentation is linear in its parameters is fitted by one linear least
+squares problem through the rest of the chain; the others (a cutoff, a mode, a delay,
+clipping levels) by a grid search refined with scipy.optimize.
+
+Each effect: ``available`` (can this record show it), ``fit`` (least squares on the
+training samples), ``apply`` (the stage), ``n_params`` and ``write`` (into the model
+tree: the section of the compensator stage that can use it, or ``diagnosed.<name>``
+when the chain has no such stage).  Parameters are ROS-2-parameter-safe dicts (SI).
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy import optimize
+from scipy.signal import lfilter
+
+from piezo_openloop.core.creep import KelvinVoigtCreep
+from piezo_openloop.core.hysteresis import play_operator_matrix
+from piezo_openloop.core.shaping import shaper_from_params
+from piezo_openloop.diagnose.predictor import ModelPredictor, second_order_response
+
+STAGES = (
+    "saturation",
+    "hysteresis",
+    "hysteresis_asymmetry",
+    "static_gain",
+    "rate_dependence",
+    "creep",
+    "vibration",
+    "thermal_drift",
+    "time_delay",
+)
+DIAGNOSED_KEY = "diagnosed"  # model-tree section for effects without a compensator stage
+
+
+@dataclass
+class Record:
+    """One measured record and the nominal model, for the effects.
+
+    t (s), v drive voltage (V), y measured displacement (m), temperature (degC or None),
+    sample_period (s), train: boolean mask of the samples the fits may use.
+    """
+
+    t: np.ndarray
+    v: np.ndarray
+    y: np.ndarray
+    temperature: np.ndarray | None
+    sample_period: float
+    predictor: ModelPredictor
+    train: np.ndarray
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1] - self.t[0]) + self.sample_period
+
+
+Tail = Callable[[np.ndarray], np.ndarray]
+
+
+def _sse(y_hat: np.ndarray, rec: Record) -> float:
+    e = (rec.y - y_hat)[rec.train]
+    return float(e @ e)
+
+
+class Effect:
+    """Base class: one catalogue entry (see the module docstring)."""
+
+    name = ""
+    stage = ""
+    summary = ""
+
+    def available(self, rec: Record) -> str | None:
+        """None if this record can show the effect, else the reason it cannot."""
+        return None
+
+    def nominal(self, x: np.ndarray, rec: Record) -> np.ndarray:
+        """The stage without the effect (identity, or the nominal model's stage)."""
+        return x
+
+    def fit(self, x: np.ndarray, tail: Tail, rec: Record) -> dict[str, Any] | None:
+        raise NotImplementedError
+
+    def apply(self, x: np.ndarray, params: Mapping[str, Any], rec: Record) -> np.ndarray:
+        raise NotImplementedError
+
+    def n_params(self, params: Mapping[str, Any]) -> int:
+        raise NotImplementedError
+
+    def write(self, model: dict[str, Any], params: Mapping[str, Any], rec: Record) -> str:
+        """Put the effect into ``model`` (in place); returns the section written."""
+        model.setdefault(DIAGNOSED_KEY, {})[self.name] = dict(params)
+        return f"{DIAGNOSED_KEY}.{self.name}"
+
+
+class LinearEffect(Effect):
+    """Stage output = nominal(x) + sum_j theta_j phi_j(x): fitted by linear least squares."""
+
+    def design(self, x: np.ndarray, rec: Record) -> dict[str, Any] | None:
+        """Fixed structure of the regressors (thresholds, time constants...), from x."""
+        return {}
+
+    def regressors(self, x: np.ndarray, rec: Record, meta: Mapping[str, Any]) -> list:
+        raise NotImplementedError
+
+    def pack(self, meta: Mapping[str, Any], theta: np.ndarray) -> dict[str, Any]:
+        raise NotImplementedError
+
+    def unpack(self, params: Mapping[str, Any]) -> np.ndarray:
+        raise NotImplementedError
+
+    def fit(self, x: np.ndarray, tail: Tail, rec: Record) -> dict[str, Any] | None:
+        meta = self.design(x, rec)
+        if meta is None:
+            return None
+        base = tail(self.nominal(x, rec))
+        zero = tail(np.zeros_like(x))
+        cols = [tail(phi) - zero for phi in self.regressors(x, rec, meta)]
+        a = np.column_stack(cols)[rec.train]
+        scale = np.sqrt(np.sum(a * a, axis=0))
+        if np.any(scale == 0):
+            return None
+        theta, *_ = np.linalg.lstsq(a / scale, (rec.y - base)[rec.train], rcond=None)
+        return self.pack(meta, theta / scale)
+
+    def apply(self, x: np.ndarray, params: Mapping[str, Any], rec: Record) -> np.ndarray:
+        out = self.nominal(x, rec)
+        for th, phi in zip(self.unpack(params), self.regressors(x, rec, params), strict=True):
+            out = out + th * phi
+        return out
+
+    def n_params(self, params: Mapping[str, Any]) -> int:
+        return int(np.size(self.unpack(params)))
+
+
+# ----------------------------------------------------------------------------- helpers
+def _scale_hysteresis(h: dict[str, Any], k: float) -> dict[str, Any]:
+    """Forward hysteresis params with the output scaled by k (pi / modified / rate)."""
+    h = copy.deepcopy(h)
+    if h["type"] == "pi":
+        h["weights"] = [k * w for w in h["weights"]]
+        h["offset"] = k * float(h.get("offset", 0.0))
+    elif h["type"] == "modified_pi":
+        h["dead_zone"]["weights"] = [k * w for w in h["dead_zone"]["weights"]]
+        h["offset"] = k * float(h.get("offset", 0.0))
+    elif h["type"] == "rate_dependent_pi":
+        h["pi"] = _scale_hysteresis(h["pi"], k)
+    else:
+        raise ValueError(f"hysteresis: cannot scale a model of type {h['type']!r}")
+    return h
+
+
+def dead_zone_output(x: np.ndarray, h: float) -> np.ndarray:
+    """One-sided dead zone (Kuhnen 2003): max(x - h, 0) for h > 0, min(x - h, 0) for h < 0."""
+    return np.maximum(x - h, 0.0) if h > 0 else np.minimum(x - h, 0.0)
+
+
+def _dead_zone_from_kinks(f: Callable[[np.ndarray], np.ndarray], kinks: np.ndarray) -> dict:
+    """Dead-zone superposition params equal to the piecewise-linear f (f(0) = 0, kinks)."""
+    h = np.unique(np.concatenate([[0.0], kinks]))
+    pos, neg = h[h > 0], h[h < 0][::-1]
+    eps = 1e-3 * max(float(np.max(np.abs(h))), 1e-12)
+
+    def slopes(edges: np.ndarray, sign: float) -> np.ndarray:
+        pts = np.concatenate([[0.0], edges, [edges[-1] + sign * 2 * eps] if edges.size else []])
+        if edges.size == 0:
+            pts = np.array([0.0, sign * eps])
+        mid_a, mid_b = pts[:-1], pts[1:]
+        return (f(mid_b) - f(mid_a)) / (mid_b - mid_a)
+
+    sp = slopes(pos, 1.0)
+    sn = slopes(neg, -1.0)
+    s0 = float(sp[0])
+    w = {0.0: s0}
+    for hj, d in zip(pos, np.diff(sp), strict=False):
+        w[float(hj)] = float(d)
+    for hj, d in zip(neg, np.diff(np.concatenate([[s0], sn[1:]])), strict=False):
+        w[float(hj)] = float(d)
+    keys = sorted(w)
+    return {"thresholds": keys, "weights": [w[k] for k in keys]}
+
+
+# ----------------------------------------------------------------------------- catalogue
+class Creep(LinearEffect):
+    """Slow drift after steps: Kelvin-Voigt elements added to the creep model.
+
+    y_c = (a + Gcr)[u] + sum_i w_i / (1 + s tau_i) [u] (cantilever paper eq. (7) form;
+    u the static model output about rest, m), tau_i log-spaced one per decade from
+    max(0.05 s (t0 of the bimorph paper), 10 Ts) to half the record.  Written into the
+    ``creep`` section (the creep compensator uses it).
+    """
+
+    name = "creep"
+    stage = "creep"
+    summary = "drift that follows log time since the last step"
+
+    def nominal(self, x, rec):
+        return rec.predictor.creep(x)
+
+    def _taus(self, rec: Record) -> np.ndarray | None:
+        lo = max(0.05, 10.0 * rec.sample_period)
+        hi = 0.5 * rec.duration
+        if hi <= 2.0 * lo:
+            return None
+        n = int(np.clip(np.ceil(np.log10(hi / lo)) + 1, 2, 6))
+        return np.geomspace(lo, hi, n)
+
+    def available(self, rec):
+        return None if self._taus(rec) is not None else "record too short for creep"
+
+    def design(self, x, rec):
+        taus = self._taus(rec)
+        return None if taus is None else {"time_constants": [float(v) for v in taus]}
+
+    def regressors(self, x, rec, meta):
+        u = x - x[0]
+        return [
+            KelvinVoigtCreep(0.0, [1.0], [tau], rec.sample_period).process(u)
+            for tau in meta["time_constants"]
+        ]
+
+    def pack(self, meta, theta):
+        return {"time_constants": list(meta["time_constants"]), "weights": theta.tolist()}
+
+    def unpack(self, params):
+        return np.asarray(params["weights"], dtype=float)
+
+    def write(self, model, params, rec):
+        creep = model.get("creep")
+        if creep is None:
+            model["creep"] = {
+                "type": "linear",
+                "static_gain": 1.0,
+                "gcr": {
+                    "type": "kelvin_voigt",
+                    "static_gain": 0.0,
+                    "weights": [float(w) for w in params["weights"]],
+                    "time_constants": [float(t) for t in params["time_constants"]],
+                    "sample_period": rec.sample_period,
+                },
+            }
+            return "creep"
+        gcr = creep.get("gcr", {})
+        if creep.get("type") == "linear" and gcr.get("type") == "kelvin_voigt":
+            gcr["weights"] = [float(w) for w in gcr["weights"]] + list(params["weights"])
+            gcr["time_constants"] = [float(t) for t in gcr["time_constants"]] + list(
+                params["time_constants"]
+            )
+            return "creep"
+        return super().write(model, params, rec)
+
+
+def _spectral_peaks(rec: Record, x: np.ndarray, f_lo: float, count: int = 4) -> np.ndarray:
+    """Frequencies (Hz) of the largest peaks of the residual spectrum above f_lo."""
+    from scipy.signal import find_peaks, welch
+
+    r = rec.y - x
+    fs = 1.0 / rec.sample_period
+    f, p = welch(np.diff(r), fs=fs, nperseg=int(min(r.size - 1, 1024)))
+    sel = f > f_lo
+    f, p = f[sel], p[sel]
+    if f.size < 3:
+        return np.empty(0)
+    idx, _ = find_peaks(p)
+    idx = idx[np.argsort(p[idx])[::-1][:count]]
+    return f[idx]
+
+
+class Vibration(Effect):
+    """Lightly damped mode: the second-order stage wn^2 / (s^2 + 2 zeta wn s + wn^2)
+    (MODELS.md s.4) added, or re-fitted when the model has one.  Written into the
+    ``shaper`` section (the input shaper is designed for it)."""
+
+    name = "vibration"
+    stage = "vibration"
+    summary = "ringing: a lightly damped mode"
+
+    def nominal(self, x, rec):
+        return rec.predictor.dynamics(x)
+
+    def available(self, rec):
+        if 0.45 / rec.sample_period <= 20.0 / rec.duration:
+            return "record too short or sampled too slowly for a mode"
+        return None
+
+    def apply(self, x, params, rec):
+        return second_order_response(
+            x, float(params["wn"]), float(params["zeta"]), rec.sample_period
+        )
+
+    def n_params(self, params):
+        return 2
+
+    def fit(self, x, tail, rec):
+        fs = 1.0 / rec.sample_period
+        f_lo = max(20.0 / rec.duration, 1e-3)
+        f_hi = 0.45 * fs
+        best = (np.inf, None)
+        for f in np.concatenate([np.geomspace(f_lo, f_hi, 24), _spectral_peaks(rec, x, f_lo)]):
+            for z in (0.01, 0.05, 0.2, 0.5):
+                p = {"wn": 2 * np.pi * f, "zeta": z}
+                e = _sse(tail(self.apply(x, p, rec)), rec)
+                if e < best[0]:
+                    best = (e, p)
+        p0 = best[1]
+        if p0 is None:
+            return None
+        w_lo, w_hi = np.log(2 * np.pi * f_lo), np.log(2 * np.pi * f_hi)
+
+        def res(q: np.ndarray) -> np.ndarray:
+            p = {"wn": float(np.exp(q[0])), "zeta": float(q[1])}
+            return (rec.y - tail(self.apply(x, p, rec)))[rec.train]
+
+        q0 = np.array([np.log(p0["wn"]), p0["zeta"]])
+        try:
+            sol = optimize.least_squares(
+                res, q0, bounds=([w_lo, 1e-4], [w_hi, 2.0]), x_scale=[0.1, 0.05], max_nfev=60
+            )
+            q = sol.x
+        except ValueError:
+            q = q0
+        return {"wn": float(np.exp(q[0])), "zeta": float(q[1])}
+
+    def write(self, model, params, rec):
+        old = model.get("shaper", {})
+        shaper = {"type": str(old.get("type", "zvd")), "wn": params["wn"], "zeta": params["zeta"]}
+        try:
+            shaper_from_params(shaper)
+        except ValueError:
+            return super().write(model, params, rec)
+        model["shaper"] = shaper
+        return "shaper"
+
+
+class RateDependence(Effect):
+    """Lag that grows with the input rate, no resonance: a first-order stage
+    G(z) = (1 - p) / (1 - p z^-1), p = exp(-2 pi fc Ts), after the static model: the
+    rate-dependent PI y = G[P[x]] of the bimorph paper (MODELS.md s.2).  Written as the
+    ``hysteresis`` section of type ``rate_dependent_pi`` (whose inverse the hysteresis
+    stage runs) when the model's hysteresis is a plain PI."""
+
+    name = "rate_dependence"
+    stage = "rate_dependence"
+    summary = "loop or lag growing with input rate"
+
+    @staticmethod
+    def coefficients(cutoff_hz: float, ts: float) -> tuple[np.ndarray, np.ndarray]:
+        p = float(np.exp(-2 * np.pi * cutoff_hz * ts))
+        return np.array([1.0 - p]), np.array([1.0, -p])
+
+    def apply(self, x, params, rec):
+        b, a = self.coefficients(float(params["cutoff_hz"]), rec.sample_period)
+        x0 = x[0]
+        return lfilter(b, a, x - x0) + x0
+
+    def n_params(self, params):
+        return 1
+
+    def fit(self, x, tail, rec):
+        fs = 1.0 / rec.sample_period
+        lo, hi = np.log(max(1e-3, fs / 5000.0)), np.log(0.5 * fs)
+
+        def cost(q: float) -> float:
+            return _sse(tail(self.apply(x, {"cutoff_hz": float(np.exp(q))}, rec)), rec)
+
+        grid = np.linspace(lo, hi, 30)
+        costs = [cost(q) for q in grid]
+        i = int(np.argmin(costs))
+        a, b = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]
+        sol = optimize.minimize_scalar(cost, bounds=(a, b), method="bounded")
+        q = float(sol.x) if sol.fun < costs[i] else float(grid[i])
+        return {"cutoff_hz": float(np.exp(q))}
+
+    def write(self, model, params, rec):
+        h = model.get("hysteresis")
+        if h is None or h.get("type") != "pi":
+            return super().write(model, params, rec)
+        b, a = self.coefficients(float(params["cutoff_hz"]), rec.sample_period)
+        model["hysteresis"] = {
+            "type": "rate_dependent_pi",
+            "pi": h,
+            "linear": {
+                "type": "transfer_function",
+                "b": b.tolist(),
+                "a": a.tolist(),
+                "sample_period": rec.sample_period,
+            },
+            "max_zero_radius": 0.9,
+        }
+        model.setdefault(DIAGNOSED_KEY, {})[self.name] = dict(params)
+        return "hysteresis"
+
+
+class HysteresisAsymmetry(LinearEffect):
+    """Rising and falling branches differ: a dead-zone output map S (Kuhnen's modified
+    PI, Kuhnen 2003; MODELS.md s.2 "Asymmetric loops") on the static model output,
+    S(s) = s + sum_j w_j d_{h_j}(s) with h_j at 1/4, 1/2, 3/4 of each side's range.
+    Written as a ``modified_pi`` ``hysteresis`` section (its inverse is analytic)."""
+
+    name = "hysteresis_asymmetry"
+    stage = "hysteresis_asymmetry"
+    summary = "rising and falling branches differ"
+
+    def design(self, x, rec):
+        lo, hi = float(np.min(x)), float(np.max(x))
+        span = hi - lo
+        if span <= 0:
+            return None
+        h = []
+        fr = np.array([0.25, 0.5, 0.75])
+        if lo < -0.1 * span:
+            h += (lo * fr[::-1]).tolist()
+        if hi > 0.1 * span:
+            h += (hi * fr).tolist()
+        return {"thresholds": [float(v) for v in sorted(h)]} if h else None
+
+    def regressors(self, x, rec, meta):
+        return [dead_zone_output(x, h) for h in meta["thresholds"]]
+
+    def pack(self, meta, theta):
+        return {"thresholds": list(meta["thresholds"]), "weights": theta.tolist()}
+
+    def unpack(self, params):
+        return np.asarray(params["weights"], dtype=float)
+
+    def map(self, params: Mapping[str, Any]) -> Callable[[np.ndarray], np.ndarray]:
+        def f(s: np.ndarray) -> np.ndarray:
+            s = np.asarray(s, dtype=float)
+            out = s.copy()
+            for h, w in zip(params["thresholds"], params["weights"], strict=True):
+                out = out + w * dead_zone_output(s, h)
+            return out
+
+        return f
+
+    def write(self, model, params, rec):
+        from piezo_openloop.core.hysteresis import DeadZoneSuperposition
+
+        h = model.get("hysteresis")
+        new = self.map(params)
+        kinks = np.asarray(params["thresholds"], dtype=float)
+        try:
+            if h is not None and h.get("type") == "pi":
+                dz = _dead_zone_from_kinks(new, kinks)
+                DeadZoneSuperposition(dz["thresholds"], dz["weights"])
+                model["hysteresis"] = {
+                    "type": "modified_pi",
+                    "pi": h,
+                    "dead_zone": dz,
+                    "offset": 0.0,
+                }
+                return "hysteresis"
+            if h is not None and h.get("type") == "modified_pi" and not h.get("offset", 0.0):
+                old = DeadZoneSuperposition.from_params(h["dead_zone"])
+                kinks_v = old.inverse().evaluate(kinks)  # where S_old reaches each h_j
+
+                def composed(v: np.ndarray) -> np.ndarray:
+                    return new(old.evaluate(v))
+
+                all_k = np.concatenate([old.thresholds, kinks_v])
+                dz = _dead_zone_from_kinks(composed, all_k[all_k != 0])
+                DeadZoneSuperposition(dz["thresholds"], dz["weights"])
+                model["hysteresis"] = {**h, "dead_zone": dz}
+                return "hysteresis"
+        except ValueError:
+            pass  # not monotone: the inverse would not exist
+        return super().write(model, params, rec)
+
+
+class StaticGain(LinearEffect):
+    """Gain error: the static model output scaled by k (one parameter).  Written by
+    scaling the ``hysteresis`` model and ``static_gain_m_per_v``."""
+
+    name = "static_gain"
+    stage = "static_gain"
+    summary = "displacement off by a constant factor"
+
+    def regressors(self, x, rec, meta):
+        return [x]
+
+    def pack(self, meta, theta):
+        return {"gain": float(1.0 + theta[0])}
+
+    def unpack(self, params):
+        return np.array([float(params["gain"]) - 1.0])
+
+    def write(self, model, params, rec):
+        k = float(params["gain"])
+        if not k > 0:
+            return super().write(model, params, rec)
+        if "hysteresis" in model:
+            model["hysteresis"] = _scale_hysteresis(model["hysteresis"], k)
+        if "static_gain_m_per_v" in model:
+            model["static_gain_m_per_v"] = k * float(model["static_gain_m_per_v"])
+        return "hysteresis" if "hysteresis" in model else "static_gain_m_per_v"
+
+
+class MissingHysteresis(LinearEffect):
+    """The model has no hysteresis (a straight line): play operators added, a PI model
+    (MODELS.md s.2) with thresholds at 1/5 .. 4/5 of the voltage excursion."""
+
+    name = "hysteresis"
+    stage = "hysteresis"
+    summary = "a loop the static model lacks"
+
+    def nominal(self, x, rec):
+        return rec.predictor.static(x)
+
+    def available(self, rec):
+        if "hysteresis" in rec.predictor.params:
+            return "the model has a hysteresis model"
+        return None
+
+    def design(self, x, rec):
+        span = float(np.max(np.abs(x - x[0])))
+        if span <= 0:
+            return None
+        return {"thresholds": [span * j / 5.0 for j in (1, 2, 3, 4)], "initial_state": float(x[0])}
+
+    def regressors(self, x, rec, meta):
+        rows = play_operator_matrix(x, meta["thresholds"], float(meta["initial_state"]))
+        return list(rows)
+
+    def pack(self, meta, theta):
+        return {**meta, "weights": theta.tolist()}
+
+    def unpack(self, params):
+        return np.asarray(params["weights"], dtype=float)
+
+    def write(self, model, params, rec):
+        if "hysteresis" in model:
+            return super().write(model, params, rec)
+        k = float(model["static_gain_m_per_v"])
+        r = [0.0, *params["thresholds"]]
+        model["hysteresis"] = {
+            "type": "pi",
+            "thresholds": r,
+            "weights": [k, *params["weights"]],
+            "offset": 0.0,
+            "initial_state": [float(params["initial_state"])] * len(r),
+        }
+        return "hysteresis"
+
+
+class ThermalDrift(LinearEffect):
+    """Displacement that follows the temperature channel: y' = (1 + g dT) y + o dT,
+    dT = T - T(0) (the plant's thermal law).  No compensator stage reads a temperature:
+    written under ``diagnosed.thermal_drift`` (reference_c degC, gain_per_k 1/K,
+    offset_m_per_k m/K)."""
+
+    name = "thermal_drift"
+    stage = "thermal_drift"
+    summary = "follows the temperature channel"
+
+    def available(self, rec):
+        temp = rec.temperature
+        if temp is None or not np.all(np.isfinite(temp)) or np.ptp(temp) <= 0:
+            return "no varying temperature channel"
+        return None
+
+    def design(self, x, rec):
+        return {"reference_c": float(rec.temperature[0])}
+
+    def regressors(self, x, rec, meta):
+        dt = rec.temperature - float(meta["reference_c"])
+        return [x * dt, dt]
+
+    def pack(self, meta, theta):
+        return {**meta, "gain_per_k": float(theta[0]), "offset_m_per_k": float(theta[1])}
+
+    def unpack(self, params):
+        return np.array([float(params["gain_per_k"]), float(params["offset_m_per_k"])])
+
+
+class TimeDelay(Effect):
+    """The measurement lags the model by a pure delay tau >= 0 (s, fractional samples by
+    linear interpolation).  Feedforward cannot undo a delay without preview of the
+    reference: written under ``diagnosed.time_delay`` (delay_s)."""
+
+    name = "time_delay"
+    stage = "time_delay"
+    summary = "the measurement lags the model"
+
+    def apply(self, x, params, rec):
+        tau = float(params["delay_s"])
+        return np.interp(rec.t - tau, rec.t, x)
+
+    def n_params(self, params):
+        return 1
+
+    def fit(self, x, tail, rec):
+        max_d = int(min(200, max(1, x.size // 20)))
+        ts = rec.sample_period
+
+        def cost(d: float) -> float:
+            return _sse(tail(self.apply(x, {"delay_s": d * ts}, rec)), rec)
+
+        costs = [cost(float(d)) for d in range(max_d + 1)]
+        i = int(np.argmin(costs))
+        sol = optimize.minimize_scalar(cost, bounds=(max(i - 1, 0), i + 1), method="bounded")
+        d = float(sol.x) if sol.fun < costs[i] else float(i)
+        return {"delay_s": d * ts, "delay_samples": d}
+
+
+class Saturation(Effect):
+    """The drive voltage is clipped (amplifier limits) to [v_min, v_max] before the
+    actuator.  The chain cannot exceed the limits; written under
+    ``diagnosed.saturation`` (set the driver limits inside them)."""
+
+    name = "saturation"
+    stage = "saturation"
+    summary = "displacement stops growing above (below) a voltage"
+
+    def apply(self, x, params, rec):
+        return np.clip(x, float(params["v_min"]), float(params["v_max"]))
+
+    def n_params(self, params):
+        lo, hi = float(np.min(params["_range"])), float(np.max(params["_range"]))
+        return int(params["v_min"] > lo) + int(params["v_max"] < hi)
+
+    def fit(self, x, tail, rec):
+        lo, hi = float(np.min(x)), float(np.max(x))
+        if hi <= lo:
+            return None
+        p = {"v_min": lo, "v_max": hi, "_range": [lo, hi]}
+        base = _sse(tail(x), rec)
+        for key, qs in (
+            ("v_max", np.linspace(0.5, 0.995, 24)),
+            ("v_min", np.linspace(0.005, 0.5, 24)),
+        ):
+            best = (base, p[key])
+            for q in np.quantile(x, qs):
+                trial = {**p, key: float(q)}
+                e = _sse(tail(self.apply(x, trial, rec)), rec)
+                if e < best[0]:
+                    best = (e, float(q))
+            p[key] = best[1]
+            base = best[0]
+        if self.n_params(p) == 0:
+            return None
+        return p
+
+    def write(self, model, params, rec):
+        clean = {"v_min": float(params["v_min"]), "v_max": float(params["v_max"])}
+        model.setdefault(DIAGNOSED_KEY, {})[self.name] = clean
+        return f"{DIAGNOSED_KEY}.{self.name}"
+
+
+CATALOGUE: dict[str, Effect] = {
+    e.name: e
+    for e in (
+        Creep(),
+        Vibration(),
+        RateDependence(),
+        HysteresisAsymmetry(),
+        ThermalDrift(),
+        TimeDelay(),
+        StaticGain(),
+        Saturation(),
+        MissingHysteresis(),
+    )
+}
+EFFECT_NAMES = tuple(CATALOGUE)

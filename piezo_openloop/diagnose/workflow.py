@@ -1,0 +1,464 @@
+"""The model-discrepancy workflow: find the disagreement, name the missing effect, add it.
+
+1. Simulate the model on the measured drive voltage (:class:`.predictor.ModelPredictor`)
+   and form the residual r = measured - predicted (m).
+2. Split the record into ``n_blocks`` contiguous blocks: the even ones train, the odd
+   ones are held out (every part of the record is represented in both; the model runs
+   over the whole record, only the loss is split).
+3. For every catalogue effect (:mod:`.effects`) not yet added: fit its augmentation on
+   the training samples, then judge it on the held-out ones with an information
+   criterion on the *effective* number of samples,
+
+       C = n_eff ln(MSE_after / MSE_before) + p ln(n_eff),  n_eff = n / tau_after,
+
+   tau_after the integrated autocorrelation time of the residual the candidate leaves
+   (:func:`.residual.correlation_time`).  A coloured residual is worth few independent
+   samples, so an augmentation that only bends a structured model error a little does
+   not earn its p parameters, while one that leaves (nearly) white noise does; this is
+   BIC (Schwarz 1978) with the sample count a coloured residual supports.  A candidate
+   earns its place when C < 0 on the held-out and on the training samples; the one with
+   the lowest held-out C is named.
+4. Repeat on the augmented model while the residual is not white (Ljung-Box and the
+   input cross-correlation test, level ``alpha``) and a candidate earns its place; then
+   refit the named effects once in turn with the others fixed.
+
+No thresholds on effect sizes: the decision is the held-out criterion and whiteness.
+"""
+
+from __future__ import annotations
+
+import copy
+import itertools
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+import numpy as np
+
+from piezo_openloop.diagnose.effects import CATALOGUE, EFFECT_NAMES, STAGES, Record
+from piezo_openloop.diagnose.predictor import ModelPredictor
+from piezo_openloop.diagnose.residual import (
+    correlation_time,
+    disagreement_map,
+    independence_test,
+    noise_floor,
+    rms,
+    whiteness_test,
+    window_edges,
+)
+from piezo_openloop.io.run_data import RunData
+
+
+@dataclass(frozen=True)
+class DiagnoseOptions:
+    """How to split, test and search.
+
+    n_blocks: contiguous blocks of the record; the odd ones (1, 3, ...) are held out.
+    n_windows: windows of the per-window report.
+    max_effects: most effects named.
+    lags: lags of the whiteness and independence tests.
+    alpha: level of those tests (residual white when both p-values exceed it).
+    effects: catalogue entries to consider (default all).
+    """
+
+    n_blocks: int = 8
+    n_windows: int = 10
+    max_effects: int = 4
+    lags: int = 20
+    alpha: float = 0.01
+    effects: tuple[str, ...] = EFFECT_NAMES
+
+    def __post_init__(self) -> None:
+        for name, low in (("n_blocks", 2), ("n_windows", 1), ("max_effects", 0), ("lags", 1)):
+            val = getattr(self, name)
+            if isinstance(val, bool) or int(val) != val or val < low:
+                raise ValueError(f"{name}: must be an integer >= {low}, got {val!r}")
+        if not 0 < self.alpha < 1:
+            raise ValueError(f"alpha: must be in (0, 1), got {self.alpha!r}")
+        bad = [e for e in self.effects if e not in CATALOGUE]
+        if bad:
+            raise ValueError(f"effects: unknown {bad}; known: {list(EFFECT_NAMES)}")
+
+    @classmethod
+    def from_any(cls, options: DiagnoseOptions | Mapping[str, Any] | None) -> DiagnoseOptions:
+        if options is None:
+            return cls()
+        if isinstance(options, DiagnoseOptions):
+            return options
+        if not isinstance(options, Mapping):
+            raise ValueError("options: expected a mapping or DiagnoseOptions")
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(options) - known)
+        if unknown:
+            raise ValueError(f"options: unknown option(s) {unknown}; known: {sorted(known)}")
+        opts = dict(options)
+        if "effects" in opts:
+            opts["effects"] = tuple(opts["effects"])
+        return cls(**opts)
+
+
+@dataclass
+class Candidate:
+    """One effect tried at one iteration (criteria dimensionless, rms in m)."""
+
+    name: str
+    params: dict[str, Any] | None
+    criterion_holdout: float = float("inf")
+    criterion_train: float = float("inf")
+    score: float = 0.0
+    holdout_rms: float = float("nan")
+    earns_place: bool = False
+    note: str = ""
+    n_params: int = 0
+    n_eff_holdout: float = 2.0
+    holdout_rms_before: float = float("nan")
+    criterion_rank: float = float("inf")
+
+
+@dataclass
+class Diagnosis:
+    """Result of :func:`diagnose`; :func:`piezo_openloop.diagnose.report.report_dict`
+    turns it into the JSON report."""
+
+    effects: list[dict[str, Any]]
+    time: np.ndarray
+    voltage: np.ndarray
+    measured: np.ndarray
+    predicted_before: np.ndarray
+    predicted_after: np.ndarray
+    train: np.ndarray
+    holdout: np.ndarray
+    model_in: dict[str, Any]
+    model_out: dict[str, Any]
+    sample_rate_hz: float
+    iterations: list[list[Candidate]] = field(default_factory=list)
+    disagreement_before: dict[str, Any] = field(default_factory=dict)
+    disagreement_after: dict[str, Any] = field(default_factory=dict)
+    noise_floor_m: float = 0.0
+    n_windows: int = 10
+
+    @property
+    def names(self) -> list[str]:
+        return [e["name"] for e in self.effects]
+
+    def _rms(self, y_hat: np.ndarray, mask: np.ndarray) -> float:
+        return rms(self.measured - y_hat, mask)
+
+    @property
+    def residual_rms_before(self) -> float:
+        return self._rms(self.predicted_before, self.train | self.holdout)
+
+    @property
+    def residual_rms_after(self) -> float:
+        return self._rms(self.predicted_after, self.train | self.holdout)
+
+    @property
+    def holdout_rms_before(self) -> float:
+        return self._rms(self.predicted_before, self.holdout)
+
+    @property
+    def holdout_rms_after(self) -> float:
+        return self._rms(self.predicted_after, self.holdout)
+
+
+class AugmentedModel:
+    """The nominal model with the effects in ``effects`` ({name: params}) added."""
+
+    def __init__(self, rec: Record, effects: Mapping[str, Mapping[str, Any]]) -> None:
+        self.rec = rec
+        self.effects = dict(effects)
+
+    def stage(self, name: str, x: np.ndarray) -> np.ndarray:
+        eff = CATALOGUE[name]
+        if name in self.effects:
+            return eff.apply(x, self.effects[name], self.rec)
+        return eff.nominal(x, self.rec)
+
+    def stage_inputs(self) -> tuple[dict[str, np.ndarray], np.ndarray]:
+        """Input of every stage, and the prediction (m)."""
+        x = self.rec.v
+        inputs = {}
+        for name in STAGES:
+            inputs[name] = x
+            x = self.stage(name, x)
+        return inputs, x
+
+    def predict(self) -> np.ndarray:
+        return self.stage_inputs()[1]
+
+    def tail(self, after: str):
+        """Function: output of stage ``after`` -> prediction (the stages after it)."""
+        rest = STAGES[STAGES.index(after) + 1 :]
+
+        def run(x: np.ndarray) -> np.ndarray:
+            for name in rest:
+                x = self.stage(name, x)
+            return x
+
+        return run
+
+
+def _fill(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """NaNs linearly interpolated; returns (filled, finite mask)."""
+    ok = np.isfinite(x)
+    if ok.all():
+        return x.astype(float), ok
+    if not ok.any():
+        return np.zeros_like(x, dtype=float), ok
+    idx = np.arange(x.size)
+    return np.interp(idx, idx[ok], x[ok]), ok
+
+
+def block_masks(n: int, n_blocks: int) -> tuple[np.ndarray, np.ndarray]:
+    """(train, holdout) masks: contiguous blocks, the odd ones held out."""
+    edges = window_edges(n, n_blocks)
+    hold = np.zeros(n, dtype=bool)
+    for i, (a, b) in enumerate(itertools.pairwise(edges)):
+        if i % 2 == 1:
+            hold[a:b] = True
+    return ~hold, hold
+
+
+def _criterion(r_before: np.ndarray, r_after: np.ndarray, mask: np.ndarray, tau: float, p: int):
+    mb = float(np.mean(r_before[mask] ** 2))
+    ma = float(np.mean(r_after[mask] ** 2))
+    if mb == 0 or ma == 0:
+        return (0.0 if ma >= mb else -np.inf), mb, ma
+    n_eff = max(2.0, mask.sum() / tau)
+    return n_eff * np.log(ma / mb) + p * np.log(n_eff), mb, ma
+
+
+def _where(t: np.ndarray, change: np.ndarray, count: int) -> list[dict[str, float]]:
+    """Windows where the effect's contribution is at least half its largest rms."""
+    e = window_edges(change.size, count)
+    w = np.array([rms(change[a:b]) for a, b in itertools.pairwise(e)])
+    if not np.any(w > 0):
+        return []
+    on = w >= 0.5 * w.max()
+    out: list[dict[str, float]] = []
+    i = 0
+    while i < on.size:
+        if on[i]:
+            j = i
+            while j + 1 < on.size and on[j + 1]:
+                j += 1
+            out.append({"t_start": float(t[e[i]]), "t_end": float(t[e[j + 1] - 1])})
+            i = j + 1
+        else:
+            i += 1
+    return out
+
+
+def _signals(run: RunData) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
+    if not isinstance(run, RunData):
+        raise ValueError(f"run: expected a RunData, got {type(run).__name__}")
+    v = run.voltage
+    if v is None:
+        raise ValueError("run: no drive_voltage or voltage_command signal")
+    if run.displacement is None:
+        raise ValueError("run: no displacement signal")
+    if len(run) < 50:
+        raise ValueError(f"run: {len(run)} samples are too few to diagnose (need >= 50)")
+    if not run.sample_rate_hz > 0:
+        raise ValueError("run: unknown sample rate")
+    temp = run.temperature
+    if temp is not None and not np.any(np.isfinite(temp)):
+        temp = None
+    if temp is not None:
+        temp = _fill(temp)[0]
+    return run.time, v, run.displacement, temp
+
+
+def _judge(cand: Candidate, y, y_cur, y_new, train, hold, p) -> None:
+    r_b, r_a = y - y_cur, y - y_new
+    valid = train | hold
+    tau = correlation_time(r_a[valid])
+    cand.criterion_holdout, mb, ma = _criterion(r_b, r_a, hold, tau, p)
+    cand.criterion_train, *_ = _criterion(r_b, r_a, train, tau, p)
+    cand.score = float(1.0 - ma / mb) if mb > 0 else 0.0
+    cand.holdout_rms = float(np.sqrt(ma))
+    cand.holdout_rms_before = float(np.sqrt(mb))
+    cand.n_params = int(p)
+    cand.n_eff_holdout = max(2.0, hold.sum() / tau)
+    cand.earns_place = bool(cand.criterion_holdout < 0 and cand.criterion_train < 0 and ma < mb)
+
+
+def diagnose(
+    run: RunData,
+    model: Mapping[str, Any],
+    options: DiagnoseOptions | Mapping[str, Any] | None = None,
+) -> Diagnosis:
+    """Find the effects missing from ``model`` (a model tree as identify writes) that
+    explain ``run`` (measured drive voltage V and displacement m); see the module
+    docstring.  Raises ValueError naming the run signal or model part at fault."""
+    opts = DiagnoseOptions.from_any(options)
+    t, v_raw, y_raw, temp = _signals(run)
+    v, v_ok = _fill(v_raw)
+    y, y_ok = _fill(y_raw)
+    ts = 1.0 / float(run.sample_rate_hz)
+    predictor = ModelPredictor(model, ts)
+    train, hold = block_masks(t.size, opts.n_blocks)
+    valid = v_ok & y_ok
+    train &= valid
+    hold &= valid
+    rec = Record(t, v, y, temp, ts, predictor, train)
+    accepted: dict[str, dict[str, Any]] = {}
+    order: list[str] = []
+    contributions: dict[str, np.ndarray] = {}
+    scores: dict[str, Candidate] = {}
+    y_before = AugmentedModel(rec, {}).predict()
+    y_cur = y_before
+    iterations: list[list[Candidate]] = []
+    for _ in range(opts.max_effects):
+        r = (y - y_cur)[valid]
+        white = whiteness_test(r, opts.lags)["p_value"] > opts.alpha
+        indep = independence_test(r, v[valid], opts.lags)["p_value"] > opts.alpha
+        if white and indep:
+            break
+        aug = AugmentedModel(rec, accepted)
+        inputs, _ = aug.stage_inputs()
+        tried: list[Candidate] = []
+        for name in opts.effects:
+            if name in accepted:
+                continue
+            eff = CATALOGUE[name]
+            reason = eff.available(rec)
+            if reason:
+                tried.append(Candidate(name, None, note=reason))
+                continue
+            tail = aug.tail(name)
+            try:
+                with np.errstate(all="ignore"):
+                    params = eff.fit(inputs[name], tail, rec)
+                    y_new = tail(eff.apply(inputs[name], params, rec)) if params else None
+            except (ValueError, np.linalg.LinAlgError, FloatingPointError) as exc:
+                tried.append(Candidate(name, None, note=f"fit failed: {exc}"))
+                continue
+            if params is None or y_new is None or not np.all(np.isfinite(y_new)):
+                tried.append(Candidate(name, None, note="no fit"))
+                continue
+            cand = Candidate(name, params)
+            _judge(cand, y, y_cur, y_new, train, hold, eff.n_params(params))
+            cand.params = params
+            cand._y = y_new  # type: ignore[attr-defined]
+            tried.append(cand)
+        iterations.append(tried)
+        good = [c for c in tried if c.earns_place]
+        if not good:
+            break
+        # rank on one effective sample size (the best-fitting candidate's), so that
+        # candidates compare by held-out error and parameter count alone
+        ref = min(good, key=lambda c: c.holdout_rms)
+        n_ref = ref.n_eff_holdout
+        for c in good:
+            ratio = (c.holdout_rms / c.holdout_rms_before) ** 2
+            c.criterion_rank = float(n_ref * np.log(ratio) + c.n_params * np.log(n_ref))
+        best = min(good, key=lambda c: c.criterion_rank)
+        accepted[best.name] = best.params  # type: ignore[assignment]
+        order.append(best.name)
+        contributions[best.name] = best._y - y_cur  # type: ignore[attr-defined]
+        scores[best.name] = best
+        y_cur = best._y  # type: ignore[attr-defined]
+    if len(accepted) > 1:
+        y_cur = _refit(rec, accepted, y)
+    y_after = AugmentedModel(rec, accepted).predict()
+    model_out = copy.deepcopy(dict(model))
+    written: dict[str, str] = {}
+    for name in STAGES:
+        if name in accepted:
+            written[name] = CATALOGUE[name].write(model_out, _public(accepted[name]), rec)
+    effects = [
+        {
+            "name": name,
+            "score": float(scores[name].score),
+            "where": _where(t, contributions[name], opts.n_windows),
+            "parameters": _public(accepted[name]),
+            "written_to": written[name],
+            "criterion_holdout": float(scores[name].criterion_holdout),
+            "summary": CATALOGUE[name].summary,
+        }
+        for name in order
+    ]
+    fs = float(run.sample_rate_hz)
+    return Diagnosis(
+        effects=effects,
+        time=t,
+        voltage=v,
+        measured=y,
+        predicted_before=y_before,
+        predicted_after=y_after,
+        train=train,
+        holdout=hold,
+        model_in=copy.deepcopy(dict(model)),
+        model_out=model_out,
+        sample_rate_hz=fs,
+        iterations=iterations,
+        disagreement_before=disagreement_map(
+            t[valid],
+            v[valid],
+            y_before[valid],
+            (y - y_before)[valid],
+            _sel(temp, valid),
+            fs,
+            opts.n_windows,
+            opts.lags,
+        ),
+        disagreement_after=disagreement_map(
+            t[valid],
+            v[valid],
+            y_after[valid],
+            (y - y_after)[valid],
+            _sel(temp, valid),
+            fs,
+            opts.n_windows,
+            opts.lags,
+        ),
+        noise_floor_m=noise_floor(y[valid]),
+        n_windows=opts.n_windows,
+    )
+
+
+def _sel(x: np.ndarray | None, mask: np.ndarray) -> np.ndarray | None:
+    return None if x is None else x[mask]
+
+
+def _public(params: Mapping[str, Any]) -> dict[str, Any]:
+    """Parameters without the fit's private entries (keys starting with '_')."""
+    return {k: v for k, v in params.items() if not k.startswith("_")}
+
+
+def _refit(rec: Record, accepted: dict[str, dict[str, Any]], y: np.ndarray) -> np.ndarray:
+    """Refit each named effect once, in chain order, with the others fixed; a refit is
+    kept only if it lowers the training error."""
+
+    def sse(y_hat: np.ndarray) -> float:
+        e = (y - y_hat)[rec.train]
+        return float(e @ e)
+
+    current = AugmentedModel(rec, accepted).predict()
+    for name in [s for s in STAGES if s in accepted]:
+        aug = AugmentedModel(rec, accepted)
+        inputs, _ = aug.stage_inputs()
+        eff = CATALOGUE[name]
+        try:
+            with np.errstate(all="ignore"):
+                params = eff.fit(inputs[name], aug.tail(name), rec)
+        except (ValueError, np.linalg.LinAlgError, FloatingPointError):
+            continue
+        if not params:
+            continue
+        trial = AugmentedModel(rec, {**accepted, name: params}).predict()
+        if np.all(np.isfinite(trial)) and sse(trial) < sse(current):
+            accepted[name] = params
+            current = trial
+    return current
+
+
+__all__ = [
+    "AugmentedModel",
+    "Candidate",
+    "DiagnoseOptions",
+    "Diagnosis",
+    "block_masks",
+    "diagnose",
+]

@@ -1,0 +1,1 @@
+"""Comparison studies run offline on the simulated plants (no ROS import)."""

@@ -1,0 +1,434 @@
+"""The thesis's PI baseline side by side with the open-loop chain (issue 8), offline.
+
+Plants: the thesis presets ``thesis_phs`` (port-Hamiltonian, two hysterons) and
+``thesis_bw`` (Bouc-Wen), 10 kHz, +-150 V drive (config/closed_loop_pi.yaml).  Systems:
+
+- ``open_loop``: uncompensated, V = r / k_static with the identified static gain (m/V);
+- ``chain``: the open-loop chain (input shaper, creep compensator, PI hysteresis
+  inverse) identified from the paper experiments on the same preset
+  (:func:`piezo_openloop.experiments.identification_runs`, another noise seed);
+- ``pi1``: PI design 1 (thesis eq. 3.14, reduced PHS model), no feedforward;
+- ``pi2``: PI design 2 (eq. 3.16, step-identified model), with the feedforward
+  V* = (k/alpha) r (eq. 3.28) on sines only, as the thesis tested it;
+- ``pi2_noff``: PI design 2 without feedforward (to separate the two effects).
+
+The PI loops are closed sample by sample (:func:`piezo_openloop.closed_loop.simulate_pi_run`:
+generator -> PI -> driver -> plant, the measurement of sample k-1 used at sample k, as
+in a sampled loop).  Cases (thesis s.4.2): steps of 30/70/110 um, sines 0..110 um at 1,
+50, 100 Hz and 0..15 um at 150 Hz.  Figures (MODELS.md s.6, core.metrics): overshoot %,
+2 % settling time, final error, tracking error (max |y - r|, rms, % of the stroke) and
+fit % of y to r.  Sines are scored after the first period.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from piezo_openloop.closed_loop import THESIS_FEEDFORWARD_GAIN, load_pi_params, simulate_pi_run
+from piezo_openloop.core import metrics
+from piezo_openloop.core.pi_design import THESIS_DESIGN1_GAINS, THESIS_DESIGN2_GAINS
+from piezo_openloop.io import RunData
+from piezo_openloop.params import plain_values
+
+CONFIG = "closed_loop_pi"
+PRESETS = ("thesis_phs", "thesis_bw")
+SYSTEMS: dict[str, str] = {
+    "open_loop": "uncompensated open loop, V = r / k_static (identified gain)",
+    "chain": "open-loop chain (shaper + creep + PI inverse, identified)",
+    "pi1": "PI design 1 (eq. 3.14, reduced PHS model)",
+    "pi2": "PI design 2 (eq. 3.16, step model); + feedforward k/alpha on sines",
+    "pi2_noff": "PI design 2 without feedforward",
+}
+MODEL_SYSTEMS = ("open_loop", "chain")
+STEP_AMPLITUDES_M = (30e-6, 70e-6, 110e-6)
+SINES = ((1.0, 110e-6), (50.0, 110e-6), (100.0, 110e-6), (150.0, 15e-6))  # (Hz, m peak)
+STEP_START_S = 0.01
+COLUMNS = (
+    "overshoot_pct",
+    "settling_ms",
+    "final_error_um",
+    "error_max_um",
+    "error_rms_um",
+    "error_pct",
+    "fit_pct",
+    "drive_max_v",
+)
+_STAGES = ("input_shaper", "creep_compensator", "hysteresis_inverse")
+
+
+@dataclass(frozen=True)
+class Case:
+    """One test signal: ``kind`` step | sine, ``scenario`` the generator's scenario.*
+    mapping, metrics from ``t_eval`` (s) on (sines; the step start for steps)."""
+
+    name: str
+    kind: str
+    scenario: dict[str, Any]
+    t_eval: float
+    amplitude_m: float
+
+
+def thesis_cases(step_hold_s: float = 0.2, sine_periods: int = 3) -> list[Case]:
+    """The thesis's test signals.  Steps at STEP_START_S held ``step_hold_s`` (s); sines
+    from 0 (zero slope) for ``sine_periods`` periods (>= 2), scored after the first."""
+    if not step_hold_s > 0:
+        raise ValueError(f"step_hold_s must be > 0 s, got {step_hold_s!r}")
+    if int(sine_periods) < 2:
+        raise ValueError(f"sine_periods must be >= 2 (the first is not scored), got {sine_periods}")
+    cases = [
+        Case(
+            f"step {a * 1e6:.0f} um",
+            "step",
+            {
+                "type": "step",
+                "amplitude_m": a,
+                "start_time_s": STEP_START_S,
+                "duration_s": STEP_START_S + step_hold_s,
+            },
+            STEP_START_S,
+            a,
+        )
+        for a in STEP_AMPLITUDES_M
+    ]
+    for f, a in SINES:
+        scenario = {
+            "type": "sine",
+            "amplitude_m": a,
+            "frequency_hz": f,
+            "start_time_s": 0.0,
+            "duration_s": int(sine_periods) / f,
+        }
+        cases.append(Case(f"sine {f:g} Hz {a * 1e6:.0f} um", "sine", scenario, 1.0 / f, a))
+    return cases
+
+
+def identify_preset(preset: str, seed: int = 1000, creep_hold_s: float = 120.0) -> dict[str, Any]:
+    """Model parameters (identify_model(...).params) of ``preset`` from the paper
+    experiments run offline at 1 kHz (dynamics at 10 kHz) with noise seed ``seed``."""
+    from piezo_openloop.experiments import identification_runs
+    from piezo_openloop.identify import identify_model
+
+    runs = identification_runs("default", preset, seed, creep_hold_s, 10000.0)
+    return plain_values(identify_model(runs).params)
+
+
+def _stage_overrides(system: str, model: Mapping[str, Any] | None) -> dict[str, Any]:
+    if model is None:
+        raise ValueError(f"system '{system}' needs an identified model")
+    if system == "open_loop":
+        out = {s: {"enabled": False} for s in _STAGES}
+        out["hysteresis_inverse"]["static_gain_m_per_v"] = float(model["static_gain_m_per_v"])
+        return out
+    return {
+        "input_shaper": {"enabled": True, "shaper": dict(model["shaper"])},
+        "creep_compensator": {"enabled": True, "creep": dict(model["creep"])},
+        "hysteresis_inverse": {"enabled": True, "hysteresis": dict(model["hysteresis"])},
+    }
+
+
+def pi_gains(system: str, case: Case) -> dict[str, float]:
+    """The thesis gains (V/m, V/(m s)) and feedforward (V/m) of ``pi1`` / ``pi2`` /
+    ``pi2_noff`` for ``case``."""
+    if system == "pi1":
+        return {"kp": THESIS_DESIGN1_GAINS[0], "ki": THESIS_DESIGN1_GAINS[1]}
+    if system in ("pi2", "pi2_noff"):
+        ff = THESIS_FEEDFORWARD_GAIN if system == "pi2" and case.kind == "sine" else 0.0
+        return {
+            "kp": THESIS_DESIGN2_GAINS[0],
+            "ki": THESIS_DESIGN2_GAINS[1],
+            "feedforward_gain": ff,
+        }
+    raise ValueError(f"system: '{system}' is not a PI design (pi1, pi2, pi2_noff)")
+
+
+def run_case(
+    preset: str,
+    system: str,
+    case: Case,
+    model: Mapping[str, Any] | None = None,
+    seed: int = 0,
+    pi_overrides: Mapping[str, Any] | None = None,
+) -> RunData:
+    """One offline run of ``system`` (a SYSTEMS key) on ``preset`` for ``case``."""
+    from piezo_openloop.runconfig import resolve_run
+    from piezo_openloop.simulate import simulate_run
+
+    if system not in SYSTEMS:
+        raise ValueError(f"system: '{system}' is not one of {list(SYSTEMS)}")
+    overrides: dict[str, Any] = {
+        "plant_simulator": {"preset": preset, "seed": int(seed)},
+        "reference_generator": {"scenario": dict(case.scenario)},
+    }
+    if system in MODEL_SYSTEMS:
+        overrides.update(_stage_overrides(system, model))
+        return simulate_run(resolve_run(CONFIG, None, overrides, graph="open_loop"))
+    pi = load_pi_params(CONFIG, {**pi_gains(system, case), **dict(pi_overrides or {})})
+    return simulate_pi_run(resolve_run(CONFIG, None, overrides), pi)
+
+
+def case_metrics(run: RunData, case: Case) -> dict[str, float]:
+    """The figures of one run (units as named; nan where not applicable).
+
+    Steps: overshoot % and 2 % settling time relative to the *reference* level (a
+    response that stays off the reference never settles: inf), final error = mean of
+    y - r over the last 5 % of the record, errors from the step on, fit % over the whole
+    record.  Sines: errors and fit % after the first period.  ``drive_max_v``: peak drive.
+    """
+    t, y, r = run.time, run.displacement, run.reference
+    out = dict.fromkeys(COLUMNS, math.nan)
+    out["drive_max_v"] = float(np.max(run.drive_voltage))
+    if case.kind == "step":
+        ts = case.t_eval
+        out["overshoot_pct"] = metrics.overshoot_percent(t, y, ts, initial=0.0, final=r[-1])
+        out["settling_ms"] = 1e3 * metrics.settling_time(t, y, 0.02, ts, initial=0.0, final=r[-1])
+        tail = max(1, t.size // 20)
+        out["final_error_um"] = 1e6 * float(np.mean(y[-tail:] - r[-tail:]))
+        # errors from the step on; fit over the whole record (r is constant after it)
+        sel, fit_sel = t >= ts, np.ones(t.size, dtype=bool)
+    else:
+        sel = fit_sel = t >= case.t_eval - 0.5 / run.sample_rate_hz
+    e = y[sel] - r[sel]
+    out["error_max_um"] = 1e6 * float(np.max(np.abs(e)))
+    out["error_rms_um"] = 1e6 * float(np.sqrt(np.mean(e**2)))
+    out["error_pct"] = 100.0 * float(np.max(np.abs(e))) / case.amplitude_m
+    out["fit_pct"] = metrics.fit_percent(r[fit_sel], y[fit_sel])
+    return out
+
+
+@dataclass
+class StudyResult:
+    """``rows``: one dict per (preset, system, case); ``runs``: the RunData of each."""
+
+    rows: list[dict[str, Any]] = field(default_factory=list)
+    runs: dict[tuple[str, str, str], RunData] = field(default_factory=dict)
+    cases: list[Case] = field(default_factory=list)
+    models: dict[str, dict[str, Any]] = field(default_factory=dict)
+
+
+def run_study(
+    presets: Sequence[str] = PRESETS,
+    systems: Sequence[str] = tuple(SYSTEMS),
+    cases: Sequence[Case] | None = None,
+    seed: int = 0,
+    models: Mapping[str, Mapping[str, Any]] | None = None,
+    progress: bool = False,
+) -> StudyResult:
+    """Run every (preset, system, case); identify a preset's model when a system needs
+    one and ``models`` (preset -> identify_model params) does not give it."""
+    bad = [s for s in systems if s not in SYSTEMS]
+    if bad or not systems:
+        raise ValueError(f"systems: must be a non-empty subset of {list(SYSTEMS)}, got {systems!r}")
+    cases = list(cases) if cases is not None else thesis_cases()
+    result = StudyResult(cases=cases)
+    for preset in presets:
+        model = (models or {}).get(preset)
+        if model is None and any(s in MODEL_SYSTEMS for s in systems):
+            if progress:
+                print(f"identifying the open-loop chain on {preset} ...", flush=True)
+            model = identify_preset(preset)
+        if model is not None:
+            result.models[preset] = dict(model)
+        for system in systems:
+            if progress:
+                print(f"  {preset} {system}", flush=True)
+            for case in cases:
+                run = run_case(preset, system, case, model, seed)
+                result.runs[(preset, system, case.name)] = run
+                row = {"preset": preset, "system": system, "case": case.name, "kind": case.kind}
+                row.update(case_metrics(run, case))
+                result.rows.append(row)
+    return result
+
+
+def find_row(rows: Iterable[Mapping[str, Any]], preset: str, system: str, case: str) -> dict:
+    """The row of (preset, system, case); KeyError when absent."""
+    for row in rows:
+        if (row["preset"], row["system"], row["case"]) == (preset, system, case):
+            return dict(row)
+    raise KeyError(f"no row for {preset}/{system}/{case}")
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, float):
+        if math.isnan(v):
+            return "-"
+        if math.isinf(v):
+            return "inf"
+        return f"{v:.2f}"
+    return str(v)
+
+
+def format_table(rows: Sequence[Mapping[str, Any]]) -> str:
+    """Plain-text table of the rows (for the terminal)."""
+    head = ("preset", "system", "case", *COLUMNS)
+    width = {"preset": 10, "system": 9, "case": 20}
+    lines = [" ".join(f"{h:>{width.get(h, 14)}s}" for h in head)]
+    for row in rows:
+        lines.append(" ".join(f"{_fmt(row[h]):>{width.get(h, 14)}s}" for h in head))
+    return "\n".join(lines)
+
+
+def winners(rows: Sequence[Mapping[str, Any]]) -> list[str]:
+    """Per preset and case, the best system by each criterion, one line each: steps by
+    least |overshoot| and by shortest settling, sines by highest fit %."""
+    out = []
+    keyed: dict[tuple[str, str], list[Mapping[str, Any]]] = {}
+    for row in rows:
+        keyed.setdefault((row["preset"], row["case"]), []).append(row)
+    for (preset, case), group in keyed.items():
+        if group[0]["kind"] == "step":
+            calm = min(group, key=lambda r: (abs(r["overshoot_pct"]), r["settling_ms"]))
+            fast = min(group, key=lambda r: (r["settling_ms"], abs(r["overshoot_pct"])))
+            out.append(
+                f"{preset}, {case}: least overshoot **{calm['system']}** "
+                f"({_fmt(calm['overshoot_pct'])} %, settles in {_fmt(calm['settling_ms'])} ms); "
+                f"fastest settling **{fast['system']}** ({_fmt(fast['settling_ms'])} ms, "
+                f"overshoot {_fmt(fast['overshoot_pct'])} %)"
+            )
+        else:
+            best = max(group, key=lambda r: r["fit_pct"])
+            out.append(
+                f"{preset}, {case}: best fit **{best['system']}** ({_fmt(best['fit_pct'])} %, "
+                f"max error {_fmt(best['error_max_um'])} um)"
+            )
+    return out
+
+
+def write_plots(result: StudyResult, out: str | Path) -> list[Path]:
+    """PNG per preset: ``<preset>_steps.png`` (responses) and ``<preset>_sines.png``
+    (time traces of the scored window and y against r).  Returns the paths."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    paths: list[Path] = []
+    presets = list(dict.fromkeys(k[0] for k in result.runs))
+    systems = list(dict.fromkeys(k[1] for k in result.runs))
+    colours = {"open_loop": "C3", "chain": "C2", "pi1": "C1", "pi2": "C0", "pi2_noff": "C4"}
+    for preset in presets:
+        for kind in ("step", "sine"):
+            cases = [c for c in result.cases if c.kind == kind]
+            if not cases:
+                continue
+            rows = 1 if kind == "step" else 2
+            fig, axes = plt.subplots(rows, len(cases), figsize=(3.6 * len(cases), 3.3 * rows))
+            axes = np.atleast_2d(axes).reshape(rows, len(cases))
+            for j, case in enumerate(cases):
+                ax = axes[0, j]
+                ref = None
+                for system in systems:
+                    run = result.runs.get((preset, system, case.name))
+                    if run is None or (
+                        kind == "step" and system == "pi2_noff" and "pi2" in systems
+                    ):
+                        continue  # on steps pi2 has no feedforward: the same curve
+                    sel = run.time >= (0.0 if kind == "step" else case.t_eval)
+                    if kind == "step":
+                        sel &= run.time <= STEP_START_S + 0.05
+                    t_ms = 1e3 * run.time[sel]
+                    c = colours.get(system)
+                    ax.plot(t_ms, 1e6 * run.displacement[sel], color=c, lw=0.9, label=system)
+                    ref = (t_ms, 1e6 * run.reference[sel])
+                    if kind == "sine":
+                        axes[1, j].plot(
+                            1e6 * run.reference[sel], 1e6 * run.displacement[sel], color=c, lw=0.8
+                        )
+                if ref is not None:
+                    ax.plot(*ref, "k:", lw=1.0, label="reference")
+                ax.set(title=case.name, xlabel="time (ms)", ylabel="displacement (um)")
+                ax.grid(alpha=0.3)
+                if kind == "sine":
+                    a = 1e6 * case.amplitude_m
+                    axes[1, j].plot([0, a], [0, a], "k:", lw=0.8)
+                    axes[1, j].set(xlabel="reference (um)", ylabel="displacement (um)")
+                    axes[1, j].grid(alpha=0.3)
+            axes[0, 0].legend(fontsize=7)
+            fig.suptitle(f"{preset}: {'steps' if kind == 'step' else 'sines'}")
+            fig.tight_layout()
+            path = out / f"{preset}_{kind}s.png"
+            fig.savefig(path, dpi=100)
+            plt.close(fig)
+            paths.append(path)
+    return paths
+
+
+def markdown_section(
+    rows: Sequence[Mapping[str, Any]], plots: Sequence[str | Path] = (), heading: str = "##"
+) -> str:
+    """A docs/results.md section: set-up, one table per preset, the winners per case,
+    and the plots (paths as given, relative to the markdown file)."""
+    lines = [
+        f"{heading} Closed-loop PI baseline (thesis) vs the open-loop chain",
+        "",
+        "Offline, `piezo-openloop thesis-pi` (piezo_openloop/studies/thesis_pi.py), 10 kHz, "
+        "+-150 V drive, the loop closed sample by sample with a one-sample measurement "
+        "delay.  Systems: " + "; ".join(f"`{k}` {v}" for k, v in SYSTEMS.items()) + ".",
+        "Steps: overshoot and 2 % settling relative to the reference level (inf: not within "
+        "2 % of it by the end of the 0.2 s record), fit % over the record; sines are scored "
+        "after the first period.  Errors are y - r in um, `error_pct` is max |y - r| in % "
+        "of the peak reference, `drive_max_v` the peak drive.",
+        "",
+    ]
+    head = ("system", "case", *COLUMNS)
+    for preset in dict.fromkeys(r["preset"] for r in rows):
+        lines += [f"**{preset}**", "", "| " + " | ".join(head) + " |"]
+        lines.append("|" + "---|" * len(head))
+        for row in rows:
+            if row["preset"] == preset:
+                lines.append("| " + " | ".join(_fmt(row[h]) for h in head) + " |")
+        lines.append("")
+    lines += ["Best per case:", ""]
+    lines += [f"- {w}" for w in winners(rows)]
+    lines.append("")
+    for p in plots:
+        lines.append(f"![{Path(p).stem}]({p})")
+    if plots:
+        lines.append("")
+    return "\n".join(lines)
+
+
+def register(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``piezo-openloop thesis-pi``."""
+    parser.add_argument("--out", metavar="DIR", help="write the plots and thesis_pi.md here")
+    parser.add_argument(
+        "--presets",
+        default=",".join(PRESETS),
+        help=f"comma-separated plant presets (default: {','.join(PRESETS)})",
+    )
+    parser.add_argument(
+        "--systems",
+        default=",".join(SYSTEMS),
+        help=f"comma-separated systems (default: {','.join(SYSTEMS)})",
+    )
+
+
+def handler(args: argparse.Namespace) -> int:
+    """Run the study, print the table; with --out also the plots and the markdown."""
+    from piezo_openloop.cli.commands import CommandError
+
+    presets = [p.strip() for p in args.presets.split(",") if p.strip()]
+    systems = [s.strip() for s in args.systems.split(",") if s.strip()]
+    bad = [s for s in systems if s not in SYSTEMS]
+    if bad or not systems:
+        raise CommandError(f"--systems: unknown system(s) {bad}; known: {', '.join(SYSTEMS)}")
+    result = run_study(presets, systems, progress=True)
+    print(format_table(result.rows))
+    print("\n".join(winners(result.rows)).replace("**", ""))
+    if args.out:
+        out = Path(args.out)
+        plots = write_plots(result, out)
+        md = out / "thesis_pi.md"
+        md.write_text(markdown_section(result.rows, [p.name for p in plots]), encoding="utf-8")
+        for p in [*plots, md]:
+            print(f"wrote {p}")
+    return 0

@@ -1,0 +1,216 @@
+"""Model-discrepancy workflow on simulated runs with one (or two) hidden effects.
+
+The nominal model is identified (hysteresis part) from a calibration triangle of a plant
+with every effect off; the measured runs switch exactly the effect under test on, with
+other plant parameters and noise seeds than the development runs of the workflow.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from piezo_openloop.diagnose import diagnose
+from piezo_openloop.diagnose.cli import handler, register
+from piezo_openloop.diagnose.report import report_dict, write_model_out
+from piezo_openloop.experiments import BYPASS
+from piezo_openloop.identify import identify_model, write_model
+from piezo_openloop.io import load_run
+from piezo_openloop.params import deep_merge, load_params
+from piezo_openloop.runconfig import resolve_run
+from piezo_openloop.simulate import simulate_run
+
+GAIN = 120e-6 / 90.0  # m/V of the bimorph bypass
+BASE = {  # every effect off; a PI plant (the model class can explain it)
+    "creep": {"enabled": False},
+    "mechanics": {"enabled": False},
+    "electronics": {"bandwidth_hz": 0.0, "saturation_enabled": False},
+    "hysteresis": {
+        "model": "pi",
+        "output_quadratic_per_m": 0.0,
+        "pi": {
+            "thresholds_v": [0.0, 12.0, 25.0, 40.0, 55.0],
+            "weights_m_per_v": [1.0e-6, 0.2e-6, 0.12e-6, 0.08e-6, 0.04e-6],
+        },
+    },
+}
+STAIRS = {
+    "type": "staircase",
+    "levels_m": [25e-6, 70e-6, 45e-6, 95e-6, 15e-6, 60e-6],
+    "dwell_s": 2.5,
+    "start_time_s": 0.3,
+    "duration_s": 15.3,
+}
+SINE = {"type": "sine", "amplitude_m": 40e-6, "frequency_hz": 1.5, "duration_s": 6.0}
+FAST = {
+    "type": "staircase",
+    "levels_m": [25e-6, 55e-6, 35e-6, 65e-6, 45e-6, 15e-6],
+    "dwell_s": 0.12,
+    "start_time_s": 0.04,
+    "duration_s": 0.76,
+}
+CASES = {  # effect: (plant overrides, scenario, sample rate Hz)
+    "creep": ({"creep": {"enabled": True, "lambda_per_decade": 0.06}}, STAIRS, 100.0),
+    "vibration": (
+        {"mechanics": {"enabled": True, "natural_frequency_hz": [380.0], "damping_ratio": [0.03]}},
+        FAST,
+        4000.0,
+    ),
+    "rate_dependence": ({"electronics": {"bandwidth_hz": 3.0}}, SINE, 200.0),
+    "hysteresis_asymmetry": ({"hysteresis": {"output_quadratic_per_m": 1500.0}}, STAIRS, 100.0),
+    "thermal_drift": (
+        {
+            "thermal": {
+                "profile": "ramp",
+                "ramp_c_per_s": 0.4,
+                "ramp_duration_s": 20.0,
+                "gain_per_k": -0.008,
+            }
+        },
+        STAIRS,
+        100.0,
+    ),
+    "time_delay": ({"sensor": {"delay_samples": 2}}, SINE, 200.0),
+    "static_gain": ({"gain_scale": 0.92}, STAIRS, 100.0),
+}
+CHAIN_STAGE = {  # effects whose section a compensator stage reads
+    "creep": "creep_compensator",
+    "vibration": "input_shaper",
+    "rate_dependence": "hysteresis_inverse",
+    "hysteresis_asymmetry": "hysteresis_inverse",
+    "static_gain": "hysteresis_inverse",
+}
+
+
+def _run(scenario, fs, plant, seed, stages=None):
+    over = dict(BYPASS)
+    over.update(stages or {})
+    over["plant_simulator"] = {"preset": "bimorph", "seed": seed, "plant": plant}
+    over["reference_generator"] = {"scenario": scenario}
+    over["*"] = {"sample_rate_hz": fs}
+    return simulate_run(resolve_run("default", None, over))
+
+
+@pytest.fixture(scope="module")
+def nominal(tmp_path_factory):
+    tri = {"type": "triangle", "amplitude_m": 85 * GAIN, "frequency_hz": 0.1, "duration_s": 20.0}
+    cal = _run(tri, 50.0, BASE, 501)
+    model = identify_model([("hysteresis", cal)], ["hysteresis"])
+    path = tmp_path_factory.mktemp("nominal") / "model.yaml"
+    write_model(model, path)
+    return model.params, path
+
+
+def _tracking_rms(model_file, scenario, fs, plant, seed):
+    """RMS error (m) of the compensated chain with the stages the model file has."""
+    params = load_params(model_file)
+    stages = {"hysteresis_inverse": {"enabled": True, "model_file": str(model_file)}}
+    if "creep" in params:
+        stages["creep_compensator"] = {"enabled": True, "model_file": str(model_file)}
+    if "shaper" in params:
+        stages["input_shaper"] = {"enabled": True, "model_file": str(model_file)}
+    r = _run(scenario, fs, plant, seed, stages)
+    return float(np.sqrt(np.mean((r.displacement - r.reference) ** 2)))
+
+
+@pytest.mark.parametrize("effect", list(CASES))
+def test_hidden_effect_is_named_and_the_gap_shrinks(effect, nominal, tmp_path):
+    params, nominal_file = nominal
+    extra, scenario, fs = CASES[effect]
+    plant = deep_merge(BASE, extra)
+    d = diagnose(_run(scenario, fs, plant, 777), params)
+    assert d.names and d.names[0] == effect, d.names
+    floor = 1.5 * max(d.noise_floor_m, 1e-9)
+    assert d.holdout_rms_after <= max(0.5 * d.holdout_rms_before, floor)
+    assert d.residual_rms_after < d.residual_rms_before
+    rep = report_dict(d)
+    assert rep["effects"][0]["name"] == effect and 0 < rep["effects"][0]["score"] <= 1
+    assert rep["effects"][0]["where"]
+    json.dumps(rep)  # plain values
+    out = write_model_out(d, tmp_path / "augmented.yaml")
+    before = _tracking_rms(nominal_file, scenario, fs, plant, 778)
+    after = _tracking_rms(out, scenario, fs, plant, 778)
+    if effect in CHAIN_STAGE:
+        assert after < 0.8 * before, (before, after)
+    else:  # no stage reads a temperature or undoes a delay: written under diagnosed.*
+        assert load_params(out)["diagnosed"][effect]
+        assert after <= 1.05 * before
+
+
+def test_two_hidden_effects_are_found_in_turn(nominal):
+    params, _ = nominal
+    plant = deep_merge(BASE, {"sensor": {"delay_samples": 3}, "gain_scale": 1.07})
+    d = diagnose(_run(SINE, 200.0, plant, 913), params)
+    assert set(d.names[:2]) == {"time_delay", "static_gain"}, d.names
+    assert d.holdout_rms_after <= 0.5 * d.holdout_rms_before
+
+
+def test_nothing_is_missing_when_the_model_explains_the_run(nominal):
+    params, _ = nominal
+    d = diagnose(_run(STAIRS, 100.0, BASE, 4242), params)
+    assert d.names == []
+    assert report_dict(d)["effects"] == []
+    assert d.residual_rms_after == d.residual_rms_before
+
+
+def test_cli_writes_report_model_and_plots(nominal, tmp_path):
+    import argparse
+
+    _, nominal_file = nominal
+    extra, scenario, fs = CASES["static_gain"]
+    from piezo_openloop.io import write_run_bag
+
+    run = _run(scenario, fs, deep_merge(BASE, extra), 31)
+    csv = tmp_path / "run_bag"
+    write_run_bag(csv, run)
+    parser = argparse.ArgumentParser()
+    register(parser)
+    args = parser.parse_args(
+        [
+            "--measured", str(csv), "--model", str(nominal_file),
+            "--json", str(tmp_path / "r.json"), "--plots", str(tmp_path / "plots"),
+            "--out-model", str(tmp_path / "aug.yaml"),
+        ]
+    )  # fmt: skip
+    assert handler(args) == 0
+    rep = json.loads((tmp_path / "r.json").read_text())
+    assert rep["effects"][0]["name"] == "static_gain"
+    assert rep["model_out"].endswith("aug.yaml")
+    assert load_params(tmp_path / "aug.yaml")["hysteresis"]["type"] == "pi"
+    assert {p.name for p in (tmp_path / "plots").iterdir()} == {
+        "residual.png",
+        "spectrum.png",
+        "loop.png",
+    }
+
+
+def test_bad_inputs_raise_value_error(nominal):
+    params, _ = nominal
+    run = _run(STAIRS, 100.0, BASE, 1)
+    with pytest.raises(ValueError, match="static_gain_m_per_v"):
+        diagnose(run, {"creep": params.get("creep", {})})
+    with pytest.raises(ValueError, match="n_blocks"):
+        diagnose(run, params, {"n_blocks": 1})
+    with pytest.raises(ValueError, match="run"):
+        diagnose("not a run", params)  # type: ignore[arg-type]
+
+
+@pytest.mark.ros
+def test_a_bag_from_the_node_graph_is_a_valid_measured_input(nominal, tmp_path, ros_env):
+    from piezo_openloop.launcher import run_graph
+
+    params, _ = nominal
+    scenario = {**STAIRS, "dwell_s": 0.5, "duration_s": 3.3}
+    over = dict(BYPASS)
+    over["plant_simulator"] = {"preset": "bimorph", "seed": 5, "plant": BASE}
+    over["reference_generator"] = {"scenario": scenario}
+    over["*"] = {"sample_rate_hz": 200.0}
+    result = run_graph(resolve_run("default", None, over), tmp_path / "bag")
+    run = load_run(result.bag).drop_missing(("reference",))
+    d = diagnose(run, params)
+    rep = report_dict(d)
+    assert rep["residual_rms_after"] <= rep["residual_rms_before"]
+    assert np.isfinite(rep["holdout_rms_before"])
+    assert all(e["name"] for e in rep["effects"])
