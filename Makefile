@@ -20,7 +20,7 @@ SYSTEM_RCLPY := $(shell $(PYTHON) -c 'import rclpy' >/dev/null 2>&1 && echo yes)
 PY311 := $(shell $(PYTHON) -c 'import sys; print("yes" if sys.version_info[:2] == (3, 11) else "")')
 CONSTRAINTS := $(if $(PY311),-c requirements/constraints-py311.txt)
 
-.PHONY: install demo test lint bench results clean
+.PHONY: install demo test lint bench results models clean
 
 $(STAMP): setup.py setup.cfg package.xml requirements/base.txt requirements/ros.txt requirements/constraints-py311.txt
 	@test -x $(PY) || $(PYTHON) -m venv $(if $(SYSTEM_RCLPY),--system-site-packages) $(VENV)
@@ -47,6 +47,9 @@ lint: $(STAMP)
 
 bench: $(STAMP)
 	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
+
+models: $(STAMP)
+	$(PY) -m piezo_openloop.default_model --preset bimorph
 
 results: $(STAMP)
 	$(VENV)/bin/piezo-openloop results --out docs/results.md

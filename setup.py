@@ -38,6 +38,7 @@ setup(
         (f"share/{PACKAGE}/config", glob("config/*.yaml")),
         (f"share/{PACKAGE}/config/plants", glob("config/plants/*.yaml")),
         (f"share/{PACKAGE}/config/scenarios", glob("config/scenarios/*.yaml")),
+        (f"share/{PACKAGE}/config/models", glob("config/models/*.yaml")),
         (f"share/{PACKAGE}/msg_defs", glob("msg_defs/*.msg")),
         (f"share/{PACKAGE}/launch", glob("launch/*.py")),
     ],

@@ -1,0 +1,29 @@
+"""The embedded default: `piezo-openloop run` with no options compensates the simulated
+bimorph with the models in config/models/bimorph.yaml (offline here, same blocks)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from piezo_openloop.core import metrics
+from piezo_openloop.runconfig import resolve_run
+from piezo_openloop.simulate import simulate_run
+
+OFF = {s: {"enabled": False} for s in ("input_shaper", "creep_compensator", "hysteresis_inverse")}
+
+
+def test_default_run_builds_every_stage_and_beats_the_baseline():
+    run = resolve_run()
+    assert all(run[s]["model_file"].endswith("models/bimorph.yaml") for s in OFF)
+    compensated = simulate_run(run)
+    baseline = simulate_run(resolve_run(overrides=OFF))
+    t = compensated.time
+    for data in (compensated, baseline):
+        assert np.all(np.isfinite(data.displacement))
+    # the default scenario is a 60 um step: far less overshoot, smaller final error
+    ov_c = metrics.overshoot_percent(t, compensated.displacement, t_step=0.1)
+    ov_b = metrics.overshoot_percent(t, baseline.displacement, t_step=0.1)
+    assert ov_c < 0.1 * ov_b
+    err_c = abs(np.mean(compensated.displacement[-100:] - compensated.reference[-100:]))
+    err_b = abs(np.mean(baseline.displacement[-100:] - baseline.reference[-100:]))
+    assert err_c < err_b
