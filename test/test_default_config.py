@@ -27,3 +27,20 @@ def test_default_run_builds_every_stage_and_beats_the_baseline():
     err_c = abs(np.mean(compensated.displacement[-100:] - compensated.reference[-100:]))
     err_b = abs(np.mean(baseline.displacement[-100:] - baseline.reference[-100:]))
     assert err_c < err_b
+
+
+def test_every_shipped_scenario_resolves_and_has_samples():
+    from piezo_openloop.config import subtree
+    from piezo_openloop.core.reference import reference_signal, sample_count, sample_times
+    from piezo_openloop.resources import config_dir
+
+    names = sorted(p.stem for p in (config_dir() / "scenarios").glob("*.yaml"))
+    assert {"triangle_30v", "triangle_60v", "triangle_90v", "creep_hold_1200s", "sweep"} <= set(
+        names
+    )
+    for name in names:
+        gen = resolve_run("default", name)["reference_generator"]
+        scenario = subtree(gen, "scenario")
+        n = sample_count(scenario, gen["sample_rate_hz"])
+        y = reference_signal(scenario, sample_times(min(n, 5000), gen["sample_rate_hz"]))
+        assert n > 0 and np.all(np.isfinite(y)) and np.ptp(y) > 0, name
