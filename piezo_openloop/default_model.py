@@ -16,13 +16,19 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from piezo_openloop.experiments import identification_runs
+from piezo_openloop.experiments import IDENTIFY_OPTIONS, identification_runs
 from piezo_openloop.identify import identify_model, write_model
 from piezo_openloop.resources import config_dir
 
 
+def identify_preset(preset: str):
+    """The compensator models identified from the simulated experiments on ``preset``."""
+    runs = identification_runs(preset=preset)
+    return identify_model(runs, options=IDENTIFY_OPTIONS.get(preset))
+
+
 def regenerate(preset: str, out: Path) -> str:
-    model = identify_model(identification_runs(preset=preset))
+    model = identify_preset(preset)
     write_model(model, out)
     report = model.report()
     header = [

@@ -18,8 +18,9 @@ from pathlib import Path
 import numpy as np
 
 from piezo_openloop.core import metrics
-from piezo_openloop.experiments import BYPASS, identification_runs
-from piezo_openloop.identify import identify_model, write_model
+from piezo_openloop.default_model import identify_preset
+from piezo_openloop.experiments import BYPASS
+from piezo_openloop.identify import write_model
 from piezo_openloop.io import RunData, load_run
 from piezo_openloop.launcher import run_graph
 from piezo_openloop.runconfig import resolve_run
@@ -110,7 +111,7 @@ def run_demo(out: str | Path | None = None, preset: str = "bimorph") -> Path:
     out.mkdir(parents=True, exist_ok=False)
     print(f"demo output folder: {out}")
     print("1/3 identification experiments on the simulated actuator (offline) ...")
-    model = identify_model(identification_runs(preset=preset))
+    model = identify_preset(preset)
     model_file = out / "model.yaml"
     write_model(model, model_file)
     print(model.report())

@@ -258,6 +258,7 @@ COMMANDS = {
     "compare": _lazy("piezo_openloop.compare.cli"),
     "diagnose": _lazy("piezo_openloop.diagnose.cli"),
     "thesis-pi": _lazy("piezo_openloop.studies.thesis_pi"),
+    "results": _lazy("piezo_openloop.results"),
 }
 HELP = {
     "run": "the node graph for one configuration and scenario, recorded to a bag",
@@ -268,4 +269,5 @@ HELP = {
     "compare": "offline comparison of a run against a baseline",
     "diagnose": "find and name what a model is missing, add it",
     "thesis-pi": "the thesis's PI feedback baseline beside the open-loop chain (offline study)",
+    "results": "the reproduction report: our figures beside the papers' (docs/results.md)",
 }

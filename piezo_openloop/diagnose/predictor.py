@@ -19,7 +19,7 @@ import numpy as np
 from scipy.signal import lfilter
 
 from piezo_openloop.core.dynamics import SecondOrderModel
-from piezo_openloop.identify.workflow import _static_model, creep_model_output
+from piezo_openloop.identify.workflow import creep_model_output, static_model
 
 
 def second_order_zoh(wn: float, zeta: float, sample_period: float):
@@ -74,7 +74,7 @@ class ModelPredictor:
             raise ValueError("params: need 'hysteresis' or 'static_gain_m_per_v'")
         self.params = dict(params)
         self.sample_period = float(sample_period)
-        _static_model(self.params)  # validate now
+        static_model(self.params)  # validate now
         creep = self.params.get("creep")
         if creep is not None and creep.get("type") != "linear":
             raise ValueError(
@@ -95,7 +95,7 @@ class ModelPredictor:
 
     def static(self, v: np.ndarray) -> np.ndarray:
         """Static (hysteresis) model: V -> m, from its initial state."""
-        return np.asarray(_static_model(self.params).process(np.asarray(v, dtype=float)))
+        return np.asarray(static_model(self.params).process(np.asarray(v, dtype=float)))
 
     def creep(self, u: np.ndarray) -> np.ndarray:
         """Creep model y = (a + Gcr) u about u[0] (m -> m); identity without creep."""

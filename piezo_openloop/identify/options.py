@@ -50,7 +50,7 @@ class IdentifyOptions:
     min_hold_s: float = 60.0
     dynamics_window_s: float = 0.5
     shaper: str = "zvd"
-    refine_passes: int = 1
+    refine_passes: int = 4
 
     def __post_init__(self) -> None:
         n = self.n_operators

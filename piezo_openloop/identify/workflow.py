@@ -34,18 +34,18 @@ from typing import Any
 import numpy as np
 
 from piezo_openloop.core.creep import (
+    KelvinVoigtCreep,
     LinearCreepCompensator,
     LogCreepKernel,
     creep_compensator_from_params,
     creep_model_from_params,
+    fit_log_creep_compensator,
     identify_linear_creep,
     identify_log_creep,
 )
 from piezo_openloop.core.dynamics import identify_second_order
 from piezo_openloop.core.hysteresis import (
     hysteresis_from_params,
-    identify_modified_pi,
-    identify_pi,
     partition_thresholds,
     uniform_thresholds,
 )
@@ -59,9 +59,15 @@ from piezo_openloop.identify.checks import (
     check_creep_run,
     check_dynamics_run,
     check_hysteresis_run,
+    check_sample_rate,
     check_signals,
     classify_run,
     run_name,
+)
+from piezo_openloop.identify.hysteresis_fit import (
+    fit_modified_pi_records,
+    fit_pi_records,
+    simulate_records,
 )
 from piezo_openloop.identify.options import IdentifyOptions
 from piezo_openloop.io.run_data import RunData
@@ -199,29 +205,75 @@ def assign_runs(
 
 
 # ---------------------------------------------------------------------------- hysteresis
-def _virgin_curve(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Samples where x reaches a new maximum: the initial loading curve of a PI model.
+CONTINUITY_SAMPLES = 1.5  # a run continues the previous one within this many periods
+
+
+def hysteresis_records(
+    named_runs: Sequence[tuple[str, RunData]],
+) -> list[tuple[list[str], float, np.ndarray, np.ndarray]]:
+    """Group the hysteresis runs into records: (names, sample rate Hz, x V, y m).
+
+    A run continues the previous one (same record, play and creep states carried over)
+    when it has the same sample rate and its first stamp follows the previous run's last
+    stamp by at most ``CONTINUITY_SAMPLES`` sample periods (a long recording cut into
+    files).  Any other run is a record of its own, taken to start from rest (the
+    demagnetised state at its first voltage sample, no creep history), as the runs of
+    :func:`piezo_openloop.experiments.identification_runs` and separate lab recordings do.
+    """
+    out: list[tuple[list[str], float, np.ndarray, np.ndarray]] = []
+    last_stamp: int | None = None
+    for name, run in named_runs:
+        _, x, y = check_hysteresis_run(run, name)
+        fs = float(run.sample_rate_hz)
+        stamps = run.stamp_ns
+        gap = None if last_stamp is None else int(stamps[0]) - last_stamp
+        if (
+            out
+            and out[-1][1] == fs
+            and gap is not None
+            and 0 < gap <= CONTINUITY_SAMPLES * 1e9 / fs
+        ):
+            names, _, x0, y0 = out[-1]
+            out[-1] = ([*names, name], fs, np.concatenate([x0, x]), np.concatenate([y0, y]))
+        else:
+            out.append(([name], fs, x, y))
+        last_stamp = int(stamps[-1])
+    return out
+
+
+def _virgin_curve(
+    records: Sequence[tuple[np.ndarray, np.ndarray]],
+) -> tuple[np.ndarray, np.ndarray]:
+    """Samples where x reaches a new maximum of its record: the initial loading curve.
 
     By the wiping-out property a PI output returns to its initial loading curve whenever
-    the input exceeds its past maximum, so with growing amplitudes (30/60/90 V) the
-    whole loading curve up to the largest peak is recovered, not just the first rise.
+    the input exceeds its past maximum, so with growing amplitudes (30/60/90 V) in one
+    record the whole loading curve up to the largest peak is recovered, not just the
+    first rise; records from rest each start on it.
     """
-    prev_max = np.maximum.accumulate(np.concatenate([[-np.inf], x[:-1]]))
-    new = x > prev_max
-    return x[new], y[new]
+    xs, ys = [], []
+    for x, y in records:
+        prev_max = np.maximum.accumulate(np.concatenate([[-np.inf], x[:-1]]))
+        new = x > prev_max
+        xs.append(x[new])
+        ys.append(y[new])
+    return np.concatenate(xs), np.concatenate(ys)
 
 
 def _fit_hysteresis(
-    x: np.ndarray, y: np.ndarray, n: int, opts: IdentifyOptions, xv: np.ndarray, yv: np.ndarray
+    records: Sequence[tuple[np.ndarray, np.ndarray]],
+    n: int,
+    opts: IdentifyOptions,
+    xv: np.ndarray,
+    yv: np.ndarray,
 ) -> tuple[Any, float]:
-    x0 = float(x[0])
     if opts.threshold_method == "partition":
         r = partition_thresholds(xv, yv, n)
     else:
-        r = uniform_thresholds(float(np.max(np.abs(x - x0))), n)
+        r = uniform_thresholds(max(float(np.max(np.abs(x - x[0]))) for x, _ in records), n)
     if opts.asymmetric:
-        return identify_modified_pi(x, y, r, n_dead_zones=opts.n_dead_zones, initial_state=x0)
-    return identify_pi(x, y, r, initial_state=x0)
+        return fit_modified_pi_records(records, r, n_dead_zones=opts.n_dead_zones)
+    return fit_pi_records(records, r)
 
 
 def identify_hysteresis(
@@ -232,57 +284,44 @@ def identify_hysteresis(
 ) -> tuple[dict[str, Any], float, dict[str, Any]]:
     """Fit the forward hysteresis model V -> m; returns (params, fit %, details).
 
-    The runs are checked and joined in the order given, as one record: they are taken to
-    be recorded one after the other on the same actuator (the model's hysteresis and
-    creep states carry from one into the next; each should start where the previous
-    ended, e.g. at 0 V).  The model starts from the demagnetised state at the first
-    voltage sample.  Operator
-    count: ``opts.n_operators`` or the bimorph paper's selection (see IdentifyOptions).
+    The runs are grouped into records by :func:`hysteresis_records` (consecutive files
+    of one recording are joined, separate runs each start from rest) and fitted at once
+    (:mod:`piezo_openloop.identify.hysteresis_fit`).  Operator count:
+    ``opts.n_operators`` or the bimorph paper's selection (see IdentifyOptions).
 
-    With ``creep`` (creep compensator params, refinement pass) each run's displacement
-    is first mapped through the creep compensator about ``rest_m`` (the static model's
-    rest displacement, m), which removes the creep the slow runs still contain, so the
-    PI model sees the creep-free loop: PI[V] = C[y] when y = (a + Gcr)[PI[V]].
+    With ``creep`` (creep compensator params, refinement pass) each record's
+    displacement is first mapped through the creep compensator about ``rest_m`` (the
+    static model's rest displacement, m), which removes the creep the slow runs still
+    contain, so the PI model sees the creep-free loop: PI[V] = C[y] when
+    y = (a + Gcr)[PI[V]].
     """
-    xs, ys = [], []
-    for name, run in named_runs:
-        _, x, y = check_hysteresis_run(run, name)
-        xs.append(x)
-        ys.append(y)
-    rates = {float(run.sample_rate_hz) for _, run in named_runs}
-    if creep is not None and len(rates) == 1:  # one consecutive record
-        comp = creep_compensator_from_params(at_sample_period(creep, 1.0 / rates.pop()))
-        ys = [comp.process(np.concatenate(ys) - rest_m) + rest_m]
-    elif creep is not None:  # different rates: each run from rest
-        ys = [
-            creep_compensator_from_params(
-                at_sample_period(creep, 1.0 / float(run.sample_rate_hz))
-            ).process(y - rest_m)
-            + rest_m
-            for (_, run), y in zip(named_runs, ys, strict=True)
-        ]
-    x = np.concatenate(xs)
-    y = np.concatenate(ys)
-    xv, yv = _virgin_curve(x, y)
+    grouped = hysteresis_records(named_runs)
+    records = []
+    for _, fs, x, y in grouped:
+        if creep is not None:
+            comp = creep_compensator_from_params(at_sample_period(creep, 1.0 / fs))
+            y = comp.process(y - rest_m) + rest_m
+        records.append((x, y))
+    xv, yv = _virgin_curve(records)
     names = ", ".join(n for n, _ in named_runs)
     counts = (
         [int(opts.n_operators)]
         if opts.n_operators is not None
         else list(range(1, int(opts.max_operators) + 1))
     )
+    y_all = np.concatenate([y for _, y in records])
     fitted: dict[int, tuple[Any, float]] = {}
     errors: dict[int, float] = {}
     for n in counts:
         try:
-            model, fit = _fit_hysteresis(x, y, n, opts, xv, yv)
+            model, fit = _fit_hysteresis(records, n, opts, xv, yv)
         except ValueError as exc:
             if fitted:  # too few loading samples for more thresholds: stop the search
                 break
             raise IdentificationError(f"{names}: hysteresis fit failed ({exc})") from None
-        y_hat = model.process(x)
-        model.reset()
+        y_hat = np.concatenate(simulate_records(model, records))
         fitted[n] = (model, fit)
-        errors[n] = float(np.mean(np.abs(y - y_hat)))
+        errors[n] = float(np.mean(np.abs(y_all - y_hat)))
     chosen = max(fitted)
     done = sorted(fitted)
     for i, n in enumerate(done):
@@ -290,14 +329,14 @@ def identify_hysteresis(
             chosen = n
             break
     model, fit = fitted[chosen]
-    err = y - model.process(x)
-    model.reset()
+    err = y_all - np.concatenate(simulate_records(model, records))
     details = {
         "runs": [n for n, _ in named_runs],
+        "records": len(records),
         "n_operators": chosen,
         "operator_errors": errors if len(errors) > 1 else {},
         "error_range_m": (float(np.min(err)), float(np.max(err))),
-        "stroke_m": float(np.ptp(y)),
+        "stroke_m": float(np.ptp(y_all)),
     }
     return model.to_params(), float(fit), details
 
@@ -309,7 +348,7 @@ def linear_static_gain(x: np.ndarray, y: np.ndarray) -> float:
     return float(k)
 
 
-def _static_model(params: Mapping[str, Any]):
+def static_model(params: Mapping[str, Any]):
     """Static model x (V) -> predicted displacement (m), a fresh block from params."""
     if "hysteresis" in params:
         return hysteresis_from_params(params["hysteresis"])
@@ -350,6 +389,27 @@ def creep_model_output(creep: Mapping[str, Any], u: np.ndarray, sample_period: f
 
 
 # ---------------------------------------------------------------------------- creep
+CREEP_T0_S = 0.05  # bimorph paper t0: the hysteresis model is the displacement t0 after a step
+CREEP_FIT_RATE_HZ = 20.0  # the creep fit runs on the hold subsampled to about this rate
+
+
+def scale_hysteresis(tree: Mapping[str, Any], factor: float) -> dict[str, Any]:
+    """Forward hysteresis params whose output is ``factor`` times the original (m).
+
+    ``pi``: weights and offset scaled; ``modified_pi``: the dead-zone weights and the
+    offset (y = offset + S[P[x]] with S linear in its weights).
+    """
+    out = {k: (dict(v) if isinstance(v, Mapping) else v) for k, v in tree.items()}
+    if out.get("type") == "pi":
+        out["weights"] = [float(w) * factor for w in out["weights"]]
+    elif out.get("type") == "modified_pi":
+        out["dead_zone"]["weights"] = [float(w) * factor for w in out["dead_zone"]["weights"]]
+    else:
+        raise ValueError(f"hysteresis: cannot rescale a model of type {out.get('type')!r}")
+    out["offset"] = float(out.get("offset", 0.0)) * factor
+    return out
+
+
 def identify_creep(
     named_runs: Sequence[tuple[str, RunData]],
     params: Mapping[str, Any],
@@ -360,45 +420,117 @@ def identify_creep(
     Uses the run with the longest hold.  Input u = static model of the applied voltage
     (m), output y = measured displacement (m), both relative to their rest values before
     the step; the ``creep_skip_s`` after the step are left out of the fit.
+
+    Normalisation: the slow runs only fix the product of hysteresis and creep gains, so
+    the split is fixed as in the bimorph paper, whose hysteresis model is the
+    displacement ``t0`` = 0.05 s after a step (d0): the creep model is divided by its
+    step response at t0, and ``details["hysteresis_scale"]`` is the factor the caller
+    multiplies the hysteresis model by (:func:`scale_hysteresis`) so that the product is
+    unchanged.  The fitted model is then y = (a + Gcr) u with unit gain at t0.
     """
     checked = [
         (name, run, *check_creep_run(run, name, opts.min_hold_s)) for name, run in named_runs
     ]
     name, run, t, x, y, step = max(checked, key=lambda c: c[5].hold_s)
     ts = 1.0 / float(run.sample_rate_hz)
-    u = _static_model(params).process(x)
+    u = static_model(params).process(x)
     k = step.index
     u_rel = u - float(np.mean(u[:k]))
     y_rel = y - float(np.mean(y[:k]))
     du = float(np.mean(u_rel[k:]))
     if du == 0:
         raise IdentificationError(f"{name}: the step does not change the modelled displacement")
+    t_norm = max(CREEP_T0_S, ts)
+    # every m-th sample, the step sample kept: the drift is slow, and the separable
+    # least squares costs one filter pass per element and iteration over the record
+    m = max(1, int(float(run.sample_rate_hz) // CREEP_FIT_RATE_HZ))
+    sub = np.arange(k % m, t.size, m)
     try:
         if opts.creep_form == "linear":
             model, fit = identify_linear_creep(
-                t,
-                u_rel,
-                y_rel,
+                t[sub],
+                u_rel[sub],
+                y_rel[sub],
                 n_elements=int(opts.creep_elements),
-                fit_from=step.t_step + max(opts.creep_skip_s, 1.5 * ts),
+                fit_from=step.t_step + max(opts.creep_skip_s, 1.5 * m * ts),
                 fit_offset=False,
+            )
+            g = float(model.step_response(t_norm))
+            model = KelvinVoigtCreep(
+                model.static_gain / g, model.weights / g, model.time_constants, ts
             )
             summary = {"dc_gain": float(model.dc_gain())}
         else:
-            d0, lam, fit = identify_log_creep(t, y_rel, step.t_step, subtract_baseline=False)
-            model = LogCreepKernel(d0 / du, lam, ts)
-            summary = {"gain": float(d0 / du), "lam": float(lam)}
+            d0, lam, fit = identify_log_creep(
+                t, y_rel, step.t_step, t0=t_norm, subtract_baseline=False
+            )
+            g = d0 / du
+            model = LogCreepKernel(1.0, lam, ts, t0=t_norm)
+            summary = {"gain": 1.0, "lam": float(lam)}
         out = LinearCreepCompensator.from_model(model).to_params()
     except ValueError as exc:
         raise IdentificationError(f"{name}: creep fit failed ({exc})") from None
-    drift = creep_drift(t, y, step.t_step, t0=max(0.05, ts))
+    if not (np.isfinite(g) and g > 0):
+        raise IdentificationError(
+            f"{name}: the displacement {t_norm:.3g} s after the step has the wrong sign "
+            "for the hysteresis model (check the sign of the displacement signal)"
+        )
+    drift = creep_drift(t, y, step.t_step, t0=t_norm)
     details = {
         "runs": [name],
         **summary,
+        "hysteresis_scale": float(g),
         "measured_drift_m": float(drift),
         "hold_s": step.hold_s,
     }
     return out, float(fit), details
+
+
+def identify_log_creep_controller(
+    hold_runs: Sequence[RunData],
+    params: Mapping[str, Any],
+    t0: float = CREEP_T0_S,
+    degree: int = 2,
+) -> tuple[dict[str, Any], float, dict[str, Any]]:
+    """Bimorph creep controller from closed-loop hold runs (MODELS.md s.3, eq. (17)).
+
+    Each run holds a displacement d (its ``reference``, m; else the median measured
+    displacement) from its first sample on; its drive voltage (V) is mapped through the
+    identified forward hysteresis model (from rest) to the hysteresis-inverse input
+    u (m) that held d, and :func:`~piezo_openloop.core.creep.fit_log_creep_compensator`
+    fits u = u0(d) (1 - lam_u(d) log10(t/t0)) per run and u0, lam_u by polynomials of
+    ``degree``.  Returns (``type: log`` compensator params, mean fit %, details).
+    """
+    if len(hold_runs) <= degree:
+        raise IdentificationError(
+            f"creep controller: {len(hold_runs)} hold runs, need more than degree={degree}"
+        )
+    targets, records = [], []
+    for i, run in enumerate(hold_runs):
+        name = run_name(run, i)
+        t, x, y = check_signals(run, name)
+        check_sample_rate(run, name, "creep")
+        d = float(run.reference[0]) if run.reference is not None else float(np.median(y))
+        if not d > 0:
+            raise IdentificationError(f"{name}: hold target {d:.4g} m is not positive")
+        u = static_model(params).process(x)
+        targets.append(d)
+        records.append((t - t[0], u))
+    ts = 1.0 / float(hold_runs[0].sample_rate_hz)
+    try:
+        comp, table = fit_log_creep_compensator(
+            targets, records, ts, t0, u0_degree=degree, lam_u_degree=degree
+        )
+    except ValueError as exc:
+        raise IdentificationError(f"creep controller fit failed ({exc})") from None
+    details = {
+        "runs": [run_name(r, i) for i, r in enumerate(hold_runs)],
+        "targets_m": [float(v) for v in table[:, 0]],
+        "u0_m": [float(v) for v in table[:, 1]],
+        "lam_u": [float(v) for v in table[:, 2]],
+        "fits": [float(v) for v in table[:, 3]],
+    }
+    return comp.to_params(), float(np.mean(table[:, 3])), details
 
 
 # ---------------------------------------------------------------------------- dynamics
@@ -416,7 +548,7 @@ def identify_dynamics(
     checked = [(name, run, *check_dynamics_run(run, name)) for name, run in named_runs]
     name, run, t, x, y, step = max(checked, key=lambda c: c[1].sample_rate_hz)
     ts = 1.0 / float(run.sample_rate_hz)
-    u = _static_model(params).process(x)
+    u = static_model(params).process(x)
     if "creep" in params:
         u = creep_model_output(params["creep"], u - u[0], ts) + u[0]
     t_lo = step.t_step - 0.1 * opts.dynamics_window_s
@@ -470,6 +602,50 @@ def _step_static_gain(named_runs: Iterable[tuple[str, RunData]], part: str) -> f
     raise IdentificationError(f"no run for {part}")  # pragma: no cover - checked before
 
 
+def _fit_creep_part(
+    assigned: Mapping[str, Sequence[tuple[str, RunData]]],
+    params: dict[str, Any],
+    fits: dict[str, float],
+    details: dict[str, dict[str, Any]],
+    opts: IdentifyOptions,
+) -> None:
+    """Creep on (hysteresis inverse + actuator), then the refinement passes (in place).
+
+    Each pass refits the hysteresis on the creep-compensated slow runs (operator count
+    kept) and the creep again, normalised at t0 (:func:`identify_creep`); the passes
+    stop early once the hysteresis scale moves by less than 0.1 %.
+    """
+    have_h = "hysteresis" in params
+
+    def creep_pass() -> float:
+        params["creep"], fits["creep"], details["creep"] = identify_creep(
+            assigned["creep"], params, opts
+        )
+        g = details["creep"]["hysteresis_scale"]
+        if have_h:
+            params["hysteresis"] = scale_hysteresis(params["hysteresis"], g)
+        else:
+            params["static_gain_m_per_v"] *= g
+        return g
+
+    g = creep_pass()
+    if not have_h:
+        return
+    passes = 0
+    while passes < int(opts.refine_passes):
+        fixed = replace(opts, n_operators=details["hysteresis"]["n_operators"])
+        rest = float(static_model(params).process(np.zeros(1))[0])
+        params["hysteresis"], fits["hysteresis"], details["hysteresis"] = identify_hysteresis(
+            assigned["hysteresis"], fixed, params["creep"], rest
+        )
+        g = creep_pass()
+        passes += 1
+        if abs(g - 1.0) <= 1e-3:
+            break
+    details["hysteresis"]["refine_passes"] = passes
+    details["hysteresis"]["final_scale"] = g
+
+
 # ---------------------------------------------------------------------------- entry
 def identify_model(
     runs: Sequence[LabelledRun],
@@ -516,20 +692,7 @@ def identify_model(
             "check the sign of the displacement signal"
         )
     if "creep" in assigned:
-        params["creep"], fits["creep"], details["creep"] = identify_creep(
-            assigned["creep"], params, opts
-        )
-        if "hysteresis" in assigned:
-            for _ in range(int(opts.refine_passes)):
-                fixed = replace(opts, n_operators=details["hysteresis"]["n_operators"])
-                rest = float(_static_model(params).process(np.zeros(1))[0])
-                params["hysteresis"], fits["hysteresis"], details["hysteresis"] = (
-                    identify_hysteresis(assigned["hysteresis"], fixed, params["creep"], rest)
-                )
-                params["creep"], fits["creep"], details["creep"] = identify_creep(
-                    assigned["creep"], params, opts
-                )
-            details["hysteresis"]["refine_passes"] = int(opts.refine_passes)
+        _fit_creep_part(assigned, params, fits, details, opts)
     if "dynamics" in assigned:
         params["shaper"], fits["dynamics"], details["dynamics"] = identify_dynamics(
             assigned["dynamics"], params, opts
@@ -548,6 +711,7 @@ __all__ = [
     "identify_creep",
     "identify_dynamics",
     "identify_hysteresis",
+    "identify_log_creep_controller",
     "identify_model",
     "linear_static_gain",
 ]

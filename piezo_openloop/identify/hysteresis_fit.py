@@ -1,0 +1,167 @@
+"""Hysteresis fits over several records, each from its own rest state (no ROS import).
+
+MODELS.md s.2: the PI weights solve one linear least-squares problem in the operator
+outputs.  :func:`~piezo_openloop.core.hysteresis.identify_pi` and
+:func:`~piezo_openloop.core.hysteresis.identify_modified_pi` take one record, whose play
+states carry from the first sample to the last.  Separate identification runs (the
+30/60/90 V triangles of the bimorph paper, each recorded from rest) must not be joined
+that way: the end state of one run is not the start state of the next, and the joined
+record shows a loop the actuator never made.  Here each record gets its own play
+operator matrix, started from the demagnetised state at its first input sample, and the
+rows of all records are stacked into one bounded problem (same parametrisation as the
+core fits: cumulative weights W_i >= ``min_slope``; for the modified PI, Kuhnen's
+equation-error form P[x] + c = S^-1[y - y_c] with cumulative dead-zone slopes bounded).
+With a single record the result equals the core fit.
+
+Units: x in V, y in m (any consistent pair works).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from scipy.optimize import lsq_linear
+
+from piezo_openloop.core.hysteresis import (
+    DeadZoneSuperposition,
+    ModifiedPrandtlIshlinskii,
+    PrandtlIshlinskii,
+    play_operator_matrix,
+)
+from piezo_openloop.core.metrics import fit_percent
+
+Record = tuple[np.ndarray, np.ndarray]
+
+
+def _check_records(records: Sequence[Record]) -> list[Record]:
+    if len(records) == 0:
+        raise ValueError("records: need at least one (x, y) record")
+    out = []
+    for i, (x, y) in enumerate(records):
+        xs = np.asarray(x, dtype=float)
+        ys = np.asarray(y, dtype=float)
+        if xs.ndim != 1 or xs.shape != ys.shape or xs.size < 2:
+            raise ValueError(f"records[{i}]: x and y must be 1-D, of equal length >= 2")
+        if not (np.all(np.isfinite(xs)) and np.all(np.isfinite(ys))):
+            raise ValueError(f"records[{i}]: x and y must be finite")
+        out.append((xs, ys))
+    return out
+
+
+def _cumulative_columns(x: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """Regressors of the cumulative weights W_i: z_i - z_{i+1} (z_{n+1} = 0), shape (n, N).
+
+    The play states start at x[0] (demagnetised at the first sample); z_0 = x.
+    """
+    z = play_operator_matrix(x, r, float(x[0]))
+    z[0] = x
+    return z - np.vstack([z[1:], np.zeros((1, x.size))])
+
+
+def _solve(columns: np.ndarray, rhs: np.ndarray, lower: np.ndarray) -> np.ndarray:
+    scale = np.linalg.norm(columns, axis=1)
+    scale[scale == 0] = 1.0
+    sol = lsq_linear((columns / scale[:, None]).T, rhs, bounds=(lower * scale, np.inf))
+    return sol.x / scale
+
+
+def simulate_records(model, records: Sequence[Record]) -> list[np.ndarray]:
+    """Model output per record, each from the model's initial state (unit of y)."""
+    out = []
+    for x, _ in records:
+        model.reset()
+        out.append(model.process(x))
+    model.reset()
+    return out
+
+
+def records_fit_percent(model, records: Sequence[Record]) -> float:
+    """fit % (MODELS.md s.6) of ``model`` over all records, each simulated from rest."""
+    y = np.concatenate([r[1] for r in records])
+    return fit_percent(y, np.concatenate(simulate_records(model, records)))
+
+
+def _min_slope(records: Sequence[Record]) -> float:
+    x = np.concatenate([r[0] for r in records])
+    y = np.concatenate([r[1] for r in records])
+    span = float(np.ptp(x))
+    if span == 0:
+        raise ValueError("x is constant: nothing to identify")
+    return 1e-3 * float(np.ptp(y)) / span
+
+
+def fit_pi_records(
+    records: Sequence[Record], thresholds: Sequence[float] | np.ndarray
+) -> tuple[PrandtlIshlinskii, float]:
+    """PI model V -> m (with offset) fitted to all ``records`` at once; (model, fit %).
+
+    Each record (x V, y m) starts from the demagnetised state at its first sample; the
+    model returned starts from the demagnetised state at the first record's x[0].
+    Bounds and offset as :func:`piezo_openloop.core.hysteresis.identify_pi`.
+    """
+    recs = _check_records(records)
+    r = np.asarray(thresholds, dtype=float)
+    PrandtlIshlinskii(r, np.ones_like(r))  # validates the thresholds
+    lower = np.append(np.full(r.size, _min_slope(recs)), -np.inf)
+    cols = np.hstack([np.vstack([_cumulative_columns(x, r), np.ones(x.size)]) for x, _ in recs])
+    rhs = np.concatenate([y for _, y in recs])
+    p = _solve(cols, rhs, lower)
+    x0 = float(recs[0][0][0])
+    model = PrandtlIshlinskii(
+        r,
+        np.diff(p[: r.size], prepend=0.0),
+        offset=float(p[r.size]),
+        initial_state=np.full(r.size, x0),
+    )
+    return model, records_fit_percent(model, recs)
+
+
+def fit_modified_pi_records(
+    records: Sequence[Record],
+    thresholds: Sequence[float] | np.ndarray,
+    n_dead_zones: int = 3,
+    min_dead_zone_slope: float = 1e-2,
+) -> tuple[ModifiedPrandtlIshlinskii, float]:
+    """Kuhnen's modified PI y = y_c + S[P[x]] fitted to all ``records``; (model, fit %).
+
+    Same problem as :func:`piezo_openloop.core.hysteresis.identify_modified_pi` (dead-zone
+    thresholds of S^-1 equally spaced inside the half range of y about its mid-range
+    y_c, ``n_dead_zones`` per side), with the PI rows of each record from its own rest
+    state.  Units: x V, y m.
+    """
+    recs = _check_records(records)
+    if int(n_dead_zones) != n_dead_zones or n_dead_zones < 0:
+        raise ValueError(f"n_dead_zones: must be an integer >= 0, got {n_dead_zones!r}")
+    r = np.asarray(thresholds, dtype=float)
+    PrandtlIshlinskii(r, np.ones_like(r))
+    y_all = np.concatenate([y for _, y in recs])
+    y_c = 0.5 * (float(np.max(y_all)) + float(np.min(y_all)))
+    half = 0.5 * float(np.ptp(y_all))
+    if half == 0:
+        raise ValueError("y is constant: nothing to identify")
+    h = np.arange(1, int(n_dead_zones) + 1) * (half / (n_dead_zones + 1))
+    u = y_all - y_c
+    pi_cols = np.hstack([np.vstack([_cumulative_columns(x, r), np.ones(x.size)]) for x, _ in recs])
+    cols = [pi_cols]
+    lower = [np.full(r.size, _min_slope(recs)), np.array([-np.inf])]
+    rhs = u.copy()
+    for side in (h, -h):
+        if side.size == 0:
+            continue
+        d = np.array([np.maximum(u - s, 0.0) if s > 0 else np.minimum(u - s, 0.0) for s in side])
+        cols.append(-(d - np.vstack([d[1:], np.zeros((1, u.size))])))
+        lower.append(np.full(side.size, float(min_dead_zone_slope)))
+        rhs = rhs - d[0]
+    p = _solve(np.vstack(cols), rhs, np.concatenate(lower))
+    n_r = r.size
+    q_pos = p[n_r + 1 : n_r + 1 + h.size]
+    q_neg = p[n_r + 1 + h.size :]
+    x0 = float(recs[0][0][0])
+    pi = PrandtlIshlinskii(
+        r, np.diff(p[:n_r], prepend=0.0), offset=float(p[n_r]), initial_state=np.full(n_r, x0)
+    )
+    h_inv = np.concatenate([-h[::-1], [0.0], h])
+    s_inv = np.concatenate([np.diff(q_neg, prepend=1.0)[::-1], [1.0], np.diff(q_pos, prepend=1.0)])
+    model = ModifiedPrandtlIshlinskii(pi, DeadZoneSuperposition(h_inv, s_inv).inverse(), y_c)
+    return model, records_fit_percent(model, recs)

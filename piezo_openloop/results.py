@@ -1,0 +1,337 @@
+"""The reproduction report ``docs/results.md`` (``make results``; no ROS import).
+
+Identify-then-compensate on the simulated presets, on the papers' own scenarios:
+the identification experiments of :mod:`piezo_openloop.experiments` (with sensor noise)
+are fitted by :func:`piezo_openloop.identify.identify_model`, and the identified chain
+runs offline (:func:`piezo_openloop.simulate.simulate_run`) against the same plant
+with another noise seed.  Plant structure (Bouc-Wen hysteresis + output quadratic +
+Kelvin-Voigt creep bank + modal mechanics behind a band-limited amplifier) differs from
+the compensator models (modified PI + 6-element linear creep / log creep controller +
+second-order mode), so no figure is an inverse crime.  Metrics: MODELS.md s.6
+(:mod:`piezo_openloop.core.metrics`).  Units: um and % in the report, SI inside.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from piezo_openloop.core import metrics
+from piezo_openloop.experiments import (
+    IDENTIFY_OPTIONS,
+    closed_loop_hold_runs,
+    compensated_run,
+    identification_runs,
+    open_loop_run,
+    sine,
+    step,
+    triangle,
+)
+from piezo_openloop.identify import identify_model
+from piezo_openloop.identify.workflow import identify_log_creep_controller
+
+BIMORPH_OPTIONS = IDENTIFY_OPTIONS["bimorph"]
+NEGATIVE_DRIVE = {"v_min": -30.0, "v_max": 100.0}  # the bimorph amplifier's own floor
+
+
+def branch_errors_pct(run, stroke: float, t_from: float = 0.0) -> dict[str, tuple[float, float]]:
+    """Tracking error y - y_r per branch of the reference, in % of ``stroke`` (m)."""
+    sel = run.time >= t_from
+    r, y = run.reference[sel], run.displacement[sel]
+    br = metrics.branch_error_ranges(r, y - r)
+    return {k: (100 * a / stroke, 100 * b / stroke) for k, (a, b) in br.items()}
+
+
+def hysteresis_percent(run) -> float:
+    """Largest gap between the rising and falling branches of y over ptp(y) (%)."""
+    r, y = run.reference, run.displacement
+    d = metrics.branch_directions(r)
+    grid = np.linspace(np.min(r) + 0.05 * np.ptp(r), np.max(r) - 0.05 * np.ptp(r), 200)
+    gaps = []
+    for sgn in (1.0, -1.0):
+        sel = d == sgn
+        order = np.argsort(r[sel])
+        gaps.append(np.interp(grid, r[sel][order], y[sel][order]))
+    return float(100 * np.max(np.abs(gaps[0] - gaps[1])) / np.ptp(y))
+
+
+def _drift(run, t_step: float) -> float:
+    return float(metrics.creep_drift(run.time, run.displacement, t_step, 0.05, window=0.02))
+
+
+def _step_figures(run, t_step: float) -> tuple[float, float]:
+    over = metrics.overshoot_percent(run.time, run.displacement, t_step)
+    settle = metrics.settling_time(run.time, run.displacement, 0.02, t_step)
+    return over, settle
+
+
+def bimorph_results(quick: bool = False) -> dict[str, Any]:
+    """Figures on the bimorph preset (MODELS.md s.2-4, bimorph paper)."""
+    hold = 200.0 if quick else 1200.0
+    runs = identification_runs(preset="bimorph", creep_hold_s=hold)
+    model = identify_model(runs, options=BIMORPH_OPTIONS)
+    p = model.params
+    out: dict[str, Any] = {"report": model.report(), "hold_s": hold}
+    # hysteresis: the 30/60/90 V triangles, compensated to the strokes they gave open loop
+    hyst = {}
+    for i, (_, run) in enumerate(runs[:3]):
+        peak = float(np.max(run.displacement))
+        base = open_loop_run(triangle(peak), seed=2100 + i)
+        comp = compensated_run(
+            p, triangle(peak), seed=2100 + i, stages=("creep", "hysteresis"),
+            driver_limits=NEGATIVE_DRIVE,
+        )  # fmt: skip
+        comp0 = compensated_run(p, triangle(peak), seed=2100 + i, stages=("creep", "hysteresis"))
+        hyst[f"{(30, 60, 90)[i]} V"] = {
+            "stroke_um": 1e6 * peak,
+            "baseline": branch_errors_pct(base, peak),
+            "compensated": branch_errors_pct(comp, peak),
+            "compensated_0V_floor": branch_errors_pct(comp0, peak),
+        }
+    out["hysteresis"] = hyst
+    # creep: a 30 um step held, both compensators
+    d = 30e-6
+    scen = step(d, hold, 1.0)
+    creep = {"baseline": _drift(open_loop_run(scen, seed=2200), 1.0)}
+    creep["linear"] = _drift(
+        compensated_run(p, scen, seed=2200, stages=("creep", "hysteresis")), 1.0
+    )
+    targets = (12e-6, 30e-6, 60e-6, 90e-6, 120e-6) if quick else None
+    holds = closed_loop_hold_runs(*(() if targets is None else (targets,)), hold_s=hold)
+    log_params, log_fit, _ = identify_log_creep_controller(holds, p)
+    out["log_fit"] = log_fit
+    creep["log"] = _drift(
+        compensated_run(
+            {**p, "creep": log_params}, scen, seed=2200, stages=("creep", "hysteresis")
+        ),
+        1.0,
+    )
+    out["creep_um"] = {k: 1e6 * v for k, v in creep.items()}
+    # shaping: the full chain, 30 um step at 10 kHz, shaper none / ZV / ZVD / ZVD detuned
+    fs = 10000.0
+    st = step(d, 0.2, 0.01)
+    shaping = {}
+    variants = {
+        "none": None,
+        "zv": {"type": "zv"},
+        "zvd": {"type": "zvd"},
+        "zvd_wn+10%": {"type": "zvd", "wn": 1.1 * p["shaper"]["wn"]},
+        "zvd_wn-10%": {"type": "zvd", "wn": 0.9 * p["shaper"]["wn"]},
+    }
+    for name, change in variants.items():
+        stages = ("creep", "hysteresis") if change is None else ("shaper", "creep", "hysteresis")
+        q = {**p, "shaper": {**p["shaper"], **(change or {})}}
+        shaping[name] = _step_figures(
+            compensated_run(q, st, seed=2300, sample_rate_hz=fs, stages=stages), 0.01
+        )
+    out["shaping"] = shaping
+    # rate dependence: 30 V (40 um) sines at 0.1, 10, 20 Hz, static PI compensation
+    rate = {}
+    for f in (0.1, 10.0, 20.0):
+        periods = 1 if f < 1 else 5
+        sc = sine(40e-6, f, periods)
+        rows = {}
+        for label, run in (
+            ("baseline", open_loop_run(sc, seed=2400)),
+            ("compensated", compensated_run(p, sc, seed=2400, stages=("creep", "hysteresis"))),
+        ):
+            e = np.abs(run.displacement - run.reference) / 40e-6 * 100
+            rows[label] = (float(np.mean(e)), float(np.max(e)))
+        rate[f] = rows
+    out["rate"] = rate
+    return out
+
+
+def cantilever_results(quick: bool = False) -> dict[str, Any]:
+    """Figures on the cantilever preset (MODELS.md s.2-4, cantilever paper)."""
+    hold = 120.0 if quick else 600.0
+    runs = identification_runs(
+        preset="cantilever", creep_hold_s=hold, hysteresis_peaks_v=(40.0,),
+        step_v=40.0, hysteresis_scenario="sine",
+    )  # fmt: skip
+    model = identify_model(runs, options={"creep_elements": 6, "shaper": "zv"})
+    p = model.params
+    out: dict[str, Any] = {"report": model.report(), "hold_s": hold}
+    peak = float(np.max(runs[0][1].displacement))
+    base = open_loop_run(sine(peak, 0.1), preset="cantilever", seed=3100)
+    comp = compensated_run(
+        p, sine(peak, 0.1), preset="cantilever", seed=3100, stages=("creep", "hysteresis"),
+        driver_limits=NEGATIVE_DRIVE,
+    )  # fmt: skip
+    out["hysteresis_pct"] = (hysteresis_percent(base), hysteresis_percent(comp))
+    d = 10e-6
+    scen = step(d, hold, 1.0)
+    b = _drift(open_loop_run(scen, preset="cantilever", seed=3200), 1.0)
+    c = _drift(
+        compensated_run(p, scen, preset="cantilever", seed=3200, stages=("creep", "hysteresis")),
+        1.0,
+    )
+    out["creep_pct"] = (100 * b / d, 100 * c / d)
+    fs = 10000.0
+    st = step(d, 0.3, 0.01)
+    shaping, peaks = {}, {}
+    freqs = np.array([20.0, 100.0, 200.0, 300.0, 400.0, 440.0, 477.0, 520.0, 600.0, 800.0])
+    for name, kind in (("none", None), ("2 impulses (zv)", "zv"), ("3 impulses (zvd)", "zvd")):
+        stages = ("creep", "hysteresis") if kind is None else ("shaper", "creep", "hysteresis")
+        q = {**p, "shaper": {**p["shaper"], "type": kind or "zv"}}
+        run = compensated_run(
+            q, st, preset="cantilever", seed=3300, sample_rate_hz=fs, stages=stages
+        )
+        shaping[name] = _step_figures(run, 0.01)
+        gains = []
+        for f in freqs:
+            sc = {**sine(2e-6, f, max(20.0, 0.12 * f)), "offset_m": 5e-6}
+            r = compensated_run(
+                q, sc, preset="cantilever", seed=3301, sample_rate_hz=fs, stages=stages
+            )
+            g, _ = metrics.harmonic_response(r.time, r.reference, r.displacement, [f])
+            gains.append(float(g[0]))
+        peaks[name] = metrics.resonance_peak_db(freqs, np.array(gains), gains[0])
+    out["shaping"] = shaping
+    out["resonance_db"] = peaks
+    return out
+
+
+def _rng(pair: tuple[float, float]) -> str:
+    return f"{pair[0]:+.2f} .. {pair[1]:+.2f}"
+
+
+def render_markdown(b: Mapping[str, Any], c: Mapping[str, Any]) -> str:
+    """docs/results.md from the figures of :func:`bimorph_results`, :func:`cantilever_results`."""
+    ok = lambda cond: "met" if cond else "**missed**"  # noqa: E731
+    lines = [
+        "# Reproduction report (generated by `make results`; do not edit)",
+        "",
+        "Identify-then-compensate on the simulated presets: the papers' identification",
+        "experiments run on the plant with sensor noise, the models are fitted, and the",
+        "compensated chain runs offline against the same plant (another noise seed).",
+        "",
+        "**Plant vs compensator (not an inverse crime).** Plant: Bouc-Wen hysteresis, an",
+        "output quadratic (branch asymmetry), a 12-element Kelvin-Voigt creep bank tuned to",
+        "the log law, one lightly damped mode behind a band-limited amplifier, DAC and sensor",
+        "quantisation/noise. Compensator: Kuhnen's modified PI (bimorph) or a plain PI",
+        "(cantilever) identified on separate records from rest, a 6-element linear creep",
+        "model (cantilever-form compensator) or the bimorph log creep controller fitted from",
+        "closed-loop PID holds, and a ZV/ZVD shaper from a second-order fit.",
+        "",
+        "## Bimorph preset (bimorph paper)",
+        "",
+        "```",
+        b["report"],
+        "```",
+        "",
+        "### Hysteresis: 0.1 Hz triangles (error y - y_r, % of stroke, per branch)",
+        "",
+        "Paper: -9.07..9.46 um uncompensated, -1.22..1.78 um compensated at 120 um",
+        "(about +-1.5 %). Target: within +-1 % per branch. Compensated with the driver",
+        "floor at -30 V (the amplifier's; a 0 V floor cannot pull the falling branch back",
+        "to 0 um, last column).",
+        "",
+        "| run | stroke um | branch | baseline % | compensated % | target | 0 V floor % |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for name, h in b["hysteresis"].items():
+        for br in ("rising", "falling"):
+            comp = h["compensated"][br]
+            lines.append(
+                f"| {name} | {h['stroke_um']:.1f} | {br} | {_rng(h['baseline'][br])} | "
+                f"{_rng(comp)} | {ok(max(abs(comp[0]), abs(comp[1])) <= 1.0)} | "
+                f"{_rng(h['compensated_0V_floor'][br])} |"
+            )
+    cr = b["creep_um"]
+    lines += [
+        "",
+        f"### Creep: 30 um step held {b['hold_s']:.0f} s (drift from t0 = 0.05 s, um)",
+        "",
+        "Paper: 5.5 um -> 0.3 um. Target: at most 0.3 um.",
+        "",
+        "| compensator | drift um | target |",
+        "|---|---|---|",
+        f"| none | {cr['baseline']:+.3f} | |",
+        f"| linear (cantilever form) | {cr['linear']:+.3f} | {ok(abs(cr['linear']) <= 0.3)} |",
+        f"| log controller (bimorph form, from PID holds; mean log fit "
+        f"{b['log_fit']:.1f} %) | {cr['log']:+.3f} | {ok(abs(cr['log']) <= 0.3)} |",
+        "",
+        "### Vibration: full chain, 30 um step at 10 kHz",
+        "",
+        "Paper: ZV 2.9 %, ZVD 0.6 % of the unshaped overshoot. Target: ZVD <= 0.6 %, and",
+        "<= 5 % with the natural frequency off by 10 %.",
+        "",
+        "| shaper | overshoot % | % of unshaped | settling ms | target |",
+        "|---|---|---|---|---|",
+    ]
+    o0 = b["shaping"]["none"][0]
+    for name, (o, s) in b["shaping"].items():
+        rel = 100 * max(o, 0.0) / o0
+        tgt = {"zvd": rel <= 0.6, "zvd_wn+10%": rel <= 5, "zvd_wn-10%": rel <= 5}.get(name)
+        lines.append(
+            f"| {name} | {o:.3f} | {rel:.2f} | {1e3 * s:.2f} | {'' if tgt is None else ok(tgt)} |"
+        )
+    lines += [
+        "",
+        "### Rate dependence: 40 um (30 V) sines, static model (relative error %: mean / max)",
+        "",
+        "Paper Table 2 compares with and without its rate-dependent (ARX) part; here the",
+        "static modified PI only (the rate-dependent part is not identified by the workflow).",
+        "",
+        "| frequency Hz | baseline mean / max % | compensated mean / max % |",
+        "|---|---|---|",
+    ]
+    for f, rows in b["rate"].items():
+        lines.append(
+            f"| {f:g} | {rows['baseline'][0]:.2f} / {rows['baseline'][1]:.2f} | "
+            f"{rows['compensated'][0]:.2f} / {rows['compensated'][1]:.2f} |"
+        )
+    hb, hc = c["hysteresis_pct"]
+    cb, cc = c["creep_pct"]
+    lines += [
+        "",
+        "## Cantilever preset (cantilever paper)",
+        "",
+        "```",
+        c["report"],
+        "```",
+        "",
+        "| figure | paper | ours: uncompensated | ours: compensated |",
+        "|---|---|---|---|",
+        f"| hysteresis % (40 V, 0.1 Hz sine) | ~20 -> < 2.5 | {hb:.2f} | {hc:.2f} |",
+        f"| creep % of a 10 um step over {c['hold_s']:.0f} s | ~40 -> < 2.5 | {cb:.2f} | "
+        f"{cc:.2f} |",
+    ]
+    for name, (o, s) in c["shaping"].items():
+        lines.append(
+            f"| overshoot % / settling ms, {name} | 62.5 / > 65 (unshaped) | | "
+            f"{o:.2f} / {1e3 * s:.1f} |"
+        )
+    for name, db in c["resonance_db"].items():
+        lines.append(f"| resonance peak dB, {name} | > 20 / < 2 / removed | | {db:.2f} |")
+    tgt = c["resonance_db"].get("3 impulses (zvd)", np.inf) < 2.0
+    lines += ["", f"Resonance peak below 2 dB with 3 impulses: {ok(tgt)}.", ""]
+    return "\n".join(lines)
+
+
+def generate(out: str | Path, quick: bool = False) -> Path:
+    """Compute every figure and write the markdown report to ``out``."""
+    path = Path(out)
+    text = render_markdown(bimorph_results(quick), cantilever_results(quick))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def register(parser: argparse.ArgumentParser) -> None:
+    """CLI ``results --out docs/results.md [--quick]``."""
+    parser.add_argument("--out", default="docs/results.md", help="markdown file to write")
+    parser.add_argument(
+        "--quick", action="store_true", help="short holds and fewer hold targets (tests)"
+    )
+
+
+def handler(args: argparse.Namespace) -> int:
+    path = generate(args.out, quick=bool(args.quick))
+    print(f"wrote {path}")
+    return 0

@@ -1,0 +1,77 @@
+"""Identify-then-compensate on the simulated bimorph preset (issue 6 targets, short holds)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from piezo_openloop.core import metrics
+from piezo_openloop.experiments import (
+    compensated_run,
+    identification_runs,
+    open_loop_run,
+    step,
+    triangle,
+)
+from piezo_openloop.identify import identify_model
+from piezo_openloop.identify.hysteresis_fit import fit_pi_records
+from piezo_openloop.identify.workflow import hysteresis_records
+
+
+@pytest.fixture(scope="module")
+def runs():
+    return identification_runs(preset="bimorph", creep_hold_s=120.0)
+
+
+@pytest.fixture(scope="module")
+def model(runs):
+    return identify_model(runs, options={"asymmetric": True, "creep_elements": 5})
+
+
+def test_separate_recordings_are_separate_records(runs):
+    recs = hysteresis_records([(f"r{i}", r) for i, (_, r) in enumerate(runs[:3])])
+    assert [names for names, *_ in recs] == [["r0"], ["r1"], ["r2"]]
+
+
+def test_records_from_rest_fit_better_than_one_joined_record(runs):
+    recs = [(r.drive_voltage, r.displacement) for _, r in runs[:3]]
+    thresholds = np.arange(8) * 10.0
+    _, fit_sep = fit_pi_records(recs, thresholds)
+    joined = (np.concatenate([a for a, _ in recs]), np.concatenate([b for _, b in recs]))
+    _, fit_joined = fit_pi_records([joined], thresholds)
+    assert fit_sep > fit_joined + 3.0
+
+
+def test_model_fit_and_normalised_creep(model):
+    assert model.fits["hysteresis"] > 98.0
+    lo, hi = model.details["hysteresis"]["error_range_m"]
+    assert max(-lo, hi) < 1.5e-6  # paper: -1.33 .. 1.98 um
+    # unit gain of (hysteresis inverse + actuator) at t0 = 0.05 s after a step
+    assert model.details["creep"]["hysteresis_scale"] == pytest.approx(1.0, abs=0.02)
+
+
+def test_compensated_90v_triangle_rising_branch_within_1_5_percent(model, runs):
+    peak = float(np.max(runs[2][1].displacement))
+    run = compensated_run(
+        model.params,
+        triangle(peak),
+        seed=77,
+        stages=("creep", "hysteresis"),
+        driver_limits={"v_min": -30.0, "v_max": 100.0},
+    )
+    base = open_loop_run(triangle(peak), seed=77)
+    err = metrics.branch_error_ranges(run.reference, run.displacement - run.reference)
+    err_base = metrics.branch_error_ranges(base.reference, base.displacement - base.reference)
+    assert max(abs(v) for v in err["rising"]) < 0.015 * peak
+    assert max(abs(v) for v in err["falling"]) < 0.04 * peak
+    assert max(abs(v) for v in err_base["falling"]) > 0.15 * peak
+
+
+def test_linear_creep_compensation_drift_below_0_3_um(model):
+    scen = step(30e-6, 120.0, 1.0)
+    run = compensated_run(model.params, scen, seed=78, stages=("creep", "hysteresis"))
+    base = open_loop_run(scen, seed=78)
+    drift = metrics.creep_drift(run.time, run.displacement, 1.0, 0.05, window=0.02)
+    drift_base = metrics.creep_drift(base.time, base.displacement, 1.0, 0.05, window=0.02)
+    assert drift_base > 2.5e-6
+    assert abs(drift) < 0.3e-6

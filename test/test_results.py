@@ -1,0 +1,65 @@
+"""The reproduction report: metrics helpers, markdown rendering, CLI hooks (fast)."""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from piezo_openloop.io import RunData
+from piezo_openloop.results import handler, hysteresis_percent, register, render_markdown
+
+
+def _loop_run(gap: float) -> RunData:
+    t = np.arange(2000) / 100.0
+    r = 10e-6 * (1 - np.abs(2 * ((t / 20.0) % 1.0) - 1))
+    d = np.sign(np.gradient(r))
+    y = r - 0.5 * gap * d * np.sin(np.pi * r / 10e-6)  # branches apart by gap at mid
+    return RunData(time=t, reference=r, displacement=y, sample_rate_hz=100.0)
+
+
+def test_hysteresis_percent_is_the_largest_branch_gap_over_the_stroke():
+    run = _loop_run(2e-6)
+    assert abs(hysteresis_percent(run) - 100 * 2e-6 / np.ptp(run.displacement)) < 0.5
+    assert hysteresis_percent(_loop_run(0.0)) < 1e-9
+
+
+def _figures():
+    br = {"rising": (-0.5, 0.8), "falling": (-0.2, 1.4)}
+    b = {
+        "report": "identified model",
+        "hold_s": 1200.0,
+        "hysteresis": {"90 V": {"stroke_um": 120.0, "baseline": br, "compensated": br,
+                                "compensated_0V_floor": br}},
+        "creep_um": {"baseline": 5.5, "linear": 0.1, "log": 0.5},
+        "log_fit": 90.0,
+        "shaping": {"none": (70.0, 0.05), "zvd": (0.2, 0.003)},
+        "rate": {0.1: {"baseline": (10.0, 20.0), "compensated": (1.0, 2.0)}},
+    }  # fmt: skip
+    c = {
+        "report": "identified model",
+        "hold_s": 600.0,
+        "hysteresis_pct": (20.0, 2.0),
+        "creep_pct": (40.0, 1.0),
+        "shaping": {"none": (62.0, 0.07)},
+        "resonance_db": {"3 impulses (zvd)": 0.5},
+    }
+    return b, c
+
+
+def test_render_marks_met_and_missed_targets():
+    text = render_markdown(*_figures())
+    assert "| linear (cantilever form) | +0.100 | met |" in text
+    assert "+0.500 | **missed** |" in text  # log controller above 0.3 um
+    assert "| 90 V | 120.0 | falling | -0.20 .. +1.40 | -0.20 .. +1.40 | **missed**" in text
+    assert "| 90 V | 120.0 | rising | -0.50 .. +0.80 | -0.50 .. +0.80 | met" in text
+    assert "Resonance peak below 2 dB with 3 impulses: met." in text
+
+
+def test_cli_hooks(tmp_path, monkeypatch):
+    parser = argparse.ArgumentParser()
+    register(parser)
+    args = parser.parse_args(["--out", str(tmp_path / "r.md"), "--quick"])
+    assert args.quick and args.out.endswith("r.md")
+    monkeypatch.setattr("piezo_openloop.results.generate", lambda out, quick: tmp_path / "r.md")
+    assert handler(args) == 0
