@@ -97,3 +97,55 @@ def test_garbage_in_safe_drive_out_then_watchdog(ros_env, probe_node, tmp_path):
     assert values[-1] == 0.0, "the watchdog did not reach the safe voltage"
     stamps = [s for s, _ in received]
     assert all(b - a == period for a, b in itertools.pairwise(stamps))
+
+
+def test_hardware_limits_are_read_only_at_run_time(ros_env, probe_node, tmp_path):
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
+
+    proc = start_process(node_cmd(f"limits.v_max:={V_MAX}"), ros_env, tmp_path / "driver.log")
+    executor = SingleThreadedExecutor(context=probe_node.context)
+    executor.add_node(probe_node)
+    client = AsyncParameterClient(probe_node, "/piezo/actuator_driver")
+    try:
+        assert wait_until(lambda: client.services_are_ready(), 20.0), (
+            tmp_path / "driver.log"
+        ).read_text()
+        future = client.set_parameters([Parameter("limits.v_max", value=500.0)])
+        executor.spin_until_future_complete(future, timeout_sec=10.0)
+        result = future.result().results[0]
+        assert not result.successful and "read-only" in result.reason.lower()
+        future = client.get_parameters(["limits.v_max"])
+        executor.spin_until_future_complete(future, timeout_sec=10.0)
+        assert future.result().values[0].double_value == V_MAX
+    finally:
+        executor.remove_node(probe_node)
+        stop_process(proc)
+
+
+def test_recorder_finalizes_its_bag_on_sigterm(ros_env, tmp_path):
+    import os
+    import signal
+
+    from rosbags.rosbag2 import Reader
+
+    bag = tmp_path / "bag"
+    cmd = [
+        sys.executable,
+        "-m",
+        "piezo_openloop.nodes",
+        "recorder",
+        "--ros-args",
+        "-p",
+        f"bag_path:={bag}",
+        "-p",
+        "storage:=sqlite3",
+    ]
+    proc = start_process(cmd, ros_env, tmp_path / "recorder.log")
+    assert wait_until(lambda: (bag / "metadata.yaml").exists() or bag.exists(), 20.0)
+    time.sleep(1.0)
+    os.killpg(proc.pid, signal.SIGTERM)
+    assert proc.wait(timeout=20) == 0, (tmp_path / "recorder.log").read_text()
+    with Reader(bag) as reader:  # sqlite3 commits only on close: a finalized bag
+        assert "/piezo/displacement" in reader.topics
