@@ -1,0 +1,66 @@
+"""The piezo-openloop command's user-error contract: one line naming the fault, exit 2."""
+
+from __future__ import annotations
+
+import pytest
+
+from piezo_openloop.cli.main import main as cli
+from piezo_openloop.io import RunData, write_lab_csv
+
+
+def _one_line_error(capsys, args: list[str], *fragments: str) -> None:
+    assert cli(args) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err, err
+    for f in fragments:
+        assert f in err, err
+
+
+def test_identify_refuses_a_run_without_reversal(tmp_path, capsys):
+    import numpy as np
+
+    t = np.arange(2000) / 1000.0
+    run = RunData(time=t, drive_voltage=10 * t, displacement=1e-6 * t, sample_rate_hz=1000.0)
+    csv = tmp_path / "ramp.csv"
+    write_lab_csv(csv, run)
+    _one_line_error(
+        capsys,
+        [
+            "identify",
+            "--data",
+            f"hysteresis={csv}",
+            "--parts",
+            "hysteresis",
+            "--out",
+            str(tmp_path / "m.yaml"),
+        ],
+        "ramp.csv",
+    )
+
+
+@pytest.mark.parametrize(
+    "args, fragment",
+    [
+        (["identify", "--data", "warp=x.csv", "--out", "m.yaml"], "'warp'"),
+        (["run", "--config", "no_such_config"], "no_such_config"),
+        (["run", "--set", "actuator_driver:limits.v_max=5000"], "limits.v_max"),
+        (["run", "--bypass", "shaper"], "--bypass"),
+        (["simulate", "--scenario", "nope"], "nope"),
+        (
+            ["feedforward", "--model", "none.yaml", "--reference", "none.csv", "--out", "o.csv"],
+            "none.csv",
+        ),
+    ],
+)
+def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, monkeypatch, args, fragment):
+    monkeypatch.chdir(tmp_path)
+    _one_line_error(capsys, args, fragment)
+
+
+def test_simulate_writes_a_lab_csv(tmp_path):
+    out = tmp_path / "sim.csv"
+    assert cli(["simulate", "--scenario", "step_30v", "--out", str(out)]) == 0
+    from piezo_openloop.io import load_run
+
+    run = load_run(out)
+    assert run.time.size == 1000 and run.displacement is not None
