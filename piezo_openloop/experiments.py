@@ -75,6 +75,7 @@ def compensated_run(
     sample_rate_hz: float | None = None,
     stages: Sequence[str] = ("shaper", "creep", "hysteresis"),
     driver_limits: Mapping[str, float] | None = None,
+    plant: Mapping[str, Any] | None = None,
 ) -> RunData:
     """``scenario`` through the chain with the identified model (MODELS.md s.1).
 
@@ -82,6 +83,8 @@ def compensated_run(
     ``shaper``, ``static_gain_m_per_v``); ``stages``: which of shaper, creep,
     hysteresis run (the others are bypassed; a bypassed hysteresis stage divides by
     ``static_gain_m_per_v``).  ``driver_limits``: e.g. ``{"v_min": -30.0}`` (V).
+    ``plant``: ``plant.*`` overrides merged over the preset (e.g. one effect switched
+    off, for diagnosis).
     """
     unknown = set(stages) - {"shaper", "creep", "hysteresis"}
     if unknown:
@@ -101,6 +104,8 @@ def compensated_run(
         model_params["static_gain_m_per_v"]
     )
     overrides["plant_simulator"] = {"preset": preset, "seed": seed}
+    if plant:
+        overrides["plant_simulator"]["plant"] = dict(plant)
     overrides["reference_generator"] = {"scenario": dict(scenario)}
     if driver_limits:
         overrides["actuator_driver"] = {"limits": dict(driver_limits)}

@@ -63,3 +63,33 @@ def test_cli_hooks(tmp_path, monkeypatch):
     assert args.quick and args.out.endswith("r.md")
     monkeypatch.setattr("piezo_openloop.results.generate", lambda out, quick: tmp_path / "r.md")
     assert handler(args) == 0
+
+
+def test_render_appends_the_thesis_section_and_the_shaping_diagnosis():
+    b, c = _figures()
+    b["shaping_diagnosis"] = {
+        "linear": {"none": 80.0, "zvd": 0.8},
+        "levels_um": [7.5, 15.0, 6.9],
+        "designed_um": [8.2, 15.0, 6.8],
+    }
+    text = render_markdown(b, c, "## Closed-loop PI baseline\n\n![x](results/a.png)\n")
+    assert text.rstrip().endswith("![x](results/a.png)")
+    assert "ZVD leaves 0.800 % overshoot against 80.00 % unshaped (1.00 % of it)" in text
+    assert "7.50, 15.00, 6.90 um where the shaper asked for 8.20, 15.00, 6.80 um" in text
+    assert "## Closed-loop PI baseline" not in render_markdown(*_figures())
+
+
+def test_generate_links_the_thesis_plots_under_results(tmp_path, monkeypatch):
+    from piezo_openloop import results
+
+    b, c = _figures()
+    monkeypatch.setattr(results, "bimorph_results", lambda quick: b)
+    monkeypatch.setattr(results, "cantilever_results", lambda quick: c)
+    seen = []
+    monkeypatch.setattr(results, "thesis_section", lambda p: seen.append(p) or "## thesis\n")
+    path = results.generate(tmp_path / "docs" / "results.md")
+    assert seen == [tmp_path / "docs" / "results.md"]
+    assert path.read_text().rstrip().endswith("## thesis")
+    seen.clear()
+    results.generate(tmp_path / "q.md", quick=True)
+    assert seen == []  # --quick leaves the ~100 s study out

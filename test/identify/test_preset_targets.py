@@ -75,3 +75,15 @@ def test_linear_creep_compensation_drift_below_0_3_um(model):
     drift_base = metrics.creep_drift(base.time, base.displacement, 1.0, 0.05, window=0.02)
     assert drift_base > 2.5e-6
     assert abs(drift) < 0.3e-6
+
+
+def test_compensated_run_takes_plant_overrides(model):
+    scen = step(10e-6, 5.0, 0.5)
+    off = compensated_run(
+        model.params, scen, seed=79, stages=(), plant={"creep": {"enabled": False}}
+    )
+    on = compensated_run(model.params, scen, seed=79, stages=())
+    # same drive, the creep switched off in the plant only
+    np.testing.assert_allclose(off.drive_voltage, on.drive_voltage)
+    # the plant's creep adds a few % of the step within 5 s
+    assert np.mean(on.displacement[-200:]) > np.mean(off.displacement[-200:]) + 0.2e-6
