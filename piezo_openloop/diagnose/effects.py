@@ -32,9 +32,9 @@ from scipy import optimize
 from scipy.signal import lfilter
 
 from piezo_openloop.core.creep import KelvinVoigtCreep
-from piezo_openloop.core.hysteresis import play_operator_matrix
 from piezo_openloop.core.shaping import shaper_from_params
 from piezo_openloop.diagnose.predictor import ModelPredictor, second_order_response
+from piezo_openloop.identify.workflow import static_model
 
 STAGES = (
     "saturation",
@@ -48,6 +48,10 @@ STAGES = (
     "time_delay",
 )
 DIAGNOSED_KEY = "diagnosed"  # model-tree section for effects without a compensator stage
+ELEMENTS_PER_DECADE = 3  # Kelvin-Voigt elements per decade of the creep band
+CREEP_SPAN_FACTOR = 10.0  # the creep band may reach this many record durations
+SAMPLES_PER_CREEP_TAU = 3.0  # a creep element at least this many samples slow
+HYSTERESIS_GN_STEPS = 3  # Gauss-Newton steps of the hysteresis correction
 
 
 @dataclass
@@ -55,7 +59,9 @@ class Record:
     """One measured record and the nominal model, for the effects.
 
     t (s), v drive voltage (V), y measured displacement (m), temperature (degC or None),
-    sample_period (s), train: boolean mask of the samples the fits may use.
+    sample_period (s), train: boolean mask of the samples the fits may use,
+    fast_time_constant_s: the fastest creep element allowed (s, see
+    :func:`fastest_creep_time_constant`; 0 means SAMPLES_PER_CREEP_TAU samples).
     """
 
     t: np.ndarray
@@ -65,6 +71,7 @@ class Record:
     sample_period: float
     predictor: ModelPredictor
     train: np.ndarray
+    fast_time_constant_s: float = 0.0
 
     @property
     def duration(self) -> float:
@@ -72,6 +79,39 @@ class Record:
 
 
 Tail = Callable[[np.ndarray], np.ndarray]
+
+
+def fastest_creep_time_constant(
+    model: Mapping[str, Any], effects: Mapping[str, Mapping[str, Any]], sample_period: float
+) -> float:
+    """Smallest creep time constant (s) that is not a gain, a lag or a mode in disguise.
+
+    The largest of SAMPLES_PER_CREEP_TAU sample periods, the decay time 1 / (zeta wn) of
+    the mode (the model's ``shaper`` or a diagnosed ``vibration``), the time constant
+    1 / (2 pi fc) of a diagnosed ``rate_dependence`` lag (or the slowest pole of the
+    model's rate-dependent linear part) and a diagnosed ``time_delay``: below these the
+    mechanics and electronics, not creep, shape the response.
+    """
+    ts = float(sample_period)
+    scales = [SAMPLES_PER_CREEP_TAU * ts]
+    modes = [model.get("shaper"), effects.get("vibration")]
+    for m in modes:
+        if m and float(m.get("wn", 0.0)) > 0 and float(m.get("zeta", 0.0)) > 0:
+            scales.append(1.0 / (float(m["zeta"]) * float(m["wn"])))
+    rate = effects.get("rate_dependence")
+    if rate and float(rate.get("cutoff_hz", 0.0)) > 0:
+        scales.append(1.0 / (2.0 * np.pi * float(rate["cutoff_hz"])))
+    h = model.get("hysteresis") or {}
+    lin = h.get("linear") if h.get("type") == "rate_dependent_pi" else None
+    if lin and len(lin.get("a", [])) > 1:
+        poles = np.abs(np.roots(np.asarray(lin["a"], dtype=float)))
+        poles = poles[(poles > 0) & (poles < 1)]
+        if poles.size:
+            scales.append(float(-float(lin.get("sample_period", ts)) / np.log(poles.max())))
+    delay = effects.get("time_delay")
+    if delay:
+        scales.append(float(delay.get("delay_s", 0.0)))
+    return float(max(scales))
 
 
 def _sse(y_hat: np.ndarray, rec: Record) -> float:
@@ -197,13 +237,21 @@ def _dead_zone_from_kinks(f: Callable[[np.ndarray], np.ndarray], kinks: np.ndarr
 
 
 # ----------------------------------------------------------------------------- catalogue
-class Creep(LinearEffect):
-    """Slow drift after steps: Kelvin-Voigt elements added to the creep model.
+class Creep(Effect):
+    """Slow drift after steps: a log-uniform band of Kelvin-Voigt elements added to the
+    creep model (MODELS.md s.3: the log law d0 (1 + lam log10(t / t0)) of the bimorph
+    paper is a relaxation spectrum uniform in log tau; in the cantilever paper's form
+    y_c = (a + Gcr)[u], u the static model output about rest, m).
 
-    y_c = (a + Gcr)[u] + sum_i w_i / (1 + s tau_i) [u] (cantilever paper eq. (7) form;
-    u the static model output about rest, m), tau_i log-spaced one per decade from
-    max(0.05 s (t0 of the bimorph paper), 10 Ts) to half the record.  Written into the
-    ``creep`` section (the creep compensator uses it).
+    Three parameters: the creep rate ``lambda_per_decade`` (displacement gained per decade
+    of time, per unit of the static step; one sign for every element, so the drift always
+    follows (or, for an over-estimated nominal creep, opposes) the step) and the band
+    ``t_start_s`` .. ``t_end_s`` holding ``ELEMENTS_PER_DECADE`` equally weighted elements.
+    ``t_start_s`` is at least :func:`fastest_creep_time_constant` (above the sample
+    period and the mechanical and electrical time scales, where a creep element would
+    be a gain or a lag) and the band spans at least one decade (a drift, not a second
+    gain).  The rate is fitted by least squares for each band of a grid.  Written into
+    the ``creep`` section (the creep compensator uses it).
     """
 
     name = "creep"
@@ -213,40 +261,90 @@ class Creep(LinearEffect):
     def nominal(self, x, rec):
         return rec.predictor.creep(x)
 
-    def _taus(self, rec: Record) -> np.ndarray | None:
-        lo = max(0.05, 10.0 * rec.sample_period)
-        hi = 0.5 * rec.duration
-        if hi <= 2.0 * lo:
+    def _grid(self, rec: Record) -> np.ndarray | None:
+        """Candidate time constants (s): log-spaced from the fastest allowed on."""
+        lo = max(rec.fast_time_constant_s, SAMPLES_PER_CREEP_TAU * rec.sample_period)
+        hi = CREEP_SPAN_FACTOR * rec.duration
+        if rec.duration < 10.0 * lo:  # not a decade of drift to see
             return None
-        n = int(np.clip(np.ceil(np.log10(hi / lo)) + 1, 2, 6))
+        n = int(np.ceil(ELEMENTS_PER_DECADE * np.log10(hi / lo))) + 1
         return np.geomspace(lo, hi, n)
 
     def available(self, rec):
-        return None if self._taus(rec) is not None else "record too short for creep"
+        return None if self._grid(rec) is not None else "record too short for creep"
 
-    def design(self, x, rec):
-        taus = self._taus(rec)
-        return None if taus is None else {"time_constants": [float(v) for v in taus]}
-
-    def regressors(self, x, rec, meta):
+    def apply(self, x, params, rec):
         u = x - x[0]
-        return [
-            KelvinVoigtCreep(0.0, [1.0], [tau], rec.sample_period).process(u)
-            for tau in meta["time_constants"]
-        ]
+        bank = KelvinVoigtCreep(
+            float(params["instantaneous_gain"]),
+            params["weights"],
+            params["time_constants"],
+            rec.sample_period,
+        )
+        return self.nominal(x, rec) + bank.process(u)
 
-    def pack(self, meta, theta):
-        return {"time_constants": list(meta["time_constants"]), "weights": theta.tolist()}
+    def n_params(self, params):
+        return 4  # rate, t_start, t_end, reference time
 
-    def unpack(self, params):
-        return np.asarray(params["weights"], dtype=float)
+    def fit(self, x, tail, rec):
+        taus = self._grid(rec)
+        if taus is None:
+            return None
+        u = x - x[0]
+        base = tail(self.nominal(x, rec))
+        zero = tail(np.zeros_like(x))
+        cols = np.column_stack(
+            [
+                tail(KelvinVoigtCreep(0.0, [1.0], [tau], rec.sample_period).process(u)) - zero
+                for tau in taus
+            ]
+        )[rec.train]
+        col_u = (tail(u) - zero)[rec.train]
+        cum = np.concatenate([np.zeros((cols.shape[0], 1)), np.cumsum(cols, axis=1)], axis=1)
+        target = (rec.y - base)[rec.train]
+        n_dec = int(ELEMENTS_PER_DECADE)
+        starts = np.nonzero(taus <= 0.1 * rec.duration)[0]
+        # the band reaches past the record: creep still drifts at its end (a band that
+        # settles inside the record is a gain and a lag, not creep)
+        first_end = int(np.searchsorted(taus, rec.duration)) + 1
+        best: tuple[float, int, int, float, float] | None = None
+        for i in starts:
+            refs = taus[i : i + 2 * n_dec + 1]
+            refs = refs[refs <= 0.1 * rec.duration]
+            for j in range(max(i + n_dec + 1, first_end), taus.size + 1):
+                band = taus[i:j]
+                for t_ref in refs:
+                    g = float(np.sum(-np.expm1(-t_ref / band)))
+                    phi = cum[:, j] - cum[:, i] - g * col_u
+                    den = float(phi @ phi)
+                    if den <= 0:
+                        continue
+                    w = float(phi @ target) / den
+                    e = target - w * phi
+                    sse = float(e @ e)
+                    if best is None or sse < best[0]:
+                        best = (sse, int(i), int(j), w, float(t_ref))
+        if best is None:
+            return None
+        _, i, j, w, t_ref = best
+        band = taus[i:j]
+        g = float(np.sum(-np.expm1(-t_ref / band)))
+        return {
+            "lambda_per_decade": float(w * ELEMENTS_PER_DECADE),
+            "t_start_s": float(band[0]),
+            "t_end_s": float(band[-1]),
+            "reference_time_s": t_ref,
+            "instantaneous_gain": float(-w * g),
+            "time_constants": [float(t) for t in band],
+            "weights": [float(w)] * int(band.size),
+        }
 
     def write(self, model, params, rec):
         creep = model.get("creep")
         if creep is None:
             model["creep"] = {
                 "type": "linear",
-                "static_gain": 1.0,
+                "static_gain": 1.0 + float(params["instantaneous_gain"]),
                 "gcr": {
                     "type": "kelvin_voigt",
                     "static_gain": 0.0,
@@ -258,6 +356,7 @@ class Creep(LinearEffect):
             return "creep"
         gcr = creep.get("gcr", {})
         if creep.get("type") == "linear" and gcr.get("type") == "kelvin_voigt":
+            creep["static_gain"] = float(creep["static_gain"]) + float(params["instantaneous_gain"])
             gcr["weights"] = [float(w) for w in gcr["weights"]] + list(params["weights"])
             gcr["time_constants"] = [float(t) for t in gcr["time_constants"]] + list(
                 params["time_constants"]
@@ -511,51 +610,126 @@ class StaticGain(LinearEffect):
         return "hysteresis" if "hysteresis" in model else "static_gain_m_per_v"
 
 
-class MissingHysteresis(LinearEffect):
-    """The model has no hysteresis (a straight line): play operators added, a PI model
-    (MODELS.md s.2) with thresholds at 1/5 .. 4/5 of the voltage excursion."""
+def _nominal_pi(model: Mapping[str, Any], x0: float) -> dict[str, Any] | None:
+    """The model's PI part (thresholds V, weights m/V) as a ``pi`` tree, or None.
+
+    ``pi``: itself; ``modified_pi``: its inner PI (the dead-zone map S stays after it);
+    no hysteresis: the straight line ``static_gain_m_per_v`` as a one-operator PI.
+    """
+    h = model.get("hysteresis")
+    if h is None:
+        k = float(model["static_gain_m_per_v"])
+        return {"type": "pi", "thresholds": [0.0], "weights": [k], "offset": 0.0,
+                "initial_state": [x0]}  # fmt: skip
+    if h.get("type") == "pi":
+        return dict(h)
+    if h.get("type") == "modified_pi":
+        return dict(h["pi"])
+    return None
+
+
+def _pi_plus(pi: Mapping[str, Any], thresholds, weights, x0: float) -> dict[str, Any]:
+    """PI tree of P + dP, dP the play operators ``thresholds`` (V) with ``weights``
+    (m/V) from state x0 (V): PI models with the same input add operator by operator."""
+    r_old = [float(r) for r in pi["thresholds"]]
+    w_old = [float(w) for w in pi["weights"]]
+    z_old = list(pi.get("initial_state") or [0.0] * len(r_old))
+    table = {r: [w, float(z)] for r, w, z in zip(r_old, w_old, z_old, strict=True)}
+    for r, w in zip(thresholds, weights, strict=True):
+        r = float(r)
+        if r in table:
+            table[r][0] += float(w)
+        else:
+            table[r] = [float(w), float(x0)]
+    keys = sorted(table)
+    return {
+        **dict(pi),
+        "thresholds": keys,
+        "weights": [table[r][0] for r in keys],
+        "initial_state": [table[r][1] for r in keys],
+    }
+
+
+class Hysteresis(Effect):
+    """The loop shape differs from the model's (or the model has no loop): play
+    operators dP added to the model's PI part, P -> P + dP (MODELS.md s.2), thresholds
+    r_j = j/5 of the voltage excursion, j = 0..4 (j = 0 the linear operator), weights
+    by Gauss-Newton (exact linear least squares for a plain PI; through the dead-zone
+    map of a modified PI, y = S[(P + dP)[x]], Kuhnen 2003).  Explains a hysteresis of
+    another family (Bouc-Wen, a PHS model) that the PI part fitted elsewhere bends
+    differently; a pure gain error is ``static_gain`` (one parameter, so preferred by
+    the criterion when that is all).  Written as the ``hysteresis`` section (same type,
+    the inverse stage runs it) when the new PI keeps a monotone loading curve, else
+    under ``diagnosed.hysteresis``."""
 
     name = "hysteresis"
     stage = "hysteresis"
-    summary = "a loop the static model lacks"
+    summary = "the loop's shape differs from the model's"
 
     def nominal(self, x, rec):
         return rec.predictor.static(x)
 
     def available(self, rec):
-        if "hysteresis" in rec.predictor.params:
-            return "the model has a hysteresis model"
+        if _nominal_pi(rec.predictor.params, 0.0) is None:
+            return "the model's hysteresis type has no PI part to extend"
         return None
 
-    def design(self, x, rec):
+    def tree(self, params: Mapping[str, Any], rec: Record) -> dict[str, Any]:
+        """The augmented ``hysteresis`` tree."""
+        model = rec.predictor.params
+        x0 = float(params["initial_state"])
+        pi = _pi_plus(_nominal_pi(model, x0), params["thresholds"], params["weights"], x0)
+        h = model.get("hysteresis")
+        if h is not None and h.get("type") == "modified_pi":
+            return {**dict(h), "pi": pi}
+        return pi
+
+    def apply(self, x, params, rec):
+        return np.asarray(static_model({"hysteresis": self.tree(params, rec)}).process(x))
+
+    def n_params(self, params):
+        return len(params["weights"])
+
+    def fit(self, x, tail, rec):
         span = float(np.max(np.abs(x - x[0])))
         if span <= 0:
             return None
-        return {"thresholds": [span * j / 5.0 for j in (1, 2, 3, 4)], "initial_state": float(x[0])}
-
-    def regressors(self, x, rec, meta):
-        rows = play_operator_matrix(x, meta["thresholds"], float(meta["initial_state"]))
-        return list(rows)
-
-    def pack(self, meta, theta):
-        return {**meta, "weights": theta.tolist()}
-
-    def unpack(self, params):
-        return np.asarray(params["weights"], dtype=float)
+        r = [span * j / 5.0 for j in range(5)]
+        p = {"thresholds": r, "weights": [0.0] * len(r), "initial_state": float(x[0])}
+        w = np.zeros(len(r))
+        scale = max(abs(float(rec.predictor.static(np.array([x[0], x[0] + span]))[1]
+                    - rec.predictor.static(np.array([x[0]]))[0])) / span, 1e-30)  # fmt: skip
+        y_cur = tail(self.apply(x, p, rec))
+        sse = _sse(y_cur, rec)
+        for _ in range(HYSTERESIS_GN_STEPS):
+            h = 1e-3 * scale
+            cols = []
+            for j in range(w.size):
+                wj = w.copy()
+                wj[j] += h
+                cols.append((tail(self.apply(x, {**p, "weights": wj.tolist()}, rec)) - y_cur) / h)
+            a = np.column_stack(cols)[rec.train]
+            norm = np.sqrt(np.sum(a * a, axis=0))
+            if np.any(norm == 0):
+                return None
+            step, *_ = np.linalg.lstsq(a / norm, (rec.y - y_cur)[rec.train], rcond=None)
+            w_new = w + step / norm
+            y_new = tail(self.apply(x, {**p, "weights": w_new.tolist()}, rec))
+            sse_new = _sse(y_new, rec)
+            if not sse_new < sse:
+                break
+            w, y_cur, sse = w_new, y_new, sse_new
+        if not np.any(w):
+            return None
+        return {**p, "weights": w.tolist()}
 
     def write(self, model, params, rec):
-        if "hysteresis" in model:
-            return super().write(model, params, rec)
-        k = float(model["static_gain_m_per_v"])
-        r = [0.0, *params["thresholds"]]
-        model["hysteresis"] = {
-            "type": "pi",
-            "thresholds": r,
-            "weights": [k, *params["weights"]],
-            "offset": 0.0,
-            "initial_state": [float(params["initial_state"])] * len(r),
-        }
-        return "hysteresis"
+        tree = self.tree(params, rec)
+        pi = tree["pi"] if tree.get("type") == "modified_pi" else tree
+        if np.all(np.cumsum(pi["weights"]) > 0):  # monotone loading curve: invertible
+            model["hysteresis"] = tree
+            return "hysteresis"
+        return super().write(model, params, rec)
 
 
 class ThermalDrift(LinearEffect):
@@ -673,7 +847,7 @@ CATALOGUE: dict[str, Effect] = {
         TimeDelay(),
         StaticGain(),
         Saturation(),
-        MissingHysteresis(),
+        Hysteresis(),
     )
 }
 EFFECT_NAMES = tuple(CATALOGUE)

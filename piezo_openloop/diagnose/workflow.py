@@ -22,12 +22,17 @@
    input cross-correlation test, level ``alpha``) and a candidate earns its place; then
    refit the named effects once in turn with the others fixed.
 
-No thresholds on effect sizes: the decision is the held-out criterion and whiteness.
+5. Practical significance (:func:`_gate`): a named effect removes at least the sensor
+   noise floor of held-out RMS; a refinement of a part the model has (``hysteresis``,
+   ``creep``, ``vibration`` re-fitted) removes at least ``refine_tolerance`` x stroke
+   beyond ``static_gain``.  When no single effect earns its place, pairs of the best
+   candidates are tried (:func:`_best_pair`), for two effects that hide each other.
 """
 
 from __future__ import annotations
 
 import copy
+import dataclasses
 import itertools
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
@@ -35,7 +40,13 @@ from typing import Any
 
 import numpy as np
 
-from piezo_openloop.diagnose.effects import CATALOGUE, EFFECT_NAMES, STAGES, Record
+from piezo_openloop.diagnose.effects import (
+    CATALOGUE,
+    EFFECT_NAMES,
+    STAGES,
+    Record,
+    fastest_creep_time_constant,
+)
 from piezo_openloop.diagnose.predictor import ModelPredictor
 from piezo_openloop.diagnose.residual import (
     correlation_time,
@@ -48,6 +59,8 @@ from piezo_openloop.diagnose.residual import (
 )
 from piezo_openloop.io.run_data import RunData
 
+PAIR_WIDTH = 3  # candidates paired by the one-effect look-ahead
+
 
 @dataclass(frozen=True)
 class DiagnoseOptions:
@@ -59,6 +72,15 @@ class DiagnoseOptions:
     lags: lags of the whiteness and independence tests.
     alpha: level of those tests (residual white when both p-values exceed it).
     effects: catalogue entries to consider (default all).
+    refine_tolerance: a *refinement* (an effect whose stage the model already has:
+        ``hysteresis`` on a model with a hysteresis, ``creep`` with a creep model,
+        ``vibration`` with a mode) is named only when the held-out RMS it removes,
+        sqrt(MSE_before - MSE_after), is at least this fraction of the stroke (peak to
+        peak of the measured displacement): re-identification error of a part the
+        model has is not a missing effect.  0.5 % is a third of the PI model class's
+        published accuracy (about +-1.5 % of stroke, MODELS.md s.2).
+    noise_multiple: every named effect removes at least this many sensor noise floors
+        (:func:`.residual.noise_floor`) of held-out RMS.
     """
 
     n_blocks: int = 8
@@ -67,12 +89,18 @@ class DiagnoseOptions:
     lags: int = 20
     alpha: float = 0.01
     effects: tuple[str, ...] = EFFECT_NAMES
+    refine_tolerance: float = 0.005
+    noise_multiple: float = 1.0
 
     def __post_init__(self) -> None:
         for name, low in (("n_blocks", 2), ("n_windows", 1), ("max_effects", 0), ("lags", 1)):
             val = getattr(self, name)
             if isinstance(val, bool) or int(val) != val or val < low:
                 raise ValueError(f"{name}: must be an integer >= {low}, got {val!r}")
+        for name in ("refine_tolerance", "noise_multiple"):
+            val = getattr(self, name)
+            if isinstance(val, bool) or not (np.isfinite(val) and val >= 0):
+                raise ValueError(f"{name}: must be a number >= 0, got {val!r}")
         if not 0 < self.alpha < 1:
             raise ValueError(f"alpha: must be in (0, 1), got {self.alpha!r}")
         bad = [e for e in self.effects if e not in CATALOGUE]
@@ -302,6 +330,8 @@ def diagnose(
     train &= valid
     hold &= valid
     rec = Record(t, v, y, temp, ts, predictor, train)
+    stroke = float(np.ptp(y[valid]))
+    floor = noise_floor(y[valid])
     accepted: dict[str, dict[str, Any]] = {}
     order: list[str] = []
     contributions: dict[str, np.ndarray] = {}
@@ -315,35 +345,23 @@ def diagnose(
         indep = independence_test(r, v[valid], opts.lags)["p_value"] > opts.alpha
         if white and indep:
             break
-        aug = AugmentedModel(rec, accepted)
-        inputs, _ = aug.stage_inputs()
-        tried: list[Candidate] = []
-        for name in opts.effects:
-            if name in accepted:
-                continue
-            eff = CATALOGUE[name]
-            reason = eff.available(rec)
-            if reason:
-                tried.append(Candidate(name, None, note=reason))
-                continue
-            tail = aug.tail(name)
-            try:
-                with np.errstate(all="ignore"):
-                    params = eff.fit(inputs[name], tail, rec)
-                    y_new = tail(eff.apply(inputs[name], params, rec)) if params else None
-            except (ValueError, np.linalg.LinAlgError, FloatingPointError) as exc:
-                tried.append(Candidate(name, None, note=f"fit failed: {exc}"))
-                continue
-            if params is None or y_new is None or not np.all(np.isfinite(y_new)):
-                tried.append(Candidate(name, None, note="no fit"))
-                continue
-            cand = Candidate(name, params)
-            _judge(cand, y, y_cur, y_new, train, hold, eff.n_params(params))
-            cand.params = params
-            cand._y = y_new  # type: ignore[attr-defined]
-            tried.append(cand)
+        rec = _with_time_scale(rec, accepted)
+        tried = _candidates(rec, accepted, opts.effects, y_cur, hold)
+        for cand in tried:
+            _gate(cand, cand.name, predictor, tried, opts, stroke, floor)
         iterations.append(tried)
         good = [c for c in tried if c.earns_place]
+        pair = None
+        if not good:  # two effects at once may hide each other: look one ahead
+            pair = _best_pair(rec, accepted, tried, y_cur, hold, opts, predictor, stroke, floor)
+        if pair is not None:
+            for c in pair[1]:
+                accepted[c.name] = c.params  # type: ignore[assignment]
+                order.append(c.name)
+                contributions[c.name] = c._y - y_cur  # type: ignore[attr-defined]
+                scores[c.name] = c
+                y_cur = c._y  # type: ignore[attr-defined]
+            continue
         if not good:
             break
         # rank on one effective sample size (the best-fitting candidate's), so that
@@ -427,6 +445,144 @@ def _public(params: Mapping[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in params.items() if not k.startswith("_")}
 
 
+def _candidates(
+    rec: Record,
+    accepted: Mapping[str, Mapping[str, Any]],
+    names: tuple[str, ...] | list[str],
+    y_cur: np.ndarray,
+    hold: np.ndarray,
+) -> list[Candidate]:
+    """Every effect in ``names`` not yet accepted, fitted on the augmented model and
+    judged against the current prediction ``y_cur`` (m)."""
+    aug = AugmentedModel(rec, accepted)
+    inputs, _ = aug.stage_inputs()
+    tried: list[Candidate] = []
+    for name in names:
+        if name in accepted:
+            continue
+        eff = CATALOGUE[name]
+        reason = eff.available(rec)
+        if reason:
+            tried.append(Candidate(name, None, note=reason))
+            continue
+        tail = aug.tail(name)
+        try:
+            with np.errstate(all="ignore"):
+                params = eff.fit(inputs[name], tail, rec)
+                y_new = tail(eff.apply(inputs[name], params, rec)) if params else None
+        except (ValueError, np.linalg.LinAlgError, FloatingPointError) as exc:
+            tried.append(Candidate(name, None, note=f"fit failed: {exc}"))
+            continue
+        if params is None or y_new is None or not np.all(np.isfinite(y_new)):
+            tried.append(Candidate(name, None, note="no fit"))
+            continue
+        cand = Candidate(name, params)
+        _judge(cand, rec.y, y_cur, y_new, rec.train, hold, eff.n_params(params))
+        cand._y = y_new  # type: ignore[attr-defined]
+        tried.append(cand)
+    return tried
+
+
+def _best_pair(
+    rec: Record,
+    accepted: Mapping[str, Mapping[str, Any]],
+    tried: list[Candidate],
+    y_cur: np.ndarray,
+    hold: np.ndarray,
+    opts: DiagnoseOptions,
+    predictor: ModelPredictor,
+    stroke: float,
+    floor: float,
+) -> tuple[float, tuple[Candidate, Candidate]] | None:
+    """Look one effect ahead: the best pair of effects, with its held-out criterion.
+
+    Two effects present at once leave, after either alone, a residual so coloured that
+    its effective sample size cannot support any single candidate.  The ``PAIR_WIDTH``
+    candidates that explain most of the held-out residual are paired (the second
+    fitted on top of the first); a pair earns its place when the pair, with both
+    parameter counts, passes the criterion and each member passes :func:`_gate` on its
+    own step.  Returns (criterion, pair) of the lowest held-out criterion, or None.
+    """
+    top = sorted(
+        (c for c in tried if c.params is not None and c.score > 0),
+        key=lambda c: -c.score,
+    )[:PAIR_WIDTH]
+    best: tuple[float, tuple[Candidate, Candidate]] | None = None
+    for first in top:
+        others = [c.name for c in top if c is not first]
+        rec2 = _with_time_scale(rec, {**accepted, first.name: first.params})
+        seconds = _candidates(rec2, {**accepted, first.name: first.params}, others, first._y, hold)  # type: ignore[attr-defined]
+        for second in seconds:
+            if second.params is None:
+                continue
+            joint = Candidate(second.name, second.params)
+            _judge(
+                joint, rec.y, y_cur, second._y, rec.train, hold, first.n_params + second.n_params
+            )  # type: ignore[attr-defined]
+            if not joint.earns_place:
+                continue
+            _gate(second, second.name, predictor, seconds, opts, stroke, floor)
+            step1 = copy.copy(first)
+            step1.earns_place = True
+            _gate(step1, first.name, predictor, tried, opts, stroke, floor)
+            if not (second.earns_place and step1.earns_place):
+                continue
+            if best is None or joint.criterion_holdout < best[0]:
+                best = (joint.criterion_holdout, (first, second))
+    return best
+
+
+def _gate(
+    cand: Candidate,
+    name: str,
+    predictor: ModelPredictor,
+    tried: list[Candidate],
+    opts: DiagnoseOptions,
+    stroke: float,
+    floor: float,
+) -> None:
+    """Practical significance of a candidate that passed the criterion (in place).
+
+    Every effect must remove at least ``noise_multiple`` x the sensor noise floor of
+    held-out RMS (an effect the sensor cannot resolve sample by sample is not named).  A
+    refinement of a part the model has must remove at least ``refine_tolerance`` x the
+    stroke beyond what the one-parameter ``static_gain`` removes (the ``hysteresis``
+    correction contains a gain, so a gain error alone is ``static_gain``).
+    """
+    if not cand.earns_place:
+        return
+    mse_b, mse_a = cand.holdout_rms_before**2, cand.holdout_rms**2
+    removed = float(np.sqrt(max(mse_b - mse_a, 0.0)))
+    if removed < opts.noise_multiple * floor:
+        cand.earns_place = False
+        cand.note = f"removes {removed:.3g} m held-out RMS, below the noise floor {floor:.3g} m"
+        return
+    if not _refines(name, predictor):
+        return
+    simpler = [c for c in tried if c.name == "static_gain" and c.params is not None]
+    if simpler and np.isfinite(simpler[0].holdout_rms):
+        mse_b = min(mse_b, simpler[0].holdout_rms ** 2)
+    extra = float(np.sqrt(max(mse_b - mse_a, 0.0)))
+    if extra < opts.refine_tolerance * stroke:
+        cand.earns_place = False
+        cand.note = (
+            f"refinement of the model's {name}: removes {extra:.3g} m held-out RMS beyond "
+            f"a gain, below refine_tolerance x stroke ({opts.refine_tolerance * stroke:.3g} m)"
+        )
+
+
+def _refines(name: str, predictor: ModelPredictor) -> bool:
+    """Whether effect ``name`` re-fits a part the nominal model already has."""
+    part = {"hysteresis": "hysteresis", "creep": "creep", "vibration": "shaper"}.get(name)
+    return part is not None and part in predictor.params
+
+
+def _with_time_scale(rec: Record, accepted: Mapping[str, Mapping[str, Any]]) -> Record:
+    """``rec`` with the fastest creep time constant the model and ``accepted`` allow."""
+    fast = fastest_creep_time_constant(rec.predictor.params, accepted, rec.sample_period)
+    return dataclasses.replace(rec, fast_time_constant_s=fast)
+
+
 def _refit(rec: Record, accepted: dict[str, dict[str, Any]], y: np.ndarray) -> np.ndarray:
     """Refit each named effect once, in chain order, with the others fixed; a refit is
     kept only if it lowers the training error."""
@@ -437,6 +593,7 @@ def _refit(rec: Record, accepted: dict[str, dict[str, Any]], y: np.ndarray) -> n
 
     current = AugmentedModel(rec, accepted).predict()
     for name in [s for s in STAGES if s in accepted]:
+        rec = _with_time_scale(rec, {k: v for k, v in accepted.items() if k != name})
         aug = AugmentedModel(rec, accepted)
         inputs, _ = aug.stage_inputs()
         eff = CATALOGUE[name]

@@ -75,6 +75,10 @@ CASES = {  # effect: (plant overrides, scenario, sample rate Hz)
     "time_delay": ({"sensor": {"delay_samples": 2}}, SINE, 200.0),
     "static_gain": ({"gain_scale": 0.92}, STAIRS, 100.0),
 }
+# The amplifier's lag acts on the voltage before the hysteresis; the catalogue's
+# rate_dependence stage (bimorph paper, G[P[x]]) after it: the order mismatch leaves
+# real structure that further effects take up (known weakness, see the report).
+SECOND_EFFECT_EXPECTED = {"rate_dependence"}
 CHAIN_STAGE = {  # effects whose section a compensator stage reads
     "creep": "creep_compensator",
     "vibration": "input_shaper",
@@ -122,6 +126,8 @@ def test_hidden_effect_is_named_and_the_gap_shrinks(effect, nominal, tmp_path):
     plant = deep_merge(BASE, extra)
     d = diagnose(_run(scenario, fs, plant, 777), params)
     assert d.names and d.names[0] == effect, d.names
+    if effect not in SECOND_EFFECT_EXPECTED:
+        assert d.names == [effect], d.names
     floor = 1.5 * max(d.noise_floor_m, 1e-9)
     assert d.holdout_rms_after <= max(0.5 * d.holdout_rms_before, floor)
     assert d.residual_rms_after < d.residual_rms_before
@@ -140,11 +146,49 @@ def test_hidden_effect_is_named_and_the_gap_shrinks(effect, nominal, tmp_path):
 
 
 def test_two_hidden_effects_are_found_in_turn(nominal):
+    """Delay + gain on a staircase (on a single-frequency sine a delay is an elliptic
+    loop that the ``hysteresis`` refinement also draws: not separable there)."""
     params, _ = nominal
     plant = deep_merge(BASE, {"sensor": {"delay_samples": 3}, "gain_scale": 1.07})
-    d = diagnose(_run(SINE, 200.0, plant, 913), params)
+    d = diagnose(_run(STAIRS, 100.0, plant, 913), params)
     assert set(d.names[:2]) == {"time_delay", "static_gain"}, d.names
     assert d.holdout_rms_after <= 0.5 * d.holdout_rms_before
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="known weakness: on a 2.5 s-dwell staircase a log creep band from 0.03 s "
+    "absorbs a +7 % gain; the pair look-ahead only runs when no single effect earns",
+)
+def test_creep_and_static_gain_are_both_named(nominal):
+    params, _ = nominal
+    plant = deep_merge(
+        BASE, {"creep": {"enabled": True, "lambda_per_decade": 0.06}, "gain_scale": 1.07}
+    )
+    d = diagnose(_run(STAIRS, 100.0, plant, 913), params)
+    assert set(d.names[:2]) == {"creep", "static_gain"}, d.names
+    assert d.holdout_rms_after <= 0.5 * d.holdout_rms_before
+
+
+def test_bouc_wen_plant_with_its_identified_model_shows_only_hysteresis_shape():
+    """Bimorph preset (Bouc-Wen, creep, mode) against the model identified from its
+    own paper experiments: what is left is mostly the PI model class's loop-shape
+    error (about 1 % of stroke), named as a hysteresis-family effect, not a gain.  A
+    further small lag (the plant's 1 kHz amplifier, which the model lacks) may follow:
+    it must then be small (< 0.5 % of stroke held-out RMS left)."""
+    from piezo_openloop import experiments
+
+    runs = experiments.identification_runs(preset="bimorph")
+    model = identify_model(runs, options=experiments.IDENTIFY_OPTIONS["bimorph"]).params
+    stairs = {**STAIRS, "levels_m": [25e-6, 70e-6, 45e-6, 110e-6, 15e-6, 60e-6]}
+    run = experiments.open_loop_run(stairs, preset="bimorph", seed=6061, sample_rate_hz=200.0)
+    d = diagnose(run, model)
+    assert d.names and d.names[0] in {"hysteresis", "hysteresis_asymmetry"}, d.names
+    assert "static_gain" not in d.names, d.names
+    stroke = float(np.ptp(d.measured))
+    assert d.holdout_rms_before < 0.02 * stroke
+    assert d.holdout_rms_after < 0.005 * stroke
+    assert d.effects[0]["written_to"] in ("hysteresis", "diagnosed.hysteresis")
 
 
 def test_nothing_is_missing_when_the_model_explains_the_run(nominal):
