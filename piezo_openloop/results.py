@@ -46,6 +46,15 @@ def branch_errors_pct(run, stroke: float, t_from: float = 0.0) -> dict[str, tupl
     return {k: (100 * a / stroke, 100 * b / stroke) for k, (a, b) in br.items()}
 
 
+def best_lag_samples(reference: np.ndarray, y: np.ndarray, max_lag: int = 10) -> int:
+    """The delay (samples) of ``reference`` that best matches ``y`` (max |error|)."""
+    n = reference.size
+    errs = [
+        np.max(np.abs(y[max_lag:] - reference[max_lag - k : n - k])) for k in range(max_lag + 1)
+    ]
+    return int(np.argmin(errs))
+
+
 def hysteresis_percent(run) -> float:
     """Largest gap between the rising and falling branches of y over ptp(y) (%)."""
     r, y = run.reference, run.displacement
@@ -138,10 +147,16 @@ def bimorph_results(quick: bool = False) -> dict[str, Any]:
         rows = {}
         for label, run in (
             ("baseline", open_loop_run(sc, seed=2400)),
-            ("compensated", compensated_run(p, sc, seed=2400, stages=("creep", "hysteresis"))),
+            (
+                "compensated",
+                compensated_run(
+                    p, sc, seed=2400, stages=("creep", "hysteresis"), driver_limits=NEGATIVE_DRIVE
+                ),
+            ),
         ):
             e = np.abs(run.displacement - run.reference) / 40e-6 * 100
             rows[label] = (float(np.mean(e)), float(np.max(e)))
+            rows[f"{label}_lag"] = best_lag_samples(run.reference, run.displacement)
         rate[f] = rows
     out["rate"] = rate
     return out
@@ -368,15 +383,21 @@ def render_markdown(b: Mapping[str, Any], c: Mapping[str, Any], thesis: str = ""
         "### Rate dependence: 40 um (30 V) sines, static model (relative error %: mean / max)",
         "",
         "Paper Table 2 compares with and without its rate-dependent (ARX) part; here the",
-        "static modified PI only (the rate-dependent part is not identified by the workflow).",
+        "static modified PI with the linear creep compensator only (the rate-dependent part",
+        "is not identified by the workflow: ARX on these single-sine records fits poorly),",
+        "driver floor -30 V as for the triangles. The error that grows with frequency is",
+        "dynamics the 0.1 Hz static model and the creep compensator do not capture, not a",
+        "pure delay (last column: the delay of the reference, up to 10 samples, that best",
+        "matches the compensated output; meaningless at 0.1 Hz, where a shift changes little).",
         "",
-        "| frequency Hz | baseline mean / max % | compensated mean / max % |",
-        "|---|---|---|",
+        "| frequency Hz | baseline mean / max % | compensated mean / max % | lag samples |",
+        "|---|---|---|---|",
     ]
     for f, rows in b["rate"].items():
         lines.append(
             f"| {f:g} | {rows['baseline'][0]:.2f} / {rows['baseline'][1]:.2f} | "
-            f"{rows['compensated'][0]:.2f} / {rows['compensated'][1]:.2f} |"
+            f"{rows['compensated'][0]:.2f} / {rows['compensated'][1]:.2f} | "
+            f"{rows.get('compensated_lag', 'n/a')} |"
         )
     hb, hc = c["hysteresis_pct"]
     cb, cc = c["creep_pct"]
