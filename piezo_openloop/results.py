@@ -33,9 +33,16 @@ from piezo_openloop.experiments import (
 )
 from piezo_openloop.identify import identify_model
 from piezo_openloop.identify.workflow import identify_log_creep_controller
+from piezo_openloop.studies.hysteresis_range import hysteresis_range_study
+from piezo_openloop.studies.hysteresis_range import render as render_range_study
 
 BIMORPH_OPTIONS = IDENTIFY_OPTIONS["bimorph"]
 NEGATIVE_DRIVE = {"v_min": -30.0, "v_max": 100.0}  # the bimorph amplifier's own floor
+#: step experiments: a driver slew limit (V/s) that passes a shaper's impulse steps in one
+#: 10 kHz sample (100 V), about the rate the 1 kHz amplifier itself can follow
+#: (150 V / (1 / 2 pi 1 kHz) = 9.4e5 V/s); the default 1e5 V/s ramps them over samples
+STEP_DRIVE = {"slew_rate_v_per_s": 1.0e6}
+DEFAULT_SLEW_V_PER_S = 1.0e5
 
 
 def branch_errors_pct(run, stroke: float, t_from: float = 0.0) -> dict[str, tuple[float, float]]:
@@ -100,8 +107,10 @@ def bimorph_results(quick: bool = False) -> dict[str, Any]:
             "baseline": branch_errors_pct(base, peak),
             "compensated": branch_errors_pct(comp, peak),
             "compensated_0V_floor": branch_errors_pct(comp0, peak),
+            "min_drive_v": float(np.min(comp.drive_voltage)),
         }
     out["hysteresis"] = hyst
+    out["hysteresis_range"] = hysteresis_range_study()
     # creep: a 30 um step held, both compensators
     d = 30e-6
     scen = step(d, hold, 1.0)
@@ -135,7 +144,10 @@ def bimorph_results(quick: bool = False) -> dict[str, Any]:
         stages = ("creep", "hysteresis") if change is None else ("shaper", "creep", "hysteresis")
         q = {**p, "shaper": {**p["shaper"], **(change or {})}}
         shaping[name] = _step_figures(
-            compensated_run(q, st, seed=2300, sample_rate_hz=fs, stages=stages), 0.01
+            compensated_run(
+                q, st, seed=2300, sample_rate_hz=fs, stages=stages, driver_limits=STEP_DRIVE
+            ),
+            0.01,
         )
     out["shaping"] = shaping
     out["shaping_diagnosis"] = _shaping_diagnosis(p, st, fs)
@@ -162,51 +174,23 @@ def bimorph_results(quick: bool = False) -> dict[str, Any]:
     return out
 
 
-#: the bimorph plant with its hysteresis and creep switched off: amplifier + mode only
-LINEAR_GAIN_M_PER_V = 1.3333e-6  # the preset's 120 um / 90 V
-LINEAR_PLANT = {
-    "hysteresis": {
-        "enabled": False,
-        "linear_gain_m_per_v": LINEAR_GAIN_M_PER_V,
-        "output_quadratic_per_m": 0.0,
-    },
-    "creep": {"enabled": False},
-}
-
-
 def _shaping_diagnosis(p: Mapping[str, Any], scen: Mapping[str, Any], fs: float) -> dict:
-    """Where the ZVD residual comes from (bimorph preset, 30 um step at ``fs`` Hz).
+    """The shaped step at the driver's default slew limit (bimorph, ``fs`` Hz).
 
-    ``linear``: overshoot % unshaped / ZVD on the plant without hysteresis and creep
-    (amplifier + mode only) through a plain gain: the shaper design (wn, zeta of the
-    second-order fit) alone.  ``levels_um``: the quasi-static displacement steps the
-    full chain makes for the ZVD impulses (plant mode switched off), beside the
-    designed impulse steps: the hysteresis/creep inverse error that the mode sees.
+    Overshoot % unshaped / ZV / ZVD with ``limits.slew_rate_v_per_s`` left at its default
+    (1e5 V/s: 10 V per sample at 10 kHz), which spreads each impulse step of the shaped
+    reference over several samples, so the impulses no longer cancel the mode.
     """
-    lin = {
-        **p,
-        "static_gain_m_per_v": LINEAR_GAIN_M_PER_V,
-        "shaper": {**p["shaper"], "type": "zvd"},
-    }
     over = {}
-    for name, stages in (("none", ()), ("zvd", ("shaper",))):
+    for name in ("none", "zv", "zvd"):
+        stages = ("creep", "hysteresis") if name == "none" else ("shaper", "creep", "hysteresis")
+        q = {**p, "shaper": {**p["shaper"], "type": "zvd" if name == "none" else name}}
         run = compensated_run(
-            lin, scen, seed=2300, sample_rate_hz=fs, stages=stages, plant=LINEAR_PLANT
-        )
+            q, scen, seed=2300, sample_rate_hz=fs, stages=stages,
+            driver_limits={"slew_rate_v_per_s": DEFAULT_SLEW_V_PER_S},
+        )  # fmt: skip
         over[name] = metrics.overshoot_percent(run.time, run.displacement, 0.01)
-    q = {**p, "shaper": {**p["shaper"], "type": "zvd"}}
-    run = compensated_run(
-        q, scen, seed=2300, sample_rate_hz=fs, plant={"mechanics": {"enabled": False}}
-    )
-    t0 = float(scen["start_time_s"])
-    td = 2 * np.pi / (p["shaper"]["wn"] * np.sqrt(1 - p["shaper"]["zeta"] ** 2))
-    # displacement just before impulses 2 and 3 (t_i = (i-1) Td/2), at 3 Td/2, before t0
-    at = [t0 + (i + 1) * td / 2 - 1.5 / fs for i in range(2)] + [t0 + 1.5 * td, t0 - 1.5 / fs]
-    y = [float(np.interp(a, run.time, run.displacement)) for a in at]
-    r = [float(np.interp(a, run.time, run.shaped_reference)) for a in at]
-    lv = [1e6 * (y[i] - (y[i - 1] if i else y[3])) for i in range(3)]
-    lr = [1e6 * (r[i] - (r[i - 1] if i else r[3])) for i in range(3)]
-    return {"linear": over, "levels_um": lv, "designed_um": lr}
+    return {"default_slew": over}
 
 
 def cantilever_results(quick: bool = False) -> dict[str, Any]:
@@ -242,15 +226,17 @@ def cantilever_results(quick: bool = False) -> dict[str, Any]:
         stages = ("creep", "hysteresis") if kind is None else ("shaper", "creep", "hysteresis")
         q = {**p, "shaper": {**p["shaper"], "type": kind or "zv"}}
         run = compensated_run(
-            q, st, preset="cantilever", seed=3300, sample_rate_hz=fs, stages=stages
-        )
+            q, st, preset="cantilever", seed=3300, sample_rate_hz=fs, stages=stages,
+            driver_limits=STEP_DRIVE,
+        )  # fmt: skip
         shaping[name] = _step_figures(run, 0.01)
         gains = []
         for f in freqs:
             sc = {**sine(2e-6, f, max(20.0, 0.12 * f)), "offset_m": 5e-6}
             r = compensated_run(
-                q, sc, preset="cantilever", seed=3301, sample_rate_hz=fs, stages=stages
-            )
+                q, sc, preset="cantilever", seed=3301, sample_rate_hz=fs, stages=stages,
+                driver_limits=STEP_DRIVE,
+            )  # fmt: skip
             g, _ = metrics.harmonic_response(r.time, r.reference, r.displacement, [f])
             gains.append(float(g[0]))
         peaks[name] = metrics.resonance_peak_db(freqs, np.array(gains), gains[0])
@@ -297,16 +283,6 @@ def render_markdown(b: Mapping[str, Any], c: Mapping[str, Any], thesis: str = ""
         "floor at -30 V (the amplifier's; a 0 V floor cannot pull the falling branch back",
         "to 0 um, last column).",
         "",
-        "Why the falling branch misses: the plant's Bouc-Wen (beta = gamma) has a straight",
-        "falling branch (slope (Kv - Kh A)/k) and a curved rising one; the modified PI obeys",
-        "Masing's rule (every branch after a reversal has the shape of the doubled loading",
-        "curve), so it cannot follow both, and the error grows towards the bottom of the",
-        "falling branch, where the inverse also asks for negative voltage outside the",
-        "0..90 V identification data.  Adding identification records that cover it (0 ->",
-        "peak -> -8..-15 V -> 0) made the fit worse overall (rising -4 %), so they are not",
-        "used; meeting +-1 % needs separate rising/falling branch models (bimorph paper),",
-        "a hysteresis model type the core library does not have yet.",
-        "",
         "| run | stroke um | branch | baseline % | compensated % | target | 0 V floor % |",
         "|---|---|---|---|---|---|---|",
     ]
@@ -318,6 +294,30 @@ def render_markdown(b: Mapping[str, Any], c: Mapping[str, Any], thesis: str = ""
                 f"{_rng(comp)} | {ok(max(abs(comp[0]), abs(comp[1])) <= 1.0)} | "
                 f"{_rng(h['compensated_0V_floor'][br])} |"
             )
+    vmins = [h.get("min_drive_v") for h in b["hysteresis"].values()]
+    lines += [
+        "",
+        "Why the falling branch misses: after a unipolar cycle the plant stays above 0 um at "
+        "0 V (its Bouc-Wen state ends negative), so to bring the falling branch back to 0 um "
+        "the inverse drives below 0 V"
+        + (
+            " (lowest drive " + ", ".join(f"{v:.1f}" for v in vmins) + " V)"
+            if all(v is not None for v in vmins)
+            else ""
+        )
+        + ", where the 0..peak identification triangles never went and the modified PI "
+        "extrapolates.  Identifying over that range as well does not fix it with this model "
+        "type: the table below (plant creep off, no creep compensator; "
+        "`python -m piezo_openloop.studies.hysteresis_range`) adds records that go down to "
+        "the negative voltage, and the falling branches improve while the rising branches "
+        "from rest get worse.  The modified PI obeys Masing's rule (every branch after a "
+        "reversal has the shape of the doubled loading curve, bent by one memoryless output "
+        "map), so one parameter set cannot follow the virgin rise and the branches below "
+        "0 V at once.  Meeting +-1 % needs the bimorph paper's separate models of the rising "
+        "and falling strokes, a hysteresis model type the core library does not have yet.",
+    ]
+    if "hysteresis_range" in b:
+        lines += ["", *render_range_study(b["hysteresis_range"])]
     cr = b["creep_um"]
     lines += [
         "",
@@ -344,7 +344,7 @@ def render_markdown(b: Mapping[str, Any], c: Mapping[str, Any], thesis: str = ""
         "them); fitting the law in volts and mapping the fitted voltage law through the",
         "model instead gave the same -8 um.",
         "",
-        "### Vibration: full chain, 30 um step at 10 kHz",
+        "### Vibration: full chain, 30 um step at 10 kHz (driver slew limit 1e6 V/s)",
         "",
         "Paper: ZV 2.9 %, ZVD 0.6 % of the unshaped overshoot. Target: ZVD <= 0.6 %, and",
         "<= 5 % with the natural frequency off by 10 %.",
@@ -361,22 +361,23 @@ def render_markdown(b: Mapping[str, Any], c: Mapping[str, Any], thesis: str = ""
         )
     diag = b.get("shaping_diagnosis")
     if diag:
-        lin = diag["linear"]
+        slow = diag["default_slew"]
         lines += [
             "",
-            "Where the ZVD residual comes from: on the same plant with its hysteresis and "
-            "creep switched off (amplifier + mode, plain gain), ZVD leaves "
-            f"{lin['zvd']:.3f} % overshoot against {lin['none']:.2f} % unshaped "
-            f"({100 * max(lin['zvd'], 0.0) / lin['none']:.2f} % of it): the shaper design "
-            "(wn, zeta of the second-order fit, which absorbs the 1 kHz amplifier lag and the "
-            "sampling convention) is itself short of the 0.6 % target.  On the full chain "
-            "with the plant mode switched off, the ZVD impulses move the displacement by "
-            + ", ".join(f"{v:.2f}" for v in diag["levels_um"])
-            + " um where the shaper asked for "
-            + ", ".join(f"{v:.2f}" for v in diag["designed_um"])
-            + " um: the hysteresis inverse error at the intermediate levels unbalances the "
-            "impulses, which adds residual vibration that detuning wn does not change "
-            "(the +-10 % rows).",
+            "Driver slew limit: the rows above run the driver at "
+            f"{STEP_DRIVE['slew_rate_v_per_s']:.0e} V/s, which passes each impulse step of "
+            "the shaped reference within one sample (about what the 1 kHz amplifier itself "
+            "follows).  At the default `limits.slew_rate_v_per_s` "
+            f"({DEFAULT_SLEW_V_PER_S:.0e} V/s, 10 V per sample at 10 kHz) the driver "
+            "spreads the larger steps over two or three samples, the impulses no longer "
+            "cancel the mode, and the shaped overshoot grows to "
+            + ", ".join(
+                f"{k} {v:.3f} % ({100 * max(v, 0.0) / slow['none']:.2f} % of unshaped)"
+                for k, v in slow.items()
+                if k != "none"
+            )
+            + f" against {slow['none']:.2f} % unshaped.  A shaped chain needs a slew "
+            "limit of at least its largest impulse step times the sample rate.",
         ]
     lines += [
         "",

@@ -67,15 +67,11 @@ def test_cli_hooks(tmp_path, monkeypatch):
 
 def test_render_appends_the_thesis_section_and_the_shaping_diagnosis():
     b, c = _figures()
-    b["shaping_diagnosis"] = {
-        "linear": {"none": 80.0, "zvd": 0.8},
-        "levels_um": [7.5, 15.0, 6.9],
-        "designed_um": [8.2, 15.0, 6.8],
-    }
+    b["shaping_diagnosis"] = {"default_slew": {"none": 80.0, "zv": 1.6, "zvd": 2.0}}
     text = render_markdown(b, c, "## Closed-loop PI baseline\n\n![x](results/a.png)\n")
     assert text.rstrip().endswith("![x](results/a.png)")
-    assert "ZVD leaves 0.800 % overshoot against 80.00 % unshaped (1.00 % of it)" in text
-    assert "7.50, 15.00, 6.90 um where the shaper asked for 8.20, 15.00, 6.80 um" in text
+    assert "zv 1.600 % (2.00 % of unshaped), zvd 2.000 % (2.50 % of unshaped)" in text
+    assert "against 80.00 % unshaped" in text
     assert "## Closed-loop PI baseline" not in render_markdown(*_figures())
 
 

@@ -127,7 +127,7 @@ def _part_summary(part: str, params: Mapping[str, Any], d: Mapping[str, Any]) ->
         h = params["hysteresis"]
         pi = h.get("pi", h)
         out.append(f"model {h['type']}, {len(pi['thresholds'])} operators")
-        if "operator_errors" in d:
+        if d.get("operator_errors"):
             errs = ", ".join(f"{n}: {e * 1e6:.3g}" for n, e in d["operator_errors"].items())
             out.append(f"mean |error| (um) per operator count: {errs}")
         if "error_range_m" in d:
@@ -632,6 +632,8 @@ def _fit_creep_part(
     if not have_h:
         return
     passes = 0
+    # the operator-count search happened in the first fit; the refits keep its count
+    search = details["hysteresis"].get("operator_errors", {})
     while passes < int(opts.refine_passes):
         fixed = replace(opts, n_operators=details["hysteresis"]["n_operators"])
         rest = float(static_model(params).process(np.zeros(1))[0])
@@ -642,6 +644,7 @@ def _fit_creep_part(
         passes += 1
         if abs(g - 1.0) <= 1e-3:
             break
+    details["hysteresis"]["operator_errors"] = search
     details["hysteresis"]["refine_passes"] = passes
     details["hysteresis"]["final_scale"] = g
 

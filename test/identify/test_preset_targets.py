@@ -87,3 +87,30 @@ def test_compensated_run_takes_plant_overrides(model):
     np.testing.assert_allclose(off.drive_voltage, on.drive_voltage)
     # the plant's creep adds a few % of the step within 5 s
     assert np.mean(on.displacement[-200:]) > np.mean(off.displacement[-200:]) + 0.2e-6
+
+
+def _step_overshoot(params, shaper, slew_v_per_s):
+    scen = step(30e-6, 0.2, 0.01)
+    stages = ("creep", "hysteresis") if shaper is None else ("shaper", "creep", "hysteresis")
+    q = {**params, "shaper": {**params["shaper"], **(shaper or {})}}
+    run = compensated_run(
+        q,
+        scen,
+        seed=80,
+        sample_rate_hz=10000.0,
+        stages=stages,
+        driver_limits={"slew_rate_v_per_s": slew_v_per_s},
+    )
+    return metrics.overshoot_percent(run.time, run.displacement, 0.01)
+
+
+def test_zvd_overshoot_within_0_6_percent_of_unshaped_and_robust_to_10_percent(model):
+    p = model.params
+    none = _step_overshoot(p, None, 1e6)
+    assert none > 50.0
+    assert _step_overshoot(p, {"type": "zvd"}, 1e6) <= 0.006 * none
+    for factor in (0.9, 1.1):
+        detuned = {"type": "zvd", "wn": factor * p["shaper"]["wn"]}
+        assert _step_overshoot(p, detuned, 1e6) <= 0.05 * none
+    # a slew limit that spreads the impulse steps over samples spoils the cancellation
+    assert _step_overshoot(p, {"type": "zvd"}, 1e5) > 0.01 * none
