@@ -2,11 +2,13 @@
 
 Run:  .venv/bin/python benchmarks/bench_chain.py
 
-Prints, for the PI inverse (hysteresis compensator) with 7 and 16 operators, the
+Prints, for the PI inverse (hysteresis compensator) with 7 and 16 operators and the
+shaped PI inverse of the default bimorph model (config/models/bimorph.yaml), the
 per-sample cost of ``step()`` (median and p90 over repeated timing runs, in us) and the
-batch throughput of ``process()`` (samples/s); then the same for the full chain
+batch throughput of ``process()`` (samples/s; the shaped PI inverse's process runs step
+per sample, so it is timed on a shorter batch); then the same for the full chain
 input shaper (ZVD) -> creep compensator (linear form, 3 Kelvin-Voigt elements, and the
-log form) -> PI inverse.  Target: full chain < 50 us/sample.
+log form) -> hysteresis inverse.  Target: full chain < 50 us/sample.
 """
 
 from __future__ import annotations
@@ -23,11 +25,14 @@ from piezo_openloop.core.creep import (
 )
 from piezo_openloop.core.hysteresis import HysteresisCompensator, PrandtlIshlinskii
 from piezo_openloop.core.shaping import InputShaper, zvd_shaper
+from piezo_openloop.params import load_params
+from piezo_openloop.resources import config_dir
 
 SAMPLE_PERIOD = 1e-4  # s (10 kHz)
 RUNS = 60
 SAMPLES_PER_RUN = 2000
 BATCH_SAMPLES = 1_000_000
+SHAPED_BATCH_SAMPLES = 100_000
 
 
 def reference(n: int) -> np.ndarray:
@@ -66,6 +71,12 @@ def time_process(block: StreamingBlock, u: np.ndarray) -> float:
     return u.size / best
 
 
+def shaped_pi() -> HysteresisCompensator:
+    """The shaped PI of the default bimorph model (identified, ``make models``)."""
+    tree = load_params(config_dir() / "models" / "bimorph.yaml")["hysteresis"]
+    return HysteresisCompensator.from_params(tree)
+
+
 def shaper() -> InputShaper:
     """ZVD of a 500 Hz mode, zeta 0.05 (impulses 1 ms apart, on the 10 kHz grid)."""
     wn, zeta = 2 * np.pi * 500.0, 0.05
@@ -99,6 +110,9 @@ def main() -> None:
     print(f"{'block':<52} {'step median':>12} {'step p90':>10} {'process':>14}")
     for n in (7, 16):
         row(f"PI inverse, {n} operators", HysteresisCompensator(pi_model(n)), u)
+    u_shaped = u[:SHAPED_BATCH_SAMPLES]
+    n_shaped = len(shaped_pi().model.thresholds)
+    row(f"shaped PI inverse, {n_shaped} operators (bimorph model)", shaped_pi(), u_shaped)
     row("InputShaper (ZVD, 3 impulses)", shaper(), u)
     row("LinearCreepCompensator (3 elements)", linear_creep(), u)
     row("LogCreepCompensator (16-element log kernel)", log_creep(), u)
@@ -108,6 +122,10 @@ def main() -> None:
             p90 = row(f"shaper -> {creep_name} -> PI inverse ({n})", chain, u)
             verdict = "meets" if p90 < 50.0 else "MISSES"
             print(f"{'':<52} {verdict} the 50 us/sample target (p90)")
+        chain = Series([shaper(), make_creep(), shaped_pi()])
+        p90 = row(f"shaper -> {creep_name} -> shaped PI inverse", chain, u_shaped)
+        verdict = "meets" if p90 < 50.0 else "MISSES"
+        print(f"{'':<52} {verdict} the 50 us/sample target (p90)")
 
 
 if __name__ == "__main__":

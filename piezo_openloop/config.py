@@ -94,9 +94,18 @@ REFERENCE_GENERATOR = [
         "scenario.start_time_s", SCENARIO_DEFAULTS["start_time_s"], "excitation start (s)", 0.0, 1e6
     ),
     ParamSpec(
-        "scenario.levels_m", "float[]", SCENARIO_DEFAULTS["levels_m"], "staircase levels (m)"
+        "scenario.levels_m",
+        "float[]",
+        SCENARIO_DEFAULTS["levels_m"],
+        "staircase / piecewise_linear levels (m)",
     ),
     _f("scenario.dwell_s", SCENARIO_DEFAULTS["dwell_s"], "staircase dwell (s)", 1e-6, 1e6),
+    ParamSpec(
+        "scenario.times_s",
+        "float[]",
+        SCENARIO_DEFAULTS["times_s"],
+        "piecewise_linear times from start_time_s (s)",
+    ),
     ParamSpec(
         "scenario.frequencies_hz",
         "float[]",

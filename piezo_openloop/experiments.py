@@ -7,24 +7,32 @@ reference divided by the bypass gain:
 
 - hysteresis: unipolar triangles of 30, 60 and 90 V peak, 10 s period (bimorph paper),
   three separate recordings, each from rest; a 40 V sine at 0.1 Hz (cantilever paper);
+  optionally the same triangles continued below 0 V (0 -> peak -> -undershoot -> 0), for
+  a compensator that has to drive there (the bimorph's falling branch ends above 0 um
+  at 0 V, so its compensated triangles need down to about -14 V);
 - creep: a 30 V step held ``creep_hold_s`` (the bimorph paper holds 1200 s);
 - dynamics: a 30 V step sampled at ``dynamics_rate_hz`` for the lightly damped mode.
 
 :func:`closed_loop_hold_runs` are the calibration runs of the bimorph creep controller
-(MODELS.md s.3): a PID (:class:`~piezo_openloop.core.feedback.PIDController`) holds the
-simulated displacement at 6, 12, ..., 120 um and the drive voltage is recorded.
+(MODELS.md s.3): a slowing integral loop
+(:class:`~piezo_openloop.core.feedback.SlowingIntegralController`) holds the simulated
+displacement at 6, 12, ..., 120 um and the drive voltage is recorded.
 :func:`compensated_run` runs the identified chain on any scenario.  SI units.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
 from piezo_openloop.chain import build_plant
-from piezo_openloop.core.feedback import PIDController, simulate_closed_loop
+from piezo_openloop.core.feedback import (
+    PIDController,
+    SlowingIntegralController,
+    simulate_closed_loop,
+)
 from piezo_openloop.io import RunData
 from piezo_openloop.runconfig import resolve_run
 from piezo_openloop.simulate import simulate_run
@@ -38,10 +46,18 @@ RECORDING_GAP_NS = 3_600_000_000_000
 HOLD_TARGETS_M = tuple(6e-6 * k for k in range(1, 21))
 
 # Identification options that suit each preset's plant (IdentifyOptions fields): the
-# bimorph's loop is asymmetric (Kuhnen's modified PI), its creep spans four decades.
+# bimorph's rising and falling branches have shapes of their own (shaped PI), its creep
+# spans four decades.
 IDENTIFY_OPTIONS: dict[str, dict[str, object]] = {
-    "bimorph": {"asymmetric": True, "creep_elements": 6},
+    "bimorph": {"hysteresis_model": "shaped_pi", "creep_elements": 6},
 }
+#: per preset, how far (V) the extra identification triangles go below 0 V (default 0)
+UNDERSHOOT_V: dict[str, float] = {"bimorph": 15.0}
+#: the bimorph amplifier's own output floor, for runs that drive below 0 V (V)
+NEGATIVE_DRIVE = {"v_min": -30.0, "v_max": 100.0}
+#: the cantilever amplifier's +-150 V, for its bipolar sines (V)
+BIPOLAR_DRIVE = {"v_min": -150.0, "v_max": 150.0}
+HYSTERESIS_SCENARIOS = ("triangle", "sine", "bipolar_sine")
 
 
 def bypass_gain(config: str = "default") -> float:
@@ -56,11 +72,17 @@ def open_loop_run(
     seed: int = 1000,
     sample_rate_hz: float | None = None,
     t0_ns: int = 0,
+    driver_limits: Mapping[str, float] | None = None,
 ) -> RunData:
-    """``scenario`` (reference in m) with every stage bypassed: V = y_r / bypass gain."""
+    """``scenario`` (reference in m) with every stage bypassed: V = y_r / bypass gain.
+
+    ``driver_limits``: e.g. :data:`NEGATIVE_DRIVE` (V) for a run below 0 V.
+    """
     overrides: dict[str, Any] = dict(BYPASS)
     overrides["plant_simulator"] = {"preset": preset, "seed": seed}
     overrides["reference_generator"] = {"scenario": dict(scenario)}
+    if driver_limits:
+        overrides["actuator_driver"] = {"limits": dict(driver_limits)}
     if sample_rate_hz is not None:
         overrides["*"] = {"sample_rate_hz": float(sample_rate_hz)}
     return simulate_run(resolve_run(config, None, overrides), t0_ns=t0_ns)
@@ -136,6 +158,35 @@ def sine(peak_m: float, frequency_hz: float, periods: float = 1.0) -> dict[str, 
     }
 
 
+def undershoot_triangle(
+    peak_m: float, undershoot_m: float, frequency_hz: float = 0.1
+) -> dict[str, Any]:
+    """0 -> ``peak_m`` -> -``undershoot_m`` -> 0 (m): the rise and the fall of
+    :func:`triangle` (half a period each, the fall steeper), then back to 0 at the
+    rising rate."""
+    half = 0.5 / float(frequency_hz)
+    back = half * float(undershoot_m) / float(peak_m)
+    return {
+        "type": "piecewise_linear",
+        "times_s": [0.0, half, 2 * half, 2 * half + back],
+        "levels_m": [0.0, float(peak_m), -float(undershoot_m), 0.0],
+        "start_time_s": 0.0,
+        "duration_s": 2 * half + back,
+    }
+
+
+def bipolar_sine(amplitude_m: float, frequency_hz: float, periods: float = 1.0) -> dict[str, Any]:
+    """``amplitude_m`` sin(2 pi f t) from t = 0 (m): 0 -> +A -> -A -> 0 per period (the
+    cantilever paper's sine of 40 V amplitude); a one-component multisine."""
+    return {
+        "type": "multisine",
+        "amplitude_m": float(amplitude_m),
+        "frequencies_hz": [float(frequency_hz)],
+        "start_time_s": 0.0,
+        "duration_s": periods / frequency_hz,
+    }
+
+
 def step(size_m: float, hold_s: float, start_s: float = 0.01) -> dict[str, Any]:
     """Step of ``size_m`` (m) at ``start_s`` held ``hold_s`` (s)."""
     return {
@@ -155,23 +206,52 @@ def identification_runs(
     hysteresis_peaks_v: Sequence[float] = (30.0, 60.0, 90.0),
     step_v: float = 30.0,
     hysteresis_scenario: str = "triangle",
+    undershoot_v: float | None = None,
 ) -> list[tuple[str, RunData]]:
     """Labelled (part, run) pairs for :func:`piezo_openloop.identify.identify_model`.
 
     Hysteresis: one run per peak (V), each from rest and stamped as a separate
-    recording, ``hysteresis_scenario`` "triangle" (10 s period, bimorph paper) or
-    "sine" (0.1 Hz, cantilever paper); creep: a ``step_v`` step held ``creep_hold_s``;
-    dynamics: the same step, 0.2 s at ``dynamics_rate_hz``.
+    recording, ``hysteresis_scenario`` "triangle" (10 s period, bimorph paper), "sine"
+    (0.1 Hz, 0 -> peak -> 0) or "bipolar_sine" (0.1 Hz, amplitude = peak, two periods,
+    driver :data:`BIPOLAR_DRIVE`: the cantilever paper's 40 V sine); with
+    ``undershoot_v`` > 0 (V; None: the preset's :data:`UNDERSHOOT_V`, else 0) one more
+    triangle run per peak that continues to
+    -``undershoot_v`` (:func:`undershoot_triangle`, driver floor :data:`NEGATIVE_DRIVE`);
+    creep: a ``step_v`` step held ``creep_hold_s``; dynamics: the same step, 0.2 s at
+    ``dynamics_rate_hz``.
     """
-    if hysteresis_scenario not in ("triangle", "sine"):
-        raise ValueError(f"hysteresis_scenario: 'triangle' or 'sine', got {hysteresis_scenario!r}")
+    if hysteresis_scenario not in HYSTERESIS_SCENARIOS:
+        raise ValueError(
+            f"hysteresis_scenario: one of {HYSTERESIS_SCENARIOS}, got {hysteresis_scenario!r}"
+        )
+    under = UNDERSHOOT_V.get(preset, 0.0) if undershoot_v is None else float(undershoot_v)
+    if not 0.0 <= under <= -NEGATIVE_DRIVE["v_min"]:
+        raise ValueError(
+            f"undershoot_v: must be within 0..{-NEGATIVE_DRIVE['v_min']:g} V, got {undershoot_v!r}"
+        )
     gain = bypass_gain(config)
     runs: list[tuple[str, RunData]] = []
-    shape = triangle if hysteresis_scenario == "triangle" else sine
     for i, volts in enumerate(hysteresis_peaks_v):
-        scen = shape(volts * gain) if shape is triangle else sine(volts * gain, 0.1)
-        run = open_loop_run(scen, config, preset, seed + i, t0_ns=i * RECORDING_GAP_NS)
+        limits = None
+        if hysteresis_scenario == "triangle":
+            scen = triangle(volts * gain)
+        elif hysteresis_scenario == "sine":
+            scen = sine(volts * gain, 0.1)
+        else:
+            scen, limits = bipolar_sine(volts * gain, 0.1, 2), BIPOLAR_DRIVE
+        run = open_loop_run(
+            scen, config, preset, seed + i, t0_ns=i * RECORDING_GAP_NS, driver_limits=limits
+        )
         runs.append(("hysteresis", run))
+    if under > 0:
+        for volts in hysteresis_peaks_v:
+            k = len(runs)
+            scen = undershoot_triangle(volts * gain, under * gain)
+            run = open_loop_run(
+                scen, config, preset, seed + k, t0_ns=k * RECORDING_GAP_NS,
+                driver_limits=NEGATIVE_DRIVE,
+            )  # fmt: skip
+            runs.append(("hysteresis", run))
     n = len(runs)
     hold = step(step_v * gain, creep_hold_s, 1.0)
     runs.append(
@@ -211,6 +291,20 @@ def hold_pid(
     )
 
 
+def hold_controller(
+    sample_rate_hz: float, plant_gain_m_per_v: float = 120e-6 / 90.0
+) -> SlowingIntegralController:
+    """The calibration-hold loop: integral action, time constant max(20 ms, t / 10).
+
+    Within the bimorph amplifier's -30..150 V.  A per-sample PID (:func:`hold_pid`) holds
+    the displacement as closely but chatters on the sensor noise, which ratchets the
+    Bouc-Wen plant (MODELS.md s.3 needs a hold voltage a smooth law can replay).
+    """
+    return SlowingIntegralController(
+        1.0 / float(sample_rate_hz), plant_gain_m_per_v, 0.1, 0.02, -30.0, 150.0
+    )
+
+
 def closed_loop_hold_runs(
     targets_m: Sequence[float] = HOLD_TARGETS_M,
     hold_s: float = 1200.0,
@@ -218,11 +312,13 @@ def closed_loop_hold_runs(
     seed: int = 3000,
     sample_rate_hz: float = 100.0,
     config: str = "default",
+    controller: Callable[[float], Any] | None = None,
 ) -> list[RunData]:
     """Closed-loop hold experiments of the bimorph creep controller (MODELS.md s.3).
 
     For each target d (m) the plant starts at rest, the reference steps to d at t = 0
-    and a PID (:func:`hold_pid`) holds the simulated measured displacement there for
+    and the hold loop (``controller(sample_rate_hz)``, default :func:`hold_controller`;
+    e.g. :func:`hold_pid` for comparison) holds the simulated measured displacement there for
     ``hold_s`` (s): :func:`~piezo_openloop.core.feedback.simulate_closed_loop` on the
     plant's ``step``.  Each RunData holds reference (m), drive_voltage (V) and
     displacement (m).  ``sample_rate_hz`` is lower than the 1 kHz of the paper to keep
@@ -235,7 +331,7 @@ def closed_loop_hold_runs(
     for i, d in enumerate(targets_m):
         params = dict(run["plant_simulator"], seed=seed + i)
         plant = build_plant(params)
-        ctrl = hold_pid(sample_rate_hz)
+        ctrl = (controller or hold_controller)(sample_rate_hz)
         ref = np.full(n, float(d))
         u, y = simulate_closed_loop(ctrl, plant.step, ref)
         out.append(

@@ -22,9 +22,13 @@ import numpy as np
 
 from piezo_openloop.core import metrics
 from piezo_openloop.experiments import (
+    BIPOLAR_DRIVE,
     IDENTIFY_OPTIONS,
+    NEGATIVE_DRIVE,
+    bipolar_sine,
     closed_loop_hold_runs,
     compensated_run,
+    hold_pid,
     identification_runs,
     open_loop_run,
     sine,
@@ -37,7 +41,8 @@ from piezo_openloop.studies.hysteresis_range import hysteresis_range_study
 from piezo_openloop.studies.hysteresis_range import render as render_range_study
 
 BIMORPH_OPTIONS = IDENTIFY_OPTIONS["bimorph"]
-NEGATIVE_DRIVE = {"v_min": -30.0, "v_max": 100.0}  # the bimorph amplifier's own floor
+RATE_FREQUENCIES_HZ = (0.1, 10.0, 20.0)  # bimorph paper Table 2
+RATE_PERIODS = 5  # the same number of periods at every frequency
 #: step experiments: a driver slew limit (V/s) that passes a shaper's impulse steps in one
 #: 10 kHz sample (100 V), about the rate the 1 kHz amplifier itself can follow
 #: (150 V / (1 / 2 pi 1 kHz) = 9.4e5 V/s); the default 1e5 V/s ramps them over samples
@@ -53,18 +58,11 @@ def branch_errors_pct(run, stroke: float, t_from: float = 0.0) -> dict[str, tupl
     return {k: (100 * a / stroke, 100 * b / stroke) for k, (a, b) in br.items()}
 
 
-def best_lag_samples(reference: np.ndarray, y: np.ndarray, max_lag: int = 10) -> int:
-    """The delay (samples) of ``reference`` that best matches ``y`` (max |error|)."""
-    n = reference.size
-    errs = [
-        np.max(np.abs(y[max_lag:] - reference[max_lag - k : n - k])) for k in range(max_lag + 1)
-    ]
-    return int(np.argmin(errs))
-
-
-def hysteresis_percent(run) -> float:
-    """Largest gap between the rising and falling branches of y over ptp(y) (%)."""
-    r, y = run.reference, run.displacement
+def hysteresis_percent(run, t_from: float = 0.0) -> float:
+    """Largest gap between the rising and falling branches of y over ptp(y) (%), from
+    ``t_from`` (s) on."""
+    sel = run.time >= t_from
+    r, y = run.reference[sel], run.displacement[sel]
     d = metrics.branch_directions(r)
     grid = np.linspace(np.min(r) + 0.05 * np.ptp(r), np.max(r) - 0.05 * np.ptp(r), 200)
     gaps = []
@@ -77,6 +75,13 @@ def hysteresis_percent(run) -> float:
 
 def _drift(run, t_step: float) -> float:
     return float(metrics.creep_drift(run.time, run.displacement, t_step, 0.05, window=0.02))
+
+
+def _creep_percent(run, t_step: float) -> float:
+    """Creep drift in % of the step the run made (y at t0 after the step minus y before)."""
+    before = float(np.mean(run.displacement[run.time < t_step][-50:]))
+    at_t0 = float(np.interp(t_step + 0.05, run.time, run.displacement))
+    return 100 * _drift(run, t_step) / (at_t0 - before)
 
 
 def _step_figures(run, t_step: float) -> tuple[float, float]:
@@ -118,8 +123,8 @@ def bimorph_results(quick: bool = False) -> dict[str, Any]:
     creep["linear"] = _drift(
         compensated_run(p, scen, seed=2200, stages=("creep", "hysteresis")), 1.0
     )
-    targets = (12e-6, 30e-6, 60e-6, 90e-6, 120e-6) if quick else None
-    holds = closed_loop_hold_runs(*(() if targets is None else (targets,)), hold_s=hold)
+    few = (12e-6, 30e-6, 60e-6, 90e-6, 120e-6)
+    holds = closed_loop_hold_runs(*((few,) if quick else ()), hold_s=hold)
     log_params, log_fit, _ = identify_log_creep_controller(holds, p)
     out["log_fit"] = log_fit
     creep["log"] = _drift(
@@ -128,6 +133,29 @@ def bimorph_results(quick: bool = False) -> dict[str, Any]:
         ),
         1.0,
     )
+    # the same law from per-sample PID holds (fewer targets): why the holds use a slow loop
+    pid_holds = closed_loop_hold_runs(few, hold_s=hold, controller=hold_pid)
+    pid_params, pid_fit, _ = identify_log_creep_controller(pid_holds, p)
+    creep["log_pid_holds"] = _drift(
+        compensated_run(
+            {**p, "creep": pid_params}, scen, seed=2200, stages=("creep", "hysteresis")
+        ),
+        1.0,
+    )
+    at_30 = next(h for h in holds if abs(h.reference[0] - 30e-6) < 1e-9)
+    pid_30 = pid_holds[1]
+    after = int(10 * at_30.sample_rate_hz)
+    out["hold_loops"] = {
+        "log_fit_pid": pid_fit,
+        "reversals": {
+            "slowing": metrics.reversal_fraction(at_30.drive_voltage[after:]),
+            "pid": metrics.reversal_fraction(pid_30.drive_voltage[after:]),
+        },
+        "volts_30um": {
+            "slowing": (float(at_30.drive_voltage[after]), float(at_30.drive_voltage[-1])),
+            "pid": (float(pid_30.drive_voltage[after]), float(pid_30.drive_voltage[-1])),
+        },
+    }
     out["creep_um"] = {k: 1e6 * v for k, v in creep.items()}
     # shaping: the full chain, 30 um step at 10 kHz, shaper none / ZV / ZVD / ZVD detuned
     fs = 10000.0
@@ -151,24 +179,24 @@ def bimorph_results(quick: bool = False) -> dict[str, Any]:
         )
     out["shaping"] = shaping
     out["shaping_diagnosis"] = _shaping_diagnosis(p, st, fs)
-    # rate dependence: 30 V (40 um) sines at 0.1, 10, 20 Hz, static PI compensation
+    # rate dependence: 30 V (40 um) sines at 0.1, 10, 20 Hz, five periods each
     rate = {}
-    for f in (0.1, 10.0, 20.0):
-        periods = 1 if f < 1 else 5
-        sc = sine(40e-6, f, periods)
-        rows = {}
-        for label, run in (
-            ("baseline", open_loop_run(sc, seed=2400)),
-            (
-                "compensated",
-                compensated_run(
-                    p, sc, seed=2400, stages=("creep", "hysteresis"), driver_limits=NEGATIVE_DRIVE
-                ),
-            ),
-        ):
+    for f in RATE_FREQUENCIES_HZ:
+        sc = sine(40e-6, f, RATE_PERIODS)
+        base = open_loop_run(sc, seed=2400)
+        comp = compensated_run(
+            p, sc, seed=2400, stages=("creep", "hysteresis"), driver_limits=NEGATIVE_DRIVE
+        )
+        rows: dict[str, Any] = {}
+        for label, run in (("baseline", base), ("compensated", comp)):
             e = np.abs(run.displacement - run.reference) / 40e-6 * 100
             rows[label] = (float(np.mean(e)), float(np.max(e)))
-            rows[f"{label}_lag"] = best_lag_samples(run.reference, run.displacement)
+        e = np.abs(comp.displacement - comp.reference) / 40e-6 * 100
+        periods = np.array_split(np.arange(e.size), RATE_PERIODS)
+        rows["period_mean"] = (float(np.mean(e[periods[0]])), float(np.mean(e[periods[-1]])))
+        rows["period_peak_um"] = tuple(
+            1e6 * float(np.max(comp.displacement[i])) for i in (periods[0], periods[-1])
+        )
         rate[f] = rows
     out["rate"] = rate
     return out
@@ -198,26 +226,28 @@ def cantilever_results(quick: bool = False) -> dict[str, Any]:
     hold = 120.0 if quick else 600.0
     runs = identification_runs(
         preset="cantilever", creep_hold_s=hold, hysteresis_peaks_v=(40.0,),
-        step_v=40.0, hysteresis_scenario="sine",
+        step_v=40.0, hysteresis_scenario="bipolar_sine",
     )  # fmt: skip
     model = identify_model(runs, options={"creep_elements": 6, "shaper": "zv"})
     p = model.params
     out: dict[str, Any] = {"report": model.report(), "hold_s": hold}
-    peak = float(np.max(runs[0][1].displacement))
-    base = open_loop_run(sine(peak, 0.1), preset="cantilever", seed=3100)
+    amp = float(np.max(runs[0][1].displacement))
+    # the paper's 40 V sine (about 20 um), two periods, scored on the second; baseline:
+    # every stage bypassed, V = y_r / the identified static gain
+    sc = bipolar_sine(amp, 0.1, 2)
+    base = compensated_run(
+        p, sc, preset="cantilever", seed=3100, stages=(), driver_limits=BIPOLAR_DRIVE
+    )
     comp = compensated_run(
-        p, sine(peak, 0.1), preset="cantilever", seed=3100, stages=("creep", "hysteresis"),
-        driver_limits=NEGATIVE_DRIVE,
+        p, sc, preset="cantilever", seed=3100, stages=("creep", "hysteresis"),
+        driver_limits=BIPOLAR_DRIVE,
     )  # fmt: skip
-    out["hysteresis_pct"] = (hysteresis_percent(base), hysteresis_percent(comp))
+    out["hysteresis_pct"] = (hysteresis_percent(base, 10.0), hysteresis_percent(comp, 10.0))
     d = 10e-6
     scen = step(d, hold, 1.0)
-    b = _drift(open_loop_run(scen, preset="cantilever", seed=3200), 1.0)
-    c = _drift(
-        compensated_run(p, scen, preset="cantilever", seed=3200, stages=("creep", "hysteresis")),
-        1.0,
-    )
-    out["creep_pct"] = (100 * b / d, 100 * c / d)
+    base = compensated_run(p, scen, preset="cantilever", seed=3200, stages=())
+    comp = compensated_run(p, scen, preset="cantilever", seed=3200, stages=("creep", "hysteresis"))
+    out["creep_pct"] = (_creep_percent(base, 1.0), _creep_percent(comp, 1.0))
     fs = 10000.0
     st = step(d, 0.3, 0.01)
     shaping, peaks = {}, {}
@@ -265,10 +295,11 @@ def render_markdown(b: Mapping[str, Any], c: Mapping[str, Any], thesis: str = ""
         "**Plant vs compensator (not an inverse crime).** Plant: Bouc-Wen hysteresis, an",
         "output quadratic (branch asymmetry), a 12-element Kelvin-Voigt creep bank tuned to",
         "the log law, one lightly damped mode behind a band-limited amplifier, DAC and sensor",
-        "quantisation/noise. Compensator: Kuhnen's modified PI (bimorph) or a plain PI",
+        "quantisation/noise. Compensator: a shaped PI (bimorph: play operators through",
+        "piecewise-linear shape functions, a Preisach model in play form) or a plain PI",
         "(cantilever) identified on separate records from rest, a 6-element linear creep",
         "model (cantilever-form compensator) or the bimorph log creep controller fitted from",
-        "closed-loop PID holds, and a ZV/ZVD shaper from a second-order fit.",
+        "closed-loop holds, and a ZV/ZVD shaper from a second-order fit.",
         "",
         "## Bimorph preset (bimorph paper)",
         "",
@@ -279,12 +310,16 @@ def render_markdown(b: Mapping[str, Any], c: Mapping[str, Any], thesis: str = ""
         "### Hysteresis: 0.1 Hz triangles (error y - y_r, % of stroke, per branch)",
         "",
         "Paper: -9.07..9.46 um uncompensated, -1.22..1.78 um compensated at 120 um",
-        "(about +-1.5 %). Target: within +-1 % per branch. Compensated with the driver",
-        "floor at -30 V (the amplifier's; a 0 V floor cannot pull the falling branch back",
-        "to 0 um, last column).",
+        "(about +-1.5 %). Target: within +-1 % per branch. The shaped PI is identified from",
+        "the paper's 30/60/90 V triangles and the same triangles continued to -15 V: after",
+        "a unipolar cycle this plant stays above 0 um at 0 V, so the compensated triangles",
+        "drive below 0 V at the bottom of the falling branch (lowest drive in the last",
+        "column). Compensated with the driver floor at -30 V (the amplifier's; with a 0 V",
+        "floor the falling branch cannot get back to 0 um, second last column).",
         "",
-        "| run | stroke um | branch | baseline % | compensated % | target | 0 V floor % |",
-        "|---|---|---|---|---|---|---|",
+        "| run | stroke um | branch | baseline % | compensated % | target | 0 V floor % "
+        "| lowest drive V |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for name, h in b["hysteresis"].items():
         for br in ("rising", "falling"):
@@ -292,29 +327,21 @@ def render_markdown(b: Mapping[str, Any], c: Mapping[str, Any], thesis: str = ""
             lines.append(
                 f"| {name} | {h['stroke_um']:.1f} | {br} | {_rng(h['baseline'][br])} | "
                 f"{_rng(comp)} | {ok(max(abs(comp[0]), abs(comp[1])) <= 1.0)} | "
-                f"{_rng(h['compensated_0V_floor'][br])} |"
+                f"{_rng(h['compensated_0V_floor'][br])} | "
+                f"{h.get('min_drive_v', float('nan')):.1f} |"
             )
-    vmins = [h.get("min_drive_v") for h in b["hysteresis"].values()]
     lines += [
         "",
-        "Why the falling branch misses: after a unipolar cycle the plant stays above 0 um at "
-        "0 V (its Bouc-Wen state ends negative), so to bring the falling branch back to 0 um "
-        "the inverse drives below 0 V"
-        + (
-            " (lowest drive " + ", ".join(f"{v:.1f}" for v in vmins) + " V)"
-            if all(v is not None for v in vmins)
-            else ""
-        )
-        + ", where the 0..peak identification triangles never went and the modified PI "
-        "extrapolates.  Identifying over that range as well does not fix it with this model "
-        "type: the table below (plant creep off, no creep compensator; "
-        "`python -m piezo_openloop.studies.hysteresis_range`) adds records that go down to "
-        "the negative voltage, and the falling branches improve while the rising branches "
-        "from rest get worse.  The modified PI obeys Masing's rule (every branch after a "
-        "reversal has the shape of the doubled loading curve, bent by one memoryless output "
-        "map), so one parameter set cannot follow the virgin rise and the branches below "
-        "0 V at once.  Meeting +-1 % needs the bimorph paper's separate models of the rising "
-        "and falling strokes, a hysteresis model type the core library does not have yet.",
+        "Why both the model type and the records below 0 V: the table below (plant creep "
+        "off, no creep compensator; `python -m piezo_openloop.studies.hysteresis_range`) "
+        "fits Kuhnen's modified PI and the shaped PI to the paper's triangles alone and "
+        "with the -15 V records.  Without those records both models extrapolate at the "
+        "bottom of the falling branch.  With them the modified PI trades the falling "
+        "branch for the rising one from rest: it obeys Masing's rule (every branch after a "
+        "reversal has the shape of the doubled loading curve, bent by one memoryless "
+        "output map), and this plant's rising and falling strokes do not.  The shaped PI "
+        "gives each stroke its own shape, as the bimorph paper's separate models of its "
+        "lift and return strokes do.",
     ]
     if "hysteresis_range" in b:
         lines += ["", *render_range_study(b["hysteresis_range"])]
@@ -329,20 +356,34 @@ def render_markdown(b: Mapping[str, Any], c: Mapping[str, Any], thesis: str = ""
         "|---|---|---|",
         f"| none | {cr['baseline']:+.3f} | |",
         f"| linear (cantilever form) | {cr['linear']:+.3f} | {ok(abs(cr['linear']) <= 0.3)} |",
-        f"| log controller (bimorph form, from PID holds; mean log fit "
+        f"| log controller (bimorph form, from slowing-integral holds; mean log fit "
         f"{b['log_fit']:.1f} %) | {cr['log']:+.3f} | {ok(abs(cr['log']) <= 0.3)} |",
-        "",
-        "Why the log controller misses: the bimorph law u(t) = u0(d) (1 - lam_u(d)",
-        "log10(t/t0)) is a voltage law, and on this plant the voltage the PID needs to hold d",
-        "is not of log form (per-target log fit of the recorded voltage about 40-57 %): it",
-        "falls about 2 V per decade at first and 6 V between 10 and 100 s on the 30 um hold.",
-        "Played open loop, the PID's recorded voltage holds 30 um within 0.03 um, while the",
-        "fitted voltage law drifts -6 um (checked at 100 Hz and 1 kHz), so the miss is the",
-        "law's shape on a Bouc-Wen plant with strain-driven creep, not where the stage sits",
-        "in the chain.  The chain keeps it as an m -> m stage (recorded voltages mapped",
-        "through the identified forward model from rest, so the hysteresis inverse returns",
-        "them); fitting the law in volts and mapping the fitted voltage law through the",
-        "model instead gave the same -8 um.",
+    ]
+    loops = b.get("hold_loops")
+    if loops and "log_pid_holds" in cr:
+        rev, volts = loops["reversals"], loops["volts_30um"]
+        lines += [
+            f"| log controller from per-sample PID holds (5 targets; mean log fit "
+            f"{loops['log_fit_pid']:.1f} %) | {cr['log_pid_holds']:+.3f} | "
+            "(comparison) |",
+            "",
+            "The calibration holds (MODELS.md s.3: the displacement held at 6, 12, ..., "
+            "120 um, the drive recorded, 100 Hz) use an integral loop whose time constant "
+            "grows with the time since the step, max(20 ms, t / 10) "
+            "(`SlowingIntegralController`): creep slows as 1/t, so the loop may too.  A "
+            "per-sample PID holds the displacement as closely, but its drive chatters on "
+            f"the sensor noise (on the 30 um hold after 10 s the drive turns back on "
+            f"{100 * rev['pid']:.0f} % of its steps, against {100 * rev['slowing']:.0f} % "
+            "for the slowing loop), and this plant's Bouc-Wen loops do not close: every "
+            "small up-and-down lowers its state, so the chatter ratchets the displacement "
+            "up and the PID pulls the drive down to hold it "
+            f"({volts['pid'][0]:.2f} -> {volts['pid'][1]:.2f} V from 10 s to the end, "
+            f"against {volts['slowing'][0]:.2f} -> {volts['slowing'][1]:.2f} V).  That "
+            "fall is not creep, and a smooth law played open loop cannot reproduce it "
+            "(last row).  The law is fitted from 0.2 s on, after the hold loop has "
+            "settled; u0 stays its value at t0 = 0.05 s.",
+        ]
+    lines += [
         "",
         "### Vibration: full chain, 30 um step at 10 kHz (driver slew limit 1e6 V/s)",
         "",
@@ -381,25 +422,42 @@ def render_markdown(b: Mapping[str, Any], c: Mapping[str, Any], thesis: str = ""
         ]
     lines += [
         "",
-        "### Rate dependence: 40 um (30 V) sines, static model (relative error %: mean / max)",
+        f"### Rate dependence: 40 um (30 V) sines, {RATE_PERIODS} periods each "
+        "(relative error %: mean / max)",
         "",
-        "Paper Table 2 compares with and without its rate-dependent (ARX) part; here the",
-        "static modified PI with the linear creep compensator only (the rate-dependent part",
-        "is not identified by the workflow: ARX on these single-sine records fits poorly),",
-        "driver floor -30 V as for the triangles. The error that grows with frequency is",
-        "dynamics the 0.1 Hz static model and the creep compensator do not capture, not a",
-        "pure delay (last column: the delay of the reference, up to 10 samples, that best",
-        "matches the compensated output; meaningless at 0.1 Hz, where a shift changes little).",
+        "Paper Table 2 compares its static PI with and without a rate-dependent (ARX) part",
+        "at 0.1, 10 and 20 Hz.  Here: the static shaped PI with the linear creep",
+        "compensator, driver floor -30 V as for the triangles, the same number of periods",
+        "at every frequency.  The last two columns split the compensated run by period.",
         "",
-        "| frequency Hz | baseline mean / max % | compensated mean / max % | lag samples |",
-        "|---|---|---|---|",
+        "| frequency Hz | baseline mean / max % | compensated mean / max % | "
+        "compensated mean %, period 1 -> last | peak um, period 1 -> last |",
+        "|---|---|---|---|---|",
     ]
     for f, rows in b["rate"].items():
+        pm, pk = rows.get("period_mean"), rows.get("period_peak_um")
         lines.append(
             f"| {f:g} | {rows['baseline'][0]:.2f} / {rows['baseline'][1]:.2f} | "
             f"{rows['compensated'][0]:.2f} / {rows['compensated'][1]:.2f} | "
-            f"{rows.get('compensated_lag', 'n/a')} |"
+            + (f"{pm[0]:.2f} -> {pm[1]:.2f} | {pk[0]:.2f} -> {pk[1]:.2f} |" if pm else "| |")
         )
+    first = {f: rows["period_mean"][0] for f, rows in b["rate"].items() if "period_mean" in rows}
+    if first:
+        lo, hi = min(first), max(first)
+        lines += [
+            "",
+            f"Two effects.  In the first period the compensated error goes from "
+            f"{first[lo]:.2f} % at {lo:g} Hz to {first[hi]:.2f} % at {hi:g} Hz: "
+            "dynamics at the 50 ms scale that neither the static model nor the creep "
+            "compensator (fitted from t0 = 0.05 s on) captures; the paper's rate-dependent "
+            "(ARX) part is meant for this, and the workflow does not identify one yet.  "
+            "Over the periods the error grows at "
+            "every frequency, the larger effect: the plant's Bouc-Wen loops do not close "
+            "(from rest each cycle ends a little higher than the last, until a periodic "
+            "loop is reached; peak column), while every rate-independent model with closed "
+            "minor loops (PI, modified PI, shaped PI, any Preisach model) repeats its "
+            "first cycle.  No rate-dependent part removes that.",
+        ]
     hb, hc = c["hysteresis_pct"]
     cb, cc = c["creep_pct"]
     lines += [
@@ -412,8 +470,10 @@ def render_markdown(b: Mapping[str, Any], c: Mapping[str, Any], thesis: str = ""
         "",
         "| figure | paper | ours: uncompensated | ours: compensated |",
         "|---|---|---|---|",
-        f"| hysteresis % (40 V, 0.1 Hz sine) | ~20 -> < 2.5 | {hb:.2f} | {hc:.2f} |",
-        f"| creep % of a 10 um step over {c['hold_s']:.0f} s | ~40 -> < 2.5 | {cb:.2f} | "
+        f"| hysteresis % (40 V amplitude sine, 0.1 Hz, second period) | ~20 -> < 2.5 | "
+        f"{hb:.2f} | {hc:.2f} |",
+        f"| creep % of a 10 um step over {c['hold_s']:.0f} s (of the step made at t0) | "
+        f"~40 -> < 2.5 | {cb:.2f} | "
         f"{cc:.2f} |",
     ]
     for name, (o, s) in c["shaping"].items():

@@ -46,6 +46,12 @@ def test_identify_refuses_a_run_without_reversal(tmp_path, capsys):
         (["run", "--set", "actuator_driver:limits.v_max=5000"], "limits.v_max"),
         (["run", "--bypass", "shaper"], "--bypass"),
         (["simulate", "--scenario", "nope"], "nope"),
+        (["identify", "--data", "x.csv", "--out", "m.yaml", "--option", "shaped"], "KEY=VALUE"),
+        (
+            ["identify", "--data", "x.csv", "--out", "m.yaml", "--option", "hysteresis_model=x"],
+            "hysteresis_model",
+        ),
+        (["identify", "--data", "x.csv", "--out", "m.yaml", "--option", "knots=3"], "knots"),
         (
             ["feedforward", "--model", "none.yaml", "--reference", "none.csv", "--out", "o.csv"],
             "none.csv",
@@ -64,3 +70,18 @@ def test_simulate_writes_a_lab_csv(tmp_path):
 
     run = load_run(out)
     assert run.time.size == 1000 and run.displacement is not None
+
+
+def test_identify_takes_options_for_the_model_type(tmp_path, capsys):
+    from piezo_openloop.experiments import open_loop_run, triangle
+    from piezo_openloop.params import load_params
+
+    csv = tmp_path / "tri.csv"
+    write_lab_csv(csv, open_loop_run(triangle(60e-6), seed=11))
+    out = tmp_path / "m.yaml"
+    args = ["identify", "--data", f"hysteresis={csv}", "--parts", "hysteresis", "--out", str(out)]
+    opts = ["--option", "hysteresis_model=shaped_pi", "--option", "n_operators=6"]
+    assert cli([*args, *opts]) == 0
+    assert "model shaped_pi, 6 operators x 10 knots" in capsys.readouterr().out
+    hyst = load_params(out)["hysteresis"]
+    assert hyst["type"] == "shaped_pi" and len(hyst["thresholds"]) == 6

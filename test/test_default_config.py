@@ -4,6 +4,7 @@ bimorph with the models in config/models/bimorph.yaml (offline here, same blocks
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from piezo_openloop.core import metrics
 from piezo_openloop.runconfig import resolve_run
@@ -44,3 +45,33 @@ def test_every_shipped_scenario_resolves_and_has_samples():
         n = sample_count(scenario, gen["sample_rate_hz"])
         y = reference_signal(scenario, sample_times(min(n, 5000), gen["sample_rate_hz"]))
         assert n > 0 and np.all(np.isfinite(y)) and np.ptp(y) > 0, name
+
+
+@pytest.mark.parametrize("volts", [30, 60, 90])
+def test_shipped_undershoot_triangles_are_the_simulated_identification_records(volts):
+    from piezo_openloop.config import subtree
+    from piezo_openloop.experiments import NEGATIVE_DRIVE, bypass_gain, undershoot_triangle
+
+    run = resolve_run("default", f"triangle_{volts}v_to_minus15v")
+    shipped = subtree(run["reference_generator"], "scenario")
+    gain = bypass_gain()
+    expected = undershoot_triangle(volts * gain, 15.0 * gain)
+    assert shipped["type"] == expected["type"]
+    for key in ("times_s", "levels_m"):
+        np.testing.assert_allclose(shipped[key], expected[key], rtol=1e-3, atol=1e-9)
+    assert run["actuator_driver"]["limits.v_min"] == NEGATIVE_DRIVE["v_min"]
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"undershoot_v": -1.0}, "undershoot_v"),
+        ({"undershoot_v": 40.0}, "undershoot_v"),
+        ({"hysteresis_scenario": "square"}, "hysteresis_scenario"),
+    ],
+)
+def test_identification_runs_refuse_bad_arguments_by_name(kwargs, message):
+    from piezo_openloop.experiments import identification_runs
+
+    with pytest.raises(ValueError, match=message):
+        identification_runs(**kwargs)

@@ -30,7 +30,7 @@ def _figures():
         "report": "identified model",
         "hold_s": 1200.0,
         "hysteresis": {"90 V": {"stroke_um": 120.0, "baseline": br, "compensated": br,
-                                "compensated_0V_floor": br}},
+                                "compensated_0V_floor": br, "min_drive_v": -14.1}},
         "creep_um": {"baseline": 5.5, "linear": 0.1, "log": 0.5},
         "log_fit": 90.0,
         "shaping": {"none": (70.0, 0.05), "zvd": (0.2, 0.003)},
@@ -53,6 +53,7 @@ def test_render_marks_met_and_missed_targets():
     assert "+0.500 | **missed** |" in text  # log controller above 0.3 um
     assert "| 90 V | 120.0 | falling | -0.20 .. +1.40 | -0.20 .. +1.40 | **missed**" in text
     assert "| 90 V | 120.0 | rising | -0.50 .. +0.80 | -0.50 .. +0.80 | met" in text
+    assert "| -0.20 .. +1.40 | -14.1 |" in text  # the lowest drive voltage
     assert "Resonance peak below 2 dB with 3 impulses: met." in text
 
 
@@ -89,3 +90,18 @@ def test_generate_links_the_thesis_plots_under_results(tmp_path, monkeypatch):
     seen.clear()
     results.generate(tmp_path / "q.md", quick=True)
     assert seen == []  # --quick leaves the ~100 s study out
+
+
+def test_render_explains_the_hold_loop_with_the_pid_comparison():
+    b, c = _figures()
+    b["creep_um"]["log_pid_holds"] = -8.0
+    b["hold_loops"] = {
+        "log_fit_pid": 50.0,
+        "reversals": {"slowing": 0.0, "pid": 0.57},
+        "volts_30um": {"slowing": (26.1, 24.0), "pid": (25.7, 18.0)},
+    }
+    text = render_markdown(b, c)
+    assert "per-sample PID holds (5 targets; mean log fit 50.0 %) | -8.000 | (comparison) |" in text
+    assert "turns back on 57 % of its steps, against 0 % for the slowing loop" in text
+    assert "(25.70 -> 18.00 V from 10 s to the end, against 26.10 -> 24.00 V)" in text
+    assert "per-sample PID holds" not in render_markdown(*_figures())

@@ -167,12 +167,42 @@ def register_identify(p: argparse.ArgumentParser) -> None:
         help="models to fit (default: hysteresis,creep,dynamics)",
     )
     p.add_argument("--out", required=True, help="model YAML to write (a ROS 2 params file)")
+    p.add_argument(
+        "--option",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="an identification option (IdentifyOptions field), e.g. "
+        "hysteresis_model=shaped_pi, creep_elements=6, shaper=zv (repeatable)",
+    )
+
+
+def _identify_options(items: list[str]) -> dict[str, object]:
+    import yaml
+
+    from piezo_openloop.identify import IdentifyOptions
+
+    options: dict[str, object] = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        if not sep or not key.strip():
+            raise CommandError(f"--option {item}: expected KEY=VALUE")
+        try:
+            options[key.strip()] = yaml.safe_load(text) if text.strip() else None
+        except yaml.YAMLError:
+            raise CommandError(f"--option {item}: cannot read the value {text!r}") from None
+    try:
+        IdentifyOptions.from_any(options)
+    except (TypeError, ValueError) as exc:
+        raise CommandError(f"--option: {exc}") from None
+    return options
 
 
 def cmd_identify(args: argparse.Namespace) -> int:
     from piezo_openloop.identify import PARTS, IdentificationError, identify_model, write_model
     from piezo_openloop.io import load_run
 
+    options = _identify_options(args.option)
     runs = []
     for item in args.data:
         part, sep, path = item.partition("=")
@@ -183,7 +213,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
         runs.append((part, load_run(path)))
     parts = [p.strip() for p in args.parts.split(",") if p.strip()]
     try:
-        model = identify_model(runs, parts)
+        model = identify_model(runs, parts, options)
     except IdentificationError as exc:
         raise CommandError(str(exc)) from None
     write_model(model, args.out)

@@ -3,7 +3,8 @@
 The kind decides which MODELS.md s.6 figures make sense for a run:
 
 - ``step``: step and staircase references (overshoot, settling, creep over each hold);
-- ``periodic``: triangle and sine references (hysteresis loop, error per branch);
+- ``periodic``: triangle, sine, single-frequency multisine (a sine about its offset) and
+  piecewise-linear references (hysteresis loop, error per branch);
 - ``sweep``: chirp, multisine or stepped-sine references (harmonic response, resonance);
 - ``hold``: a constant reference (creep drift over the record).
 
@@ -33,6 +34,7 @@ KIND_OF_TYPE: dict[str, str] = {
     "sine": "periodic",
     "chirp": "sweep",
     "multisine": "sweep",
+    "piecewise_linear": "periodic",
     "hold": "hold",
 }
 STAGES = ("input_shaper", "creep_compensator", "hysteresis_inverse")
@@ -79,7 +81,10 @@ def scenario_from_run_info(run_info: Mapping[str, Any]) -> Scenario | None:
         params = dict(gen["scenario"])
         kind_type = str(params.get("type", ""))
         if kind_type in KIND_OF_TYPE:
-            return Scenario(KIND_OF_TYPE[kind_type], kind_type, "config", params)
+            kind = KIND_OF_TYPE[kind_type]
+            if kind_type == "multisine" and len(params.get("frequencies_hz", []) or []) == 1:
+                kind = "periodic"  # one component: a sine, not a sweep
+            return Scenario(kind, kind_type, "config", params)
     name = Path(str(run_info.get("scenario", "") or "")).stem.lower()
     # longest first: "staircase" before "step" is not an issue, but "multisine" > "sine"
     for kind_type in sorted(SCENARIO_TYPES, key=len, reverse=True):

@@ -15,6 +15,10 @@ out (sign(Ki e) = sign of the violation); it keeps integrating as soon as the er
 Non-finite reference or measurement: the sample is rejected (state untouched, the
 previous output repeated, ``rejected_count`` incremented).
 
+:class:`SlowingIntegralController` is the calibration-hold loop of the bimorph creep
+controller (MODELS.md s.3): integral action whose time constant grows with the time
+since the step.
+
 These controllers take two inputs (reference, measurement), so they are not
 StreamingBlocks.  ``process`` replays recorded data only (in a real loop the
 measurement depends on u); :func:`simulate_closed_loop` runs a loop against a plant.
@@ -193,8 +197,68 @@ class PIDController(PIController):
     _REQUIRED = (*PIController._REQUIRED, "kd", "derivative_filter_tau")
 
 
+class SlowingIntegralController:
+    """Integral-only hold whose time constant grows with the time since the step.
+
+    ``u(k) = u(k-1) + (Ts / tau(k)) e(k) / plant_gain``,  ``tau(k) = max(tau_min_s,
+    lag_fraction * k Ts)``, output clipped to [u_min, u_max] (V); e in m, plant gain in
+    m/V.  Creep slows as 1/t, so the loop may slow with it: its lag stays a constant
+    fraction of the elapsed time while ever less sensor noise reaches the drive.  A fixed
+    fast loop (a PID tuned per sample) holds the displacement as well but makes the
+    drive chatter on the sensor noise and quantisation, and on a plant whose small
+    hysteresis loops do not close (Bouc-Wen with beta = gamma) that chatter ratchets the
+    displacement: the recorded hold voltage then is not the voltage a smooth open-loop
+    law could replay.  Non-finite inputs are rejected as in :class:`PIController`.
+    """
+
+    def __init__(
+        self,
+        sample_period: float,
+        plant_gain_m_per_v: float,
+        lag_fraction: float = 0.1,
+        tau_min_s: float = 0.02,
+        u_min: float = -math.inf,
+        u_max: float = math.inf,
+    ) -> None:
+        for name, value in (
+            ("sample_period", sample_period),
+            ("plant_gain_m_per_v", plant_gain_m_per_v),
+            ("tau_min_s", tau_min_s),
+        ):
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name}: must be finite and > 0, got {value!r}")
+        if not (math.isfinite(lag_fraction) and lag_fraction >= 0):
+            raise ValueError(f"lag_fraction: must be finite and >= 0, got {lag_fraction!r}")
+        if not u_min < u_max:
+            raise ValueError(f"u_min must be < u_max, got {u_min!r} >= {u_max!r}")
+        self.sample_period = float(sample_period)
+        self.plant_gain = float(plant_gain_m_per_v)
+        self.lag_fraction = float(lag_fraction)
+        self.tau_min = float(tau_min_s)
+        self.u_min = float(u_min)
+        self.u_max = float(u_max)
+        self.reset()
+
+    def reset(self) -> None:
+        self._k = 0
+        self._u = 0.0
+        self.rejected_count = 0
+
+    def step(self, reference: float, measurement: float) -> float:
+        """One sample: reference and measurement (m) -> drive (V)."""
+        r, y = float(reference), float(measurement)
+        if not (math.isfinite(r) and math.isfinite(y)):
+            self.rejected_count += 1
+            return self._u
+        tau = max(self.tau_min, self.lag_fraction * self._k * self.sample_period)
+        self._k += 1
+        u = self._u + (self.sample_period / tau) * (r - y) / self.plant_gain
+        self._u = min(max(u, self.u_min), self.u_max)
+        return self._u
+
+
 def simulate_closed_loop(
-    controller: PIController,
+    controller: PIController | SlowingIntegralController,
     plant_step_fn: Callable[[float], float],
     reference: Sequence[float] | np.ndarray,
     initial_measurement: float = 0.0,

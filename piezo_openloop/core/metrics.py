@@ -214,6 +214,17 @@ def creep_drift(
     return _value_at(t, y, t_end, window) - _value_at(t, y, t_step + t0, window)
 
 
+def reversal_fraction(u: ArrayLike) -> float:
+    """Share of a signal's steps that turn back (sign change between successive nonzero
+    steps), 0..1: about 0.5 for noise, 0 for a monotone signal (e.g. a drive in V).
+    Nan when fewer than two nonzero steps."""
+    du = np.diff(_vec(u, "u"))
+    du = du[du != 0]
+    if du.size < 2:
+        return float("nan")
+    return float(np.mean(np.sign(du[1:]) != np.sign(du[:-1])))
+
+
 def resonance_peak_db(freqs: ArrayLike, gains: ArrayLike, static_gain: float) -> float:
     """Resonance peak of a harmonic response: 20 log10(max gain / static_gain), in dB."""
     f = _vec(freqs, "freqs")

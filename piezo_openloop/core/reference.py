@@ -1,17 +1,20 @@
 """Reference trajectories (m) for the experiments: step, staircase, triangle, sine,
-multisine, chirp and hold.  Pure functions of the sample times, so that the node and
-the offline simulator produce bit-identical samples for the same scenario.
+multisine, chirp, piecewise_linear and hold.  Pure functions of the sample times, so that
+the node and the offline simulator produce bit-identical samples for the same scenario.
 
 Every scenario is a mapping (a ROS 2 parameter subtree ``scenario.*``)::
 
-    type: triangle          # step | staircase | triangle | sine | multisine | chirp | hold
+    type: triangle          # step | staircase | triangle | sine | multisine | chirp |
+                            # piecewise_linear | hold
     duration_s: 20.0        # length of the run (s)
     amplitude_m: 60.0e-6    # peak excursion above offset_m (m)
     offset_m: 0.0           # value before the excitation starts (m)
     frequency_hz: 0.1       # triangle, sine
     start_time_s: 0.0       # excitation starts here; offset_m before
-    levels_m: [...]         # staircase: successive levels (m), dwell_s each
-    dwell_s: 1.0
+    levels_m: [...]         # staircase: successive levels (m), dwell_s each;
+    dwell_s: 1.0            #   piecewise_linear: the levels at times_s
+    times_s: [...]          # piecewise_linear: times (s, from start_time_s, increasing);
+                            #   linear in between, the last level held after
     frequencies_hz: [...]   # multisine: one component per entry, equal amplitudes
     f_start_hz / f_end_hz   # chirp: logarithmic sweep
 """
@@ -23,7 +26,16 @@ from typing import Any
 
 import numpy as np
 
-SCENARIO_TYPES = ("step", "staircase", "triangle", "sine", "multisine", "chirp", "hold")
+SCENARIO_TYPES = (
+    "step",
+    "staircase",
+    "triangle",
+    "sine",
+    "multisine",
+    "chirp",
+    "piecewise_linear",
+    "hold",
+)
 
 SCENARIO_DEFAULTS: dict[str, Any] = {
     "type": "step",
@@ -34,6 +46,7 @@ SCENARIO_DEFAULTS: dict[str, Any] = {
     "start_time_s": 0.1,
     "levels_m": [10.0e-6, 20.0e-6, 30.0e-6],
     "dwell_s": 1.0,
+    "times_s": [0.0, 1.0, 2.0],
     "frequencies_hz": [1.0, 3.0, 7.0],
     "f_start_hz": 1.0,
     "f_end_hz": 100.0,
@@ -59,6 +72,15 @@ def scenario_with_defaults(scenario: Mapping[str, Any]) -> dict[str, Any]:
         raise ValueError(f"scenario.start_time_s: must be >= 0, got {s['start_time_s']}")
     if s["type"] == "staircase" and len(s["levels_m"]) == 0:
         raise ValueError("scenario.levels_m: a staircase needs at least one level")
+    if s["type"] == "piecewise_linear":
+        times = np.asarray(s["times_s"], dtype=float)
+        if times.size == 0 or times.size != len(s["levels_m"]):
+            raise ValueError(
+                "scenario.times_s: a piecewise_linear scenario needs one time per level "
+                f"({len(s['levels_m'])} levels, {times.size} times)"
+            )
+        if times[0] < 0.0 or np.any(np.diff(times) <= 0.0):
+            raise ValueError("scenario.times_s: must be >= 0 and strictly increasing")
     if s["type"] == "multisine" and len(s["frequencies_hz"]) == 0:
         raise ValueError("scenario.frequencies_hz: a multisine needs at least one frequency")
     return s
@@ -100,6 +122,10 @@ def reference_signal(scenario: Mapping[str, Any], t: np.ndarray) -> np.ndarray:
         # Starts at the offset with zero slope: off + amp/2 (1 - cos), peak = off + amp.
         w = 2.0 * np.pi * float(s["frequency_hz"])
         y = np.where(on, off + 0.5 * amp * (1.0 - np.cos(w * tau)), off)
+    elif kind == "piecewise_linear":
+        times = np.asarray(s["times_s"], dtype=float)
+        levels = np.asarray(s["levels_m"], dtype=float)
+        y = np.where(on, np.interp(tau, times, levels), off)
     elif kind == "multisine":
         freqs = np.asarray(s["frequencies_hz"], dtype=float)
         comp = np.sin(2.0 * np.pi * np.outer(np.where(on, tau, 0.0), freqs)).sum(axis=1)

@@ -191,13 +191,16 @@ class LinearEffect(Effect):
 
 # ----------------------------------------------------------------------------- helpers
 def _scale_hysteresis(h: dict[str, Any], k: float) -> dict[str, Any]:
-    """Forward hysteresis params with the output scaled by k (pi / modified / rate)."""
+    """Forward hysteresis params with the output scaled by k (pi / modified / shaped / rate)."""
     h = copy.deepcopy(h)
     if h["type"] == "pi":
         h["weights"] = [k * w for w in h["weights"]]
         h["offset"] = k * float(h.get("offset", 0.0))
     elif h["type"] == "modified_pi":
         h["dead_zone"]["weights"] = [k * w for w in h["dead_zone"]["weights"]]
+        h["offset"] = k * float(h.get("offset", 0.0))
+    elif h["type"] == "shaped_pi":
+        h["slopes"] = [k * w for w in h["slopes"]]
         h["offset"] = k * float(h.get("offset", 0.0))
     elif h["type"] == "rate_dependent_pi":
         h["pi"] = _scale_hysteresis(h["pi"], k)

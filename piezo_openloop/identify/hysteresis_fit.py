@@ -27,6 +27,7 @@ from piezo_openloop.core.hysteresis import (
     DeadZoneSuperposition,
     ModifiedPrandtlIshlinskii,
     PrandtlIshlinskii,
+    ShapedPrandtlIshlinskii,
     play_operator_matrix,
 )
 from piezo_openloop.core.metrics import fit_percent
@@ -59,10 +60,20 @@ def _cumulative_columns(x: np.ndarray, r: np.ndarray) -> np.ndarray:
     return z - np.vstack([z[1:], np.zeros((1, x.size))])
 
 
-def _solve(columns: np.ndarray, rhs: np.ndarray, lower: np.ndarray) -> np.ndarray:
+def _solve(
+    columns: np.ndarray, rhs: np.ndarray, lower: np.ndarray, ridge: float = 0.0
+) -> np.ndarray:
+    """Bounded least squares on norm-scaled columns; ``ridge`` adds ridge * |p_scaled|^2
+    relative to |rhs|^2 / rows (0: none), which pins columns the data never excites."""
     scale = np.linalg.norm(columns, axis=1)
     scale[scale == 0] = 1.0
-    sol = lsq_linear((columns / scale[:, None]).T, rhs, bounds=(lower * scale, np.inf))
+    a = (columns / scale[:, None]).T
+    b = rhs
+    if ridge > 0:
+        lam = np.sqrt(ridge) * float(np.linalg.norm(rhs)) / np.sqrt(rhs.size)
+        a = np.vstack([a, lam * np.eye(a.shape[1])])
+        b = np.concatenate([rhs, np.zeros(a.shape[1])])
+    sol = lsq_linear(a, b, bounds=(lower * scale, np.inf))
     return sol.x / scale
 
 
@@ -164,4 +175,72 @@ def fit_modified_pi_records(
     h_inv = np.concatenate([-h[::-1], [0.0], h])
     s_inv = np.concatenate([np.diff(q_neg, prepend=1.0)[::-1], [1.0], np.diff(q_pos, prepend=1.0)])
     model = ModifiedPrandtlIshlinskii(pi, DeadZoneSuperposition(h_inv, s_inv).inverse(), y_c)
+    return model, records_fit_percent(model, recs)
+
+
+def _segment_columns(z: np.ndarray, knots: np.ndarray) -> np.ndarray:
+    """Regressors of the segment slopes of one shape function, shape (K - 1, N).
+
+    Column j is the length of segment j that z has covered beyond knot j (clipped to the
+    segment); the first segment extends below the first knot, the last above the last.
+    """
+    n_seg = knots.size - 1
+    cols = np.empty((n_seg, z.size))
+    for j in range(n_seg):
+        lo = -np.inf if j == 0 else 0.0
+        hi = np.inf if j == n_seg - 1 else knots[j + 1] - knots[j]
+        cols[j] = np.clip(z - knots[j], lo, hi)
+    return cols
+
+
+def fit_shaped_pi_records(
+    records: Sequence[Record],
+    thresholds: Sequence[float] | np.ndarray,
+    n_knots: int = 10,
+    ridge: float = 1e-8,
+) -> tuple[ShapedPrandtlIshlinskii, float]:
+    """Shaped PI y = offset + sum_i G_i(z_i) fitted to all ``records``; (model, fit %).
+
+    Each record (x V, y m) starts from the demagnetised state at its first sample.  The
+    ``n_knots`` knots of G_i are spaced evenly over the range its play output z_i covers
+    in the records; the slopes solve one bounded least-squares problem (operator 0's
+    >= 1e-3 ptp(y)/ptp(x), the others >= 0) with a tiny ``ridge`` for segments no record
+    reaches.  The model returned starts from the demagnetised state at the first
+    record's x[0].
+    """
+    recs = _check_records(records)
+    if int(n_knots) != n_knots or n_knots < 2:
+        raise ValueError(f"n_knots: must be an integer >= 2, got {n_knots!r}")
+    r = np.asarray(thresholds, dtype=float)
+    PrandtlIshlinskii(r, np.ones_like(r))  # validates the thresholds
+    zs = [play_operator_matrix(x, r, float(x[0])) for x, _ in recs]
+    span = float(np.ptp(np.concatenate([x for x, _ in recs])))
+    knots = np.empty((r.size, int(n_knots)))
+    for i in range(r.size):
+        zi = np.concatenate([z[i] for z in zs])
+        lo, hi = float(np.min(zi)), float(np.max(zi))
+        hi = max(hi, lo + 1e-3 * span)
+        knots[i] = np.linspace(lo, hi, int(n_knots))
+    cols = np.hstack(
+        [
+            np.vstack(
+                [*(_segment_columns(z[i], knots[i]) for i in range(r.size)), np.ones(z.shape[1])]
+            )
+            for z in zs
+        ]
+    )
+    rhs = np.concatenate([y for _, y in recs])
+    n_seg = int(n_knots) - 1
+    lower = np.zeros(r.size * n_seg + 1)
+    lower[:n_seg] = _min_slope(recs)
+    lower[-1] = -np.inf
+    p = _solve(cols, rhs, lower, ridge)
+    x0 = float(recs[0][0][0])
+    model = ShapedPrandtlIshlinskii(
+        r,
+        knots,
+        np.maximum(p[:-1], lower[:-1]).reshape(r.size, n_seg),
+        offset=float(p[-1]),
+        initial_state=np.full(r.size, x0),
+    )
     return model, records_fit_percent(model, recs)

@@ -7,6 +7,7 @@ from dataclasses import asdict, dataclass, fields
 from typing import Any
 
 THRESHOLD_METHODS = ("partition", "uniform")
+HYSTERESIS_MODELS = ("pi", "modified_pi", "shaped_pi")
 CREEP_FORMS = ("linear", "log")
 SHAPER_TYPES = ("zv", "zvd", "zvdd", "ei")
 
@@ -21,8 +22,12 @@ class IdentifyOptions:
     max_operators: upper end of that search (the bimorph paper stops improving at 7).
     threshold_method: "partition" (bimorph paper, slope partition of the initial
         loading curve) or "uniform" (equal steps up to the largest voltage excursion).
-    asymmetric: fit Kuhnen's modified PI (dead-zone output map) instead of a plain PI.
+    hysteresis_model: "pi" (plain PI), "modified_pi" (Kuhnen's dead-zone output map,
+        asymmetric loops) or "shaped_pi" (every operator through its own nondecreasing
+        piecewise-linear shape: rising and falling branches shaped independently,
+        :class:`~piezo_openloop.core.hysteresis.ShapedPrandtlIshlinskii`).
     n_dead_zones: dead zones per side of the modified PI.
+    shape_knots: knots per operator shape function of the shaped PI (>= 2).
     creep_form: "linear" (cantilever paper: Kelvin-Voigt elements, compensated without
         inversion) or "log" (bimorph paper: d0 (1 + lam log10(t/t0)), streamed as a
         Kelvin-Voigt bank).
@@ -42,8 +47,9 @@ class IdentifyOptions:
     max_operators: int = 12
     operator_rel_tol: float = 0.05
     threshold_method: str = "partition"
-    asymmetric: bool = False
+    hysteresis_model: str = "pi"
     n_dead_zones: int = 3
+    shape_knots: int = 10
     creep_form: str = "linear"
     creep_elements: int = 3
     creep_skip_s: float = 0.05
@@ -65,8 +71,14 @@ class IdentifyOptions:
                 f"threshold_method: must be one of {THRESHOLD_METHODS}, "
                 f"got {self.threshold_method!r}"
             )
-        if not isinstance(self.asymmetric, bool):
-            raise ValueError(f"asymmetric: must be true or false, got {self.asymmetric!r}")
+        if self.hysteresis_model not in HYSTERESIS_MODELS:
+            raise ValueError(
+                f"hysteresis_model: must be one of {HYSTERESIS_MODELS}, "
+                f"got {self.hysteresis_model!r}"
+            )
+        k = self.shape_knots
+        if isinstance(k, bool) or int(k) != k or k < 2:
+            raise ValueError(f"shape_knots: must be an integer >= 2, got {k!r}")
         if int(self.n_dead_zones) != self.n_dead_zones or self.n_dead_zones < 0:
             raise ValueError(f"n_dead_zones: must be an integer >= 0, got {self.n_dead_zones!r}")
         if self.creep_form not in CREEP_FORMS:

@@ -27,6 +27,7 @@ and ``static_gain_m_per_v``.  Parts not asked for are absent.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -67,6 +68,7 @@ from piezo_openloop.identify.checks import (
 from piezo_openloop.identify.hysteresis_fit import (
     fit_modified_pi_records,
     fit_pi_records,
+    fit_shaped_pi_records,
     simulate_records,
 )
 from piezo_openloop.identify.options import IdentifyOptions
@@ -126,7 +128,11 @@ def _part_summary(part: str, params: Mapping[str, Any], d: Mapping[str, Any]) ->
     if part == "hysteresis":
         h = params["hysteresis"]
         pi = h.get("pi", h)
-        out.append(f"model {h['type']}, {len(pi['thresholds'])} operators")
+        n_ops = len(pi["thresholds"])
+        line = f"model {h['type']}, {n_ops} operators"
+        if h["type"] == "shaped_pi":
+            line += f" x {len(h['knots']) // n_ops} knots"
+        out.append(line)
         if d.get("operator_errors"):
             errs = ", ".join(f"{n}: {e * 1e6:.3g}" for n, e in d["operator_errors"].items())
             out.append(f"mean |error| (um) per operator count: {errs}")
@@ -271,8 +277,10 @@ def _fit_hysteresis(
         r = partition_thresholds(xv, yv, n)
     else:
         r = uniform_thresholds(max(float(np.max(np.abs(x - x[0]))) for x, _ in records), n)
-    if opts.asymmetric:
+    if opts.hysteresis_model == "modified_pi":
         return fit_modified_pi_records(records, r, n_dead_zones=opts.n_dead_zones)
+    if opts.hysteresis_model == "shaped_pi":
+        return fit_shaped_pi_records(records, r, n_knots=opts.shape_knots)
     return fit_pi_records(records, r)
 
 
@@ -397,13 +405,16 @@ def scale_hysteresis(tree: Mapping[str, Any], factor: float) -> dict[str, Any]:
     """Forward hysteresis params whose output is ``factor`` times the original (m).
 
     ``pi``: weights and offset scaled; ``modified_pi``: the dead-zone weights and the
-    offset (y = offset + S[P[x]] with S linear in its weights).
+    offset (y = offset + S[P[x]] with S linear in its weights); ``shaped_pi``: the
+    segment slopes and the offset.
     """
     out = {k: (dict(v) if isinstance(v, Mapping) else v) for k, v in tree.items()}
     if out.get("type") == "pi":
         out["weights"] = [float(w) * factor for w in out["weights"]]
     elif out.get("type") == "modified_pi":
         out["dead_zone"]["weights"] = [float(w) * factor for w in out["dead_zone"]["weights"]]
+    elif out.get("type") == "shaped_pi":
+        out["slopes"] = [float(w) * factor for w in out["slopes"]]
     else:
         raise ValueError(f"hysteresis: cannot rescale a model of type {out.get('type')!r}")
     out["offset"] = float(out.get("offset", 0.0)) * factor
@@ -491,6 +502,7 @@ def identify_log_creep_controller(
     params: Mapping[str, Any],
     t0: float = CREEP_T0_S,
     degree: int = 2,
+    fit_from_s: float = 0.2,
 ) -> tuple[dict[str, Any], float, dict[str, Any]]:
     """Bimorph creep controller from closed-loop hold runs (MODELS.md s.3, eq. (17)).
 
@@ -498,13 +510,16 @@ def identify_log_creep_controller(
     displacement) from its first sample on; its drive voltage (V) is mapped through the
     identified forward hysteresis model (from rest) to the hysteresis-inverse input
     u (m) that held d, and :func:`~piezo_openloop.core.creep.fit_log_creep_compensator`
-    fits u = u0(d) (1 - lam_u(d) log10(t/t0)) per run and u0, lam_u by polynomials of
-    ``degree``.  Returns (``type: log`` compensator params, mean fit %, details).
+    fits u = u0(d) (1 - lam_u(d) log10(t/t0)) per run, on t >= ``fit_from_s`` (s; the
+    hold loop is still settling at t0), and u0, lam_u by polynomials of ``degree``.
+    Returns (``type: log`` compensator params, mean fit %, details).
     """
     if len(hold_runs) <= degree:
         raise IdentificationError(
             f"creep controller: {len(hold_runs)} hold runs, need more than degree={degree}"
         )
+    if not (math.isfinite(fit_from_s) and fit_from_s >= 0):
+        raise ValueError(f"fit_from_s: must be finite and >= 0 (s), got {fit_from_s!r}")
     targets, records = [], []
     for i, run in enumerate(hold_runs):
         name = run_name(run, i)
@@ -514,8 +529,14 @@ def identify_log_creep_controller(
         if not d > 0:
             raise IdentificationError(f"{name}: hold target {d:.4g} m is not positive")
         u = static_model(params).process(x)
+        tr = t - t[0]
+        keep = tr >= fit_from_s - 1e-9
+        if np.count_nonzero(keep) < 10:
+            raise IdentificationError(
+                f"{name}: fewer than 10 samples after {fit_from_s:g} s to fit the hold law"
+            )
         targets.append(d)
-        records.append((t - t[0], u))
+        records.append((tr[keep], u[keep]))
     ts = 1.0 / float(hold_runs[0].sample_rate_hz)
     try:
         comp, table = fit_log_creep_compensator(

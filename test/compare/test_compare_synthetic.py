@@ -275,6 +275,33 @@ def test_scenario_and_chain_from_run_info() -> None:
     assert scenario_from_run_info({"scenario": ""}) is None
 
 
+@pytest.mark.parametrize(
+    ("scenario", "kind"),
+    [
+        ("triangle_90v_to_minus15v", "periodic"),  # piecewise_linear ramps with reversals
+        ("sweep", "sweep"),
+    ],
+)
+def test_scenario_kind_of_the_shipped_files(scenario: str, kind: str) -> None:
+    from piezo_openloop.runconfig import resolve_run, run_params_yaml
+
+    info = {"config_yaml": run_params_yaml(resolve_run("default", scenario)), "scenario": ""}
+    assert scenario_from_run_info(info).kind == kind
+    named = scenario_from_run_info({"scenario": "piecewise_linear_ramps.yaml"})
+    assert (named.kind, named.type) == ("periodic", "piecewise_linear")
+
+
+def test_a_single_frequency_multisine_is_a_periodic_run() -> None:
+    from piezo_openloop.experiments import bipolar_sine
+    from piezo_openloop.runconfig import resolve_run, run_params_yaml
+
+    run = resolve_run(
+        "default", None, {"reference_generator": {"scenario": bipolar_sine(1e-5, 0.1)}}
+    )
+    sc = scenario_from_run_info({"config_yaml": run_params_yaml(run)})
+    assert (sc.kind, sc.type) == ("periodic", "multisine")
+
+
 def test_hold_creep_drift_and_table(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     t = np.arange(101) / FS
     r = np.full(t.size, 10 * UM)

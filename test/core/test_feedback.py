@@ -8,7 +8,12 @@ import numpy as np
 import pytest
 import scipy.signal
 
-from piezo_openloop.core.feedback import PIController, PIDController, simulate_closed_loop
+from piezo_openloop.core.feedback import (
+    PIController,
+    PIDController,
+    SlowingIntegralController,
+    simulate_closed_loop,
+)
 from piezo_openloop.core.pi_design import (
     THESIS_DESIGN1_GAINS,
     THESIS_PHS_PARAMS,
@@ -160,3 +165,35 @@ def test_bad_arguments(kwargs, name):
         PIDController(1.0, 1.0, 1.0, 1e-3, 0.0, 1.0, derivative_filter_tau=0.0)
     with pytest.raises(ValueError, match="measurement"):
         PIController(1.0, 1.0, 1e-3, 0.0, 1.0).process([1.0, 2.0], [1.0])
+
+
+def test_slowing_integral_controller_time_constant_grows_with_time():
+    ts, k = 1e-2, 2e-6
+    ctrl = SlowingIntegralController(ts, k, lag_fraction=0.1, tau_min_s=0.05, u_min=0, u_max=50)
+    # against a static plant y = k u the error closes by ts / tau per sample
+    _, y = simulate_closed_loop(ctrl, lambda v: k * v, np.full(3000, 20e-6))
+    e = 20e-6 - y
+    assert y[-1] == pytest.approx(20e-6, rel=1e-9)
+    # first samples: tau = tau_min; later tau = 0.1 t, so a disturbance decays slower
+    assert e[1] == pytest.approx(e[0] * (1 - ts / 0.05), rel=1e-9)
+    ctrl.reset()
+    assert ctrl.step(20e-6, 0.0) == pytest.approx((ts / 0.05) * 20e-6 / k)
+    assert ctrl.step(float("nan"), 0.0) == ctrl.step(float("nan"), 0.0)
+    assert ctrl.rejected_count == 2
+    assert SlowingIntegralController(ts, k, u_max=1.0).step(1.0, 0.0) == 1.0  # clipped
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "name"),
+    [
+        ({"sample_period": 0.0}, "sample_period"),
+        ({"plant_gain_m_per_v": -1.0}, "plant_gain_m_per_v"),
+        ({"tau_min_s": float("nan")}, "tau_min_s"),
+        ({"lag_fraction": -0.1}, "lag_fraction"),
+        ({"u_min": 5.0, "u_max": 5.0}, "u_min"),
+    ],
+)
+def test_slowing_integral_controller_refuses_bad_parameters(kwargs, name):
+    args = {"sample_period": 1e-2, "plant_gain_m_per_v": 1e-6, **kwargs}
+    with pytest.raises(ValueError, match=name):
+        SlowingIntegralController(**args)

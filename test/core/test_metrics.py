@@ -15,6 +15,7 @@ from piezo_openloop.core.metrics import (
     harmonic_response,
     overshoot_percent,
     resonance_peak_db,
+    reversal_fraction,
     settling_time,
 )
 
@@ -112,3 +113,11 @@ def test_harmonic_response_stepped_sine():
     assert p == pytest.approx(phases, abs=1e-6)
     with pytest.raises(ValueError, match="segments"):
         harmonic_response(t, u, y, freqs, segments=[(0.0, 1.0)])
+
+
+def test_reversal_fraction_hand_values():
+    # steps +1, +1, -1, (0 skipped), +1: turns at 2 of the 3 pairs of nonzero steps
+    assert reversal_fraction([0.0, 1.0, 2.0, 1.0, 1.0, 2.0]) == pytest.approx(2 / 3)
+    assert reversal_fraction(np.linspace(3.0, 1.0, 50)) == 0.0
+    assert reversal_fraction([0.0, 1.0, 0.0, 1.0, 0.0]) == 1.0
+    assert np.isnan(reversal_fraction([1.0, 1.0, 2.0]))

@@ -56,3 +56,30 @@ def test_step_staircase_sine_chirp():
 def test_bad_scenarios_name_the_field(field, value, message):
     with pytest.raises(ValueError, match=message):
         reference_signal({field: value}, np.zeros(3))
+
+
+def test_piecewise_linear_interpolates_and_holds_the_last_level():
+    sc = {
+        "type": "piecewise_linear",
+        "times_s": [0.0, 5.0, 10.0, 12.5],
+        "levels_m": [0.0, 40.0, -20.0, 0.0],
+        "start_time_s": 1.0,
+        "offset_m": 3.0,
+        "duration_s": 20.0,
+    }
+    y = reference_signal(sc, np.array([0.5, 1.0, 3.5, 6.0, 8.5, 11.0, 12.25, 15.0]))
+    np.testing.assert_allclose(y, [3.0, 0.0, 20.0, 40.0, 10.0, -20.0, -10.0, 0.0])
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        ({"times_s": [0.0, 1.0]}, "one time per level"),
+        ({"times_s": [0.0, 2.0, 1.0]}, "strictly increasing"),
+        ({"times_s": [-1.0, 1.0, 2.0]}, ">= 0"),
+    ],
+)
+def test_piecewise_linear_refuses_bad_times(change, message):
+    sc = {"type": "piecewise_linear", "levels_m": [0.0, 1.0, 0.0], **change}
+    with pytest.raises(ValueError, match=message):
+        reference_signal(sc, np.zeros(3))

@@ -170,25 +170,52 @@ def test_creep_and_static_gain_are_both_named(nominal):
     assert d.holdout_rms_after <= 0.5 * d.holdout_rms_before
 
 
-def test_bouc_wen_plant_with_its_identified_model_shows_only_hysteresis_shape():
-    """Bimorph preset (Bouc-Wen, creep, mode) against the model identified from its
-    own paper experiments: what is left is mostly the PI model class's loop-shape
-    error (about 1 % of stroke), named as a hysteresis-family effect, not a gain.  A
-    further small lag (the plant's 1 kHz amplifier, which the model lacks) may follow:
-    it must then be small (< 0.5 % of stroke held-out RMS left)."""
+@pytest.fixture(scope="module")
+def bimorph_staircase():
     from piezo_openloop import experiments
 
-    runs = experiments.identification_runs(preset="bimorph")
-    model = identify_model(runs, options=experiments.IDENTIFY_OPTIONS["bimorph"]).params
     stairs = {**STAIRS, "levels_m": [25e-6, 70e-6, 45e-6, 110e-6, 15e-6, 60e-6]}
     run = experiments.open_loop_run(stairs, preset="bimorph", seed=6061, sample_rate_hz=200.0)
-    d = diagnose(run, model)
+    return experiments.identification_runs(preset="bimorph"), run
+
+
+def test_bouc_wen_plant_against_a_modified_pi_model_shows_the_hysteresis_shape(
+    bimorph_staircase,
+):
+    """Bimorph preset (Bouc-Wen, creep, mode) against a modified PI identified from its
+    own paper experiments: what is left is mostly that model class's loop-shape error
+    (Masing's rule; about 1 % of stroke), named as a hysteresis-family effect, not a
+    gain.  A further small lag (the plant's 1 kHz amplifier, which the model lacks) may
+    follow: it must then be small (< 0.5 % of stroke held-out RMS left)."""
+    runs, run = bimorph_staircase
+    options = {"hysteresis_model": "modified_pi", "creep_elements": 6}
+    d = diagnose(run, identify_model(runs, options=options).params)
     assert d.names and d.names[0] in {"hysteresis", "hysteresis_asymmetry"}, d.names
     assert "static_gain" not in d.names, d.names
     stroke = float(np.ptp(d.measured))
     assert d.holdout_rms_before < 0.02 * stroke
     assert d.holdout_rms_after < 0.005 * stroke
     assert d.effects[0]["written_to"] in ("hysteresis", "diagnosed.hysteresis")
+
+
+def test_bouc_wen_plant_against_its_shaped_pi_model_leaves_only_a_small_correction(
+    bimorph_staircase,
+):
+    """The same run against the preset's own model (shaped PI, which follows the
+    Bouc-Wen branch shapes): the held-out residual is below 1.5 % of stroke before any
+    correction; whatever is still named is small (a gain within 3 %) and lowers it."""
+    from piezo_openloop import experiments
+
+    runs, run = bimorph_staircase
+    d = diagnose(run, identify_model(runs, options=experiments.IDENTIFY_OPTIONS["bimorph"]).params)
+    stroke = float(np.ptp(d.measured))
+    assert d.holdout_rms_before < 0.015 * stroke
+    assert not {"hysteresis", "hysteresis_asymmetry"} & set(d.names), d.names
+    for effect in d.effects:
+        if effect["name"] == "static_gain":
+            assert abs(effect["parameters"]["gain"] - 1.0) < 0.03
+    assert d.holdout_rms_after <= d.holdout_rms_before
+    assert d.holdout_rms_after < 0.01 * stroke
 
 
 def test_nothing_is_missing_when_the_model_explains_the_run(nominal):

@@ -148,7 +148,7 @@ def test_labelled_runs_and_separate_hysteresis_runs(creep_run):
     ("options", "check"),
     [
         (
-            {"asymmetric": True, "n_operators": 6},
+            {"hysteresis_model": "modified_pi", "n_operators": 6},
             lambda p: p["hysteresis"]["type"] == "modified_pi",
         ),
         ({"n_operators": 5}, lambda p: len(p["hysteresis"]["thresholds"]) == 5),

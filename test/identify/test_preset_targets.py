@@ -7,6 +7,8 @@ import pytest
 
 from piezo_openloop.core import metrics
 from piezo_openloop.experiments import (
+    IDENTIFY_OPTIONS,
+    NEGATIVE_DRIVE,
     compensated_run,
     identification_runs,
     open_loop_run,
@@ -25,7 +27,8 @@ def runs():
 
 @pytest.fixture(scope="module")
 def model(runs):
-    return identify_model(runs, options={"asymmetric": True, "creep_elements": 5})
+    # the preset's options (shaped PI), with fewer creep elements for the 120 s hold
+    return identify_model(runs, options={**IDENTIFY_OPTIONS["bimorph"], "creep_elements": 5})
 
 
 def test_separate_recordings_are_separate_records(runs):
@@ -50,21 +53,30 @@ def test_model_fit_and_normalised_creep(model):
     assert model.details["creep"]["hysteresis_scale"] == pytest.approx(1.0, abs=0.02)
 
 
-def test_compensated_90v_triangle_rising_branch_within_1_5_percent(model, runs):
-    peak = float(np.max(runs[2][1].displacement))
+def test_runs_include_the_triangles_continued_below_zero_volts(runs):
+    hyst = [r for part, r in runs if part == "hysteresis"]
+    assert len(hyst) == 6
+    assert [float(np.min(r.drive_voltage)) for r in hyst[:3]] == [0.0, 0.0, 0.0]
+    assert all(np.min(r.drive_voltage) == pytest.approx(-15.0, abs=0.1) for r in hyst[3:])
+
+
+@pytest.mark.parametrize("index", [0, 1, 2])
+def test_compensated_triangles_within_1_percent_per_branch(model, runs, index):
+    """Issue 6 target on the 30/60/90 V triangles (paper: about -1.0 .. +1.5 %)."""
+    peak = float(np.max(runs[index][1].displacement))
     run = compensated_run(
         model.params,
         triangle(peak),
-        seed=77,
+        seed=77 + index,
         stages=("creep", "hysteresis"),
-        driver_limits={"v_min": -30.0, "v_max": 100.0},
+        driver_limits=NEGATIVE_DRIVE,
     )
-    base = open_loop_run(triangle(peak), seed=77)
+    base = open_loop_run(triangle(peak), seed=77 + index)
     err = metrics.branch_error_ranges(run.reference, run.displacement - run.reference)
     err_base = metrics.branch_error_ranges(base.reference, base.displacement - base.reference)
-    assert max(abs(v) for v in err["rising"]) < 0.015 * peak
-    assert max(abs(v) for v in err["falling"]) < 0.04 * peak
-    assert max(abs(v) for v in err_base["falling"]) > 0.15 * peak
+    assert max(abs(v) for v in err["rising"]) < 0.01 * peak
+    assert max(abs(v) for v in err["falling"]) < 0.01 * peak
+    assert max(abs(v) for v in err_base["falling"]) > 0.1 * peak
 
 
 def test_linear_creep_compensation_drift_below_0_3_um(model):
@@ -114,3 +126,27 @@ def test_zvd_overshoot_within_0_6_percent_of_unshaped_and_robust_to_10_percent(m
         assert _step_overshoot(p, detuned, 1e6) <= 0.05 * none
     # a slew limit that spreads the impulse steps over samples spoils the cancellation
     assert _step_overshoot(p, {"type": "zvd"}, 1e5) > 0.01 * none
+
+
+def test_sine_error_grows_with_periods_more_than_with_frequency(model):
+    """Bimorph paper Table 2 frequencies: in the first period the 20 Hz error exceeds the
+    0.1 Hz one by about 1 % (fast dynamics the static model lacks); at both it grows over
+    the periods (the Bouc-Wen loops do not close, a closed-loop model repeats its first
+    cycle)."""
+    from piezo_openloop.experiments import sine
+
+    per_period = {}
+    for f in (0.1, 20.0):
+        run = compensated_run(
+            model.params,
+            sine(40e-6, f, 3),
+            seed=81,
+            stages=("creep", "hysteresis"),
+            driver_limits=NEGATIVE_DRIVE,
+        )
+        e = np.abs(run.displacement - run.reference) / 40e-6
+        per_period[f] = [float(np.mean(p)) for p in np.array_split(e, 3)]
+    assert per_period[0.1][0] < per_period[20.0][0] < per_period[0.1][0] + 0.015
+    for errors in per_period.values():
+        assert errors[0] < 0.02 < errors[2]
+        assert errors[2] > 1.5 * errors[0]

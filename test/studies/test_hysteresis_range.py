@@ -25,18 +25,32 @@ def _worst(rng):
     return max(abs(rng[0]), abs(rng[1]))
 
 
-def test_covering_the_negative_voltages_trades_the_falling_for_the_rising_branch(study):
-    paper, extended = study["paper"]["branches"], study["extended"]["branches"]
-    # the 0..peak triangles alone: the falling branch misses +-1 % at every amplitude
-    assert all(_worst(paper[run]["falling"]) > 2.0 for run in paper)
-    # records down to -15 V pull the falling branches in ...
-    assert all(_worst(extended[r]["falling"]) < _worst(paper[r]["falling"]) for r in paper)
-    # ... and push the 30 V rising branch from rest out, so +-1 % is still missed
-    assert _worst(extended["30 V"]["rising"]) > 2 * _worst(paper["30 V"]["rising"])
-    assert _worst(extended["30 V"]["rising"]) > 1.0
+def test_both_the_model_type_and_the_negative_records_are_needed(study):
+    within = {
+        (kind, name): all(
+            _worst(br[side]) <= 1.0
+            for br in study[kind][name]["branches"].values()
+            for side in ("rising", "falling")
+        )
+        for kind in ("modified_pi", "shaped_pi")
+        for name in ("paper", "extended")
+    }
+    # only the shaped PI identified over the negative voltages meets +-1 % everywhere
+    assert within == {
+        ("modified_pi", "paper"): False,
+        ("modified_pi", "extended"): False,
+        ("shaped_pi", "paper"): False,
+        ("shaped_pi", "extended"): True,
+    }
+    mod, shp = study["modified_pi"], study["shaped_pi"]
+    # without records below 0 V both miss at the bottom of the falling branch
+    for kind in (mod, shp):
+        assert max(_worst(br["falling"]) for br in kind["paper"]["branches"].values()) > 1.5
+    # with them, the modified PI trades the falling branch for the rising one from rest
+    assert _worst(mod["extended"]["branches"]["30 V"]["rising"]) > 2.0
 
 
-def test_render_has_one_row_per_fit_and_run(study):
+def test_render_has_one_row_per_model_fit_and_run(study):
     lines = render(study)
-    assert len(lines) == 2 + 2 * 3
-    assert lines[-1].startswith("| those + 0 -> peak -> -15 V -> 0 | ")
+    assert len(lines) == 2 + 2 * 2 * 3
+    assert lines[-1].startswith("| shaped_pi | those + 0 -> peak -> -15 V -> 0 | ")

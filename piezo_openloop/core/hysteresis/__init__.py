@@ -1,4 +1,5 @@
-"""Hysteresis models and compensators (MODELS.md s.2): PI, modified PI, rate-dependent PI.
+"""Hysteresis models and compensators (MODELS.md s.2): PI, modified PI, shaped PI,
+rate-dependent PI.
 
 Forward models map drive voltage x (V) to displacement y (m); their ``inverse()`` blocks
 map y (m) to x (V).  The chain's hysteresis-inverse stage uses
@@ -40,6 +41,10 @@ from piezo_openloop.core.hysteresis.rate_dependent import (
     identify_rate_dependent_pi,
     stable_inverse,
 )
+from piezo_openloop.core.hysteresis.shaped import (
+    ShapedPrandtlIshlinskii,
+    ShapedPrandtlIshlinskiiInverse,
+)
 
 __all__ = [
     "DeadZoneSuperposition",
@@ -50,6 +55,8 @@ __all__ = [
     "PrandtlIshlinskii",
     "RateDependentPI",
     "RateDependentPIInverse",
+    "ShapedPrandtlIshlinskii",
+    "ShapedPrandtlIshlinskiiInverse",
     "branch_errors",
     "dead_zone_operator",
     "extract_loading_curve",

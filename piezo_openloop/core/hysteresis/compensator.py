@@ -20,8 +20,20 @@ from piezo_openloop.core.hysteresis.asymmetric import (
 )
 from piezo_openloop.core.hysteresis.prandtl_ishlinskii import PrandtlIshlinskii
 from piezo_openloop.core.hysteresis.rate_dependent import RateDependentPI, RateDependentPIInverse
+from piezo_openloop.core.hysteresis.shaped import (
+    ShapedPrandtlIshlinskii,
+    ShapedPrandtlIshlinskiiInverse,
+)
 
-HysteresisModel = PrandtlIshlinskii | ModifiedPrandtlIshlinskii | RateDependentPI
+HysteresisModel = (
+    PrandtlIshlinskii | ModifiedPrandtlIshlinskii | ShapedPrandtlIshlinskii | RateDependentPI
+)
+FORWARD_MODELS = (
+    PrandtlIshlinskii,
+    ModifiedPrandtlIshlinskii,
+    ShapedPrandtlIshlinskii,
+    RateDependentPI,
+)
 
 _TYPES: dict[str, Any] = {
     cls.type_name: cls
@@ -31,6 +43,8 @@ _TYPES: dict[str, Any] = {
         ModifiedPrandtlIshlinskiiInverse,
         RateDependentPI,
         RateDependentPIInverse,
+        ShapedPrandtlIshlinskii,
+        ShapedPrandtlIshlinskiiInverse,
     )
 }
 
@@ -38,8 +52,9 @@ _TYPES: dict[str, Any] = {
 def hysteresis_from_params(params: Mapping[str, Any]) -> StreamingBlock:
     """Build the model named by ``params['type']``.
 
-    Types: "pi", "modified_pi", "rate_dependent_pi" (forward models) and
-    "modified_pi_inverse", "rate_dependent_pi_inverse" (an inverse of type "pi" is "pi").
+    Types: "pi", "modified_pi", "shaped_pi", "rate_dependent_pi" (forward models) and
+    "modified_pi_inverse", "shaped_pi_inverse", "rate_dependent_pi_inverse" (an inverse
+    of type "pi" is "pi").
     """
     if not isinstance(params, Mapping):
         raise ValueError(f"hysteresis params must be a mapping, got {type(params).__name__}")
@@ -52,17 +67,19 @@ def hysteresis_from_params(params: Mapping[str, Any]) -> StreamingBlock:
 class HysteresisCompensator(StreamingBlock):
     """Hysteresis-inverse stage: desired displacement y_d (m) -> voltage (V).
 
-    ``model`` is a forward model (V -> m: PI, modified PI or rate-dependent PI); the
+    ``model`` is a forward model (V -> m: PI, modified PI, shaped PI or rate-dependent
+    PI); the
     compensator runs ``model.inverse()`` (created when constructed, from the model's
     current state).  ``to_params``/``from_params`` carry the forward model's parameters,
     so the same YAML section serves identification, simulation and compensation.
     """
 
     def __init__(self, model: HysteresisModel) -> None:
-        if not isinstance(model, (PrandtlIshlinskii, ModifiedPrandtlIshlinskii, RateDependentPI)):
+        if not isinstance(model, FORWARD_MODELS):
             raise ValueError(
                 "model must be a forward hysteresis model (PrandtlIshlinskii, "
-                f"ModifiedPrandtlIshlinskii or RateDependentPI), got {type(model).__name__}"
+                "ModifiedPrandtlIshlinskii, ShapedPrandtlIshlinskii or RateDependentPI), "
+                f"got {type(model).__name__}"
             )
         self.model = model
         self.inverse_block = model.inverse()
@@ -89,7 +106,7 @@ class HysteresisCompensator(StreamingBlock):
     @classmethod
     def from_params(cls, params: Mapping[str, Any]) -> HysteresisCompensator:
         model = hysteresis_from_params(params)
-        if not isinstance(model, (PrandtlIshlinskii, ModifiedPrandtlIshlinskii, RateDependentPI)):
+        if not isinstance(model, FORWARD_MODELS):
             raise ValueError(
                 f"hysteresis params: type {params.get('type')!r} is an inverse; the "
                 "compensator takes the forward model"

@@ -40,6 +40,20 @@ def _check_thresholds(thresholds: np.ndarray) -> None:
         raise ValueError("thresholds must be strictly increasing: 0 = r_0 < r_1 < ...")
 
 
+def _initial_state(initial_state: ArrayLike | None, thresholds: np.ndarray) -> np.ndarray:
+    """Play states z_i(-1), one per threshold (default 0: demagnetised), checked finite."""
+    if initial_state is None:
+        return np.zeros_like(thresholds)
+    z0 = _as_1d(initial_state, "initial_state").copy()
+    if z0.shape != thresholds.shape:
+        raise ValueError(
+            f"initial_state must have one entry per threshold ({thresholds.size}), got {z0.size}"
+        )
+    if not np.all(np.isfinite(z0)):
+        raise ValueError("initial_state must be finite")
+    return z0
+
+
 class PrandtlIshlinskii(StreamingBlock):
     """PI hysteresis model, input x -> output y (e.g. V -> m); one instance per channel.
 
@@ -77,16 +91,7 @@ class PrandtlIshlinskii(StreamingBlock):
             raise ValueError("weights must be finite")
         if not np.isfinite(offset):
             raise ValueError(f"offset must be finite, got {offset!r}")
-        if initial_state is None:
-            z0 = np.zeros_like(r)
-        else:
-            z0 = _as_1d(initial_state, "initial_state").copy()
-            if z0.shape != r.shape:
-                raise ValueError(
-                    f"initial_state must have one entry per threshold ({r.size}), got {z0.size}"
-                )
-            if not np.all(np.isfinite(z0)):
-                raise ValueError("initial_state must be finite")
+        z0 = _initial_state(initial_state, r)
         self.thresholds = r
         self.weights = w
         self.offset = float(offset)
