@@ -150,3 +150,20 @@ def test_sine_error_grows_with_periods_more_than_with_frequency(model):
     for errors in per_period.values():
         assert errors[0] < 0.02 < errors[2]
         assert errors[2] > 1.5 * errors[0]
+
+
+def test_log_creep_controller_from_closed_loop_holds_drift_below_0_3_um(model):
+    """The bimorph form: the law fitted from slowing-integral holds (5 targets, 120 s)."""
+    from piezo_openloop.experiments import closed_loop_hold_runs
+    from piezo_openloop.identify.workflow import identify_log_creep_controller
+
+    holds = closed_loop_hold_runs((12e-6, 30e-6, 60e-6, 90e-6, 120e-6), hold_s=120.0)
+    params, fit, details = identify_log_creep_controller(holds, model.params)
+    assert params["type"] == "log" and fit > 80.0
+    assert len(details["targets_m"]) == 5
+    scen = step(30e-6, 120.0, 1.0)
+    run = compensated_run(
+        {**model.params, "creep": params}, scen, seed=82, stages=("creep", "hysteresis")
+    )
+    drift = metrics.creep_drift(run.time, run.displacement, 1.0, 0.05, window=0.02)
+    assert abs(drift) < 0.3e-6
