@@ -6,7 +6,8 @@ record for the same scenarios.  With every stage bypassed the drive voltage is t
 reference divided by the bypass gain:
 
 - hysteresis: unipolar triangles of 30, 60 and 90 V peak, 10 s period (bimorph paper),
-  three separate recordings, each from rest; a 40 V sine at 0.1 Hz (cantilever paper);
+  three separate recordings, each from rest; a sine of 40 V amplitude at 0.1 Hz
+  (cantilever paper: :func:`bipolar_sine`, or 0 -> 40 V -> 0 with :func:`sine`);
   optionally the same triangles continued below 0 V (0 -> peak -> -undershoot -> 0), for
   a compensator that has to drive there (the bimorph's falling branch ends above 0 um
   at 0 V, so its compensated triangles need down to about -14 V);
