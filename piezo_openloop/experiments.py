@@ -10,7 +10,7 @@ reference divided by the bypass gain:
   (cantilever paper: :func:`bipolar_sine`, or 0 -> 40 V -> 0 with :func:`sine`);
   optionally the same triangles continued below 0 V (0 -> peak -> -undershoot -> 0), for
   a compensator that has to drive there (the bimorph's falling branch ends above 0 um
-  at 0 V, so its compensated triangles need down to about -14 V);
+  at 0 V, so its compensated triangles need down to about -16 V);
 - creep: a 30 V step held ``creep_hold_s`` (the bimorph paper holds 1200 s);
 - dynamics: a 30 V step sampled at ``dynamics_rate_hz`` for the lightly damped mode.
 

@@ -142,8 +142,9 @@ def bimorph_results(quick: bool = False) -> dict[str, Any]:
         ),
         1.0,
     )
-    at_30 = next(h for h in holds if abs(h.reference[0] - 30e-6) < 1e-9)
-    pid_30 = pid_holds[1]
+    at_30, pid_30 = (
+        next(h for h in runs if abs(h.reference[0] - d) < 1e-9) for runs in (holds, pid_holds)
+    )
     after = int(10 * at_30.sample_rate_hz)
     out["hold_loops"] = {
         "log_fit_pid": pid_fit,

@@ -5,11 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from piezo_openloop.chain import build_plant
-from piezo_openloop.core.feedback import simulate_closed_loop
 from piezo_openloop.core.metrics import reversal_fraction
 from piezo_openloop.experiments import closed_loop_hold_runs, hold_controller, hold_pid
-from piezo_openloop.runconfig import resolve_run
 
 FS = 100.0
 
@@ -21,13 +18,10 @@ def _reversal_fraction(u: np.ndarray) -> float:
 
 @pytest.fixture(scope="module")
 def holds():
-    run = resolve_run(
-        "default", None, {"plant_simulator": {"preset": "bimorph"}, "*": {"sample_rate_hz": FS}}
-    )
     out = {}
-    for name, ctrl in (("pid", hold_pid(FS)), ("slowing", hold_controller(FS))):
-        plant = build_plant(dict(run["plant_simulator"], seed=3000))
-        out[name] = simulate_closed_loop(ctrl, plant.step, np.full(int(60 * FS), 30e-6))
+    for name, ctrl in (("pid", hold_pid), ("slowing", hold_controller)):
+        (run,) = closed_loop_hold_runs((30e-6,), hold_s=60.0, sample_rate_hz=FS, controller=ctrl)
+        out[name] = (run.drive_voltage, run.displacement)
     return out
 
 
