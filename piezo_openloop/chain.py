@@ -69,8 +69,7 @@ def build_creep_compensator(p: Mapping[str, Any]) -> StreamingBlock:
     """m -> m.  ``creep.*``: see :func:`piezo_openloop.core.creep.creep_compensator_from_params`."""
     if not p["enabled"]:
         return Identity()
-    from piezo_openloop.core.creep import creep_compensator_from_params
-    from piezo_openloop.identify.workflow import at_sample_period
+    from piezo_openloop.core.creep import at_sample_period, creep_compensator_from_params
 
     tree = model_subtree(p, "creep")
     try:

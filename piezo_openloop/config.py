@@ -16,8 +16,8 @@ from typing import Any
 
 from piezo_openloop.core.pi_design import THESIS_DESIGN2_GAINS
 from piezo_openloop.core.reference import SCENARIO_DEFAULTS, SCENARIO_TYPES
-from piezo_openloop.io.run_data import SIGNALS
 from piezo_openloop.params import ParamsError, flatten, unflatten
+from piezo_openloop.signals import SIGNALS
 
 
 @dataclass(frozen=True)

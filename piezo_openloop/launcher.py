@@ -19,6 +19,7 @@ from pathlib import Path
 
 from piezo_openloop.config import subtree
 from piezo_openloop.core.reference import sample_count
+from piezo_openloop.errors import GraphError
 from piezo_openloop.procs import start_process, stop_process
 from piezo_openloop.rosenv import LOCALHOST_ENV, DomainLease, reserve_domain_id
 from piezo_openloop.runconfig import RunParams, run_params_yaml
@@ -36,8 +37,6 @@ START_ORDER = (
 )
 
 
-class GraphError(RuntimeError):
-    """The graph did not complete the run; the message says which node and where its log is."""
 
 
 @dataclass

@@ -23,9 +23,7 @@ from typing import Any
 
 import yaml
 
-
-class ParamsError(ValueError):
-    """A params file or value is malformed; the message names the file or parameter."""
+from piezo_openloop.errors import ParamsError
 
 
 def flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:

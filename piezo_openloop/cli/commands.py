@@ -8,9 +8,7 @@ from pathlib import Path
 
 import yaml
 
-
-class CommandError(Exception):
-    """A subcommand cannot do what was asked; the message says why."""
+from piezo_openloop.errors import CommandError
 
 
 def _new_folder(prefix: str, root: str = "bags") -> Path:

@@ -12,23 +12,10 @@ from collections.abc import Callable
 
 from piezo_openloop import __version__
 from piezo_openloop.cli import commands
-from piezo_openloop.io import RunDataError
-from piezo_openloop.launcher import GraphError
-from piezo_openloop.params import ParamsError
+from piezo_openloop.errors import UserError
 
-
-class UserError(Exception):
-    """A problem with what the user asked for; printed as one line, exit status 2."""
-
-
-USER_ERRORS: tuple[type[BaseException], ...] = (
-    UserError,
-    ParamsError,
-    RunDataError,
-    GraphError,
-    FileNotFoundError,
-    commands.CommandError,
-)
+# Every error type of the package derives from UserError (piezo_openloop.errors).
+USER_ERRORS: tuple[type[BaseException], ...] = (UserError, FileNotFoundError)
 
 
 def build_parser() -> argparse.ArgumentParser:

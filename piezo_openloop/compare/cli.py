@@ -29,7 +29,7 @@ OPTION_FLAGS = {
 
 def _command_error(message: str) -> Exception:
     # imported here: piezo_openloop.cli.commands imports this module to wire the command
-    from piezo_openloop.cli.commands import CommandError
+    from piezo_openloop.errors import CommandError
 
     return CommandError(message)
 

@@ -18,9 +18,9 @@ def register(parser: argparse.ArgumentParser) -> None:
 
 
 def handler(args: argparse.Namespace) -> int:
-    from piezo_openloop.cli.commands import CommandError
     from piezo_openloop.diagnose.report import write_json, write_model_out, write_plots
     from piezo_openloop.diagnose.workflow import diagnose
+    from piezo_openloop.errors import CommandError
     from piezo_openloop.identify.model_io import MODEL_KEYS
     from piezo_openloop.io import load_run
 

@@ -32,9 +32,9 @@ from scipy import optimize
 from scipy.signal import lfilter
 
 from piezo_openloop.core.creep import KelvinVoigtCreep
+from piezo_openloop.core.hysteresis import static_model
 from piezo_openloop.core.shaping import shaper_from_params
 from piezo_openloop.diagnose.predictor import ModelPredictor, second_order_response
-from piezo_openloop.identify.workflow import static_model
 
 STAGES = (
     "saturation",

@@ -18,8 +18,9 @@ from typing import Any
 import numpy as np
 from scipy.signal import lfilter
 
+from piezo_openloop.core.creep import creep_model_output
 from piezo_openloop.core.dynamics import SecondOrderModel
-from piezo_openloop.identify.workflow import creep_model_output, static_model
+from piezo_openloop.core.hysteresis import static_model
 
 
 def second_order_zoh(wn: float, zeta: float, sample_period: float):

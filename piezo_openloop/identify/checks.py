@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from piezo_openloop.core.hysteresis.play import play_operator
+from piezo_openloop.errors import IdentificationError
 from piezo_openloop.io.run_data import RunData
 
 PARTS: tuple[str, ...] = ("hysteresis", "creep", "dynamics")
@@ -45,8 +46,6 @@ STEP_TOLERANCE = 0.05  # before/after the step the voltage stays within 5 % of t
 STEP_MAX_RISE_S = 5e-3  # a step rises 10 -> 90 % within max(3 samples, 5 ms)
 
 
-class IdentificationError(ValueError):
-    """A run cannot be used for what it was asked for; the message names the run."""
 
 
 def run_name(run: RunData, index: int) -> str:

@@ -38,16 +38,17 @@ from piezo_openloop.core.creep import (
     KelvinVoigtCreep,
     LinearCreepCompensator,
     LogCreepKernel,
+    at_sample_period,
     creep_compensator_from_params,
-    creep_model_from_params,
+    creep_model_output,
     fit_log_creep_compensator,
     identify_linear_creep,
     identify_log_creep,
 )
 from piezo_openloop.core.dynamics import identify_second_order
 from piezo_openloop.core.hysteresis import (
-    hysteresis_from_params,
     partition_thresholds,
+    static_model,
     uniform_thresholds,
 )
 from piezo_openloop.core.metrics import creep_drift, overshoot_percent
@@ -354,46 +355,6 @@ def linear_static_gain(x: np.ndarray, y: np.ndarray) -> float:
     a = np.column_stack([x, np.ones_like(x)])
     (k, _), *_ = np.linalg.lstsq(a, y, rcond=None)
     return float(k)
-
-
-def static_model(params: Mapping[str, Any]):
-    """Static model x (V) -> predicted displacement (m), a fresh block from params."""
-    if "hysteresis" in params:
-        return hysteresis_from_params(params["hysteresis"])
-    k = float(params["static_gain_m_per_v"])
-
-    class _Line:
-        def process(self, v: np.ndarray) -> np.ndarray:
-            return k * np.asarray(v, dtype=float)
-
-    return _Line()
-
-
-def at_sample_period(tree: Mapping[str, Any], sample_period: float) -> dict[str, Any]:
-    """Copy of a model params tree with every ``sample_period`` key set to ``sample_period``.
-
-    The models are continuous-time (time constants, t0 in s); the sample period stored
-    with them is the identification run's and is replaced by the running rate (s).
-    """
-    out: dict[str, Any] = {}
-    for key, value in tree.items():
-        if isinstance(value, Mapping):
-            out[key] = at_sample_period(value, sample_period)
-        elif key == "sample_period":
-            out[key] = float(sample_period)
-        else:
-            out[key] = value
-    return out
-
-
-def creep_model_output(creep: Mapping[str, Any], u: np.ndarray, sample_period: float) -> np.ndarray:
-    """Displacement (m) the creep model y = (a + Gcr) u predicts for u (m), from rest.
-
-    ``creep`` is a ``type: linear`` creep compensator params tree (``static_gain`` a,
-    ``gcr`` the drift model), run at ``sample_period`` (s).
-    """
-    gcr = creep_model_from_params(at_sample_period(creep["gcr"], sample_period))
-    return float(creep["static_gain"]) * u + gcr.process(u)
 
 
 # ---------------------------------------------------------------------------- creep
@@ -730,8 +691,6 @@ __all__ = [
     "IdentifiedModel",
     "IdentifyOptions",
     "assign_runs",
-    "at_sample_period",
-    "creep_model_output",
     "identify_creep",
     "identify_dynamics",
     "identify_hysteresis",

@@ -6,6 +6,9 @@
 - Feedforward CSVs: :func:`read_reference_csv`, :func:`write_drive_csv`.
 """
 
+from piezo_openloop.errors import RunDataError
+from piezo_openloop.signals import SIGNALS
+
 from .bag import (
     BagRecorder,
     read_bag_run,
@@ -14,7 +17,6 @@ from .bag import (
     topic_name,
     write_run_bag,
 )
-from .errors import RunDataError
 from .lab_csv import (
     read_drive_csv,
     read_lab_csv,
@@ -23,7 +25,8 @@ from .lab_csv import (
     write_lab_csv,
     write_reference_csv,
 )
-from .run_data import SIGNALS, RunData, load_run
+from .load import load_run
+from .run_data import RunData
 from .runinfo import RUN_INFO_MSGTYPE, RunInfo
 
 __all__ = [

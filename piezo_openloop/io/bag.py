@@ -27,6 +27,14 @@ import numpy as np
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
+from piezo_openloop.errors import RunDataError
+from piezo_openloop.signals import (
+    JOINT_STATE_MSGTYPE,
+    SIGNAL_FIELDS,
+    SIGNALS,
+    TEMPERATURE_MSGTYPE,
+)
+
 from .. import __version__
 from .cdr import (
     decode_joint_states,
@@ -36,12 +44,9 @@ from .cdr import (
     joint_state_cdr,
     temperature_cdr,
 )
-from .errors import RunDataError
-from .run_data import DEFAULT_CHANNEL, NS_PER_S, SIGNALS, RunData, ns_to_seconds
+from .run_data import DEFAULT_CHANNEL, NS_PER_S, RunData, ns_to_seconds
 from .runinfo import (
-    JOINT_STATE_MSGTYPE,
     RUN_INFO_MSGTYPE,
-    TEMPERATURE_MSGTYPE,
     RunInfo,
     deserialize_run_info,
     serialize_run_info,
@@ -53,16 +58,6 @@ RUN_INFO_TOPIC = "run_info"
 BAG_VERSION = 9
 STORAGES: dict[str, StoragePlugin] = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}
 
-# Message type and field carrying each signal (INTERFACES.md "Topics").
-SIGNAL_FIELDS: dict[str, tuple[str, str]] = {
-    "reference": (JOINT_STATE_MSGTYPE, "position"),
-    "shaped_reference": (JOINT_STATE_MSGTYPE, "position"),
-    "creep_compensated_reference": (JOINT_STATE_MSGTYPE, "position"),
-    "voltage_command": (JOINT_STATE_MSGTYPE, "effort"),
-    "drive_voltage": (JOINT_STATE_MSGTYPE, "effort"),
-    "displacement": (JOINT_STATE_MSGTYPE, "position"),
-    "temperature": (TEMPERATURE_MSGTYPE, "temperature"),
-}
 
 
 def topic_name(signal: str, namespace: str = DEFAULT_NAMESPACE) -> str:

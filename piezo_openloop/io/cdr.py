@@ -20,8 +20,10 @@ from typing import Any
 import numpy as np
 from rosbags.serde import SerdeError
 
-from .errors import RunDataError
-from .runinfo import JOINT_STATE_MSGTYPE, TEMPERATURE_MSGTYPE, typestore
+from piezo_openloop.errors import RunDataError
+from piezo_openloop.signals import JOINT_STATE_MSGTYPE, TEMPERATURE_MSGTYPE
+
+from .runinfo import typestore
 
 NS_PER_S = 1_000_000_000
 _HEADER = 4  # CDR encapsulation header

@@ -25,7 +25,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .errors import RunDataError
+from piezo_openloop.errors import RunDataError
+
 from .run_data import DEFAULT_CHANNEL, RunData, estimate_sample_rate
 
 LAB_REQUIRED = ("time", "voltage", "displacement")

@@ -1,4 +1,4 @@
-"""One recorded or simulated run as aligned numpy arrays, and :func:`load_run`.
+"""One recorded or simulated run as aligned numpy arrays.
 
 A run is one actuator channel sampled on one time grid.  Every signal array has one entry
 per ``time`` entry; a signal that was not recorded is ``None``, and a sample that is
@@ -18,28 +18,11 @@ from typing import Any
 
 import numpy as np
 
+from piezo_openloop.signals import SIGNALS
+
 NS_PER_S = 1_000_000_000
 DEFAULT_CHANNEL = "actuator"
 
-# Signals of a run in chain order: the field name in RunData and the topic basename.
-SIGNALS: tuple[str, ...] = (
-    "reference",
-    "shaped_reference",
-    "creep_compensated_reference",
-    "voltage_command",
-    "drive_voltage",
-    "displacement",
-    "temperature",
-)
-SIGNAL_UNITS: dict[str, str] = {
-    "reference": "m",
-    "shaped_reference": "m",
-    "creep_compensated_reference": "m",
-    "voltage_command": "V",
-    "drive_voltage": "V",
-    "displacement": "m",
-    "temperature": "degC",
-}
 
 # |offset| must stay below 2**53 ns for time (float64 s) to hold whole nanoseconds.
 _MAX_OFFSET_NS = 2**53
@@ -202,37 +185,3 @@ def is_bag_path(path: str | Path) -> bool:
     if path.is_dir():
         return True
     return path.suffix in (".mcap", ".db3")
-
-
-def load_run(path: str | Path, channel: str | None = None) -> RunData:
-    """Read a run from a rosbag2 directory (mcap or sqlite3) or a lab CSV file.
-
-    Bag alignment: samples of the signal topics are matched by exact header stamp
-    (integer ns), never by arrival order.  The time grid is the union of all stamps; a
-    signal lacking a stamp gets NaN there (counted in ``missing_samples``); a stamp seen
-    twice on one topic keeps the first message in bag order (counted in
-    ``duplicate_samples``); a topic absent from the bag, or declared but empty, is None.
-    ``time`` counts from RunInfo ``start_time`` (when present and not after the first
-    stamp), else from the first stamp; ``t0_ns`` holds that origin.
-
-    Args:
-        path: rosbag2 directory (or its ``.mcap``/``.db3`` file), or a lab CSV file.
-        channel: JointState channel name to select; default the first name.  A CSV holds
-            one channel; a ``channel`` that differs from the CSV's is an error.
-
-    Raises:
-        RunDataError: the path is missing, of unknown kind, or its content is malformed.
-    """
-    from .bag import read_bag_run
-    from .errors import RunDataError
-    from .lab_csv import read_lab_csv
-
-    path = Path(path)
-    if not path.exists():
-        raise RunDataError(f"{path}: no such file or directory")
-    if is_bag_path(path):
-        return read_bag_run(path, channel=channel)
-    run = read_lab_csv(path)
-    if channel is not None and channel != run.channel:
-        raise RunDataError(f"{path}: channel '{channel}' not in file (it holds '{run.channel}')")
-    return run

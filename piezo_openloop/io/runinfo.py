@@ -24,12 +24,10 @@ import numpy as np
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
-from .errors import RunDataError
+from piezo_openloop.errors import RunDataError
 
 ROS_STORE = Stores.ROS2_KILTED
 RUN_INFO_MSGTYPE = "piezo_openloop/msg/RunInfo"
-JOINT_STATE_MSGTYPE = "sensor_msgs/msg/JointState"
-TEMPERATURE_MSGTYPE = "sensor_msgs/msg/Temperature"
 
 RUN_INFO_MSGDEF = """\
 # piezo_openloop/msg/RunInfo: how a run was made.

@@ -18,9 +18,9 @@ from sensor_msgs.msg import JointState, Temperature
 
 from piezo_openloop.chain import STAGES
 from piezo_openloop.io import BagRecorder
-from piezo_openloop.io.runinfo import JOINT_STATE_MSGTYPE, TEMPERATURE_MSGTYPE
 from piezo_openloop.nodes.common import SAMPLE_QOS, NodeLoop, PiezoNode, run_node, stamp_ns
 from piezo_openloop.params import ParamsError, parse_params
+from piezo_openloop.signals import JOINT_STATE_MSGTYPE, TEMPERATURE_MSGTYPE
 
 
 def default_bag_path() -> str:

@@ -414,7 +414,7 @@ def register(parser: argparse.ArgumentParser) -> None:
 
 def handler(args: argparse.Namespace) -> int:
     """Run the study, print the table; with --out also the plots and the markdown."""
-    from piezo_openloop.cli.commands import CommandError
+    from piezo_openloop.errors import CommandError
 
     presets = [p.strip() for p in args.presets.split(",") if p.strip()]
     systems = [s.strip() for s in args.systems.split(",") if s.strip()]

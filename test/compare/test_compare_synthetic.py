@@ -9,7 +9,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from piezo_openloop.cli.commands import CommandError
 from piezo_openloop.compare import cli
 from piezo_openloop.compare.scenario import (
     chain_description,
@@ -19,6 +18,7 @@ from piezo_openloop.compare.scenario import (
     step_indices,
     sweep_segments,
 )
+from piezo_openloop.errors import CommandError
 from piezo_openloop.io import RunData, RunDataError, write_lab_csv, write_run_bag
 
 UM = 1e-6

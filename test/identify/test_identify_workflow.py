@@ -14,7 +14,7 @@ from identify_synthetic import (
 )
 
 from piezo_openloop.core.block import Series
-from piezo_openloop.core.creep import creep_compensator_from_params
+from piezo_openloop.core.creep import at_sample_period, creep_compensator_from_params
 from piezo_openloop.core.hysteresis import HysteresisCompensator
 from piezo_openloop.core.metrics import creep_drift, overshoot_percent
 from piezo_openloop.core.shaping import InputShaper, shaper_from_params
@@ -26,7 +26,6 @@ from piezo_openloop.identify import (
     read_model,
     write_model,
 )
-from piezo_openloop.identify.workflow import at_sample_period
 from piezo_openloop.params import load_params
 
 

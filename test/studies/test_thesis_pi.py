@@ -151,7 +151,7 @@ def test_study_rows_table_markdown_and_plots(tmp_path):
 
 
 def test_cli_rejects_unknown_systems():
-    from piezo_openloop.cli.commands import CommandError
+    from piezo_openloop.errors import CommandError
 
     parser = argparse.ArgumentParser()
     thesis_pi.register(parser)

@@ -3,8 +3,10 @@
 from piezo_openloop.core.creep.compensators import (
     LinearCreepCompensator,
     LogCreepCompensator,
+    at_sample_period,
     creep_compensator_from_params,
     creep_model_from_params,
+    creep_model_output,
     fit_log_creep_compensator,
 )
 from piezo_openloop.core.creep.kelvin_voigt import KelvinVoigtCreep, identify_linear_creep
@@ -29,8 +31,10 @@ __all__ = [
     "LogCreepCompensator",
     "LogCreepKernel",
     "LogDecadesKernel",
+    "at_sample_period",
     "creep_compensator_from_params",
     "creep_model_from_params",
+    "creep_model_output",
     "fit_log_creep_compensator",
     "fit_log_form",
     "fit_shifted_log_weights",

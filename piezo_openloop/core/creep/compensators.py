@@ -251,3 +251,29 @@ def creep_compensator_from_params(params: Mapping[str, Any]) -> StreamingBlock:
     if kind == "log":
         return LogCreepCompensator.from_params(params)
     raise ValueError(f"type: unknown creep compensator type '{kind}' (linear, log)")
+
+def at_sample_period(tree: Mapping[str, Any], sample_period: float) -> dict[str, Any]:
+    """Copy of a model params tree with every ``sample_period`` key set to ``sample_period``.
+
+    The models are continuous-time (time constants, t0 in s); the sample period stored
+    with them is the identification run's and is replaced by the running rate (s).
+    """
+    out: dict[str, Any] = {}
+    for key, value in tree.items():
+        if isinstance(value, Mapping):
+            out[key] = at_sample_period(value, sample_period)
+        elif key == "sample_period":
+            out[key] = float(sample_period)
+        else:
+            out[key] = value
+    return out
+
+
+def creep_model_output(creep: Mapping[str, Any], u: np.ndarray, sample_period: float) -> np.ndarray:
+    """Displacement (m) the creep model y = (a + Gcr) u predicts for u (m), from rest.
+
+    ``creep`` is a ``type: linear`` creep compensator params tree (``static_gain`` a,
+    ``gcr`` the drift model), run at ``sample_period`` (s).
+    """
+    gcr = creep_model_from_params(at_sample_period(creep["gcr"], sample_period))
+    return float(creep["static_gain"]) * u + gcr.process(u)

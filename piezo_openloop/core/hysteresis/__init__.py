@@ -18,6 +18,7 @@ from piezo_openloop.core.hysteresis.asymmetric import (
 from piezo_openloop.core.hysteresis.compensator import (
     HysteresisCompensator,
     hysteresis_from_params,
+    static_model,
 )
 from piezo_openloop.core.hysteresis.identification import (
     extract_loading_curve,
@@ -71,5 +72,6 @@ __all__ = [
     "play_operator_matrix",
     "select_operator_count",
     "stable_inverse",
+    "static_model",
     "uniform_thresholds",
 ]

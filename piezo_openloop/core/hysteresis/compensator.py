@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from piezo_openloop.core.block import StreamingBlock
+from piezo_openloop.core.block import Gain, StreamingBlock
 from piezo_openloop.core.hysteresis.asymmetric import (
     ModifiedPrandtlIshlinskii,
     ModifiedPrandtlIshlinskiiInverse,
@@ -112,3 +112,9 @@ class HysteresisCompensator(StreamingBlock):
                 "compensator takes the forward model"
             )
         return cls(model)
+
+def static_model(params: Mapping[str, Any]):
+    """Static model x (V) -> predicted displacement (m), a fresh block from params."""
+    if "hysteresis" in params:
+        return hysteresis_from_params(params["hysteresis"])
+    return Gain(float(params["static_gain_m_per_v"]))

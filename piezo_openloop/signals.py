@@ -1,0 +1,39 @@
+"""The signals of a run: topic basename, message type, field and unit of each (no imports).
+
+One sample stream per signal, in chain order.  The name is both the topic's basename
+(``/<namespace>/<name>``) and the field of :class:`piezo_openloop.io.RunData`; see
+docs/interfaces.md "Topics".
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+JOINT_STATE_MSGTYPE = "sensor_msgs/msg/JointState"
+TEMPERATURE_MSGTYPE = "sensor_msgs/msg/Temperature"
+
+
+@dataclass(frozen=True)
+class Signal:
+    """One sample stream: ``msgtype`` carries the value in ``field`` (one entry per
+    channel, except Temperature), in ``unit``."""
+
+    name: str
+    msgtype: str
+    field: str
+    unit: str
+
+
+SIGNAL_TABLE: tuple[Signal, ...] = (
+    Signal("reference", JOINT_STATE_MSGTYPE, "position", "m"),
+    Signal("shaped_reference", JOINT_STATE_MSGTYPE, "position", "m"),
+    Signal("creep_compensated_reference", JOINT_STATE_MSGTYPE, "position", "m"),
+    Signal("voltage_command", JOINT_STATE_MSGTYPE, "effort", "V"),
+    Signal("drive_voltage", JOINT_STATE_MSGTYPE, "effort", "V"),
+    Signal("displacement", JOINT_STATE_MSGTYPE, "position", "m"),
+    Signal("temperature", TEMPERATURE_MSGTYPE, "temperature", "degC"),
+)
+
+SIGNALS: tuple[str, ...] = tuple(s.name for s in SIGNAL_TABLE)
+SIGNAL_UNITS: dict[str, str] = {s.name: s.unit for s in SIGNAL_TABLE}
+SIGNAL_FIELDS: dict[str, tuple[str, str]] = {s.name: (s.msgtype, s.field) for s in SIGNAL_TABLE}
