@@ -49,7 +49,7 @@ bench: $(STAMP)
 	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
 
 models: $(STAMP)
-	$(PY) -m piezo_openloop.default_model --preset bimorph
+	$(PY) -m piezo_openloop.workflows.default_model --preset bimorph
 
 results: $(STAMP)
 	$(VENV)/bin/piezo-openloop results --out docs/results.md

@@ -25,8 +25,8 @@ from piezo_openloop.core.creep import (
 )
 from piezo_openloop.core.hysteresis import HysteresisCompensator, PrandtlIshlinskii
 from piezo_openloop.core.shaping import InputShaper, zvd_shaper
-from piezo_openloop.params import load_params
-from piezo_openloop.resources import config_dir
+from piezo_openloop.params.files import load_params
+from piezo_openloop.params.resources import config_dir
 
 SAMPLE_PERIOD = 1e-4  # s (10 kHz)
 RUNS = 60

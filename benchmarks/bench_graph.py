@@ -28,11 +28,11 @@ from rosbags.rosbag2 import Reader
 
 from piezo_openloop.core.creep import KelvinVoigtCreep, LinearCreepCompensator
 from piezo_openloop.core.hysteresis import HysteresisCompensator, PrandtlIshlinskii
+from piezo_openloop.graph.launcher import GraphError, run_graph
+from piezo_openloop.graph.runconfig import resolve_run
 from piezo_openloop.io import SIGNALS
 from piezo_openloop.io.runinfo import typestore
-from piezo_openloop.launcher import GraphError, run_graph
-from piezo_openloop.params import dump_params
-from piezo_openloop.runconfig import resolve_run
+from piezo_openloop.params.files import dump_params
 
 STAGES = ("input_shaper", "creep_compensator", "hysteresis_inverse")
 TOPICS = SIGNALS

@@ -14,7 +14,7 @@ from launch.actions import DeclareLaunchArgument, SetEnvironmentVariable
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-from piezo_openloop.launcher import START_ORDER  # recorder first, generator last
+from piezo_openloop.graph.launcher import START_ORDER  # recorder first, generator last
 
 
 def generate_launch_description() -> LaunchDescription:

@@ -9,7 +9,7 @@ from collections.abc import Iterator
 
 import pytest
 
-from piezo_openloop.rosenv import apply_to_environ, reserve_domain_id
+from piezo_openloop.graph.rosenv import apply_to_environ, reserve_domain_id
 
 
 @pytest.fixture(scope="session")

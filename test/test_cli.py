@@ -73,8 +73,8 @@ def test_simulate_writes_a_lab_csv(tmp_path):
 
 
 def test_identify_takes_options_for_the_model_type(tmp_path, capsys):
-    from piezo_openloop.experiments import open_loop_run, triangle
-    from piezo_openloop.params import load_params
+    from piezo_openloop.params.files import load_params
+    from piezo_openloop.workflows.experiments import open_loop_run, triangle
 
     csv = tmp_path / "tri.csv"
     write_lab_csv(csv, open_loop_run(triangle(60e-6), seed=11))

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from piezo_openloop.core import metrics
-from piezo_openloop.runconfig import resolve_run
-from piezo_openloop.simulate import simulate_run
+from piezo_openloop.graph.runconfig import resolve_run
+from piezo_openloop.graph.simulate import simulate_run
 
 OFF = {s: {"enabled": False} for s in ("input_shaper", "creep_compensator", "hysteresis_inverse")}
 
@@ -31,9 +31,9 @@ def test_default_run_builds_every_stage_and_beats_the_baseline():
 
 
 def test_every_shipped_scenario_resolves_and_has_samples():
-    from piezo_openloop.config import subtree
     from piezo_openloop.core.reference import reference_signal, sample_count, sample_times
-    from piezo_openloop.resources import config_dir
+    from piezo_openloop.params.resources import config_dir
+    from piezo_openloop.params.schema import subtree
 
     names = sorted(p.stem for p in (config_dir() / "scenarios").glob("*.yaml"))
     assert {"triangle_30v", "triangle_60v", "triangle_90v", "creep_hold_1200s", "sweep"} <= set(
@@ -49,8 +49,12 @@ def test_every_shipped_scenario_resolves_and_has_samples():
 
 @pytest.mark.parametrize("volts", [30, 60, 90])
 def test_shipped_undershoot_triangles_are_the_simulated_identification_records(volts):
-    from piezo_openloop.config import subtree
-    from piezo_openloop.experiments import NEGATIVE_DRIVE, bypass_gain, undershoot_triangle
+    from piezo_openloop.params.schema import subtree
+    from piezo_openloop.workflows.experiments import (
+        NEGATIVE_DRIVE,
+        bypass_gain,
+        undershoot_triangle,
+    )
 
     run = resolve_run("default", f"triangle_{volts}v_to_minus15v")
     shipped = subtree(run["reference_generator"], "scenario")
@@ -71,7 +75,7 @@ def test_shipped_undershoot_triangles_are_the_simulated_identification_records(v
     ],
 )
 def test_identification_runs_refuse_bad_arguments_by_name(kwargs, message):
-    from piezo_openloop.experiments import identification_runs
+    from piezo_openloop.workflows.experiments import identification_runs
 
     with pytest.raises(ValueError, match=message):
         identification_runs(**kwargs)

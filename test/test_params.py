@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from piezo_openloop.config import validate
-from piezo_openloop.params import ParamsError, dump_params, flatten, load_params, unflatten
+from piezo_openloop.params.files import ParamsError, dump_params, flatten, load_params, unflatten
+from piezo_openloop.params.schema import validate
 
 
 def test_flatten_roundtrip():
@@ -78,7 +78,7 @@ def test_model_subtrees_pass_through_to_the_model_classes():
 
 
 def test_relative_model_file_is_relative_to_the_params_file(tmp_path):
-    from piezo_openloop.runconfig import resolve_run
+    from piezo_openloop.graph.runconfig import resolve_run
 
     (tmp_path / "models").mkdir()
     cfg = tmp_path / "run.yaml"

@@ -7,7 +7,7 @@ import argparse
 import numpy as np
 
 from piezo_openloop.io import RunData
-from piezo_openloop.results import handler, hysteresis_percent, register, render_markdown
+from piezo_openloop.workflows.results import handler, hysteresis_percent, register, render_markdown
 
 
 def _loop_run(gap: float) -> RunData:
@@ -62,7 +62,9 @@ def test_cli_hooks(tmp_path, monkeypatch):
     register(parser)
     args = parser.parse_args(["--out", str(tmp_path / "r.md"), "--quick"])
     assert args.quick and args.out.endswith("r.md")
-    monkeypatch.setattr("piezo_openloop.results.generate", lambda out, quick: tmp_path / "r.md")
+    monkeypatch.setattr(
+        "piezo_openloop.workflows.results.generate", lambda out, quick: tmp_path / "r.md"
+    )
     assert handler(args) == 0
 
 
@@ -77,7 +79,7 @@ def test_render_appends_the_thesis_section_and_the_shaping_diagnosis():
 
 
 def test_generate_links_the_thesis_plots_under_results(tmp_path, monkeypatch):
-    from piezo_openloop import results
+    from piezo_openloop.workflows import results
 
     b, c = _figures()
     monkeypatch.setattr(results, "bimorph_results", lambda quick: b)

@@ -86,8 +86,8 @@ def register_run(p: argparse.ArgumentParser) -> None:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from piezo_openloop.launcher import run_graph
-    from piezo_openloop.runconfig import resolve_run
+    from piezo_openloop.graph.launcher import run_graph
+    from piezo_openloop.graph.runconfig import resolve_run
 
     run = resolve_run(args.config, args.scenario, _overrides(args))
     bag = Path(args.bag) if args.bag else _new_folder("run")
@@ -115,9 +115,9 @@ def register_simulate(p: argparse.ArgumentParser) -> None:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
+    from piezo_openloop.graph.runconfig import resolve_run, run_params_yaml
+    from piezo_openloop.graph.simulate import simulate_run
     from piezo_openloop.io import write_lab_csv, write_run_bag
-    from piezo_openloop.runconfig import resolve_run, run_params_yaml
-    from piezo_openloop.simulate import simulate_run
 
     run = resolve_run(args.config, args.scenario, _overrides(args))
     data = simulate_run(run)
@@ -143,7 +143,7 @@ def register_demo(p: argparse.ArgumentParser) -> None:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    from piezo_openloop.demo import run_demo
+    from piezo_openloop.workflows.demo import run_demo
 
     run_demo(args.out, preset=args.preset)
     return 0
@@ -238,9 +238,9 @@ def register_feedforward(p: argparse.ArgumentParser) -> None:
 
 
 def cmd_feedforward(args: argparse.Namespace) -> int:
-    from piezo_openloop.chain import BUILDERS, STAGES, build_driver
+    from piezo_openloop.graph.chain import BUILDERS, STAGES, build_driver
+    from piezo_openloop.graph.runconfig import resolve_run
     from piezo_openloop.io import read_reference_csv, write_drive_csv
-    from piezo_openloop.runconfig import resolve_run
 
     ref = read_reference_csv(args.reference)
     wanted = {s.strip() for s in args.stages.split(",") if s.strip()}
@@ -285,8 +285,8 @@ COMMANDS = {
     "feedforward": (register_feedforward, cmd_feedforward),
     "compare": _lazy("piezo_openloop.compare.cli"),
     "diagnose": _lazy("piezo_openloop.diagnose.cli"),
-    "thesis-pi": _lazy("piezo_openloop.studies.thesis_pi"),
-    "results": _lazy("piezo_openloop.results"),
+    "thesis-pi": _lazy("piezo_openloop.workflows.studies.thesis_pi"),
+    "results": _lazy("piezo_openloop.workflows.results"),
 }
 HELP = {
     "run": "the node graph for one configuration and scenario, recorded to a bag",

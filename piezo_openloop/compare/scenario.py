@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from piezo_openloop.core.reference import SCENARIO_TYPES
-from piezo_openloop.params import ParamsError, load_params, parse_params
+from piezo_openloop.params.files import ParamsError, load_params, parse_params
 
 KINDS = ("step", "periodic", "sweep", "hold")
 KIND_OF_TYPE: dict[str, str] = {

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import argparse
 
-from piezo_openloop.params import ParamsError, load_params
+from piezo_openloop.params.files import ParamsError, load_params
 
 
 def register(parser: argparse.ArgumentParser) -> None:

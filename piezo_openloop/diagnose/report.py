@@ -17,7 +17,7 @@ import numpy as np
 
 from piezo_openloop.diagnose.residual import window_edges
 from piezo_openloop.diagnose.workflow import Diagnosis
-from piezo_openloop.params import dump_params, plain_values
+from piezo_openloop.params.files import dump_params, plain_values
 
 
 def _windows(d: Diagnosis) -> list[dict[str, float]]:

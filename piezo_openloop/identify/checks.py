@@ -46,8 +46,6 @@ STEP_TOLERANCE = 0.05  # before/after the step the voltage stays within 5 % of t
 STEP_MAX_RISE_S = 5e-3  # a step rises 10 -> 90 % within max(3 samples, 5 ms)
 
 
-
-
 def run_name(run: RunData, index: int) -> str:
     """The run's file (``RunData.source``), else ``run N`` (N counted from 1)."""
     return run.source if run.source else f"run {index + 1}"

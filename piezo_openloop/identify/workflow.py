@@ -225,7 +225,7 @@ def hysteresis_records(
     stamp by at most ``CONTINUITY_SAMPLES`` sample periods (a long recording cut into
     files).  Any other run is a record of its own, taken to start from rest (the
     demagnetised state at its first voltage sample, no creep history), as the runs of
-    :func:`piezo_openloop.experiments.identification_runs` and separate lab recordings do.
+    :func:`piezo_openloop.workflows.experiments.identification_runs` and separate lab recordings do.
     """
     out: list[tuple[list[str], float, np.ndarray, np.ndarray]] = []
     last_stamp: int | None = None

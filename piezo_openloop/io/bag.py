@@ -59,7 +59,6 @@ BAG_VERSION = 9
 STORAGES: dict[str, StoragePlugin] = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}
 
 
-
 def topic_name(signal: str, namespace: str = DEFAULT_NAMESPACE) -> str:
     """Fully qualified topic of ``signal`` ("reference", ..., "run_info") in ``namespace``."""
     return f"{namespace.rstrip('/')}/{signal}"

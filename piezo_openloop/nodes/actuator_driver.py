@@ -17,7 +17,7 @@ import time
 
 from sensor_msgs.msg import JointState
 
-from piezo_openloop.chain import build_driver
+from piezo_openloop.graph.chain import build_driver
 from piezo_openloop.nodes.common import SAMPLE_QOS, PiezoNode, run_node, set_stamp, stamp_ns
 
 

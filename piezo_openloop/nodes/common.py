@@ -1,7 +1,7 @@
 """What every node shares: environment, QoS, parameter declaration and the main loop.
 
 Nodes are thin adapters: declare parameters (with descriptors built from the schema in
-:mod:`piezo_openloop.config`), subscribe, call a core block per sample, publish.
+:mod:`piezo_openloop.params.schema`), subscribe, call a core block per sample, publish.
 """
 
 from __future__ import annotations
@@ -27,8 +27,8 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
-from piezo_openloop.config import MODEL_PREFIXES, NODE_SPECS, ParamSpec, check_value
-from piezo_openloop.params import ParamsError
+from piezo_openloop.params.files import ParamsError
+from piezo_openloop.params.schema import MODEL_PREFIXES, NODE_SPECS, ParamSpec, check_value
 
 
 def ros_environment_defaults() -> None:

@@ -4,8 +4,8 @@ Subscribes ``reference`` (JointState.position, m) and ``displacement`` (JointSta
 m), publishes ``voltage_command`` (JointState.effort, V) with the reference sample's stamp
 and channel names, for the actuator_driver.  One
 :class:`piezo_openloop.core.feedback.PIController` per channel
-(:func:`piezo_openloop.closed_loop.build_pi_controller`); parameters
-:data:`piezo_openloop.config.PI_CONTROLLER`.
+(:func:`piezo_openloop.graph.closed_loop.build_pi_controller`); parameters
+:data:`piezo_openloop.params.schema.PI_CONTROLLER`.
 
 Pairing of reference and measurement (parameter ``pairing``):
 
@@ -24,7 +24,7 @@ from collections import deque
 
 from sensor_msgs.msg import JointState
 
-from piezo_openloop.closed_loop import NODE_NAME, build_pi_controller
+from piezo_openloop.graph.closed_loop import NODE_NAME, build_pi_controller
 from piezo_openloop.nodes.common import SAMPLE_QOS, PiezoNode, run_node, stamp_ns
 
 

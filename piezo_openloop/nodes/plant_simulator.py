@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from sensor_msgs.msg import JointState, Temperature
 
-from piezo_openloop.chain import build_plant
+from piezo_openloop.graph.chain import build_plant
 from piezo_openloop.nodes.common import SAMPLE_QOS, PiezoNode, run_node, stamp_ns
 
 

@@ -16,10 +16,10 @@ from pathlib import Path
 
 from sensor_msgs.msg import JointState, Temperature
 
-from piezo_openloop.chain import STAGES
+from piezo_openloop.graph.chain import STAGES
 from piezo_openloop.io import BagRecorder
 from piezo_openloop.nodes.common import SAMPLE_QOS, NodeLoop, PiezoNode, run_node, stamp_ns
-from piezo_openloop.params import ParamsError, parse_params
+from piezo_openloop.params.files import ParamsError, parse_params
 from piezo_openloop.signals import JOINT_STATE_MSGTYPE, TEMPERATURE_MSGTYPE
 
 

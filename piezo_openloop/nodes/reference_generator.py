@@ -14,7 +14,6 @@ import time
 
 from sensor_msgs.msg import JointState
 
-from piezo_openloop.config import subtree
 from piezo_openloop.core.reference import (
     reference_signal,
     sample_count,
@@ -22,6 +21,7 @@ from piezo_openloop.core.reference import (
     stamp_offsets_ns,
 )
 from piezo_openloop.nodes.common import SAMPLE_QOS, PiezoNode, StopNode, run_node, set_stamp
+from piezo_openloop.params.schema import subtree
 
 
 class ReferenceGenerator(PiezoNode):

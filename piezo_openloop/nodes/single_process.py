@@ -9,7 +9,7 @@ from collections.abc import Callable
 
 from rclpy.node import Node
 
-from piezo_openloop.launcher import START_ORDER
+from piezo_openloop.graph.launcher import START_ORDER
 from piezo_openloop.nodes.actuator_driver import ActuatorDriver
 from piezo_openloop.nodes.common import run_nodes
 from piezo_openloop.nodes.plant_simulator import PlantSimulator
@@ -21,7 +21,7 @@ from piezo_openloop.nodes.stage import STAGE_TOPICS, StageNode
 def node_factory(name: str) -> Callable[[], Node]:
     """The constructor of node ``name`` (the executables of setup.py)."""
     if name in STAGE_TOPICS:
-        from piezo_openloop.chain import BUILDERS
+        from piezo_openloop.graph.chain import BUILDERS
 
         return lambda: StageNode(name, *STAGE_TOPICS[name], BUILDERS[name])
     if name == "pi_controller":

@@ -81,7 +81,7 @@ STAGE_TOPICS = {
 
 
 def _stage_main(name: str, args: list[str] | None) -> None:
-    from piezo_openloop.chain import BUILDERS
+    from piezo_openloop.graph.chain import BUILDERS
     from piezo_openloop.nodes.common import run_node
 
     raise SystemExit(run_node(lambda: StageNode(name, *STAGE_TOPICS[name], BUILDERS[name]), args))

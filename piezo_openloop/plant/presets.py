@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from piezo_openloop.params import load_params
+from piezo_openloop.params.files import load_params
 from piezo_openloop.plant.plant import Plant
 
 PRESET_DIR = Path(__file__).resolve().parents[2] / "config" / "plants"

@@ -11,12 +11,12 @@ from pathlib import Path
 import pytest
 
 from piezo_openloop.compare import cli
-from piezo_openloop.experiments import BYPASS, identification_runs
+from piezo_openloop.graph.runconfig import resolve_run, run_params_yaml
+from piezo_openloop.graph.simulate import simulate_run
 from piezo_openloop.identify import identify_model, write_model
 from piezo_openloop.io import write_run_bag
-from piezo_openloop.params import load_params
-from piezo_openloop.runconfig import resolve_run, run_params_yaml
-from piezo_openloop.simulate import simulate_run
+from piezo_openloop.params.files import load_params
+from piezo_openloop.workflows.experiments import BYPASS, identification_runs
 
 TRIANGLE = {
     "type": "triangle",

@@ -249,7 +249,7 @@ def test_shape_detection() -> None:
 
 
 def test_scenario_and_chain_from_run_info() -> None:
-    from piezo_openloop.runconfig import resolve_run, run_params_yaml
+    from piezo_openloop.graph.runconfig import resolve_run, run_params_yaml
 
     run = resolve_run(
         "default",
@@ -283,7 +283,7 @@ def test_scenario_and_chain_from_run_info() -> None:
     ],
 )
 def test_scenario_kind_of_the_shipped_files(scenario: str, kind: str) -> None:
-    from piezo_openloop.runconfig import resolve_run, run_params_yaml
+    from piezo_openloop.graph.runconfig import resolve_run, run_params_yaml
 
     info = {"config_yaml": run_params_yaml(resolve_run("default", scenario)), "scenario": ""}
     assert scenario_from_run_info(info).kind == kind
@@ -292,8 +292,8 @@ def test_scenario_kind_of_the_shipped_files(scenario: str, kind: str) -> None:
 
 
 def test_a_single_frequency_multisine_is_a_periodic_run() -> None:
-    from piezo_openloop.experiments import bipolar_sine
-    from piezo_openloop.runconfig import resolve_run, run_params_yaml
+    from piezo_openloop.graph.runconfig import resolve_run, run_params_yaml
+    from piezo_openloop.workflows.experiments import bipolar_sine
 
     run = resolve_run(
         "default", None, {"reference_generator": {"scenario": bipolar_sine(1e-5, 0.1)}}

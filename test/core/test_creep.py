@@ -21,7 +21,7 @@ from piezo_openloop.core.creep import (
 )
 from piezo_openloop.core.linear import DiscreteTransferFunction
 from piezo_openloop.core.metrics import creep_drift
-from piezo_openloop.params import dump_params, load_params
+from piezo_openloop.params.files import dump_params, load_params
 
 D0, LAM, T0 = 30e-6, 0.0419, 0.05
 

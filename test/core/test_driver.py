@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from piezo_openloop.core.driver import DriverLimits, SafeDriver
-from piezo_openloop.params import dump_params, load_params
+from piezo_openloop.params.files import dump_params, load_params
 
 TS = 1e-4  # 10 kHz
 

@@ -20,7 +20,7 @@ from piezo_openloop.core.pi_design import (
     pi_closed_loop_tf,
     reduce_phs_model,
 )
-from piezo_openloop.params import dump_params, load_params
+from piezo_openloop.params.files import dump_params, load_params
 
 
 class ZOHPlant:

@@ -14,7 +14,7 @@ from piezo_openloop.core.hysteresis import (
     RateDependentPI,
     hysteresis_from_params,
 )
-from piezo_openloop.params import dump_params, load_params
+from piezo_openloop.params.files import dump_params, load_params
 
 
 def _pi():

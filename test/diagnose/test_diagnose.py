@@ -15,12 +15,12 @@ import pytest
 from piezo_openloop.diagnose import diagnose
 from piezo_openloop.diagnose.cli import handler, register
 from piezo_openloop.diagnose.report import report_dict, write_model_out
-from piezo_openloop.experiments import BYPASS
+from piezo_openloop.graph.runconfig import resolve_run
+from piezo_openloop.graph.simulate import simulate_run
 from piezo_openloop.identify import identify_model, write_model
 from piezo_openloop.io import load_run
-from piezo_openloop.params import deep_merge, load_params
-from piezo_openloop.runconfig import resolve_run
-from piezo_openloop.simulate import simulate_run
+from piezo_openloop.params.files import deep_merge, load_params
+from piezo_openloop.workflows.experiments import BYPASS
 
 GAIN = 120e-6 / 90.0  # m/V of the bimorph bypass
 BASE = {  # every effect off; a PI plant (the model class can explain it)
@@ -172,7 +172,7 @@ def test_creep_and_static_gain_are_both_named(nominal):
 
 @pytest.fixture(scope="module")
 def bimorph_staircase():
-    from piezo_openloop import experiments
+    from piezo_openloop.workflows import experiments
 
     stairs = {**STAIRS, "levels_m": [25e-6, 70e-6, 45e-6, 110e-6, 15e-6, 60e-6]}
     run = experiments.open_loop_run(stairs, preset="bimorph", seed=6061, sample_rate_hz=200.0)
@@ -204,7 +204,7 @@ def test_bouc_wen_plant_against_its_shaped_pi_model_leaves_only_a_small_correcti
     """The same run against the preset's own model (shaped PI, which follows the
     Bouc-Wen branch shapes): the held-out residual is below 1.5 % of stroke before any
     correction; whatever is still named is small (a gain within 3 %) and lowers it."""
-    from piezo_openloop import experiments
+    from piezo_openloop.workflows import experiments
 
     runs, run = bimorph_staircase
     d = diagnose(run, identify_model(runs, options=experiments.IDENTIFY_OPTIONS["bimorph"]).params)
@@ -270,7 +270,7 @@ def test_bad_inputs_raise_value_error(nominal):
 
 @pytest.mark.ros
 def test_a_bag_from_the_node_graph_is_a_valid_measured_input(nominal, tmp_path, ros_env):
-    from piezo_openloop.launcher import run_graph
+    from piezo_openloop.graph.launcher import run_graph
 
     params, _ = nominal
     scenario = {**STAIRS, "dwell_s": 0.5, "duration_s": 3.3}

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from piezo_openloop.core.metrics import reversal_fraction
-from piezo_openloop.experiments import closed_loop_hold_runs, hold_controller, hold_pid
+from piezo_openloop.workflows.experiments import closed_loop_hold_runs, hold_controller, hold_pid
 
 FS = 100.0
 

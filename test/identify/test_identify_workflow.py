@@ -26,7 +26,7 @@ from piezo_openloop.identify import (
     read_model,
     write_model,
 )
-from piezo_openloop.params import load_params
+from piezo_openloop.params.files import load_params
 
 
 def compensator_chain(params: dict, fs: float, shaper: bool = True) -> Series:

@@ -6,7 +6,10 @@ import numpy as np
 import pytest
 
 from piezo_openloop.core import metrics
-from piezo_openloop.experiments import (
+from piezo_openloop.identify import identify_model
+from piezo_openloop.identify.hysteresis_fit import fit_pi_records
+from piezo_openloop.identify.workflow import hysteresis_records
+from piezo_openloop.workflows.experiments import (
     IDENTIFY_OPTIONS,
     NEGATIVE_DRIVE,
     compensated_run,
@@ -15,9 +18,6 @@ from piezo_openloop.experiments import (
     step,
     triangle,
 )
-from piezo_openloop.identify import identify_model
-from piezo_openloop.identify.hysteresis_fit import fit_pi_records
-from piezo_openloop.identify.workflow import hysteresis_records
 
 
 @pytest.fixture(scope="module")
@@ -133,7 +133,7 @@ def test_sine_error_grows_with_periods_more_than_with_frequency(model):
     0.1 Hz one by about 1 % (fast dynamics the static model lacks); at both it grows over
     the periods (the Bouc-Wen loops do not close, a closed-loop model repeats its first
     cycle)."""
-    from piezo_openloop.experiments import sine
+    from piezo_openloop.workflows.experiments import sine
 
     per_period = {}
     for f in (0.1, 20.0):
@@ -154,8 +154,8 @@ def test_sine_error_grows_with_periods_more_than_with_frequency(model):
 
 def test_log_creep_controller_from_closed_loop_holds_drift_below_0_3_um(model):
     """The bimorph form: the law fitted from slowing-integral holds (5 targets, 120 s)."""
-    from piezo_openloop.experiments import closed_loop_hold_runs
     from piezo_openloop.identify.workflow import identify_log_creep_controller
+    from piezo_openloop.workflows.experiments import closed_loop_hold_runs
 
     holds = closed_loop_hold_runs((12e-6, 30e-6, 60e-6, 90e-6, 120e-6), hold_s=120.0)
     params, fit, details = identify_log_creep_controller(holds, model.params)

@@ -7,7 +7,7 @@ import copy
 import numpy as np
 import pytest
 
-from piezo_openloop.params import dump_params, load_params
+from piezo_openloop.params.files import dump_params, load_params
 from piezo_openloop.plant import Plant, load_plant, preset_names
 
 RNG = np.random.default_rng(0)

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from piezo_openloop.params import load_params
+from piezo_openloop.params.files import load_params
 from piezo_openloop.plant import Plant, load_plant, preset_names, preset_path
 from piezo_openloop.plant.mechanics import modal_parameters_from_mass_spring_damper
 from piezo_openloop.plant.phs import reduced_phs_transfer_function

@@ -13,8 +13,8 @@ import time
 
 import pytest
 
+from piezo_openloop.graph.procs import start_process, stop_process, wait_until
 from piezo_openloop.nodes.common import SAMPLE_QOS, set_stamp
-from piezo_openloop.procs import start_process, stop_process, wait_until
 
 pytestmark = pytest.mark.ros
 

@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from piezo_openloop.cli.main import main as cli
+from piezo_openloop.graph.launcher import run_graph
+from piezo_openloop.graph.runconfig import resolve_run
 from piezo_openloop.io import load_run, read_drive_csv, write_reference_csv
-from piezo_openloop.launcher import run_graph
-from piezo_openloop.resources import config_dir
-from piezo_openloop.runconfig import resolve_run
+from piezo_openloop.params.resources import config_dir
 
 pytestmark = pytest.mark.ros
 

@@ -17,11 +17,11 @@ import pytest
 
 from piezo_openloop.core.creep import KelvinVoigtCreep, LinearCreepCompensator
 from piezo_openloop.core.hysteresis import HysteresisCompensator, PrandtlIshlinskii
+from piezo_openloop.graph.launcher import run_graph
+from piezo_openloop.graph.runconfig import resolve_run
+from piezo_openloop.graph.simulate import simulate_run
 from piezo_openloop.io import SIGNALS, load_run, read_topic_series
-from piezo_openloop.launcher import run_graph
-from piezo_openloop.params import dump_params
-from piezo_openloop.runconfig import resolve_run
-from piezo_openloop.simulate import simulate_run
+from piezo_openloop.params.files import dump_params
 
 pytestmark = pytest.mark.ros
 

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from piezo_openloop.core.hysteresis import HysteresisCompensator, PrandtlIshlinskii
+from piezo_openloop.graph.procs import start_process, stop_process, wait_until
 from piezo_openloop.identify import IdentifiedModel, write_model
 from piezo_openloop.nodes.common import SAMPLE_QOS, set_stamp
-from piezo_openloop.procs import start_process, stop_process, wait_until
 
 pytestmark = pytest.mark.ros
 

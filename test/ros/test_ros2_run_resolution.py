@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from piezo_openloop.procs import start_process, stop_process, wait_until
+from piezo_openloop.graph.procs import start_process, stop_process, wait_until
 
 REPO = Path(__file__).resolve().parents[2]
 EXECUTABLES = [

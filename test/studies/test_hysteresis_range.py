@@ -5,7 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from piezo_openloop.studies.hysteresis_range import hysteresis_range_study, render, voltage_triangle
+from piezo_openloop.workflows.studies.hysteresis_range import (
+    hysteresis_range_study,
+    render,
+    voltage_triangle,
+)
 
 
 def test_voltage_triangle_goes_to_the_negative_voltage_and_back_to_zero():

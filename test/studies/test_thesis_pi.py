@@ -8,20 +8,20 @@ import math
 import numpy as np
 import pytest
 
-from piezo_openloop.closed_loop import (
+from piezo_openloop.core.feedback import simulate_closed_loop
+from piezo_openloop.core.pi_design import THESIS_DESIGN1_GAINS, THESIS_DESIGN2_GAINS
+from piezo_openloop.graph.closed_loop import (
     THESIS_FEEDFORWARD_GAIN,
     build_pi_controller,
     load_pi_params,
     pi_params,
     simulate_pi_run,
 )
-from piezo_openloop.config import PI_CONTROLLER
-from piezo_openloop.core.feedback import simulate_closed_loop
-from piezo_openloop.core.pi_design import THESIS_DESIGN1_GAINS, THESIS_DESIGN2_GAINS
-from piezo_openloop.params import ParamsError
-from piezo_openloop.runconfig import resolve_run
-from piezo_openloop.studies import thesis_pi
-from piezo_openloop.studies.thesis_pi import Case, case_metrics, run_case, thesis_cases
+from piezo_openloop.graph.runconfig import resolve_run
+from piezo_openloop.params.files import ParamsError
+from piezo_openloop.params.schema import PI_CONTROLLER
+from piezo_openloop.workflows.studies import thesis_pi
+from piezo_openloop.workflows.studies.thesis_pi import Case, case_metrics, run_case, thesis_cases
 
 STEP_70 = Case(
     "step 70 um",
@@ -193,7 +193,7 @@ def test_build_pi_controller_uses_the_run_rate_and_gains():
 
 
 def test_simulate_pi_run_is_the_sampled_loop_through_driver_and_plant():
-    from piezo_openloop.chain import build_driver, build_plant
+    from piezo_openloop.graph.chain import build_driver, build_plant
 
     run = resolve_run(
         "closed_loop_pi", None, {"reference_generator": {"scenario": STEP_70.scenario}}

@@ -252,6 +252,7 @@ def creep_compensator_from_params(params: Mapping[str, Any]) -> StreamingBlock:
         return LogCreepCompensator.from_params(params)
     raise ValueError(f"type: unknown creep compensator type '{kind}' (linear, log)")
 
+
 def at_sample_period(tree: Mapping[str, Any], sample_period: float) -> dict[str, Any]:
     """Copy of a model params tree with every ``sample_period`` key set to ``sample_period``.
 

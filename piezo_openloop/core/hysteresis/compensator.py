@@ -113,6 +113,7 @@ class HysteresisCompensator(StreamingBlock):
             )
         return cls(model)
 
+
 def static_model(params: Mapping[str, Any]):
     """Static model x (V) -> predicted displacement (m), a fresh block from params."""
     if "hysteresis" in params:

@@ -18,12 +18,12 @@ from pathlib import Path
 import numpy as np
 
 from piezo_openloop.core import metrics
-from piezo_openloop.default_model import identify_preset
-from piezo_openloop.experiments import BYPASS
+from piezo_openloop.graph.launcher import run_graph
+from piezo_openloop.graph.runconfig import resolve_run
 from piezo_openloop.identify import write_model
 from piezo_openloop.io import RunData, load_run
-from piezo_openloop.launcher import run_graph
-from piezo_openloop.runconfig import resolve_run
+from piezo_openloop.workflows.default_model import identify_preset
+from piezo_openloop.workflows.experiments import BYPASS
 
 STROKE_M = 80e-6
 # The triangle runs from 20 um to 100 um: a unipolar 0..90 V driver cannot pull the

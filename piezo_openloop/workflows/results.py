@@ -1,9 +1,9 @@
 """The reproduction report ``docs/results.md`` (``make results``; no ROS import).
 
 Identify-then-compensate on the simulated presets, on the papers' own scenarios:
-the identification experiments of :mod:`piezo_openloop.experiments` (with sensor noise)
+the identification experiments of :mod:`piezo_openloop.workflows.experiments` (with sensor noise)
 are fitted by :func:`piezo_openloop.identify.identify_model`, and the identified chain
-runs offline (:func:`piezo_openloop.simulate.simulate_run`) against the same plant
+runs offline (:func:`piezo_openloop.graph.simulate.simulate_run`) against the same plant
 with another noise seed.  Plant structure (Bouc-Wen hysteresis + output quadratic +
 Kelvin-Voigt creep bank + modal mechanics behind a band-limited amplifier) differs from
 the compensator models (modified PI + 6-element linear creep / log creep controller +
@@ -21,7 +21,9 @@ from typing import Any
 import numpy as np
 
 from piezo_openloop.core import metrics
-from piezo_openloop.experiments import (
+from piezo_openloop.identify import identify_model
+from piezo_openloop.identify.workflow import identify_log_creep_controller
+from piezo_openloop.workflows.experiments import (
     BIPOLAR_DRIVE,
     IDENTIFY_OPTIONS,
     NEGATIVE_DRIVE,
@@ -35,10 +37,8 @@ from piezo_openloop.experiments import (
     step,
     triangle,
 )
-from piezo_openloop.identify import identify_model
-from piezo_openloop.identify.workflow import identify_log_creep_controller
-from piezo_openloop.studies.hysteresis_range import hysteresis_range_study
-from piezo_openloop.studies.hysteresis_range import render as render_range_study
+from piezo_openloop.workflows.studies.hysteresis_range import hysteresis_range_study
+from piezo_openloop.workflows.studies.hysteresis_range import render as render_range_study
 
 BIMORPH_OPTIONS = IDENTIFY_OPTIONS["bimorph"]
 RATE_FREQUENCIES_HZ = (0.1, 10.0, 20.0)  # bimorph paper Table 2
@@ -334,7 +334,7 @@ def render_markdown(b: Mapping[str, Any], c: Mapping[str, Any], thesis: str = ""
     lines += [
         "",
         "Why both the model type and the records below 0 V: the table below (plant creep "
-        "off, no creep compensator; `python -m piezo_openloop.studies.hysteresis_range`) "
+        "off, no creep compensator; `python -m piezo_openloop.workflows.studies.hysteresis_range`) "
         "fits Kuhnen's modified PI and the shaped PI to the paper's triangles alone and "
         "with the -15 V records.  Without those records both models extrapolate at the "
         "bottom of the falling branch.  With them the modified PI trades the falling "
@@ -495,11 +495,11 @@ PLOTS_DIR = "results"  # the thesis study's plots, beside the report (docs/resul
 
 
 def thesis_section(report_path: str | Path) -> str:
-    """The thesis PI study (:mod:`piezo_openloop.studies.thesis_pi`, about 100 s).
+    """The thesis PI study (:mod:`piezo_openloop.workflows.studies.thesis_pi`, about 100 s).
 
     Its plots go to ``<report dir>/results/`` and are linked relative to the report.
     """
-    from piezo_openloop.studies import thesis_pi
+    from piezo_openloop.workflows.studies import thesis_pi
 
     result = thesis_pi.run_study()
     plot_dir = Path(report_path).parent / PLOTS_DIR

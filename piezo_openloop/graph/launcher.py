@@ -17,12 +17,12 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from piezo_openloop.config import subtree
 from piezo_openloop.core.reference import sample_count
 from piezo_openloop.errors import GraphError
-from piezo_openloop.procs import start_process, stop_process
-from piezo_openloop.rosenv import LOCALHOST_ENV, DomainLease, reserve_domain_id
-from piezo_openloop.runconfig import RunParams, run_params_yaml
+from piezo_openloop.graph.procs import start_process, stop_process
+from piezo_openloop.graph.rosenv import LOCALHOST_ENV, DomainLease, reserve_domain_id
+from piezo_openloop.graph.runconfig import RunParams, run_params_yaml
+from piezo_openloop.params.schema import subtree
 
 # Start order: the generator last, the recorder first.
 START_ORDER = (
@@ -35,8 +35,6 @@ START_ORDER = (
     "input_shaper",
     "reference_generator",
 )
-
-
 
 
 @dataclass

@@ -5,12 +5,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from piezo_openloop.params import ParamsError
+from piezo_openloop.params.files import ParamsError
 
 
 def config_dir() -> Path:
     """The package's config/ folder."""
-    source = Path(__file__).resolve().parents[1] / "config"
+    source = Path(__file__).resolve().parents[2] / "config"
     if source.is_dir():
         return source
     try:

@@ -20,7 +20,7 @@ and each model compensates the three triangles (reference 0 -> open-loop peak ->
 driver -30..100 V).  Result: per-branch error range (% of stroke).  Plant records are
 simulated with sensor noise (seeds 5000+); no ROS import.
 
-Run: ``python -m piezo_openloop.studies.hysteresis_range``.
+Run: ``python -m piezo_openloop.workflows.studies.hysteresis_range``.
 """
 
 from __future__ import annotations
@@ -30,13 +30,13 @@ from typing import Any
 
 import numpy as np
 
-from piezo_openloop.chain import build_plant
 from piezo_openloop.core import metrics
 from piezo_openloop.core.hysteresis import partition_thresholds
-from piezo_openloop.experiments import compensated_run, triangle
+from piezo_openloop.graph.chain import build_plant
+from piezo_openloop.graph.runconfig import resolve_run
 from piezo_openloop.identify.hysteresis_fit import fit_modified_pi_records, fit_shaped_pi_records
 from piezo_openloop.identify.workflow import _virgin_curve, linear_static_gain
-from piezo_openloop.runconfig import resolve_run
+from piezo_openloop.workflows.experiments import compensated_run, triangle
 
 NO_CREEP = {"creep": {"enabled": False}}
 PEAKS_V = (30.0, 60.0, 90.0)

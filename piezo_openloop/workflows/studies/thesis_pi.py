@@ -6,13 +6,13 @@ Plants: the thesis presets ``thesis_phs`` (port-Hamiltonian, two hysterons) and
 - ``open_loop``: uncompensated, V = r / k_static with the identified static gain (m/V);
 - ``chain``: the open-loop chain (input shaper, creep compensator, PI hysteresis
   inverse) identified from the paper experiments on the same preset
-  (:func:`piezo_openloop.experiments.identification_runs`, another noise seed);
+  (:func:`piezo_openloop.workflows.experiments.identification_runs`, another noise seed);
 - ``pi1``: PI design 1 (thesis eq. 3.14, reduced PHS model), no feedforward;
 - ``pi2``: PI design 2 (eq. 3.16, step-identified model), with the feedforward
   V* = (k/alpha) r (eq. 3.28) on sines only, as the thesis tested it;
 - ``pi2_noff``: PI design 2 without feedforward (to separate the two effects).
 
-The PI loops are closed sample by sample (:func:`piezo_openloop.closed_loop.simulate_pi_run`:
+The PI loops are closed sample by sample (:func:`piezo_openloop.graph.closed_loop.simulate_pi_run`:
 generator -> PI -> driver -> plant, the measurement of sample k-1 used at sample k, as
 in a sampled loop).  Cases (thesis s.4.2): steps of 30/70/110 um, sines 0..110 um at 1,
 50, 100 Hz and 0..15 um at 150 Hz.  Figures (MODELS.md s.6, core.metrics): overshoot %,
@@ -31,11 +31,15 @@ from typing import Any
 
 import numpy as np
 
-from piezo_openloop.closed_loop import THESIS_FEEDFORWARD_GAIN, load_pi_params, simulate_pi_run
 from piezo_openloop.core import metrics
 from piezo_openloop.core.pi_design import THESIS_DESIGN1_GAINS, THESIS_DESIGN2_GAINS
+from piezo_openloop.graph.closed_loop import (
+    THESIS_FEEDFORWARD_GAIN,
+    load_pi_params,
+    simulate_pi_run,
+)
 from piezo_openloop.io import RunData
-from piezo_openloop.params import plain_values
+from piezo_openloop.params.files import plain_values
 
 CONFIG = "closed_loop_pi"
 PRESETS = ("thesis_phs", "thesis_bw")
@@ -112,8 +116,8 @@ def thesis_cases(step_hold_s: float = 0.2, sine_periods: int = 3) -> list[Case]:
 def identify_preset(preset: str, seed: int = 1000, creep_hold_s: float = 120.0) -> dict[str, Any]:
     """Model parameters (identify_model(...).params) of ``preset`` from the paper
     experiments run offline at 1 kHz (dynamics at 10 kHz) with noise seed ``seed``."""
-    from piezo_openloop.experiments import identification_runs
     from piezo_openloop.identify import identify_model
+    from piezo_openloop.workflows.experiments import identification_runs
 
     runs = identification_runs("default", preset, seed, creep_hold_s, 10000.0)
     return plain_values(identify_model(runs).params)
@@ -157,8 +161,8 @@ def run_case(
     pi_overrides: Mapping[str, Any] | None = None,
 ) -> RunData:
     """One offline run of ``system`` (a SYSTEMS key) on ``preset`` for ``case``."""
-    from piezo_openloop.runconfig import resolve_run
-    from piezo_openloop.simulate import simulate_run
+    from piezo_openloop.graph.runconfig import resolve_run
+    from piezo_openloop.graph.simulate import simulate_run
 
     if system not in SYSTEMS:
         raise ValueError(f"system: '{system}' is not one of {list(SYSTEMS)}")

@@ -11,7 +11,7 @@ with conditional-integration anti-windup at the limits.  ``y(k-1)`` is the displ
 measured after the previous drive sample: the one-sample delay of a sampled loop, as in
 :func:`piezo_openloop.core.feedback.simulate_closed_loop`.
 
-:data:`piezo_openloop.config.PI_CONTROLLER` is the node's parameter schema;
+:data:`piezo_openloop.params.schema.PI_CONTROLLER` is the node's parameter schema;
 :func:`pi_params` validates a mapping against it, :func:`build_pi_controller` makes one
 controller per channel,
 and :func:`simulate_pi_run` runs generator -> PI -> driver -> plant offline, the same
@@ -26,11 +26,11 @@ from typing import Any
 
 import numpy as np
 
-from piezo_openloop.config import subtree, validate
 from piezo_openloop.core.feedback import PIController
 from piezo_openloop.core.pi_design import THESIS_PHS_PARAMS
-from piezo_openloop.params import ParamsError, flatten, load_params
-from piezo_openloop.resources import resolve_config
+from piezo_openloop.params.files import ParamsError, flatten, load_params
+from piezo_openloop.params.resources import resolve_config
+from piezo_openloop.params.schema import subtree, validate
 
 NODE_NAME = "pi_controller"
 
@@ -75,12 +75,11 @@ def build_pi_controller(params: Mapping[str, Any]) -> PIController:
 def simulate_pi_run(run: Mapping[str, Mapping[str, Any]], pi: Mapping[str, Any], channel: int = 0):
     """Offline closed loop of a resolved run: generator -> PI -> driver -> plant.
 
-    ``run``: :func:`piezo_openloop.runconfig.resolve_run` output (its reference_generator,
+    ``run``: :func:`piezo_openloop.graph.runconfig.resolve_run` output (its reference_generator,
     actuator_driver and plant_simulator are used; the chain stages are not).  ``pi``:
     validated ``pi_controller`` parameters.  Returns a RunData (reference m,
     voltage_command V = PI output, drive_voltage V, displacement m, temperature degC).
     """
-    from piezo_openloop.chain import build_driver, build_plant
     from piezo_openloop.core.feedback import simulate_closed_loop
     from piezo_openloop.core.reference import (
         reference_signal,
@@ -88,6 +87,7 @@ def simulate_pi_run(run: Mapping[str, Mapping[str, Any]], pi: Mapping[str, Any],
         sample_times,
         stamp_offsets_ns,
     )
+    from piezo_openloop.graph.chain import build_driver, build_plant
     from piezo_openloop.io import RunData
 
     gen = run["reference_generator"]

@@ -1,7 +1,7 @@
 """The experiments of the papers, run offline on a simulated plant (no ROS import).
 
 Open-loop experiments use the same offline chain as ``piezo-openloop simulate``
-(:func:`piezo_openloop.simulate.simulate_run`), so they are what the node graph would
+(:func:`piezo_openloop.graph.simulate.simulate_run`), so they are what the node graph would
 record for the same scenarios.  With every stage bypassed the drive voltage is the
 reference divided by the bypass gain:
 
@@ -28,15 +28,15 @@ from typing import Any
 
 import numpy as np
 
-from piezo_openloop.chain import build_plant
 from piezo_openloop.core.feedback import (
     PIDController,
     SlowingIntegralController,
     simulate_closed_loop,
 )
+from piezo_openloop.graph.chain import build_plant
+from piezo_openloop.graph.runconfig import resolve_run
+from piezo_openloop.graph.simulate import simulate_run
 from piezo_openloop.io import RunData
-from piezo_openloop.runconfig import resolve_run
-from piezo_openloop.simulate import simulate_run
 
 BYPASS = {
     s: {"enabled": False} for s in ("input_shaper", "creep_compensator", "hysteresis_inverse")

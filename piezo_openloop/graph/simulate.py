@@ -1,29 +1,29 @@
 """The node graph's chain offline (no ROS): the same blocks, the same samples.
 
 reference -> input shaper -> creep compensator -> hysteresis inverse -> driver -> plant,
-built by :mod:`piezo_openloop.chain` from the resolved run parameters, so a topic-level
+built by :mod:`piezo_openloop.graph.chain` from the resolved run parameters, so a topic-level
 run and this offline run of the same configuration agree sample for sample.
 """
 
 from __future__ import annotations
 
-from piezo_openloop.chain import BUILDERS, build_driver, build_plant
-from piezo_openloop.config import subtree
 from piezo_openloop.core.reference import (
     reference_signal,
     sample_count,
     sample_times,
     stamp_offsets_ns,
 )
+from piezo_openloop.graph.chain import BUILDERS, build_driver, build_plant
+from piezo_openloop.graph.runconfig import RunParams
 from piezo_openloop.io import RunData
-from piezo_openloop.runconfig import RunParams
+from piezo_openloop.params.schema import subtree
 
 
 def simulate_run(run: RunParams, t0_ns: int = 0, channel: int = 0) -> RunData:
     """Simulate one channel of a resolved run; stamps t0_ns + k / fs (exact ns grid).
     A closed-loop run (a ``pi_controller`` node) is the sampled PI loop instead."""
     if "pi_controller" in run:
-        from piezo_openloop.closed_loop import simulate_pi_run
+        from piezo_openloop.graph.closed_loop import simulate_pi_run
 
         data = simulate_pi_run(run, run["pi_controller"], channel)
         data.t0_ns = int(t0_ns)

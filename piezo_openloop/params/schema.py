@@ -3,7 +3,7 @@ by the offline tools (validation of the same YAML files).  No ROS import here.
 
 A :class:`ParamSpec` gives a parameter's type, default, range and whether it is a
 read-only hardware limit.  :func:`validate` checks a flat {name: value} mapping against
-a node's specs and raises :class:`~piezo_openloop.params.ParamsError` naming the
+a node's specs and raises :class:`~piezo_openloop.params.files.ParamsError` naming the
 parameter at fault.
 """
 
@@ -16,7 +16,7 @@ from typing import Any
 
 from piezo_openloop.core.pi_design import THESIS_DESIGN2_GAINS
 from piezo_openloop.core.reference import SCENARIO_DEFAULTS, SCENARIO_TYPES
-from piezo_openloop.params import ParamsError, flatten, unflatten
+from piezo_openloop.params.files import ParamsError, flatten, unflatten
 from piezo_openloop.signals import SIGNALS
 
 
@@ -181,7 +181,7 @@ RECORDER = [
 ]
 
 
-# The thesis's closed-loop PI baseline (piezo_openloop.closed_loop), in place of the
+# The thesis's closed-loop PI baseline (piezo_openloop.graph.closed_loop), in place of the
 # three compensator stages.
 def _float(name: str, default: float, desc: str, lo: float, hi: float) -> ParamSpec:
     return ParamSpec(name, "float", float(default), desc, lo, hi)

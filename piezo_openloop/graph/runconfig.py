@@ -15,10 +15,16 @@ from typing import Any
 
 import yaml
 
-from piezo_openloop.chain import CLOSED_LOOP_NODES, NODES
-from piezo_openloop.config import validate
-from piezo_openloop.params import ParamsError, deep_merge, load_params, plain_values, unflatten
-from piezo_openloop.resources import resolve_config
+from piezo_openloop.graph.chain import CLOSED_LOOP_NODES, NODES
+from piezo_openloop.params.files import (
+    ParamsError,
+    deep_merge,
+    load_params,
+    plain_values,
+    unflatten,
+)
+from piezo_openloop.params.resources import resolve_config
+from piezo_openloop.params.schema import validate
 
 NAMESPACE = "/piezo"
 
@@ -38,7 +44,7 @@ def resolve_run(
     ``config`` and ``scenario`` are paths or names in config/ and config/scenarios/.
     ``overrides`` maps a node name (or ``"*"`` for all nodes) to nested parameters.
     The node set is the open-loop chain, or the closed-loop PI baseline when the config
-    file has a ``pi_controller`` section (:data:`piezo_openloop.chain.CLOSED_LOOP_NODES`);
+    file has a ``pi_controller`` section (:data:`piezo_openloop.graph.chain.CLOSED_LOOP_NODES`);
     ``graph`` ("open_loop" or "closed_loop") chooses it explicitly.
     A relative ``model_file`` in a params file is relative to that file's folder (so
     config/default.yaml can name models/bimorph.yaml); in ``overrides``, to the cwd.
