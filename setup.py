@@ -1,22 +1,27 @@
 """ament_python build for piezo_openloop (colcon build, or pip install for the CLI)."""
 
+import ast
 from glob import glob
+from pathlib import Path
 
 from setuptools import find_packages, setup
 
 PACKAGE = "piezo_openloop"
 
-# executable -> module:function (the three compensator stages share one adapter module)
-NODES = {
-    "reference_generator": "reference_generator:main",
-    "input_shaper": "stage:input_shaper",
-    "creep_compensator": "stage:creep_compensator",
-    "hysteresis_inverse": "stage:hysteresis_inverse",
-    "actuator_driver": "actuator_driver:main",
-    "plant_simulator": "plant_simulator:main",
-    "recorder": "recorder:main",
-    "pi_controller": "pi_controller:main",
-}
+
+def node_executables() -> dict[str, str]:
+    """Executable -> module:function of every node, read from the registry's table
+    (piezo_openloop/registry.py, the literal ``name=`` and ``entry_point=`` of each
+    ``NodeInfo(...)``) without importing the package, so a build needs no numpy."""
+    tree = ast.parse(Path(__file__).with_name(PACKAGE).joinpath("registry.py").read_text())
+    out = {}
+    for call in ast.walk(tree):
+        if isinstance(call, ast.Call) and getattr(call.func, "id", "") == "NodeInfo":
+            kw = {k.arg: k.value for k in call.keywords}
+            out[ast.literal_eval(kw["name"])] = ast.literal_eval(kw["entry_point"])
+    if not out:
+        raise RuntimeError("no NodeInfo entries found in piezo_openloop/registry.py")
+    return out
 
 
 def _version() -> str:
@@ -52,7 +57,7 @@ setup(
     license="Apache-2.0",
     python_requires=">=3.10",
     entry_points={
-        "console_scripts": [f"{n} = {PACKAGE}.nodes.{module}" for n, module in NODES.items()]
+        "console_scripts": [f"{n} = {entry}" for n, entry in node_executables().items()]
         + [f"piezo-openloop = {PACKAGE}.cli.main:main"],
     },
 )

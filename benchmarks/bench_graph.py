@@ -33,8 +33,8 @@ from piezo_openloop.graph.runconfig import resolve_run
 from piezo_openloop.io import SIGNALS
 from piezo_openloop.io.runinfo import typestore
 from piezo_openloop.params.files import dump_params
+from piezo_openloop.registry import STAGES
 
-STAGES = ("input_shaper", "creep_compensator", "hysteresis_inverse")
 TOPICS = SIGNALS
 
 

@@ -1,48 +1,100 @@
-"""ros2 launch piezo_openloop openloop.launch.py [config:=FILE] [scenario:=FILE]
+"""ros2 launch piezo_openloop openloop.launch.py [graph:=open_loop|closed_loop]
+    [config:=FILE] [scenario:=FILE] [bag:=DIR] [namespace:=NS]
 
-The seven nodes of the open-loop chain in namespace /piezo, every node reading the same
-ROS 2 params files as `piezo-openloop run` (config/default.yaml and a scenario file).
-For machines with a ROS 2 install (launch, launch_ros); elsewhere use
-`piezo-openloop run`, which starts the same executables as separate processes.
+The nodes of one graph of the registry (piezo_openloop/registry.py), in its start order:
+by default the open-loop chain (reference_generator, input_shaper, creep_compensator,
+hysteresis_inverse, actuator_driver, plant_simulator, recorder), or with
+``graph:=closed_loop`` the thesis's PI baseline (pi_controller in place of the three
+stages; give ``config:=.../closed_loop_pi.yaml`` for its gains).  Every node reads the same
+ROS 2 params files as ``piezo-openloop run`` (keyed ``/**/<node>``, so any namespace
+works).  The launch shuts down when the reference generator has finished the run; the
+recorder then finalizes the bag.
+
+Without a ROS 2 install (no ``launch``), ``piezo-openloop run`` starts the same
+executables as separate processes.
 """
 
 import os
 
-from ament_index_python.packages import get_package_share_directory
-from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, SetEnvironmentVariable
-from launch.substitutions import LaunchConfiguration
-from launch_ros.actions import Node
+from piezo_openloop.registry import GRAPHS, OPEN_LOOP, start_order
 
-from piezo_openloop.graph.launcher import START_ORDER  # recorder first, generator last
+PACKAGE = "piezo_openloop"
 
 
-def generate_launch_description() -> LaunchDescription:
-    share = get_package_share_directory("piezo_openloop")
-    config = LaunchConfiguration("config")
-    scenario = LaunchConfiguration("scenario")
-    actions = [
-        # DDS stays on loopback unless the user set otherwise.
-        SetEnvironmentVariable(
-            "ROS_AUTOMATIC_DISCOVERY_RANGE",
-            os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST"),
-        ),
-        DeclareLaunchArgument(
-            "config", default_value=os.path.join(share, "config", "default.yaml")
-        ),
-        DeclareLaunchArgument(
-            "scenario", default_value=os.path.join(share, "config", "scenarios", "default.yaml")
-        ),
-    ]
-    for name in START_ORDER:
-        actions.append(
-            Node(
-                package="piezo_openloop",
-                executable=name,
-                namespace="piezo",
-                name=name,
-                parameters=[config, scenario],
-                output="screen",
-            )
+def node_plan(graph: str) -> list[str]:
+    """The executables this launch file starts for ``graph``, in order."""
+    if graph not in GRAPHS:
+        raise ValueError(f"graph:='{graph}' is not one of {list(GRAPHS)}")
+    return list(start_order(graph))
+
+
+def _nodes(context, *args, **kwargs):
+    from launch.actions import EmitEvent, RegisterEventHandler
+    from launch.event_handlers import OnProcessExit
+    from launch.events import Shutdown
+    from launch_ros.actions import Node
+
+    config = context.launch_configurations
+    params = [config["config"], config["scenario"]]
+    bag = config.get("bag", "")
+    actions = []
+    for name in node_plan(config["graph"]):
+        extra = [{"bag_path": bag}] if name == "recorder" and bag else []
+        node = Node(
+            package=PACKAGE,
+            executable=name,
+            name=name,
+            namespace=config["namespace"],
+            parameters=[*params, *extra],
+            output="screen",
         )
-    return LaunchDescription(actions)
+        actions.append(node)
+        if name == "reference_generator":
+            # The run is over when the generator exits: shut the launch down (SIGINT to
+            # every node; the recorder drains and finalizes its bag).
+            actions.append(
+                RegisterEventHandler(
+                    OnProcessExit(
+                        target_action=node,
+                        on_exit=[EmitEvent(event=Shutdown(reason="the run is over"))],
+                    )
+                )
+            )
+    return actions
+
+
+def generate_launch_description():
+    from ament_index_python.packages import get_package_share_directory
+    from launch import LaunchDescription
+    from launch.actions import DeclareLaunchArgument, OpaqueFunction, SetEnvironmentVariable
+
+    share = get_package_share_directory(PACKAGE)
+    return LaunchDescription(
+        [
+            # DDS stays on loopback unless the user set otherwise.
+            SetEnvironmentVariable(
+                "ROS_AUTOMATIC_DISCOVERY_RANGE",
+                os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST"),
+            ),
+            DeclareLaunchArgument(
+                "graph", default_value=OPEN_LOOP, description=f"one of {list(GRAPHS)}"
+            ),
+            DeclareLaunchArgument(
+                "config",
+                default_value=os.path.join(share, "config", "default.yaml"),
+                description="run configuration (ROS 2 params file)",
+            ),
+            DeclareLaunchArgument(
+                "scenario",
+                default_value=os.path.join(share, "config", "scenarios", "default.yaml"),
+                description="scenario (ROS 2 params file)",
+            ),
+            DeclareLaunchArgument(
+                "bag", default_value="", description="output bag folder ('' = bags/run_<time>)"
+            ),
+            DeclareLaunchArgument(
+                "namespace", default_value="/piezo", description="namespace of every node"
+            ),
+            OpaqueFunction(function=_nodes),
+        ]
+    )

@@ -9,8 +9,9 @@ import pytest
 from piezo_openloop.core import metrics
 from piezo_openloop.graph.runconfig import resolve_run
 from piezo_openloop.graph.simulate import simulate_run
+from piezo_openloop.registry import STAGES
 
-OFF = {s: {"enabled": False} for s in ("input_shaper", "creep_compensator", "hysteresis_inverse")}
+OFF = {s: {"enabled": False} for s in STAGES}
 
 
 def test_default_run_builds_every_stage_and_beats_the_baseline():

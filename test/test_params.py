@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from piezo_openloop.params.files import ParamsError, dump_params, flatten, load_params, unflatten
-from piezo_openloop.params.schema import validate
+from piezo_openloop.registry import validate
 
 
 def test_flatten_roundtrip():

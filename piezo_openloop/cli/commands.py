@@ -9,6 +9,7 @@ from pathlib import Path
 import yaml
 
 from piezo_openloop.errors import CommandError
+from piezo_openloop.registry import STAGES
 
 
 def _new_folder(prefix: str, root: str = "bags") -> Path:
@@ -32,7 +33,7 @@ def _overrides(args: argparse.Namespace) -> dict:
     if getattr(args, "bypass", None):
         for stage in args.bypass.split(","):
             stage = stage.strip()
-            if stage not in ("input_shaper", "creep_compensator", "hysteresis_inverse"):
+            if stage not in STAGES:
                 raise CommandError(f"--bypass: unknown stage '{stage}'")
             out.setdefault(stage, {})["enabled"] = False
     return out
@@ -238,7 +239,7 @@ def register_feedforward(p: argparse.ArgumentParser) -> None:
 
 
 def cmd_feedforward(args: argparse.Namespace) -> int:
-    from piezo_openloop.graph.chain import BUILDERS, STAGES, build_driver
+    from piezo_openloop.graph.chain import BUILDERS, build_driver
     from piezo_openloop.graph.runconfig import resolve_run
     from piezo_openloop.io import read_reference_csv, write_drive_csv
 

@@ -25,6 +25,7 @@ import numpy as np
 
 from piezo_openloop.core.reference import SCENARIO_TYPES
 from piezo_openloop.params.files import ParamsError, load_params, parse_params
+from piezo_openloop.registry import STAGES
 
 KINDS = ("step", "periodic", "sweep", "hold")
 KIND_OF_TYPE: dict[str, str] = {
@@ -37,7 +38,6 @@ KIND_OF_TYPE: dict[str, str] = {
     "piecewise_linear": "periodic",
     "hold": "hold",
 }
-STAGES = ("input_shaper", "creep_compensator", "hysteresis_inverse")
 
 
 @dataclass

@@ -3,7 +3,7 @@
 The nodes and the offline simulator call the same factories here, so a topic-level run
 and an offline run of the same configuration use identical block objects and agree
 sample for sample.  Each factory takes the flat, validated parameters of one node
-(:func:`piezo_openloop.params.schema.validate`) and returns a fresh block for one channel.
+(:func:`piezo_openloop.registry.validate`) and returns a fresh block for one channel.
 """
 
 from __future__ import annotations
@@ -14,24 +14,8 @@ from typing import Any
 
 from piezo_openloop.core.block import Gain, Identity, StreamingBlock
 from piezo_openloop.params.files import ParamsError, deep_merge, load_params
-from piezo_openloop.params.schema import subtree, validate
-
-STAGES = ("input_shaper", "creep_compensator", "hysteresis_inverse")
-# The closed-loop baseline (piezo_openloop.graph.closed_loop) replaces the three stages.
-CLOSED_LOOP_NODES = (
-    "reference_generator",
-    "pi_controller",
-    "actuator_driver",
-    "plant_simulator",
-    "recorder",
-)
-NODES = (
-    "reference_generator",
-    *STAGES,
-    "actuator_driver",
-    "plant_simulator",
-    "recorder",
-)
+from piezo_openloop.params.schema import subtree
+from piezo_openloop.registry import validate
 
 
 def model_subtree(p: Mapping[str, Any], prefix: str) -> dict[str, Any]:

@@ -30,7 +30,8 @@ from piezo_openloop.core.feedback import PIController
 from piezo_openloop.core.pi_design import THESIS_PHS_PARAMS
 from piezo_openloop.params.files import ParamsError, flatten, load_params
 from piezo_openloop.params.resources import resolve_config
-from piezo_openloop.params.schema import subtree, validate
+from piezo_openloop.params.schema import subtree
+from piezo_openloop.registry import validate
 
 NODE_NAME = "pi_controller"
 

@@ -23,18 +23,7 @@ from piezo_openloop.graph.procs import start_process, stop_process
 from piezo_openloop.graph.rosenv import LOCALHOST_ENV, DomainLease, reserve_domain_id
 from piezo_openloop.graph.runconfig import RunParams, run_params_yaml
 from piezo_openloop.params.schema import subtree
-
-# Start order: the generator last, the recorder first.
-START_ORDER = (
-    "recorder",
-    "plant_simulator",
-    "actuator_driver",
-    "pi_controller",
-    "hysteresis_inverse",
-    "creep_compensator",
-    "input_shaper",
-    "reference_generator",
-)
+from piezo_openloop.registry import NODES, stop_order
 
 
 @dataclass
@@ -53,6 +42,11 @@ def ros_child_env(lease: DomainLease | None) -> dict[str, str]:
         env["ROS_DOMAIN_ID"] = str(lease.domain_id)
     env.setdefault("PYTHONUNBUFFERED", "1")
     return env
+
+
+def start_names(run: RunParams) -> list[str]:
+    """The run's nodes in start order (:func:`piezo_openloop.registry.start_order`)."""
+    return sorted(run, key=lambda name: NODES[name].start_rank)
 
 
 def node_command(name: str, params_file: Path) -> list[str]:
@@ -114,7 +108,7 @@ def run_graph(
                     "-m",
                     "piezo_openloop.nodes",
                     "all",
-                    ",".join(n for n in START_ORDER if n in run),
+                    ",".join(start_names(run)),
                     "--ros-args",
                     "--params-file",
                     str(params_file),
@@ -124,7 +118,7 @@ def run_graph(
             )
             generator = procs["graph"]
         else:
-            for name in (n for n in START_ORDER if n in run):
+            for name in start_names(run):
                 procs[name] = start_process(
                     node_command(name, params_file), env, log_dir / f"{name}.log"
                 )
@@ -148,10 +142,8 @@ def run_graph(
     finally:
         # Upstream first: every node flushes what it published (acknowledged by the
         # recorder) as it exits; the recorder last drains and finalizes the bag.
-        order = [k for k in reversed(procs) if k != "recorder"] + ["recorder"]
-        for name in order:
-            if name in procs:
-                result.statuses[name] = stop_process(procs[name])
+        for name in stop_order(list(procs)) if not single_process else list(procs):
+            result.statuses[name] = stop_process(procs[name])
         if lease is not None:
             lease.release()
         result.wall_s = time.monotonic() - t_start
@@ -171,4 +163,4 @@ def _failure(name: str, status: int, log_dir: Path) -> str:
     return f"node {name} exited with status {status}{tail} (log: {log})"
 
 
-__all__ = ["START_ORDER", "GraphError", "GraphResult", "run_graph"]
+__all__ = ["GraphError", "GraphResult", "run_graph", "start_names"]

@@ -15,7 +15,6 @@ from typing import Any
 
 import yaml
 
-from piezo_openloop.graph.chain import CLOSED_LOOP_NODES, NODES
 from piezo_openloop.params.files import (
     ParamsError,
     deep_merge,
@@ -24,11 +23,9 @@ from piezo_openloop.params.files import (
     unflatten,
 )
 from piezo_openloop.params.resources import resolve_config
-from piezo_openloop.params.schema import validate
+from piezo_openloop.registry import CLOSED_LOOP, OPEN_LOOP, graph_nodes, validate
 
 NAMESPACE = "/piezo"
-
-GRAPHS = {"open_loop": NODES, "closed_loop": CLOSED_LOOP_NODES}
 
 RunParams = dict[str, dict[str, Any]]  # node name -> flat validated parameters
 
@@ -44,17 +41,15 @@ def resolve_run(
     ``config`` and ``scenario`` are paths or names in config/ and config/scenarios/.
     ``overrides`` maps a node name (or ``"*"`` for all nodes) to nested parameters.
     The node set is the open-loop chain, or the closed-loop PI baseline when the config
-    file has a ``pi_controller`` section (:data:`piezo_openloop.graph.chain.CLOSED_LOOP_NODES`);
+    file has a ``pi_controller`` section (the graphs of :mod:`piezo_openloop.registry`);
     ``graph`` ("open_loop" or "closed_loop") chooses it explicitly.
     A relative ``model_file`` in a params file is relative to that file's folder (so
     config/default.yaml can name models/bimorph.yaml); in ``overrides``, to the cwd.
     """
     config_path = resolve_config(config)
     if graph is None:
-        graph = "closed_loop" if names_node(config_path, "pi_controller") else "open_loop"
-    if graph not in GRAPHS:
-        raise ParamsError(f"graph: '{graph}' is not one of {list(GRAPHS)}")
-    nodes = GRAPHS[graph]
+        graph = CLOSED_LOOP if names_node(config_path, "pi_controller") else OPEN_LOOP
+    nodes = graph_nodes(graph)
     scenario_path = resolve_config(scenario, "scenarios") if scenario is not None else None
     overrides = overrides or {}
     stray = set(overrides) - {"*", *nodes}

@@ -17,6 +17,7 @@ from piezo_openloop.graph.chain import BUILDERS, build_driver, build_plant
 from piezo_openloop.graph.runconfig import RunParams
 from piezo_openloop.io import RunData
 from piezo_openloop.params.schema import subtree
+from piezo_openloop.registry import NODES, STAGES
 
 
 def simulate_run(run: RunParams, t0_ns: int = 0, channel: int = 0) -> RunData:
@@ -37,8 +38,8 @@ def simulate_run(run: RunParams, t0_ns: int = 0, channel: int = 0) -> RunData:
     signals = {"reference": reference}
     x = reference
     for stage, name in zip(
-        ("input_shaper", "creep_compensator", "hysteresis_inverse"),
-        ("shaped_reference", "creep_compensated_reference", "voltage_command"),
+        STAGES,
+        [NODES[s].publishes[0] for s in STAGES],
         strict=True,
     ):
         x = BUILDERS[stage](run[stage]).process(x)

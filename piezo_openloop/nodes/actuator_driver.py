@@ -22,8 +22,8 @@ from piezo_openloop.nodes.common import SAMPLE_QOS, PiezoNode, run_node, set_sta
 
 
 class ActuatorDriver(PiezoNode):
-    def __init__(self) -> None:
-        super().__init__("actuator_driver")
+    def __init__(self, node_name: str = "actuator_driver") -> None:
+        super().__init__(node_name)
         p = self.params
         self.drivers = [build_driver(p) for _ in p["channels"]]
         self.period_ns = round(1e9 / p["sample_rate_hz"])

@@ -1,7 +1,7 @@
 """What every node shares: environment, QoS, parameter declaration and the main loop.
 
-Nodes are thin adapters: declare parameters (with descriptors built from the schema in
-:mod:`piezo_openloop.params.schema`), subscribe, call a core block per sample, publish.
+Nodes are thin adapters: declare parameters (with descriptors built from each node's schema in
+:mod:`piezo_openloop.registry`), subscribe, call a core block per sample, publish.
 """
 
 from __future__ import annotations
@@ -18,7 +18,6 @@ from rcl_interfaces.msg import (
     IntegerRange,
     ParameterDescriptor,
     ParameterType,
-    SetParametersResult,
 )
 from rclpy.duration import Duration
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
@@ -27,8 +26,9 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
+from piezo_openloop import registry
 from piezo_openloop.params.files import ParamsError
-from piezo_openloop.params.schema import MODEL_PREFIXES, NODE_SPECS, ParamSpec, check_value
+from piezo_openloop.params.schema import ParamSpec, check_value
 
 
 def ros_environment_defaults() -> None:
@@ -64,7 +64,7 @@ def descriptor(spec: ParamSpec) -> ParameterDescriptor:
         name=spec.name,
         type=_PTYPE[spec.kind],
         description=spec.description,
-        read_only=spec.read_only,
+        read_only=True,  # fixed for the run; hardware limits (spec.read_only) always
     )
     if spec.choices:
         d.additional_constraints = "one of: " + ", ".join(spec.choices)
@@ -86,51 +86,48 @@ def descriptor(spec: ParamSpec) -> ParameterDescriptor:
 
 
 class PiezoNode(Node):
-    """A node whose parameters come from the schema table; refuses bad values by name."""
+    """A node whose parameters come from its registry entry
+    (:data:`piezo_openloop.registry.NODES`); refuses bad values by name.
+
+    Every parameter is declared read-only: a run's configuration is fixed once the node
+    runs (a change mid-run would break the graph/offline equivalence), and
+    ``ros2 param describe`` says so.  Models arrive as parameter subtrees (``hysteresis.*``,
+    ``creep.*``, ...) of variable shape written by ``identify``: each given override below
+    the node's model prefixes is declared read-only too.
+    """
 
     def __init__(self, node_name: str) -> None:
-        super().__init__(node_name, namespace=os.environ.get("PIEZO_NAMESPACE", "/piezo"))
-        self._specs = {s.name: s for s in NODE_SPECS[node_name]}
+        super().__init__(
+            node_name,
+            namespace=os.environ.get("PIEZO_NAMESPACE", "/piezo"),
+            automatically_declare_parameters_from_overrides=True,
+        )
+        info = registry.node(node_name)
+        given = {name: self.get_parameter(name).value for name in self._given_names()}
         self.params: dict[str, Any] = {}
-        for spec in self._specs.values():
+        for spec in info.params:
+            if spec.name in given:
+                self.undeclare_parameter(spec.name)
             self.declare_parameter(spec.name, spec.default, descriptor(spec))
-            value = self.get_parameter(spec.name).value
-            self.params[spec.name] = check_value(spec, value)
-        self._declare_model_overrides(MODEL_PREFIXES.get(node_name, ()))
-        self.add_on_set_parameters_callback(self._on_set_parameters)
-
-    # Models arrive as parameter subtrees (hysteresis.*, creep.*, ...) of variable shape,
-    # written by `identify`: every override below a model prefix is declared read-only.
-    def _declare_model_overrides(self, prefixes: tuple[str, ...]) -> None:
-        overrides = getattr(self, "_parameter_overrides", {})
-        for name, param in overrides.items():
-            if name.startswith(prefixes) and not self.has_parameter(name):
+            self.params[spec.name] = check_value(spec, self.get_parameter(spec.name).value)
+        for name, value in given.items():
+            if name.startswith(info.model_prefixes):
+                self.undeclare_parameter(name)
                 self.declare_parameter(
-                    name,
-                    param.value,
-                    ParameterDescriptor(description="model parameter", read_only=True),
+                    name, value, ParameterDescriptor(description="model parameter", read_only=True)
                 )
-                self.params[name] = param.value
+                self.params[name] = value
+        if info.check is not None:
+            info.check(self.params)
+
+    def _given_names(self) -> list[str]:
+        """Names of the parameters given to this node (declared from its overrides)."""
+        declared = self.list_parameters([], 0).names
+        return [n for n in declared if n != "use_sim_time" and not n.startswith("qos_overrides.")]
 
     def on_stop(self, loop: NodeLoop) -> None:
         """At shutdown, before the node is destroyed: flush what it published."""
         flush_publishers(self)
-
-    def _on_set_parameters(self, params: list) -> SetParametersResult:
-        for p in params:
-            spec = self._specs.get(p.name)
-            if spec is None:
-                continue
-            try:
-                check_value(spec, p.value)
-            except ParamsError as exc:
-                return SetParametersResult(successful=False, reason=str(exc))
-            # Sample-processing parameters are fixed for the run: a change mid-run would
-            # break the offline/graph equivalence.
-            return SetParametersResult(
-                successful=False, reason=f"parameter '{p.name}' is fixed for the run"
-            )
-        return SetParametersResult(successful=True)
 
 
 class StopFlag:
@@ -159,42 +156,19 @@ def flush_publishers(node: Node, timeout: Duration = FLUSH_TIMEOUT) -> bool:
 
 
 class NodeLoop:
-    """The spin of the sample-stream nodes: a standard executor for timers, services and
-    waiting, plus a fast path that takes every message already received on every
-    subscription and calls its callback directly.
-
-    rclpy's executor costs far more per callback (task and wait-set bookkeeping, about
-    0.2 ms here) than the blocks do per sample; taking the queued samples in one pass per
-    wake-up removes most of that cost.  Each subscription's messages are still handled in
-    arrival order, one at a time, on this thread.
-    """
+    """The spin of the sample-stream nodes: one standard executor for subscriptions,
+    timers and services (public rclpy API only, the same on every distribution).  Each
+    subscription's messages are handled in arrival order, one at a time, on this
+    thread."""
 
     def __init__(self, nodes: Sequence[Node]) -> None:
         self.executor = SingleThreadedExecutor()
         for node in nodes:
             self.executor.add_node(node)
-        self.subscriptions = [sub for node in nodes for sub in node.subscriptions]
 
-    def take_ready(self) -> int:
-        """Handle every message already received; return how many (no waiting)."""
-        n = 0
-        for sub in self.subscriptions:
-            handle, msg_type, raw, callback = sub.handle, sub.msg_type, sub.raw, sub.callback
-            while True:
-                with handle:
-                    taken = handle.take_message(msg_type, raw)
-                if taken is None:
-                    break
-                callback(taken[0])
-                n += 1
-        return n
-
-    def spin_once(self, timeout_sec: float) -> int:
-        """Take what is ready; if nothing was, wait up to ``timeout_sec`` for work.  Timers
-        and services run on every call.  Returns the number of messages taken directly."""
-        n = self.take_ready()
-        self.executor.spin_once(timeout_sec=0.0 if n else timeout_sec)
-        return n
+    def spin_once(self, timeout_sec: float) -> None:
+        """Handle one ready callback, waiting up to ``timeout_sec`` for one."""
+        self.executor.spin_once(timeout_sec=timeout_sec)
 
 
 def run_nodes(factories: Sequence[Callable[[], Node]], args: list[str] | None = None) -> int:

@@ -29,8 +29,8 @@ from piezo_openloop.nodes.common import SAMPLE_QOS, PiezoNode, run_node, stamp_n
 
 
 class PiControllerNode(PiezoNode):
-    def __init__(self) -> None:
-        super().__init__(NODE_NAME)
+    def __init__(self, node_name: str = NODE_NAME) -> None:
+        super().__init__(node_name)
         p = self.params
         self.controllers = [build_pi_controller(p) for _ in p["channels"]]
         self.lockstep = p["pairing"] == "lockstep"

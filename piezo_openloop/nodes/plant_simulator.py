@@ -16,8 +16,8 @@ from piezo_openloop.nodes.common import SAMPLE_QOS, PiezoNode, run_node, stamp_n
 
 
 class PlantSimulator(PiezoNode):
-    def __init__(self) -> None:
-        super().__init__("plant_simulator")
+    def __init__(self, node_name: str = "plant_simulator") -> None:
+        super().__init__(node_name)
         p = self.params
         self.plants = [build_plant(p, i) for i in range(len(p["channels"]))]
         self.fs = p["sample_rate_hz"]

@@ -16,10 +16,10 @@ from pathlib import Path
 
 from sensor_msgs.msg import JointState, Temperature
 
-from piezo_openloop.graph.chain import STAGES
 from piezo_openloop.io import BagRecorder
 from piezo_openloop.nodes.common import SAMPLE_QOS, NodeLoop, PiezoNode, run_node, stamp_ns
 from piezo_openloop.params.files import ParamsError, parse_params
+from piezo_openloop.registry import STAGES
 from piezo_openloop.signals import JOINT_STATE_MSGTYPE, TEMPERATURE_MSGTYPE
 
 
@@ -28,8 +28,8 @@ def default_bag_path() -> str:
 
 
 class Recorder(PiezoNode):
-    def __init__(self) -> None:
-        super().__init__("recorder")
+    def __init__(self, node_name: str = "recorder") -> None:
+        super().__init__(node_name)
         p = self.params
         self.bag_path = p["bag_path"] or default_bag_path()
         topics = {}

@@ -25,8 +25,8 @@ from piezo_openloop.params.schema import subtree
 
 
 class ReferenceGenerator(PiezoNode):
-    def __init__(self) -> None:
-        super().__init__("reference_generator")
+    def __init__(self, node_name: str = "reference_generator") -> None:
+        super().__init__(node_name)
         p = self.params
         self.fs = p["sample_rate_hz"]
         scenario = subtree(p, "scenario")

@@ -7,27 +7,22 @@ counted (it would break the sample-for-sample equivalence with the offline chain
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 from sensor_msgs.msg import JointState
 
-from piezo_openloop.core.block import StreamingBlock
-from piezo_openloop.nodes.common import SAMPLE_QOS, PiezoNode, stamp_ns
+from piezo_openloop.graph.chain import BUILDERS
+from piezo_openloop.nodes.common import SAMPLE_QOS, PiezoNode, run_node, stamp_ns
+from piezo_openloop.registry import stage_io
 
 
 class StageNode(PiezoNode):
-    """Subscribe ``in_topic`` (field ``in_field``), publish ``out_topic`` (``out_field``)."""
+    """Subscribe the stage's input signal, publish its output signal (the registry's
+    ``subscribes``/``publishes`` and the fields of the signal table), one block per
+    channel from :data:`piezo_openloop.graph.chain.BUILDERS`."""
 
-    def __init__(
-        self,
-        node_name: str,
-        in_topic: str,
-        in_field: str,
-        out_topic: str,
-        out_field: str,
-        make_block: Callable[[dict], StreamingBlock],
-    ) -> None:
+    def __init__(self, node_name: str) -> None:
         super().__init__(node_name)
+        in_topic, in_field, out_topic, out_field = stage_io(node_name)
+        make_block = BUILDERS[node_name]
         self.blocks = [make_block(self.params) for _ in self.params["channels"]]
         self.in_field = in_field
         self.out_field = out_field
@@ -64,27 +59,8 @@ class StageNode(PiezoNode):
         self.pub.publish(out)
 
 
-# The three compensator stages of MODELS.md s.1, one executable each (setup.py):
-#   input_shaper:        reference -> shaped_reference                 (m -> m)
-#   creep_compensator:   shaped_reference -> creep_compensated_reference (m -> m)
-#   hysteresis_inverse:  creep_compensated_reference -> voltage_command (m -> V, effort)
-STAGE_TOPICS = {
-    "input_shaper": ("reference", "position", "shaped_reference", "position"),
-    "creep_compensator": (
-        "shaped_reference",
-        "position",
-        "creep_compensated_reference",
-        "position",
-    ),
-    "hysteresis_inverse": ("creep_compensated_reference", "position", "voltage_command", "effort"),
-}
-
-
 def _stage_main(name: str, args: list[str] | None) -> None:
-    from piezo_openloop.graph.chain import BUILDERS
-    from piezo_openloop.nodes.common import run_node
-
-    raise SystemExit(run_node(lambda: StageNode(name, *STAGE_TOPICS[name], BUILDERS[name]), args))
+    raise SystemExit(run_node(lambda: StageNode(name), args))
 
 
 def input_shaper(args: list[str] | None = None) -> None:

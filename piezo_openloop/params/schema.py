@@ -2,8 +2,9 @@
 by the offline tools (validation of the same YAML files).  No ROS import here.
 
 A :class:`ParamSpec` gives a parameter's type, default, range and whether it is a
-read-only hardware limit.  :func:`validate` checks a flat {name: value} mapping against
-a node's specs and raises :class:`~piezo_openloop.params.files.ParamsError` naming the
+read-only hardware limit.  The node registry (:mod:`piezo_openloop.registry`) gives each
+node its list; :func:`validate_params` checks a flat {name: value} mapping against it and
+raises :class:`~piezo_openloop.params.files.ParamsError` naming the
 parameter at fault.
 """
 
@@ -219,26 +220,6 @@ PI_CONTROLLER: list[ParamSpec] = [
 ]
 
 
-NODE_SPECS: dict[str, list[ParamSpec]] = {
-    "reference_generator": REFERENCE_GENERATOR,
-    "input_shaper": INPUT_SHAPER,
-    "creep_compensator": CREEP_COMPENSATOR,
-    "hysteresis_inverse": HYSTERESIS_INVERSE,
-    "actuator_driver": ACTUATOR_DRIVER,
-    "plant_simulator": PLANT_SIMULATOR,
-    "recorder": RECORDER,
-    "pi_controller": PI_CONTROLLER,
-}
-
-# Parameter subtrees that carry identified models; accepted as written by `identify`.
-MODEL_PREFIXES: dict[str, tuple[str, ...]] = {
-    "input_shaper": ("shaper.",),
-    "creep_compensator": ("creep.",),
-    "hysteresis_inverse": ("hysteresis.",),
-    "plant_simulator": ("plant.",),
-}
-
-
 def check_value(spec: ParamSpec, value: Any) -> Any:
     """Return ``value`` coerced to the spec's type, or raise ParamsError naming it."""
     name = spec.name
@@ -281,28 +262,43 @@ def check_value(spec: ParamSpec, value: Any) -> Any:
     return number
 
 
-def validate(node: str, params: Mapping[str, Any]) -> dict[str, Any]:
-    """Validate nested or flat parameters of ``node``; return flat values with defaults.
+def validate_params(
+    node: str,
+    specs: Sequence[ParamSpec],
+    model_prefixes: Sequence[str],
+    params: Mapping[str, Any],
+) -> dict[str, Any]:
+    """Validate nested or flat parameters of ``node`` against ``specs``; return flat
+    values with defaults.  (:func:`piezo_openloop.registry.validate` gives a node's own
+    specs and checks.)
 
-    Names under the node's model prefixes are passed through (the model classes check
-    them); any other unknown name is refused, so a typo never goes unnoticed.
+    Names under ``model_prefixes`` are passed through (the model classes check them); any
+    other unknown name is refused, so a typo never goes unnoticed.
     """
-    specs = {s.name: s for s in NODE_SPECS[node]}
+    by_name = {s.name: s for s in specs}
     flat = flatten(params) if any(isinstance(v, Mapping) for v in params.values()) else dict(params)
-    out = {name: s.default for name, s in specs.items()}
-    prefixes = MODEL_PREFIXES.get(node, ())
+    out = {name: s.default for name, s in by_name.items()}
+    prefixes = tuple(model_prefixes)
     for name, value in flat.items():
-        if name in specs:
-            out[name] = check_value(specs[name], value)
+        if name in by_name:
+            out[name] = check_value(by_name[name], value)
         elif name.startswith(prefixes) or name in ("use_sim_time",):
             out[name] = value
         else:
             raise ParamsError(f"{node}: unknown parameter '{name}'")
-    if node == "actuator_driver" and out["limits.v_min"] >= out["limits.v_max"]:
-        raise ParamsError("parameter 'limits.v_min': must be below limits.v_max")
-    if node == "pi_controller" and not out["u_min"] < out["u_max"]:
-        raise ParamsError("parameter 'u_min': must be below u_max")
     return out
+
+
+def check_driver_limits(p: Mapping[str, Any]) -> None:
+    """actuator_driver: the voltage range is not empty."""
+    if p["limits.v_min"] >= p["limits.v_max"]:
+        raise ParamsError("parameter 'limits.v_min': must be below limits.v_max")
+
+
+def check_pi_output_range(p: Mapping[str, Any]) -> None:
+    """pi_controller: the output range is not empty."""
+    if not p["u_min"] < p["u_max"]:
+        raise ParamsError("parameter 'u_min': must be below u_max")
 
 
 def subtree(flat: Mapping[str, Any], prefix: str) -> dict[str, Any]:

@@ -37,10 +37,9 @@ from piezo_openloop.graph.chain import build_plant
 from piezo_openloop.graph.runconfig import resolve_run
 from piezo_openloop.graph.simulate import simulate_run
 from piezo_openloop.io import RunData
+from piezo_openloop.registry import STAGES
 
-BYPASS = {
-    s: {"enabled": False} for s in ("input_shaper", "creep_compensator", "hysteresis_inverse")
-}
+BYPASS = {s: {"enabled": False} for s in STAGES}
 #: separate recordings get stamps this far apart (ns), so identification never joins them
 RECORDING_GAP_NS = 3_600_000_000_000
 #: hold targets of the bimorph paper's creep controller calibration (m)

@@ -22,6 +22,7 @@ from piezo_openloop.graph.runconfig import resolve_run
 from piezo_openloop.graph.simulate import simulate_run
 from piezo_openloop.io import SIGNALS, load_run, read_topic_series
 from piezo_openloop.params.files import dump_params
+from piezo_openloop.registry import STAGES
 
 pytestmark = pytest.mark.ros
 
@@ -47,7 +48,7 @@ def model_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 def _with_models(model_file: Path, overrides: dict) -> dict:
     out = dict(overrides)
-    for stage in ("input_shaper", "creep_compensator", "hysteresis_inverse"):
+    for stage in STAGES:
         out[stage] = {"model_file": str(model_file), **overrides.get(stage, {})}
     return out
 
@@ -134,7 +135,7 @@ def test_lockstep_50000_samples_loses_nothing(tmp_path, ros_env, model_file):
 
 def test_bypassing_every_stage_is_the_open_loop_baseline(tmp_path, ros_env):
     off = {"enabled": False}
-    overrides = {s: off for s in ("input_shaper", "creep_compensator", "hysteresis_inverse")}
+    overrides = {s: off for s in STAGES}
     overrides["reference_generator"] = {"pacing": "lockstep"}
     run, result = _run(tmp_path, "default", overrides)
     data = load_run(result.bag)

@@ -12,10 +12,10 @@ import time
 import numpy as np
 import pytest
 
+from piezo_openloop import registry
 from piezo_openloop.core.feedback import simulate_closed_loop
 from piezo_openloop.core.pi_design import THESIS_DESIGN1_GAINS
 from piezo_openloop.graph.closed_loop import build_pi_controller, pi_params
-from piezo_openloop.params import schema as config
 
 pytestmark = pytest.mark.ros
 
@@ -27,7 +27,7 @@ def _plant():
     from piezo_openloop.graph.chain import build_plant
 
     return build_plant(
-        config.validate(
+        registry.validate(
             "plant_simulator", {"preset": "thesis_phs", "sample_rate_hz": FS, "seed": 3}
         )
     )

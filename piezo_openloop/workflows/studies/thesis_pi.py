@@ -40,6 +40,7 @@ from piezo_openloop.graph.closed_loop import (
 )
 from piezo_openloop.io import RunData
 from piezo_openloop.params.files import plain_values
+from piezo_openloop.registry import STAGES
 
 CONFIG = "closed_loop_pi"
 PRESETS = ("thesis_phs", "thesis_bw")
@@ -64,7 +65,6 @@ COLUMNS = (
     "fit_pct",
     "drive_max_v",
 )
-_STAGES = ("input_shaper", "creep_compensator", "hysteresis_inverse")
 
 
 @dataclass(frozen=True)
@@ -127,7 +127,7 @@ def _stage_overrides(system: str, model: Mapping[str, Any] | None) -> dict[str, 
     if model is None:
         raise ValueError(f"system '{system}' needs an identified model")
     if system == "open_loop":
-        out = {s: {"enabled": False} for s in _STAGES}
+        out = {s: {"enabled": False} for s in STAGES}
         out["hysteresis_inverse"]["static_gain_m_per_v"] = float(model["static_gain_m_per_v"])
         return out
     return {
