@@ -12,7 +12,7 @@
   ros__parameters:
     channels: [tip]
     sample_rate_hz: 10000.0
-/piezo/pi_controller:
+/**/pi_controller:
   ros__parameters:
     kp: 2.3164e+4
     ki: 1.8384e+8
@@ -22,16 +22,16 @@
     anti_windup: true
     pairing: lockstep
     initial_measurement_m: 0.0
-/piezo/actuator_driver:
+/**/actuator_driver:
   ros__parameters:
     limits:
       v_min: -150.0
       v_max: 150.0
       slew_rate_v_per_s: 1.0e+8  # 1e4 V per sample: out of the way, as in the thesis
-/piezo/plant_simulator:
+/**/plant_simulator:
   ros__parameters:
     preset: thesis_phs
-/piezo/reference_generator:
+/**/reference_generator:
   ros__parameters:
     pacing: lockstep
     scenario:

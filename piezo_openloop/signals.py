@@ -35,5 +35,9 @@ SIGNAL_TABLE: tuple[Signal, ...] = (
 )
 
 SIGNALS: tuple[str, ...] = tuple(s.name for s in SIGNAL_TABLE)
+# Signals that other people's nodes may publish: a lab's sensor driver (displacement,
+# temperature) or an assembly planner streaming references (reference).  Their
+# subscriptions take the QoS the parameter ``input_qos`` chooses.
+EXTERNAL_SIGNALS: tuple[str, ...] = ("reference", "displacement", "temperature")
 SIGNAL_UNITS: dict[str, str] = {s.name: s.unit for s in SIGNAL_TABLE}
 SIGNAL_FIELDS: dict[str, tuple[str, str]] = {s.name: (s.msgtype, s.field) for s in SIGNAL_TABLE}

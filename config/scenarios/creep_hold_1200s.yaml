@@ -1,6 +1,6 @@
 # Bimorph paper creep experiment: a 30 V step (40 um) held 1200 s at 1 kHz.  Long: run
 # it with lockstep pacing (the default here), which goes faster than real time.
-/piezo/reference_generator:
+/**/reference_generator:
   ros__parameters:
     pacing: lockstep
     window: 100

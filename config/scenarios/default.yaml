@@ -1,6 +1,6 @@
 # The short default scenario of `piezo-openloop run`: one 60 um step held 2 s
 # (the bimorph preset's mid stroke), sampled at the run's rate.
-/piezo/reference_generator:
+/**/reference_generator:
   ros__parameters:
     scenario:
       type: step

@@ -1,5 +1,5 @@
 # Bimorph paper rate-dependence experiment: a sine of 30 V amplitude about 30 V
 # (0..60 V, i.e. 0..80 um through the bypass gain 120 um / 90 V) at 10 Hz.
-/piezo/reference_generator:
+/**/reference_generator:
   ros__parameters:
     scenario: {type: sine, amplitude_m: 80.0e-6, frequency_hz: 10, start_time_s: 0.0, duration_s: 2.0}

@@ -1,5 +1,5 @@
 # A staircase of 20, 60, 100, 40 um, 1 s per level: steps up and down.
-/piezo/reference_generator:
+/**/reference_generator:
   ros__parameters:
     scenario:
       type: staircase

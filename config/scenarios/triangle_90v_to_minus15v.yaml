@@ -4,7 +4,7 @@
 # Record it open loop (--bypass input_shaper,creep_compensator,hysteresis_inverse); the
 # driver floor is the bimorph amplifier's -30 V.  Used with the 0..peak triangles, one
 # record each, from rest.
-/piezo/reference_generator:
+/**/reference_generator:
   ros__parameters:
     scenario:
       type: piecewise_linear
@@ -12,6 +12,6 @@
       levels_m: [0.0, 120.0e-6, -20.0e-6, 0.0]
       start_time_s: 0.0
       duration_s: 10.8333
-/piezo/actuator_driver:
+/**/actuator_driver:
   ros__parameters:
     limits: {v_min: -30.0}

@@ -14,17 +14,19 @@ from typing import Any
 
 from piezo_openloop.core.block import Gain, Identity, StreamingBlock
 from piezo_openloop.params.files import ParamsError, deep_merge, load_params
+from piezo_openloop.params.resources import resolve_file
 from piezo_openloop.params.schema import subtree
 from piezo_openloop.registry import validate
 
 
 def model_subtree(p: Mapping[str, Any], prefix: str) -> dict[str, Any]:
-    """A model's parameters: inline ``prefix.*`` over those in ``model_file`` (if set)."""
+    """A model's parameters: inline ``prefix.*`` over those in ``model_file`` (if set: a
+    ``package://`` URI, an absolute path, or a path relative to the working directory)."""
     inline = subtree(p, prefix)
     path = p.get("model_file", "")
     if not path:
         return inline
-    from_file = load_params(path).get(prefix, {})
+    from_file = load_params(resolve_file(path, what="parameter 'model_file'")).get(prefix, {})
     if not isinstance(from_file, Mapping):
         raise ParamsError(f"{path}: '{prefix}' is not a mapping")
     return {**from_file, **inline}

@@ -22,10 +22,8 @@ from piezo_openloop.params.files import (
     plain_values,
     unflatten,
 )
-from piezo_openloop.params.resources import resolve_config
+from piezo_openloop.params.resources import PACKAGE_URI, resolve_config
 from piezo_openloop.registry import CLOSED_LOOP, OPEN_LOOP, graph_nodes, validate
-
-NAMESPACE = "/piezo"
 
 RunParams = dict[str, dict[str, Any]]  # node name -> flat validated parameters
 
@@ -43,8 +41,9 @@ def resolve_run(
     The node set is the open-loop chain, or the closed-loop PI baseline when the config
     file has a ``pi_controller`` section (the graphs of :mod:`piezo_openloop.registry`);
     ``graph`` ("open_loop" or "closed_loop") chooses it explicitly.
-    A relative ``model_file`` in a params file is relative to that file's folder (so
-    config/default.yaml can name models/bimorph.yaml); in ``overrides``, to the cwd.
+    A relative ``model_file`` in a params file is relative to that file's folder; in
+    ``overrides``, to the cwd; ``package://`` URIs and absolute paths stay as they are
+    (:func:`piezo_openloop.params.resources.resolve_file`).
     """
     config_path = resolve_config(config)
     if graph is None:
@@ -79,15 +78,21 @@ def is_closed_loop(run: RunParams) -> bool:
 def _load_relative(path: Path, node: str) -> dict[str, Any]:
     params = load_params(path, node)
     model = params.get("model_file")
-    if isinstance(model, str) and model and not Path(model).is_absolute():
+    if (
+        isinstance(model, str)
+        and model
+        and not model.startswith(PACKAGE_URI)
+        and not Path(model).is_absolute()
+    ):
         params["model_file"] = str((path.parent / model).resolve())
     return params
 
 
 def run_params_yaml(run: RunParams) -> str:
-    """The resolved run as one ROS 2 params file: a ``/piezo/<node>`` section per node."""
+    """The resolved run as one ROS 2 params file: a ``/**/<node>`` section per node (any
+    namespace)."""
     doc = {
-        f"{NAMESPACE}/{node}": {"ros__parameters": plain_values(unflatten(params))}
+        f"/**/{node}": {"ros__parameters": plain_values(unflatten(params))}
         for node, params in run.items()
     }
     return yaml.safe_dump(doc, sort_keys=False)

@@ -35,9 +35,7 @@ class ActuatorDriver(PiezoNode):
         self.ramp_timer = None
         self._out = JointState()
         self.pub = self.create_publisher(JointState, "drive_voltage", SAMPLE_QOS)
-        self.sub = self.create_subscription(
-            JointState, "voltage_command", self.on_command, SAMPLE_QOS
-        )
+        self.sub = self.subscribe(JointState, "voltage_command", self.on_command)
         if self.timeout > 0.0:
             self.watchdog_timer = self.create_timer(min(0.05, self.timeout / 2), self.on_watchdog)
         lim = self.drivers[0].limits

@@ -20,6 +20,7 @@ from rcl_interfaces.msg import (
     ParameterType,
 )
 from rclpy.duration import Duration
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -29,6 +30,7 @@ from rclpy.signals import SignalHandlerOptions
 from piezo_openloop import registry
 from piezo_openloop.params.files import ParamsError
 from piezo_openloop.params.schema import ParamSpec, check_value
+from piezo_openloop.signals import EXTERNAL_SIGNALS
 
 
 def ros_environment_defaults() -> None:
@@ -47,6 +49,24 @@ SAMPLE_QOS = QoSProfile(
     depth=10000,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
+
+# What ``input_qos`` chooses for the subscriptions to the signals that other people's
+# nodes may publish (signals.EXTERNAL_SIGNALS).  Every profile keeps the deep history.
+INPUT_QOS = {
+    "lossless": SAMPLE_QOS,
+    "reliable": QoSProfile(
+        reliability=ReliabilityPolicy.RELIABLE,
+        history=HistoryPolicy.KEEP_LAST,
+        depth=10000,
+        durability=DurabilityPolicy.VOLATILE,
+    ),
+    "sensor_data": QoSProfile(
+        reliability=ReliabilityPolicy.BEST_EFFORT,
+        history=HistoryPolicy.KEEP_LAST,
+        depth=10000,
+        durability=DurabilityPolicy.VOLATILE,
+    ),
+}
 
 _PTYPE = {
     "bool": ParameterType.PARAMETER_BOOL,
@@ -96,12 +116,17 @@ class PiezoNode(Node):
     the node's model prefixes is declared read-only too.
     """
 
+    # The node whose constructor runs now: a start-up error is logged through its logger
+    # (console, ROS log file and /rosout), see run_nodes.
+    under_construction: Node | None = None
+
     def __init__(self, node_name: str) -> None:
         super().__init__(
             node_name,
             namespace=os.environ.get("PIEZO_NAMESPACE", "/piezo"),
             automatically_declare_parameters_from_overrides=True,
         )
+        PiezoNode.under_construction = self
         info = registry.node(node_name)
         given = {name: self.get_parameter(name).value for name in self._given_names()}
         self.params: dict[str, Any] = {}
@@ -128,6 +153,34 @@ class PiezoNode(Node):
     def on_stop(self, loop: NodeLoop) -> None:
         """At shutdown, before the node is destroyed: flush what it published."""
         flush_publishers(self)
+
+    def subscribe(self, msg_type: Any, topic: str, callback: Callable, raw: bool = False):
+        """A subscription to a sample topic: lossless (:data:`SAMPLE_QOS`) between the
+        package's own nodes; for a signal that other people's nodes may publish, the QoS
+        that parameter ``input_qos`` chooses, and an error naming the fix when a
+        publisher with an incompatible QoS turns up."""
+        base = topic.rstrip("/").rpartition("/")[2]
+        choice = self.params.get("input_qos", "lossless") if base in EXTERNAL_SIGNALS else None
+        qos = INPUT_QOS[choice] if choice else SAMPLE_QOS
+
+        def on_incompatible(info: Any) -> None:
+            policy = getattr(info.last_policy_kind, "name", info.last_policy_kind)
+            hint = (
+                f"set parameter input_qos (now '{choice}') to 'reliable' for a publisher "
+                "with the default QoS, or 'sensor_data' for any publisher"
+                if choice
+                else "this topic is the package's own; publish it reliable, transient local"
+            )
+            self.get_logger().error(
+                f"a publisher of {self.resolve_topic_name(topic)} offers an incompatible QoS "
+                f"({policy}): its samples are not received; {hint}",
+                throttle_duration_sec=5.0,
+            )
+
+        events = SubscriptionEventCallbacks(incompatible_qos=on_incompatible)
+        return self.create_subscription(
+            msg_type, topic, callback, qos, event_callbacks=events, raw=raw
+        )
 
 
 class StopFlag:
@@ -183,7 +236,9 @@ def run_nodes(factories: Sequence[Callable[[], Node]], args: list[str] | None = 
     status = 0
     try:
         for factory in factories:
+            PiezoNode.under_construction = None
             nodes.append(factory())
+        PiezoNode.under_construction = None
         loop = NodeLoop(nodes)
         while not stop.set:
             try:
@@ -203,9 +258,16 @@ def run_nodes(factories: Sequence[Callable[[], Node]], args: list[str] | None = 
         InvalidParameterValueException,
         InvalidParameterTypeException,
     ) as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        # A start-up error (bad parameter, missing model file, ...): through the node's
+        # logger when the node exists (console, ROS log, /rosout), exit status 2.
+        failed = PiezoNode.under_construction
+        logger = failed.get_logger() if failed is not None else rclpy.logging.get_logger("piezo")
+        logger.fatal(f"error: {exc}")
+        if failed is not None:
+            Node.destroy_node(failed)  # half built: none of its own clean-up applies
         status = 2
     finally:
+        PiezoNode.under_construction = None
         for node in reversed(nodes):
             node.destroy_node()
         rclpy.try_shutdown()

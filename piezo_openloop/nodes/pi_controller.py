@@ -43,12 +43,8 @@ class PiControllerNode(PiezoNode):
         self.bad_width = 0
         self._out = JointState()
         self.pub = self.create_publisher(JointState, "voltage_command", SAMPLE_QOS)
-        self.ref_sub = self.create_subscription(
-            JointState, "reference", self.on_reference, SAMPLE_QOS
-        )
-        self.meas_sub = self.create_subscription(
-            JointState, "displacement", self.on_displacement, SAMPLE_QOS
-        )
+        self.ref_sub = self.subscribe(JointState, "reference", self.on_reference)
+        self.meas_sub = self.subscribe(JointState, "displacement", self.on_displacement)
         self.get_logger().info(
             f"PI kp {p['kp']:g} V/m, ki {p['ki']:g} V/(m s), feedforward "
             f"{p['feedforward_gain']:g} V/m, output {p['u_min']:g}..{p['u_max']:g} V, "

@@ -29,7 +29,7 @@ class PlantSimulator(PiezoNode):
         self._temp.header.frame_id = "ambient"
         self.pub = self.create_publisher(JointState, "displacement", SAMPLE_QOS)
         self.temp_pub = self.create_publisher(Temperature, "temperature", SAMPLE_QOS)
-        self.sub = self.create_subscription(JointState, "drive_voltage", self.on_drive, SAMPLE_QOS)
+        self.sub = self.subscribe(JointState, "drive_voltage", self.on_drive)
         self.get_logger().info(f"plant preset '{p['preset']}', seed {p['seed']}")
 
     def on_drive(self, msg: JointState) -> None:

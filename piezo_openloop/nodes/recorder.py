@@ -17,7 +17,7 @@ from pathlib import Path
 from sensor_msgs.msg import JointState, Temperature
 
 from piezo_openloop.io import BagRecorder
-from piezo_openloop.nodes.common import SAMPLE_QOS, NodeLoop, PiezoNode, run_node, stamp_ns
+from piezo_openloop.nodes.common import NodeLoop, PiezoNode, run_node, stamp_ns
 from piezo_openloop.params.files import ParamsError, parse_params
 from piezo_openloop.registry import STAGES
 from piezo_openloop.signals import JOINT_STATE_MSGTYPE, TEMPERATURE_MSGTYPE
@@ -43,12 +43,8 @@ class Recorder(PiezoNode):
         for full, msgtype in topics.items():
             cls = Temperature if msgtype == TEMPERATURE_MSGTYPE else JointState
             self.subs.append(
-                self.create_subscription(
-                    cls,
-                    full,
-                    self._writer_for(full, full.endswith("/reference")),
-                    SAMPLE_QOS,
-                    raw=True,
+                self.subscribe(
+                    cls, full, self._writer_for(full, full.endswith("/reference")), raw=True
                 )
             )
         self.get_logger().info(f"recording {len(topics)} topics to {self.bag_path}")

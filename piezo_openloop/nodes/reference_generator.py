@@ -44,9 +44,7 @@ class ReferenceGenerator(PiezoNode):
         self._msg = JointState()
         self._msg.name = self.channels
         self.pub = self.create_publisher(JointState, "reference", SAMPLE_QOS)
-        self.sub = self.create_subscription(
-            JointState, "displacement", self.on_displacement, SAMPLE_QOS
-        )
+        self.sub = self.subscribe(JointState, "displacement", self.on_displacement)
         self._matched_at: float | None = None
         self._not_before = time.monotonic() + p["start_delay_s"]
         self.wait_timer = self.create_timer(0.05, self.try_start)

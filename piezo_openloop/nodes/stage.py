@@ -31,7 +31,7 @@ class StageNode(PiezoNode):
         self.bad_width = 0
         self._out = JointState()
         self.pub = self.create_publisher(JointState, out_topic, SAMPLE_QOS)
-        self.sub = self.create_subscription(JointState, in_topic, self.on_sample, SAMPLE_QOS)
+        self.sub = self.subscribe(JointState, in_topic, self.on_sample)
 
     def on_sample(self, msg: JointState) -> None:
         ns = stamp_ns(msg.header.stamp)

@@ -56,6 +56,16 @@ COMMON = [
     _f("sample_rate_hz", 1000.0, "sample rate of the run (Hz)", 1.0, 100000.0, ro=True),
 ]
 
+INPUT_QOS = _s(
+    "input_qos",
+    "lossless",
+    "QoS of the subscriptions to reference/displacement/temperature: lossless (reliable, "
+    "transient local: this package's own publishers, nothing lost), reliable (reliable, "
+    "volatile: publishers with the default QoS), sensor_data (best effort: any publisher, "
+    "e.g. a sensor driver with the sensor-data QoS; samples may be lost)",
+    ("lossless", "reliable", "sensor_data"),
+)
+
 STAGE = [
     _b("enabled", True, "false: pass samples through unchanged (bypass)"),
     _s(
@@ -65,6 +75,7 @@ STAGE = [
 
 REFERENCE_GENERATOR = [
     *COMMON,
+    INPUT_QOS,
     _s(
         "pacing",
         "realtime",
@@ -117,7 +128,11 @@ REFERENCE_GENERATOR = [
     _f("scenario.f_end_hz", SCENARIO_DEFAULTS["f_end_hz"], "chirp end (Hz)", 1e-6, 5e4),
 ]
 
-INPUT_SHAPER = [*COMMON, *STAGE]  # the shaper design: shaper.* (core.shaping.shaper_from_params)
+INPUT_SHAPER = [
+    *COMMON,
+    *STAGE,
+    INPUT_QOS,
+]  # the shaper design: shaper.* (core.shaping.shaper_from_params)
 
 CREEP_COMPENSATOR = [*COMMON, *STAGE]
 HYSTERESIS_INVERSE = [
@@ -168,6 +183,7 @@ PLANT_SIMULATOR = [
 
 RECORDER = [
     *COMMON,
+    INPUT_QOS,
     _s("bag_path", "", "output bag directory ('' = bags/run_<time>)"),
     _s("storage", "mcap", "rosbag2 storage", ("mcap", "sqlite3")),
     _s("config_snapshot", "", "run configuration as YAML text, stored in the run-info record"),
@@ -190,6 +206,7 @@ def _float(name: str, default: float, desc: str, lo: float, hi: float) -> ParamS
 
 PI_CONTROLLER: list[ParamSpec] = [
     *COMMON,
+    INPUT_QOS,
     _float("kp", THESIS_DESIGN2_GAINS[0], "proportional gain Kp (V/m)", 0.0, 1e12),
     _float("ki", THESIS_DESIGN2_GAINS[1], "integral gain Ki (V/(m s))", 0.0, 1e15),
     _float(

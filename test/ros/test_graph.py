@@ -160,7 +160,7 @@ def test_bag_opens_with_rosbags_and_says_how_it_was_made(tmp_path, ros_env, mode
     info = load_run(result.bag).run_info
     assert info["package_version"]
     assert info["scenario"] == "default"
-    assert "/piezo/plant_simulator" in info["config_yaml"]
+    assert "/**/plant_simulator" in info["config_yaml"]
     assert info["sample_rate_hz"] == 1000.0
 
 
