@@ -22,7 +22,6 @@ when the chain has no such stage).  Parameters are ROS-2-parameter-safe dicts (S
 
 from __future__ import annotations
 
-import copy
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -32,7 +31,7 @@ from scipy import optimize
 from scipy.signal import lfilter
 
 from piezo_openloop.core.creep import KelvinVoigtCreep
-from piezo_openloop.core.hysteresis import static_model
+from piezo_openloop.core.hysteresis import scale_hysteresis, static_model
 from piezo_openloop.core.shaping import shaper_from_params
 from piezo_openloop.diagnose.predictor import ModelPredictor, second_order_response
 
@@ -190,25 +189,6 @@ class LinearEffect(Effect):
 
 
 # ----------------------------------------------------------------------------- helpers
-def _scale_hysteresis(h: dict[str, Any], k: float) -> dict[str, Any]:
-    """Forward hysteresis params with the output scaled by k (pi / modified / shaped / rate)."""
-    h = copy.deepcopy(h)
-    if h["type"] == "pi":
-        h["weights"] = [k * w for w in h["weights"]]
-        h["offset"] = k * float(h.get("offset", 0.0))
-    elif h["type"] == "modified_pi":
-        h["dead_zone"]["weights"] = [k * w for w in h["dead_zone"]["weights"]]
-        h["offset"] = k * float(h.get("offset", 0.0))
-    elif h["type"] == "shaped_pi":
-        h["slopes"] = [k * w for w in h["slopes"]]
-        h["offset"] = k * float(h.get("offset", 0.0))
-    elif h["type"] == "rate_dependent_pi":
-        h["pi"] = _scale_hysteresis(h["pi"], k)
-    else:
-        raise ValueError(f"hysteresis: cannot scale a model of type {h['type']!r}")
-    return h
-
-
 def dead_zone_output(x: np.ndarray, h: float) -> np.ndarray:
     """One-sided dead zone (Kuhnen 2003): max(x - h, 0) for h > 0, min(x - h, 0) for h < 0."""
     return np.maximum(x - h, 0.0) if h > 0 else np.minimum(x - h, 0.0)
@@ -607,7 +587,7 @@ class StaticGain(LinearEffect):
         if not k > 0:
             return super().write(model, params, rec)
         if "hysteresis" in model:
-            model["hysteresis"] = _scale_hysteresis(model["hysteresis"], k)
+            model["hysteresis"] = scale_hysteresis(model["hysteresis"], k)
         if "static_gain_m_per_v" in model:
             model["static_gain_m_per_v"] = k * float(model["static_gain_m_per_v"])
         return "hysteresis" if "hysteresis" in model else "static_gain_m_per_v"

@@ -48,6 +48,7 @@ from piezo_openloop.core.creep import (
 from piezo_openloop.core.dynamics import identify_second_order
 from piezo_openloop.core.hysteresis import (
     partition_thresholds,
+    scale_hysteresis,
     static_model,
     uniform_thresholds,
 )
@@ -362,26 +363,6 @@ CREEP_T0_S = 0.05  # bimorph paper t0: the hysteresis model is the displacement 
 CREEP_FIT_RATE_HZ = 20.0  # the creep fit runs on the hold subsampled to about this rate
 
 
-def scale_hysteresis(tree: Mapping[str, Any], factor: float) -> dict[str, Any]:
-    """Forward hysteresis params whose output is ``factor`` times the original (m).
-
-    ``pi``: weights and offset scaled; ``modified_pi``: the dead-zone weights and the
-    offset (y = offset + S[P[x]] with S linear in its weights); ``shaped_pi``: the
-    segment slopes and the offset.
-    """
-    out = {k: (dict(v) if isinstance(v, Mapping) else v) for k, v in tree.items()}
-    if out.get("type") == "pi":
-        out["weights"] = [float(w) * factor for w in out["weights"]]
-    elif out.get("type") == "modified_pi":
-        out["dead_zone"]["weights"] = [float(w) * factor for w in out["dead_zone"]["weights"]]
-    elif out.get("type") == "shaped_pi":
-        out["slopes"] = [float(w) * factor for w in out["slopes"]]
-    else:
-        raise ValueError(f"hysteresis: cannot rescale a model of type {out.get('type')!r}")
-    out["offset"] = float(out.get("offset", 0.0)) * factor
-    return out
-
-
 def identify_creep(
     named_runs: Sequence[tuple[str, RunData]],
     params: Mapping[str, Any],
@@ -397,7 +378,8 @@ def identify_creep(
     the split is fixed as in the bimorph paper, whose hysteresis model is the
     displacement ``t0`` = 0.05 s after a step (d0): the creep model is divided by its
     step response at t0, and ``details["hysteresis_scale"]`` is the factor the caller
-    multiplies the hysteresis model by (:func:`scale_hysteresis`) so that the product is
+    multiplies the hysteresis model by
+    (:func:`~piezo_openloop.core.hysteresis.scale_hysteresis`) so that the product is
     unchanged.  The fitted model is then y = (a + Gcr) u with unit gain at t0.
     """
     checked = [

@@ -10,8 +10,10 @@ from piezo_openloop.core.hysteresis import (
     DiscreteTransferFunction,
     PrandtlIshlinskii,
     RateDependentPI,
+    hysteresis_from_params,
     identify_arx,
     identify_rate_dependent_pi,
+    scale_hysteresis,
     stable_inverse,
 )
 
@@ -38,6 +40,16 @@ def test_transfer_function_step_equals_process():
     stepped = np.array([g.step(v) for v in u])
     np.testing.assert_allclose(stepped, y, rtol=0, atol=1e-12 * np.max(np.abs(y)))
     assert g.dc_gain() == pytest.approx(1.0, rel=1e-9)
+
+
+def test_scale_hysteresis_scales_the_rate_dependent_output():
+    model = RateDependentPI(_static_pi(), _low_pass())
+    p = model.to_params()
+    scaled = hysteresis_from_params(scale_hysteresis(p, 1.5))
+    assert "offset" not in scale_hysteresis(p, 1.5)  # only its static part has one
+    x = 20.0 * np.sin(np.linspace(0.0, 6 * np.pi, 600)) + 20.0
+    np.testing.assert_allclose(scaled.process(x), 1.5 * model.process(x), rtol=1e-12)
+    assert p == model.to_params()  # the input tree is left as it was
 
 
 def test_identify_arx_recovers_a_known_model():

@@ -13,6 +13,7 @@ from piezo_openloop.core.hysteresis import (
     PrandtlIshlinskii,
     ShapedPrandtlIshlinskii,
     hysteresis_from_params,
+    scale_hysteresis,
     uniform_thresholds,
 )
 from piezo_openloop.identify.hysteresis_fit import (
@@ -20,7 +21,6 @@ from piezo_openloop.identify.hysteresis_fit import (
     fit_shaped_pi_records,
     simulate_records,
 )
-from piezo_openloop.identify.workflow import scale_hysteresis
 from piezo_openloop.plant.hysteresis import BoucWenHysteresis
 
 

@@ -18,6 +18,7 @@ from piezo_openloop.core.hysteresis.asymmetric import (
 from piezo_openloop.core.hysteresis.compensator import (
     HysteresisCompensator,
     hysteresis_from_params,
+    scale_hysteresis,
     static_model,
 )
 from piezo_openloop.core.hysteresis.identification import (
@@ -70,6 +71,7 @@ __all__ = [
     "partition_thresholds",
     "play_operator",
     "play_operator_matrix",
+    "scale_hysteresis",
     "select_operator_count",
     "stable_inverse",
     "static_model",

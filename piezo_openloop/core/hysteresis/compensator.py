@@ -8,6 +8,7 @@ the model's analytic inverse.
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -112,6 +113,32 @@ class HysteresisCompensator(StreamingBlock):
                 "compensator takes the forward model"
             )
         return cls(model)
+
+
+def scale_hysteresis(tree: Mapping[str, Any], factor: float) -> dict[str, Any]:
+    """Forward hysteresis params whose output is ``factor`` times the original (m).
+
+    A deep copy of ``tree`` with: ``pi``: weights and offset scaled; ``modified_pi``: the
+    dead-zone weights and the offset (y = offset + S[P[x]] with S linear in its weights);
+    ``shaped_pi``: the segment slopes and the offset; ``rate_dependent_pi`` (y = G[P[x]],
+    G linear): its static ``pi`` part scaled as above.
+    """
+    k = float(factor)
+    out = copy.deepcopy(dict(tree))
+    kind = out.get("type")
+    if kind == "rate_dependent_pi":
+        out["pi"] = scale_hysteresis(out["pi"], k)
+        return out
+    if kind == "pi":
+        out["weights"] = [float(w) * k for w in out["weights"]]
+    elif kind == "modified_pi":
+        out["dead_zone"]["weights"] = [float(w) * k for w in out["dead_zone"]["weights"]]
+    elif kind == "shaped_pi":
+        out["slopes"] = [float(w) * k for w in out["slopes"]]
+    else:
+        raise ValueError(f"hysteresis: cannot rescale a model of type {kind!r}")
+    out["offset"] = float(out.get("offset", 0.0)) * k
+    return out
 
 
 def static_model(params: Mapping[str, Any]):
