@@ -5,7 +5,6 @@ Entry points: :class:`Plant` (``Plant.from_params(params, seed)``, ``step``/``pr
 and :func:`load_plant` (preset name such as ``"bimorph"`` or a params file path).
 """
 
-from piezo_openloop.plant.creep import KelvinVoigtCreep, log_creep_kelvin_voigt_fit
 from piezo_openloop.plant.electronics import Amplifier, Dac
 from piezo_openloop.plant.hysteresis import (
     BoucWenHysteresis,
@@ -34,7 +33,6 @@ __all__ = [
     "BoucWenHysteresis",
     "Dac",
     "DisplacementSensor",
-    "KelvinVoigtCreep",
     "ModalMechanics",
     "PhsParameters",
     "Plant",
@@ -44,7 +42,6 @@ __all__ = [
     "bouc_wen_update",
     "linearised_phs_state_space",
     "load_plant",
-    "log_creep_kelvin_voigt_fit",
     "modal_parameters_from_mass_spring_damper",
     "preset_names",
     "preset_path",

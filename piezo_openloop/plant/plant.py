@@ -32,8 +32,8 @@ from typing import Any
 import numpy as np
 
 from piezo_openloop.core.block import Gain, StreamingBlock
+from piezo_openloop.core.creep import KelvinVoigtCreep
 from piezo_openloop.plant.config import CREEP_DRIVES, HYSTERESIS_MODELS, merge_defaults
-from piezo_openloop.plant.creep import KelvinVoigtCreep
 from piezo_openloop.plant.electronics import Amplifier, Dac
 from piezo_openloop.plant.hysteresis import (
     BoucWenHysteresis,

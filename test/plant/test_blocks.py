@@ -8,18 +8,17 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from piezo_openloop.core.creep import KelvinVoigtCreep, log_creep_kelvin_voigt_fit
 from piezo_openloop.plant import (
     Amplifier,
     BoucWenHysteresis,
     Dac,
     DisplacementSensor,
-    KelvinVoigtCreep,
     ModalMechanics,
     PortHamiltonianActuator,
     QuadraticMap,
     StaticPrandtlIshlinskii,
     bouc_wen_update,
-    log_creep_kelvin_voigt_fit,
 )
 from piezo_openloop.plant.config import DEFAULTS
 from piezo_openloop.plant.discretise import shape_hold

@@ -9,7 +9,12 @@ from piezo_openloop.core.creep.compensators import (
     creep_model_output,
     fit_log_creep_compensator,
 )
-from piezo_openloop.core.creep.kelvin_voigt import KelvinVoigtCreep, identify_linear_creep
+from piezo_openloop.core.creep.kelvin_voigt import (
+    KelvinVoigtCreep,
+    fit_bank_weights,
+    identify_linear_creep,
+    log_creep_kelvin_voigt_fit,
+)
 from piezo_openloop.core.creep.log_kernel import (
     LogCreepKernel,
     LogDecadesKernel,
@@ -35,12 +40,14 @@ __all__ = [
     "creep_compensator_from_params",
     "creep_model_from_params",
     "creep_model_output",
+    "fit_bank_weights",
     "fit_log_creep_compensator",
     "fit_log_form",
     "fit_shifted_log_weights",
     "identify_linear_creep",
     "identify_log_creep",
     "kernel_approximation_error",
+    "log_creep_kelvin_voigt_fit",
     "log_creep_response",
     "log_creep_step",
     "log_decades",

@@ -8,8 +8,11 @@ p_i = exp(-Ts / tau_i), and y(k) = a u(k) + sum_i w_i x_i(k), so the sampled ste
 is a + sum_i w_i (1 - exp(-k Ts / tau_i)) exactly and Gcr is strictly proper (MODELS.md
 s.3: "the same structure as a linear creep model"; cantilever paper s.IV).
 
-The same bank with log-uniform tau_i and fitted weights, behind a t0 delay, approximates
-the logarithmic kernel of the bimorph paper (``creep.log_kernel``).
+The same bank with log-uniform tau_i and weights fitted by nonnegative least squares
+(:func:`fit_bank_weights`, the one NNLS fit of a bank's step response) approximates the
+logarithmic creep law: behind a t0 delay, the streaming log kernel of the bimorph paper
+(``creep.log_kernel``); as a bounded, physical creep element, the simulated plant's
+creep (:meth:`KelvinVoigtCreep.log_law`, :func:`log_creep_kelvin_voigt_fit`).
 """
 
 from __future__ import annotations
@@ -24,6 +27,59 @@ from piezo_openloop.core.block import StreamingBlock
 from piezo_openloop.core.metrics import fit_percent
 
 ArrayLike = Sequence[float] | np.ndarray
+
+
+def fit_bank_weights(
+    t: ArrayLike,
+    target: ArrayLike,
+    time_constants: ArrayLike,
+    constant: bool = False,
+    maxiter: int | None = None,
+) -> tuple[float, np.ndarray]:
+    """Nonnegative least squares fit of a bank's unit-step response to ``target``.
+
+    Finds ``c0 >= 0`` (only with ``constant``, else 0) and ``w_i >= 0`` with
+    ``c0 + sum_i w_i (1 - exp(-t/tau_i)) ~= target`` at the times ``t`` (s), ``tau_i`` =
+    ``time_constants`` (s); ``maxiter`` as in ``scipy.optimize.nnls``.  Returns
+    ``(c0, w)``.
+    """
+    t = np.asarray(t, dtype=float).ravel()
+    tau = np.asarray(time_constants, dtype=float).ravel()
+    basis = -np.expm1(-t[:, None] / tau)
+    if constant:
+        basis = np.column_stack([np.ones_like(t), basis])
+    coef, _ = optimize.nnls(basis, np.asarray(target, dtype=float), maxiter=maxiter)
+    return (float(coef[0]), coef[1:]) if constant else (0.0, coef)
+
+
+def log_creep_kelvin_voigt_fit(
+    lambda_per_decade: float,
+    t0_s: float = 0.05,
+    tau_min_s: float = 0.05,
+    tau_max_s: float = 5000.0,
+    n_elements: int = 12,
+    fit_t_max_s: float = 2000.0,
+) -> tuple[float, np.ndarray, np.ndarray]:
+    """Fit ``a + sum c_i (1 - exp(-t/tau_i))`` to ``1 + lam log10(t / t0)`` on [t0, t_fit].
+
+    The bounded creep element of the simulated plant (MODELS.md s.3, bimorph paper eq.
+    (12): ``d(t) = d0 (1 + lam log10(t / t0))``): ``n_elements`` time constants ``tau_i``
+    log-spread from ``tau_min_s`` to ``tau_max_s`` (s), ``a, c_i >= 0`` by
+    :func:`fit_bank_weights` on 600 log-spaced times.  Beyond ``tau_max_s`` creep stops
+    (unlike the log law).  Returns ``(a, taus_s, c)``: the instantaneous fraction (-),
+    the time constants (s) and the element weights (-).
+    """
+    if not lambda_per_decade >= 0:
+        raise ValueError(f"creep.lambda_per_decade must be >= 0, got {lambda_per_decade!r}")
+    if not (t0_s > 0 and tau_min_s > 0 and tau_max_s > tau_min_s and fit_t_max_s > t0_s):
+        raise ValueError("creep: need t0_s > 0, 0 < tau_min_s < tau_max_s and fit_t_max_s > t0_s")
+    if n_elements < 1:
+        raise ValueError(f"creep.n_elements must be >= 1, got {n_elements!r}")
+    taus = np.geomspace(tau_min_s, tau_max_s, n_elements)
+    t = np.geomspace(t0_s, fit_t_max_s, 600)
+    target = 1.0 + lambda_per_decade * np.log10(t / t0_s)
+    a, c = fit_bank_weights(t, target, taus, constant=True)
+    return a, taus, c
 
 
 class KelvinVoigtCreep(StreamingBlock):
@@ -62,6 +118,35 @@ class KelvinVoigtCreep(StreamingBlock):
         self.input_gains = -np.expm1(-self.sample_period / tau)  # 1 - p, accurate
         self._x = np.zeros(w.size)
         self._tmp = np.zeros(w.size)
+
+    @classmethod
+    def log_law(
+        cls,
+        lambda_per_decade: float,
+        sample_period: float,
+        t0_s: float = 0.05,
+        tau_min_s: float = 0.05,
+        tau_max_s: float = 5000.0,
+        n_elements: int = 12,
+        fit_t_max_s: float = 2000.0,
+    ) -> KelvinVoigtCreep:
+        """The simulated plant's creep element: drive ``D`` in, creep excess out.
+
+        With ``K(t) = a + sum c_i (1 - exp(-t/tau_i)) ~= 1 + lam log10(t / t0)`` from
+        :func:`log_creep_kelvin_voigt_fit`, the output is the excess ``(K - 1)`` applied
+        to the drive increments, ``e = (a - 1) D + sum_i c_i x_i`` with ``tau_i x_i' = D -
+        x_i``, so ``D + e`` is the crept displacement and ``e(t0) ~= 0`` after a step (the
+        hysteresis output is the displacement t0 after a step, as in the paper's fit).
+        The elements are read after the sample's update, ``x_i[k] = p_i x_i[k-1] + (1 -
+        p_i) D[k]``: in this block's form a feedthrough ``a - 1 + sum c_i (1 - p_i)`` and
+        weights ``c_i p_i`` (the same output, exactly).
+        """
+        a, taus, c = log_creep_kelvin_voigt_fit(
+            lambda_per_decade, t0_s, tau_min_s, tau_max_s, n_elements, fit_t_max_s
+        )
+        p = np.exp(-float(sample_period) / taus)
+        through = a - 1.0 + float(np.sum(c * -np.expm1(-float(sample_period) / taus)))
+        return cls(through, c * p, taus, sample_period)
 
     def dc_gain(self) -> float:
         """a + sum w_i: the final value of the unit-step response."""

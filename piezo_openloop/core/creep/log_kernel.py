@@ -25,10 +25,9 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
-from scipy import optimize
 
 from piezo_openloop.core.block import StreamingBlock
-from piezo_openloop.core.creep.kelvin_voigt import KelvinVoigtCreep
+from piezo_openloop.core.creep.kelvin_voigt import KelvinVoigtCreep, fit_bank_weights
 from piezo_openloop.core.creep.log_model import log_decades
 
 ArrayLike = Sequence[float] | np.ndarray
@@ -53,15 +52,14 @@ def fit_shifted_log_weights(
 ) -> np.ndarray:
     """Weights w >= 0 with sum w_i (1 - exp(-s/tau_i)) ~= log10(1 + s/t_delay).
 
-    Nonnegative least squares on s = 0 and ``n_points`` log-uniform values of s from
-    t_delay/100 to t_fit_end - t_delay (s).
+    Nonnegative least squares (:func:`~.kelvin_voigt.fit_bank_weights`) on s = 0 and
+    ``n_points`` log-uniform values of s from t_delay/100 to t_fit_end - t_delay (s).
     """
     tau = np.asarray(time_constants, dtype=float).ravel()
     if not t_fit_end > t_delay > 0:
         raise ValueError(f"t_fit_end: need t_fit_end > t_delay > 0, got {t_fit_end}, {t_delay}")
     s = np.r_[0.0, np.logspace(np.log10(t_delay / 100), np.log10(t_fit_end - t_delay), n_points)]
-    basis = -np.expm1(-s[:, None] / tau)
-    w, _ = optimize.nnls(basis, np.log10(1 + s / t_delay), maxiter=50 * tau.size)
+    _, w = fit_bank_weights(s, np.log10(1 + s / t_delay), tau, maxiter=50 * tau.size)
     return w
 
 
