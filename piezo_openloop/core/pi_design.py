@@ -1,6 +1,10 @@
-"""Closed-loop PI baseline of the thesis: reduced model, pole placement, global stability.
+"""Closed-loop PI baseline of the thesis: pole placement, global stability.
 
-All functions follow MODELS.md s.5 and chapter 3 of the thesis (seed ``001_*``).
+All functions follow MODELS.md s.5 and chapter 3 of the thesis (seed ``001_*``).  The
+plant they are designed on, the PHS model's reduced transfer function (eq. 3.9,
+:func:`~piezo_openloop.core.phs.reduce_phs_model`) and linearised state space (eq. 3.29,
+:func:`~piezo_openloop.core.phs.linearised_phs_state_space`), is
+:mod:`piezo_openloop.core.phs`.
 
 Plant conventions: a transfer function is a pair ``(num, den)`` of polynomial coefficient
 arrays in descending powers of s (scipy.signal style), input the drive voltage (V), output
@@ -25,23 +29,10 @@ Reproduction notes (see the tests):
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
-from typing import Any
+from collections.abc import Sequence
 
 import numpy as np
 import scipy.linalg
-
-# Thesis Table 2.1 (PHS model of the PB4VB2S bender), SI units.  ``g`` is the hysteron
-# conductance rho_i^-1 (S), ``d`` the dead-zone width (V), ``C`` the capacitance (F).
-THESIS_PHS_PARAMS: dict[str, Any] = {
-    "M": 1.0148e-3,  # kg
-    "k": 24579.0,  # N/m
-    "b": 3.7356,  # N s/m
-    "alpha": 0.046311,  # C/m (= N/V)
-    "C": [5.6425e-7, 5.2125e-7],  # F
-    "g": [0.6002, 1.1528e-4],  # S
-    "d": [14.5126, 8.6838],  # V
-}
 
 # Thesis eqs. 3.14-3.16: design 1 on the reduced PHS model, design 2 on the
 # step-identified model 16.78 / (s^2 + 2555 s + 9.539e6) (m/V).
@@ -49,13 +40,6 @@ THESIS_DESIGN1_GAINS = (8.5811e5, 9.6755e8)  # (Kp V/m, Ki V/(m s))
 THESIS_DESIGN1_POLES = (-1.8612e4, -2.195e3, -1.078e3)  # rad/s, eq. 3.13
 THESIS_STEP_MODEL = (np.array([16.78]), np.array([1.0, 2555.0, 9.539e6]))
 THESIS_DESIGN2_GAINS = (2.3164e4, 1.8384e8)
-
-
-def _positive(name: str, value: float) -> float:
-    v = float(value)
-    if not np.isfinite(v) or v <= 0.0:
-        raise ValueError(f"{name} must be a finite positive number, got {value!r}")
-    return v
 
 
 def _second_order_plant(num: Sequence[float], den: Sequence[float]) -> tuple[float, float, float]:
@@ -67,30 +51,6 @@ def _second_order_plant(num: Sequence[float], den: Sequence[float]) -> tuple[flo
     if n.size != 1 or not np.isfinite(n[0]) or n[0] == 0.0:
         raise ValueError(f"num must be one finite non-zero constant (no plant zeros); got {num!r}")
     return float(n[0] / d[0]), float(d[1] / d[0]), float(d[2] / d[0])
-
-
-def reduce_phs_model(
-    M: float, k: float, b: float, alpha: float, g1: float, g2: float
-) -> tuple[np.ndarray, np.ndarray]:
-    """Quasi-static, linearised 2nd-order PHS model (thesis eqs. 3.6-3.9, 3.20).
-
-    The hysterons are linearised (dead zone neglected, eq. 3.4) and taken as instantaneous
-    (dQ_i/dt = 0, eq. 3.6), so each adds a viscous term alpha^2 / g_i to the damping:
-
-        G(s) = (alpha/M) / (s^2 + beta s + k/M),  beta = (alpha^2/M)(1/g1 + 1/g2) + b/M
-
-    Units: M kg, k N/m, b N s/m, alpha C/m, g1, g2 S.  Returns (num, den), G in m/V.
-    """
-    M = _positive("M", M)
-    k = _positive("k", k)
-    b = float(b)
-    if not np.isfinite(b) or b < 0.0:
-        raise ValueError(f"b must be finite and >= 0, got {b!r}")
-    alpha = _positive("alpha", alpha)
-    g1 = _positive("g1", g1)
-    g2 = _positive("g2", g2)
-    beta = alpha**2 / M * (1.0 / g1 + 1.0 / g2) + b / M
-    return np.array([alpha / M]), np.array([1.0, beta, k / M])
 
 
 def second_order_params(num: Sequence[float], den: Sequence[float]) -> tuple[float, float, float]:
@@ -162,52 +122,6 @@ def place_pi_poles(
             f"(sum_rtol={sum_rtol}); a PI sets only two of the three coefficients"
         )
     return float((c[2] - a0) / n), float(c[3] / n)
-
-
-def _param(params: Any, name: str) -> Any:
-    if isinstance(params, Mapping):
-        if name not in params:
-            raise ValueError(f"params is missing '{name}'")
-        return params[name]
-    if not hasattr(params, name):
-        raise ValueError(f"params has no attribute '{name}'")
-    return getattr(params, name)
-
-
-def linearised_phs_state_space(params: Any) -> tuple[np.ndarray, np.ndarray]:
-    """(A, B) of the PHS model with linearised hysterons (thesis eqs. 3.5, 3.29, 3.30).
-
-    State x = [Q_1 .. Q_n, q, p] (hysteron charges C, displacement m, momentum kg m/s),
-    the ordering of thesis Proposition 2.2.1, so q is state index n (K1 = [0 .. Kp 0]):
-
-        dQ_i/dt = -(g_i/C_i) Q_i + (alpha/M) p
-        dq/dt   = p / M
-        dp/dt   = -sum (alpha/C_i) Q_i - k q - (b/M) p + alpha V
-
-    ``params``: a mapping or object with M, k, b, alpha and equal-length sequences C, g
-    (see THESIS_PHS_PARAMS).  B = [0 .. 0 0 alpha]^T, shape (n+2, 1).
-    """
-    M = _positive("M", _param(params, "M"))
-    k = _positive("k", _param(params, "k"))
-    b = float(_param(params, "b"))
-    alpha = _positive("alpha", _param(params, "alpha"))
-    C = np.atleast_1d(np.asarray(_param(params, "C"), dtype=float))
-    g = np.atleast_1d(np.asarray(_param(params, "g"), dtype=float))
-    if C.ndim != 1 or C.size == 0 or np.any(~np.isfinite(C)) or np.any(C <= 0):
-        raise ValueError(f"params C must be a non-empty list of positive capacitances, got {C!r}")
-    if g.shape != C.shape or np.any(~np.isfinite(g)) or np.any(g < 0):
-        raise ValueError(f"params g must be {C.size} non-negative conductances, got {g!r}")
-    n = C.size
-    A = np.zeros((n + 2, n + 2))
-    A[np.arange(n), np.arange(n)] = -g / C
-    A[:n, n + 1] = alpha / M
-    A[n, n + 1] = 1.0 / M
-    A[n + 1, :n] = -alpha / C
-    A[n + 1, n] = -k
-    A[n + 1, n + 1] = -b / M
-    B = np.zeros((n + 2, 1))
-    B[n + 1, 0] = alpha
-    return A, B
 
 
 def pi_augmented_matrix(A: np.ndarray, B: np.ndarray, Kp: float, Ki: float) -> np.ndarray:

@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from piezo_openloop.core.feedback import PIController
-from piezo_openloop.core.pi_design import THESIS_PHS_PARAMS
+from piezo_openloop.core.phs import THESIS_PHS_PARAMS
 from piezo_openloop.params.files import ParamsError, flatten, load_params
 from piezo_openloop.params.resources import resolve_config
 from piezo_openloop.params.schema import subtree, validate

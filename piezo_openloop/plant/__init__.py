@@ -16,12 +16,7 @@ from piezo_openloop.plant.mechanics import (
     ModalMechanics,
     modal_parameters_from_mass_spring_damper,
 )
-from piezo_openloop.plant.phs import (
-    PhsParameters,
-    PortHamiltonianActuator,
-    linearised_phs_state_space,
-    reduced_phs_transfer_function,
-)
+from piezo_openloop.plant.phs import PortHamiltonianActuator
 from piezo_openloop.plant.plant import Plant
 from piezo_openloop.plant.presets import load_plant, preset_names, preset_path
 from piezo_openloop.plant.sensor import DisplacementSensor
@@ -34,16 +29,13 @@ __all__ = [
     "Dac",
     "DisplacementSensor",
     "ModalMechanics",
-    "PhsParameters",
     "Plant",
     "PortHamiltonianActuator",
     "QuadraticMap",
     "StaticPrandtlIshlinskii",
     "bouc_wen_update",
-    "linearised_phs_state_space",
     "load_plant",
     "modal_parameters_from_mass_spring_damper",
     "preset_names",
     "preset_path",
-    "reduced_phs_transfer_function",
 ]

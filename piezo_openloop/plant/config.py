@@ -32,6 +32,8 @@ from typing import Any
 
 import numpy as np
 
+from piezo_openloop.core.phs import THESIS_PHS_PARAMS, PhsParameters
+
 HYSTERESIS_MODELS = ("bouc_wen", "phs", "pi", "linear")
 CREEP_DRIVES = ("strain", "voltage")
 TEMPERATURE_PROFILES = ("constant", "ramp", "sine", "steps")
@@ -61,14 +63,9 @@ DEFAULTS: dict[str, Any] = {
             "kh_n": 1.9767,
             "stiffness_n_per_m": 24579.0,
         },
+        # thesis Table 2.1 (core.phs.THESIS_PHS_PARAMS) in the plant's parameter names
         "phs": {
-            "mass_kg": 1.0148e-3,
-            "stiffness_n_per_m": 24579.0,
-            "damping_n_s_per_m": 3.7356,
-            "transducer_ratio_c_per_m": 0.046311,
-            "capacitance_f": [5.6425e-7, 5.2125e-7],
-            "conductance_s": [0.6002, 1.1528e-4],
-            "deadzone_width_v": [14.5126, 8.6838],
+            **PhsParameters.from_params(THESIS_PHS_PARAMS).to_params(),
             "refine_levels": 4,
         },
         "pi": {

@@ -33,6 +33,7 @@ import numpy as np
 
 from piezo_openloop.core.block import Gain, StreamingBlock
 from piezo_openloop.core.creep import KelvinVoigtCreep
+from piezo_openloop.core.phs import PhsParameters
 from piezo_openloop.plant.config import CREEP_DRIVES, HYSTERESIS_MODELS, merge_defaults
 from piezo_openloop.plant.electronics import Amplifier, Dac
 from piezo_openloop.plant.hysteresis import (
@@ -41,7 +42,7 @@ from piezo_openloop.plant.hysteresis import (
     StaticPrandtlIshlinskii,
 )
 from piezo_openloop.plant.mechanics import ModalMechanics
-from piezo_openloop.plant.phs import PhsParameters, PortHamiltonianActuator
+from piezo_openloop.plant.phs import PortHamiltonianActuator
 from piezo_openloop.plant.sensor import DisplacementSensor
 from piezo_openloop.plant.thermal import ActuatorTemperature
 

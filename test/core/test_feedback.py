@@ -14,12 +14,8 @@ from piezo_openloop.core.feedback import (
     SlowingIntegralController,
     simulate_closed_loop,
 )
-from piezo_openloop.core.pi_design import (
-    THESIS_DESIGN1_GAINS,
-    THESIS_PHS_PARAMS,
-    pi_closed_loop_tf,
-    reduce_phs_model,
-)
+from piezo_openloop.core.phs import THESIS_PHS_PARAMS, reduce_phs_model
+from piezo_openloop.core.pi_design import THESIS_DESIGN1_GAINS, pi_closed_loop_tf
 from piezo_openloop.params.files import dump_params, load_params
 
 

@@ -7,19 +7,21 @@ import pytest
 import scipy.linalg
 import scipy.signal
 
+from piezo_openloop.core.phs import (
+    THESIS_PHS_PARAMS,
+    linearised_phs_state_space,
+    reduce_phs_model,
+)
 from piezo_openloop.core.pi_design import (
     THESIS_DESIGN1_GAINS,
     THESIS_DESIGN1_POLES,
     THESIS_DESIGN2_GAINS,
-    THESIS_PHS_PARAMS,
     THESIS_STEP_MODEL,
     closed_loop_poles,
     global_stability_bound,
-    linearised_phs_state_space,
     pi_augmented_matrix,
     pi_closed_loop_tf,
     place_pi_poles,
-    reduce_phs_model,
     second_order_params,
 )
 

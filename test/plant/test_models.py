@@ -8,14 +8,17 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.linalg import solve_continuous_lyapunov
 
-from piezo_openloop.plant import (
+from piezo_openloop.core.phs import (
+    THESIS_PHS_PARAMS,
     PhsParameters,
+    linearised_phs_state_space,
+    reduced_phs_transfer_function,
+)
+from piezo_openloop.plant import (
     Plant,
     PortHamiltonianActuator,
-    linearised_phs_state_space,
     load_plant,
     modal_parameters_from_mass_spring_damper,
-    reduced_phs_transfer_function,
 )
 from piezo_openloop.plant.config import DEFAULTS
 
@@ -48,6 +51,14 @@ def test_linearised_state_space_eq_3_29_and_global_stability_numbers() -> None:
     eig = np.sort(np.linalg.eigvals(p @ np.diag([1.0, 1, 0, 0, 0])).real)
     assert eig[-1] == pytest.approx(0.022653, rel=1e-4)
     assert eig[-2] == pytest.approx(1.4585e-6, rel=1e-3)
+
+
+def test_the_plant_default_is_the_thesis_table_in_plant_names() -> None:
+    assert PhsParameters.from_params(PHS) == PhsParameters.from_params(THESIS_PHS_PARAMS)
+    for x, y in zip(
+        linearised_phs_state_space(PHS), linearised_phs_state_space(THESIS_PHS_PARAMS), strict=True
+    ):
+        assert np.array_equal(x, y)
 
 
 def test_phs_functions_accept_a_full_params_tree() -> None:

@@ -10,10 +10,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from piezo_openloop.core.phs import reduced_phs_transfer_function
 from piezo_openloop.params.files import load_params
 from piezo_openloop.plant import Plant, load_plant, preset_names, preset_path
 from piezo_openloop.plant.mechanics import modal_parameters_from_mass_spring_damper
-from piezo_openloop.plant.phs import reduced_phs_transfer_function
 
 REL = 0.15
 UM = 1e-6
