@@ -85,3 +85,22 @@ def test_identify_takes_options_for_the_model_type(tmp_path, capsys):
     assert "model shaped_pi, 6 operators x 10 knots" in capsys.readouterr().out
     hyst = load_params(out)["hysteresis"]
     assert hyst["type"] == "shaped_pi" and len(hyst["thresholds"]) == 6
+
+
+def test_feedforward_drive_is_the_drive_of_the_simulated_chain(tmp_path, capsys):
+    from pathlib import Path
+
+    import numpy as np
+
+    from piezo_openloop.graph.runconfig import resolve_run
+    from piezo_openloop.graph.simulate import simulate_run
+    from piezo_openloop.io import read_drive_csv, write_reference_csv
+
+    sim = simulate_run(resolve_run("default", "step_30v"))
+    ref, out = tmp_path / "ref.csv", tmp_path / "drive.csv"
+    write_reference_csv(ref, sim.time, sim.reference, sample_rate_hz=sim.sample_rate_hz)
+    model = Path(__file__).resolve().parents[1] / "config" / "models" / "bimorph.yaml"
+    args = ["feedforward", "--model", str(model), "--reference", str(ref), "--out", str(out)]
+    assert cli(args) == 0
+    assert f"{sim.time.size} samples" in capsys.readouterr().out
+    np.testing.assert_array_equal(read_drive_csv(out).voltage, sim.drive_voltage)

@@ -238,8 +238,9 @@ def register_feedforward(p: argparse.ArgumentParser) -> None:
 
 
 def cmd_feedforward(args: argparse.Namespace) -> int:
-    from piezo_openloop.graph.chain import BUILDERS, STAGES, build_driver
+    from piezo_openloop.graph.chain import STAGES
     from piezo_openloop.graph.runconfig import resolve_run
+    from piezo_openloop.graph.simulate import open_loop_chain
     from piezo_openloop.io import read_reference_csv, write_drive_csv
 
     ref = read_reference_csv(args.reference)
@@ -254,10 +255,7 @@ def cmd_feedforward(args: argparse.Namespace) -> int:
     }
     overrides["*"] = {"sample_rate_hz": float(ref.sample_rate_hz)}
     run = resolve_run(args.config, None, overrides)
-    x = ref.reference
-    for stage in STAGES:
-        x = BUILDERS[stage](run[stage]).process(x)
-    voltage = build_driver(run["actuator_driver"]).process(x)
+    voltage = open_loop_chain(run, ref.reference)["drive_voltage"]
     write_drive_csv(args.out, ref.time, ref.reference, voltage)
     print(f"{args.out}: {voltage.size} samples, {voltage.min():.3f} .. {voltage.max():.3f} V")
     return 0

@@ -3,9 +3,15 @@
 reference -> input shaper -> creep compensator -> hysteresis inverse -> driver -> plant,
 built by :mod:`piezo_openloop.graph.chain` from the resolved run parameters, so a topic-level
 run and this offline run of the same configuration agree sample for sample.
+:func:`open_loop_chain` runs the stages and the driver on an array (the ``feedforward``
+command's whole work); :func:`simulate_run` adds the reference and the plant.
 """
 
 from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
 
 from piezo_openloop.core.reference import (
     reference_signal,
@@ -13,10 +19,35 @@ from piezo_openloop.core.reference import (
     sample_times,
     stamp_offsets_ns,
 )
-from piezo_openloop.graph.chain import BUILDERS, build_driver, build_plant
+from piezo_openloop.graph.chain import BUILDERS, STAGES, build_driver, build_plant
 from piezo_openloop.graph.runconfig import RunParams
 from piezo_openloop.io import RunData
 from piezo_openloop.params.schema import subtree
+
+#: the signal (topic basename, RunData field) each open-loop stage publishes
+STAGE_OUTPUTS = dict(
+    zip(STAGES, ("shaped_reference", "creep_compensated_reference", "voltage_command"), strict=True)
+)
+
+
+def open_loop_chain(
+    run: RunParams, reference: Sequence[float] | np.ndarray
+) -> dict[str, np.ndarray]:
+    """The open-loop chain of a resolved run on one channel's reference (m), offline.
+
+    The stages (input shaper, creep compensator, hysteresis inverse; a bypassed stage
+    passes its input on) and the actuator driver, each a fresh block built from the
+    run's parameters as its node builds it, run in chain order.  Returns the signal
+    after each, by topic name: ``shaped_reference``, ``creep_compensated_reference``
+    (m), ``voltage_command`` and ``drive_voltage`` (V).
+    """
+    x = np.asarray(reference, dtype=float)
+    out: dict[str, np.ndarray] = {}
+    for stage in STAGES:
+        x = BUILDERS[stage](run[stage]).process(x)
+        out[STAGE_OUTPUTS[stage]] = x
+    out["drive_voltage"] = build_driver(run["actuator_driver"]).process(x)
+    return out
 
 
 def simulate_run(run: RunParams, t0_ns: int = 0, channel: int = 0) -> RunData:
@@ -34,17 +65,8 @@ def simulate_run(run: RunParams, t0_ns: int = 0, channel: int = 0) -> RunData:
     n = sample_count(scenario, fs)
     # The generator publishes Python floats computed by the same function.
     reference = reference_signal(scenario, sample_times(n, fs))
-    signals = {"reference": reference}
-    x = reference
-    for stage, name in zip(
-        ("input_shaper", "creep_compensator", "hysteresis_inverse"),
-        ("shaped_reference", "creep_compensated_reference", "voltage_command"),
-        strict=True,
-    ):
-        x = BUILDERS[stage](run[stage]).process(x)
-        signals[name] = x
-    driver = build_driver(run["actuator_driver"])
-    drive = driver.process(x)
+    signals = {"reference": reference, **open_loop_chain(run, reference)}
+    drive = signals.pop("drive_voltage")
     plant = build_plant(run["plant_simulator"], channel)
     sim = plant.simulate(drive)
     displacement, temperature = sim["measured"], sim["temperature"]
