@@ -63,7 +63,7 @@ def test_cli_hooks(tmp_path, monkeypatch):
     args = parser.parse_args(["--out", str(tmp_path / "r.md"), "--quick"])
     assert args.quick and args.out.endswith("r.md")
     monkeypatch.setattr(
-        "piezo_openloop.workflows.results.generate", lambda out, quick: tmp_path / "r.md"
+        "piezo_openloop.workflows.results.command.generate", lambda out, quick: tmp_path / "r.md"
     )
     assert handler(args) == 0
 
@@ -79,18 +79,18 @@ def test_render_appends_the_thesis_section_and_the_shaping_diagnosis():
 
 
 def test_generate_links_the_thesis_plots_under_results(tmp_path, monkeypatch):
-    from piezo_openloop.workflows import results
+    from piezo_openloop.workflows.results import command
 
     b, c = _figures()
-    monkeypatch.setattr(results, "bimorph_results", lambda quick: b)
-    monkeypatch.setattr(results, "cantilever_results", lambda quick: c)
+    monkeypatch.setattr(command, "bimorph_results", lambda quick: b)
+    monkeypatch.setattr(command, "cantilever_results", lambda quick: c)
     seen = []
-    monkeypatch.setattr(results, "thesis_section", lambda p: seen.append(p) or "## thesis\n")
-    path = results.generate(tmp_path / "docs" / "results.md")
+    monkeypatch.setattr(command, "thesis_section", lambda p: seen.append(p) or "## thesis\n")
+    path = command.generate(tmp_path / "docs" / "results.md")
     assert seen == [tmp_path / "docs" / "results.md"]
     assert path.read_text().rstrip().endswith("## thesis")
     seen.clear()
-    results.generate(tmp_path / "q.md", quick=True)
+    command.generate(tmp_path / "q.md", quick=True)
     assert seen == []  # --quick leaves the ~100 s study out
 
 
