@@ -139,7 +139,7 @@ class KelvinVoigtCreep(StreamingBlock):
         hysteresis output is the displacement t0 after a step, as in the paper's fit).
         The elements are read after the sample's update, ``x_i[k] = p_i x_i[k-1] + (1 -
         p_i) D[k]``: in this block's form a feedthrough ``a - 1 + sum c_i (1 - p_i)`` and
-        weights ``c_i p_i`` (the same output, exactly).
+        weights ``c_i p_i`` (the same output in exact arithmetic).
         """
         a, taus, c = log_creep_kelvin_voigt_fit(
             lambda_per_decade, t0_s, tau_min_s, tau_max_s, n_elements, fit_t_max_s
