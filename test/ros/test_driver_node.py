@@ -119,6 +119,17 @@ def test_hardware_limits_are_read_only_at_run_time(ros_env, probe_node, tmp_path
         future = client.get_parameters(["limits.v_max"])
         executor.spin_until_future_complete(future, timeout_sec=10.0)
         assert future.result().values[0].double_value == V_MAX
+        # what `ros2 param describe` shows: nothing of the run can change while it runs
+        names = ["limits.v_max", "watchdog_timeout_s", "sample_rate_hz", "channels"]
+        future = client.describe_parameters(names)
+        executor.spin_until_future_complete(future, timeout_sec=10.0)
+        descriptors = future.result().descriptors
+        assert [d.name for d in descriptors] == names
+        assert all(d.read_only for d in descriptors)
+        future = client.set_parameters([Parameter("watchdog_timeout_s", value=0.0)])
+        executor.spin_until_future_complete(future, timeout_sec=10.0)
+        result = future.result().results[0]
+        assert not result.successful and "read-only" in result.reason.lower()
     finally:
         executor.remove_node(probe_node)
         stop_process(proc)

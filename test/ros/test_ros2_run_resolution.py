@@ -10,6 +10,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from piezo_openloop.graph.procs import start_process, stop_process, wait_until
@@ -133,3 +134,69 @@ def test_node_from_install_space_appears_on_graph(
     finally:
         status = stop_process(proc)
     assert status == 0, (tmp_path / "node.log").read_text()
+
+
+def test_whole_graph_from_the_install_space_in_a_namespace(
+    workspace: Path, ros_env: dict[str, str], tmp_path: Path
+):
+    """What a user does with `ros2 run`, node by node: the installed executables, the
+    installed config files (model files as package:// URIs, the plant preset by name),
+    from a folder outside the package, in namespace /lab; then the bag is complete and
+    agrees sample for sample with the offline chain of the same configuration."""
+    from piezo_openloop.graph.runconfig import resolve_run
+    from piezo_openloop.graph.simulate import simulate_run
+    from piezo_openloop.io import load_run
+    from piezo_openloop.registry import OPEN_LOOP, start_order, stop_order
+
+    env = install_env(workspace, ros_env)
+    share = workspace / "install" / "piezo_openloop" / "share" / "piezo_openloop"
+    config = share / "config" / "default.yaml"
+    scenario = tmp_path / "scenario.yaml"
+    scenario.write_text(
+        "/**/reference_generator:\n  ros__parameters:\n    pacing: lockstep\n"
+        "    wait_for_subscribers: 2\n    scenario:\n      type: step\n"
+        "      duration_s: 0.5\n      amplitude_m: 3.0e-5\n      start_time_s: 0.05\n"
+        # a stall of the loaded machine must not trip the wall-clock watchdog here
+        "/**/actuator_driver:\n  ros__parameters:\n    watchdog_timeout_s: 60.0\n",
+        encoding="utf-8",
+    )
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    bag = tmp_path / "bag"
+    names = list(start_order(OPEN_LOOP))
+    exe = dict(zip(names, resolve(workspace, env, names), strict=True))
+    procs = {}
+    try:
+        for name in start_order(OPEN_LOOP):
+            extra = ["-p", f"bag_path:={bag}"] if name == "recorder" else []
+            cmd = [exe[name], "--ros-args", "-r", "__ns:=/lab", "--params-file", str(config)]
+            cmd += ["--params-file", str(scenario), *extra]
+            procs[name] = subprocess.Popen(
+                cmd,
+                cwd=elsewhere,
+                env=env,
+                stdout=(tmp_path / f"{name}.log").open("wb"),
+                stderr=subprocess.STDOUT,
+                start_new_session=True,
+            )
+        status = procs["reference_generator"].wait(timeout=240)
+        logs = {n: (tmp_path / f"{n}.log").read_text(errors="replace") for n in procs}
+        assert status == 0, logs
+        for name, proc in procs.items():
+            assert proc.poll() is None or name == "reference_generator", (name, logs[name])
+    finally:
+        for name in stop_order(list(procs)):
+            stop_process(procs[name])
+    run = load_run(bag)
+    offline = simulate_run(resolve_run(config, scenario))
+    n = len(offline.reference)
+    assert len(run.reference) >= n
+    for signal in ("reference", "voltage_command", "drive_voltage", "displacement"):
+        assert not np.isnan(getattr(run, signal)[:n]).any(), signal
+    assert np.array_equal(run.reference[:n], offline.reference)
+    assert np.allclose(run.drive_voltage[:n], offline.drive_voltage, rtol=0, atol=1e-12)
+    assert np.allclose(run.displacement[:n], offline.displacement, rtol=0, atol=1e-15)
+    from rosbags.rosbag2 import Reader
+
+    with Reader(bag) as reader:
+        assert "/lab/displacement" in reader.topics and "/piezo/displacement" not in reader.topics
