@@ -11,6 +11,9 @@ from dataclasses import dataclass
 
 JOINT_STATE_MSGTYPE = "sensor_msgs/msg/JointState"
 TEMPERATURE_MSGTYPE = "sensor_msgs/msg/Temperature"
+# samples_per_message B > 1: B samples of every JointState signal per message
+# (docs/interfaces.md "Sample messages"; piezo_openloop/io/blocks.py)
+JOINT_TRAJECTORY_MSGTYPE = "trajectory_msgs/msg/JointTrajectory"
 
 
 @dataclass(frozen=True)

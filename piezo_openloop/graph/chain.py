@@ -18,10 +18,27 @@ from piezo_openloop.params.schema import subtree
 from piezo_openloop.registry import validate
 
 
-def model_subtree(p: Mapping[str, Any], prefix: str) -> dict[str, Any]:
-    """A model's parameters: inline ``prefix.*`` over those in ``model_file`` (if set)."""
+def channel_entry(p: Mapping[str, Any], name: str, channel: int) -> str:
+    """Channel ``channel``'s entry of the per-channel list ``name`` (``channel_model_files``,
+    ``channel_presets``): [""] (the default) or "" means none; otherwise the list has
+    one entry per ``channels`` name (a ParamsError naming both otherwise)."""
+    entries = list(p.get(name, [""]))
+    channels = list(p.get("channels", ["tip"]))
+    if entries == [""]:
+        return ""
+    if len(entries) != len(channels):
+        raise ParamsError(
+            f"parameter '{name}': {len(entries)} entries {entries} for the "
+            f"{len(channels)} channels {channels}"
+        )
+    return str(entries[channel])
+
+
+def model_subtree(p: Mapping[str, Any], prefix: str, channel: int = 0) -> dict[str, Any]:
+    """A model's parameters: inline ``prefix.*`` over those in the channel's model file
+    (``channel_model_files[channel]``, else ``model_file``, if set)."""
     inline = subtree(p, prefix)
-    path = p.get("model_file", "")
+    path = channel_entry(p, "channel_model_files", channel) or p.get("model_file", "")
     if not path:
         return inline
     from_file = load_params(path).get(prefix, {})
@@ -34,13 +51,13 @@ def _model_error(node: str, prefix: str, exc: Exception) -> ParamsError:
     return ParamsError(f"{node}: bad '{prefix}' model parameters: {exc}")
 
 
-def build_input_shaper(p: Mapping[str, Any]) -> StreamingBlock:
+def build_input_shaper(p: Mapping[str, Any], channel: int = 0) -> StreamingBlock:
     """m -> m.  ``shaper.*``: see :func:`piezo_openloop.core.shaping.shaper_from_params`."""
     if not p["enabled"]:
         return Identity()
     from piezo_openloop.core.shaping import InputShaper, shaper_from_params
 
-    tree = model_subtree(p, "shaper")
+    tree = model_subtree(p, "shaper", channel)
     try:
         amplitudes, times = shaper_from_params(tree)
         mode = {k: float(tree[k]) for k in ("wn", "zeta") if k in tree}
@@ -49,13 +66,13 @@ def build_input_shaper(p: Mapping[str, Any]) -> StreamingBlock:
         raise _model_error("input_shaper", "shaper", exc) from None
 
 
-def build_creep_compensator(p: Mapping[str, Any]) -> StreamingBlock:
+def build_creep_compensator(p: Mapping[str, Any], channel: int = 0) -> StreamingBlock:
     """m -> m.  ``creep.*``: see :func:`piezo_openloop.core.creep.creep_compensator_from_params`."""
     if not p["enabled"]:
         return Identity()
     from piezo_openloop.core.creep import at_sample_period, creep_compensator_from_params
 
-    tree = model_subtree(p, "creep")
+    tree = model_subtree(p, "creep", channel)
     try:
         # a model identified at another rate is re-discretised for this run's rate
         return creep_compensator_from_params(at_sample_period(tree, 1.0 / p["sample_rate_hz"]))
@@ -63,13 +80,13 @@ def build_creep_compensator(p: Mapping[str, Any]) -> StreamingBlock:
         raise _model_error("creep_compensator", "creep", exc) from None
 
 
-def build_hysteresis_inverse(p: Mapping[str, Any]) -> StreamingBlock:
+def build_hysteresis_inverse(p: Mapping[str, Any], channel: int = 0) -> StreamingBlock:
     """m -> V.  Bypassed: the plain open-loop gain V = y / static_gain_m_per_v."""
     if not p["enabled"]:
         return Gain(1.0 / p["static_gain_m_per_v"])
     from piezo_openloop.core.hysteresis import HysteresisCompensator
 
-    tree = model_subtree(p, "hysteresis")
+    tree = model_subtree(p, "hysteresis", channel)
     try:
         return HysteresisCompensator.from_params(tree)
     except (KeyError, ValueError, TypeError) as exc:
@@ -93,13 +110,15 @@ def build_driver(p: Mapping[str, Any]):
 
 
 def build_plant(p: Mapping[str, Any], channel: int = 0):
-    """V -> m: the simulated actuator of preset ``preset`` (name or path), seeded per
-    channel; ``plant.*`` parameters given to the node override the preset's."""
+    """V -> m: the simulated actuator of preset ``channel_presets[channel]`` (else
+    ``preset``; a name or path), seeded per channel; ``plant.*`` parameters given to the
+    node override the preset's."""
     from piezo_openloop.plant import Plant
     from piezo_openloop.plant.presets import preset_path
 
     try:
-        params = load_params(preset_path(p["preset"]))
+        preset = channel_entry(p, "channel_presets", channel) or p["preset"]
+        params = load_params(preset_path(preset))
     except ValueError as exc:
         raise ParamsError(f"parameter 'preset': {exc}") from None
     overrides = subtree(p, "plant")

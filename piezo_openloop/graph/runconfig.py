@@ -63,6 +63,7 @@ def resolve_run(
         raw = deep_merge(raw, overrides.get("*", {}))
         raw = deep_merge(raw, overrides.get(node, {}))
         out[node] = validate(node, raw)
+    check_run_agrees(out)
     return out
 
 
@@ -81,7 +82,34 @@ def _load_relative(path: Path, node: str) -> dict[str, Any]:
     model = params.get("model_file")
     if isinstance(model, str) and model and not Path(model).is_absolute():
         params["model_file"] = str((path.parent / model).resolve())
+    for key in ("channel_model_files", "channel_presets"):
+        entries = params.get(key)
+        if isinstance(entries, list):
+            params[key] = [_relative_path(path, e, key == "channel_presets") for e in entries]
     return params
+
+
+def _relative_path(params_file: Path, entry: Any, preset: bool) -> Any:
+    """A relative file name in a params file is relative to its folder (a preset only
+    when it names a .yaml file: a bare name is a preset of config/plants/)."""
+    if not isinstance(entry, str) or not entry or Path(entry).is_absolute():
+        return entry
+    if preset and not entry.endswith(".yaml"):
+        return entry
+    return str((params_file.parent / entry).resolve())
+
+
+def check_run_agrees(run: RunParams) -> None:
+    """Every node of a run has the same ``channels`` and ``samples_per_message`` (a
+    ParamsError naming both otherwise: the topics would not match)."""
+    for key in ("channels", "samples_per_message"):
+        first_node, first = next(iter(run.items()))
+        for node, params in run.items():
+            if params.get(key) != first.get(key):
+                raise ParamsError(
+                    f"parameter '{key}': {node} has {params.get(key)!r} but "
+                    f"{first_node} has {first.get(key)!r}"
+                )
 
 
 def run_params_yaml(run: RunParams) -> str:

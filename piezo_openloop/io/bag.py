@@ -30,12 +30,14 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from piezo_openloop.errors import RunDataError
 from piezo_openloop.signals import (
     JOINT_STATE_MSGTYPE,
+    JOINT_TRAJECTORY_MSGTYPE,
     SIGNAL_FIELDS,
     SIGNALS,
     TEMPERATURE_MSGTYPE,
 )
 
 from .. import __version__
+from .blocks import decode_block_series, encode_block, split_blocks
 from .cdr import (
     decode_joint_states,
     decode_temperatures,
@@ -283,6 +285,7 @@ def write_run_bag(
     storage: str = "mcap",
     run_info: RunInfo | Mapping[str, Any] | None = None,
     namespace: str = DEFAULT_NAMESPACE,
+    samples_per_message: int = 1,
 ) -> RunInfo:
     """Write an offline run to a new bag, one message per sample and recorded signal.
 
@@ -290,6 +293,9 @@ def write_run_bag(
     ``effort`` per INTERFACES.md) or a Temperature, serialised with rosbags; header stamp
     and bag timestamp both equal ``run.stamp_ns[k]``.  NaN samples (missing) are not
     written.  RunInfo (see :func:`run_info_for`) is written first, at ``run.t0_ns``.
+    With ``samples_per_message`` B > 1 the messages are those of the node graph: B
+    samples per JointTrajectory (:mod:`piezo_openloop.io.blocks`) and one Temperature
+    per message, at its first sample; the bag timestamp is the first sample's stamp.
     Returns the RunInfo written.
     """
     _storage_plugin(storage)
@@ -299,6 +305,11 @@ def write_run_bag(
     info = run_info_for(run, run_info)
     signals = run.signals()
     topics = {topic_name(s, namespace): SIGNAL_FIELDS[s][0] for s in signals}
+    if samples_per_message > 1:
+        topics = {
+            t: JOINT_TRAJECTORY_MSGTYPE if m == JOINT_STATE_MSGTYPE else m
+            for t, m in topics.items()
+        }
     rec = BagRecorder(path, storage, topics, run_info_topic=topic_name(RUN_INFO_TOPIC, namespace))
     rec.open()
     try:
@@ -308,6 +319,18 @@ def write_run_bag(
             msgtype, field_name = SIGNAL_FIELDS[signal]
             keep = ~np.isnan(values)  # NaN: a missing sample, not written
             kept = stamps[keep]
+            if samples_per_message > 1:
+                _write_blocks(
+                    rec,
+                    topic,
+                    msgtype,
+                    field_name,
+                    run.channel,
+                    kept,
+                    values[keep],
+                    samples_per_message,
+                )
+                continue
             if msgtype == TEMPERATURE_MSGTYPE:
                 rows = encode_temperatures(kept, values[keep], frame_id=run.channel)
             else:
@@ -321,6 +344,26 @@ def write_run_bag(
         raise
     rec.close()
     return info
+
+
+def _write_blocks(
+    rec: BagRecorder,
+    topic: str,
+    msgtype: str,
+    field_name: str,
+    channel: str,
+    stamps: np.ndarray,
+    values: np.ndarray,
+    samples_per_message: int,
+) -> None:
+    """One signal in the block form of the node graph (samples_per_message > 1)."""
+    for start, stop in split_blocks(stamps.size, samples_per_message):
+        first = int(stamps[start])
+        if msgtype == TEMPERATURE_MSGTYPE:
+            raw = temperature_cdr(first, float(values[start]), frame_id=channel)
+        else:
+            raw = encode_block(stamps[start:stop], [channel], {field_name: values[start:stop]})
+        rec.write_raw(topic, raw, first)
 
 
 # ---------------------------------------------------------------- reading
@@ -371,6 +414,8 @@ def _topic_connections(
     if len(msgtypes) != 1:
         raise RunDataError(f"{path}: topic {topic!r} has several types {sorted(msgtypes)}")
     msgtype = msgtypes.pop()
+    if expected_msgtype == JOINT_STATE_MSGTYPE and msgtype == JOINT_TRAJECTORY_MSGTYPE:
+        return connections, msgtype  # the block form of a JointState signal
     if expected_msgtype is not None and msgtype != expected_msgtype:
         raise RunDataError(
             f"{path}: topic {topic!r} has type {msgtype}, expected {expected_msgtype}"
@@ -399,6 +444,8 @@ def _decode_series(
             raise ValueError(f"field: Temperature has no float field {field_name!r} to read")
         stamps, values = decode_temperatures(raws, where)
         return stamps, values, channel
+    if msgtype == JOINT_TRAJECTORY_MSGTYPE:  # samples_per_message > 1
+        return decode_block_series(raws, field_name or "position", channel, where)
     if msgtype != JOINT_STATE_MSGTYPE:
         raise RunDataError(f"{where} has type {msgtype}, expected {JOINT_STATE_MSGTYPE}")
     if not raws:
@@ -475,6 +522,13 @@ def _align(
     return grid, aligned, missing, duplicates
 
 
+def hold_last(values: np.ndarray) -> np.ndarray:
+    """NaN samples take the last value before them (zero-order hold); leading NaN stay."""
+    index = np.where(np.isnan(values), 0, np.arange(values.size))
+    np.maximum.accumulate(index, out=index)
+    return values[index]
+
+
 def read_bag_run(
     path: str | Path, channel: str | None = None, namespace: str | None = None
 ) -> RunData:
@@ -492,8 +546,9 @@ def read_bag_run(
         present = {c.topic for c in reader.connections}
         signals = [s for s in SIGNALS if topic_name(s, ns) in present]
         connections: list[Any] = []
+        msgtypes: dict[str, str] = {}
         for signal in signals:
-            conns, _ = _topic_connections(
+            conns, msgtypes[signal] = _topic_connections(
                 path, reader, topic_name(signal, ns), SIGNAL_FIELDS[signal][0]
             )
             connections += conns
@@ -505,15 +560,19 @@ def read_bag_run(
     # displacement first: its first name is the default channel
     for signal in sorted(signals, key=lambda s: s != "displacement"):
         topic = topic_name(signal, ns)
-        msgtype, field_name = SIGNAL_FIELDS[signal]
+        field_name = SIGNAL_FIELDS[signal][1]
         stamps, values, channel = _decode_series(
-            f"{path}: topic {topic!r}", msgtype, raws[topic], field_name, channel
+            f"{path}: topic {topic!r}", msgtypes[signal], raws[topic], field_name, channel
         )
         if stamps.size:  # a declared topic nothing was published on counts as absent
             series[signal] = (stamps, values)
     if not series:
         raise RunDataError(f"{path}: no samples on the run topics under {ns}")
     grid, aligned, missing, duplicates = _align(series)
+    if JOINT_TRAJECTORY_MSGTYPE in msgtypes.values() and "temperature" in aligned:
+        # block form: one Temperature per message, at its first sample, held over it
+        aligned["temperature"] = hold_last(aligned["temperature"])
+        missing.pop("temperature", None)
     t0 = int(grid[0])
     if (
         info is not None

@@ -15,10 +15,17 @@ from __future__ import annotations
 import math
 import time
 
-from sensor_msgs.msg import JointState
+import numpy as np
 
 from piezo_openloop.graph.chain import build_driver
-from piezo_openloop.nodes.common import SAMPLE_QOS, PiezoNode, run_node, set_stamp, stamp_ns
+from piezo_openloop.nodes.blocks import (
+    SampleBlock,
+    SamplePublisher,
+    check_channels,
+    newer_than,
+    subscribe_samples,
+)
+from piezo_openloop.nodes.common import SAMPLE_QOS, PiezoNode, run_node
 
 
 class ActuatorDriver(PiezoNode):
@@ -33,11 +40,9 @@ class ActuatorDriver(PiezoNode):
         self.last_input_wall = time.monotonic()
         self.names = list(p["channels"])
         self.ramp_timer = None
-        self._out = JointState()
-        self.pub = self.create_publisher(JointState, "drive_voltage", SAMPLE_QOS)
-        self.sub = self.create_subscription(
-            JointState, "voltage_command", self.on_command, SAMPLE_QOS
-        )
+        b = p["samples_per_message"]
+        self.pub = SamplePublisher(self, "drive_voltage", b, SAMPLE_QOS)
+        self.sub = subscribe_samples(self, "voltage_command", b, self.on_command, SAMPLE_QOS)
         if self.timeout > 0.0:
             self.watchdog_timer = self.create_timer(min(0.05, self.timeout / 2), self.on_watchdog)
         lim = self.drivers[0].limits
@@ -46,33 +51,35 @@ class ActuatorDriver(PiezoNode):
             f"watchdog {self.timeout:g} s -> {lim.safe_voltage:g} V"
         )
 
-    def on_command(self, msg: JointState) -> None:
-        ns = stamp_ns(msg.header.stamp)
-        if ns <= self.last_stamp:
+    def on_command(self, block: SampleBlock) -> None:
+        start = newer_than(block, self.last_stamp)
+        if start:
             # Only after a watchdog ramp (which used these stamps): the stall was a fault,
             # the run is incomplete and the generator will say so.
-            self.late_count += 1
+            self.late_count += start
             self.get_logger().error(
                 f"{self.late_count} command(s) arrived after the watchdog ramp took their "
                 "stamps: dropped",
                 throttle_duration_sec=5.0,
             )
-            return
-        self.last_stamp = ns
+            if start == len(block):
+                return
+            block = block.tail(start)
+        self.last_stamp = int(block.stamps[-1])
         self.last_input_wall = time.monotonic()
         if self.ramp_timer is not None:
             self.ramp_timer.cancel()
             self.ramp_timer = None
-        values = msg.effort
         drivers = self.drivers
-        if len(values) != len(drivers):
+        if check_channels(self, block, "effort", self.names):
+            values = block.values["effort"]
+        else:
             # A malformed sample is a non-finite command on every channel: hold.
-            values = [math.nan] * len(drivers)
-        out = self._out
-        out.header = msg.header
-        out.name = msg.name
-        out.effort = [d.step(v) for d, v in zip(drivers, values, strict=True)]
-        self.pub.publish(out)
+            values = np.full((len(block), len(drivers)), math.nan)
+        out = np.empty_like(values)
+        for i, d in enumerate(drivers):
+            out[:, i] = d.process(values[:, i]) if len(out) > 1 else d.step(float(values[0, i]))
+        self.pub.publish(block.stamps, self.names, {"effort": out})
 
     def on_watchdog(self) -> None:
         if self.ramp_timer is not None or self.last_stamp < 0:
@@ -90,11 +97,8 @@ class ActuatorDriver(PiezoNode):
 
     def on_ramp(self) -> None:
         self.last_stamp += self.period_ns
-        out = self._out
-        set_stamp(out.header.stamp, self.last_stamp)
-        out.name = self.names
-        out.effort = [d.idle() for d in self.drivers]
-        self.pub.publish(out)
+        ramp = [[d.idle() for d in self.drivers]]
+        self.pub.publish([self.last_stamp], self.names, {"effort": ramp})
         if all(d.state == "safe" for d in self.drivers):
             self.ramp_timer.cancel()
             self.get_logger().info("safe state reached")

@@ -22,92 +22,99 @@ from __future__ import annotations
 
 from collections import deque
 
-from sensor_msgs.msg import JointState
+import numpy as np
 
 from piezo_openloop.graph.closed_loop import NODE_NAME, build_pi_controller
-from piezo_openloop.nodes.common import SAMPLE_QOS, PiezoNode, run_node, stamp_ns
+from piezo_openloop.nodes.blocks import (
+    SampleBlock,
+    SamplePublisher,
+    check_channels,
+    newer_than,
+    subscribe_samples,
+)
+from piezo_openloop.nodes.common import SAMPLE_QOS, PiezoNode, run_node
 
 
 class PiControllerNode(PiezoNode):
     def __init__(self, node_name: str = NODE_NAME) -> None:
         super().__init__(node_name)
         p = self.params
-        self.controllers = [build_pi_controller(p) for _ in p["channels"]]
+        self.channels = list(p["channels"])
+        self.controllers = [build_pi_controller(p) for _ in self.channels]
         self.lockstep = p["pairing"] == "lockstep"
         self.measurement = [float(p["initial_measurement_m"])] * len(self.controllers)
         self.last_reference_stamp = -1  # last reference received
         self.last_processed_stamp = -1  # last reference turned into a command
         self.last_displacement_stamp = -1
-        self.pending: deque[JointState] = deque()
+        self.pending: deque[tuple[int, list[float]]] = deque()  # (stamp ns, references)
         self.dropped_out_of_order = 0
         self.bad_width = 0
-        self._out = JointState()
-        self.pub = self.create_publisher(JointState, "voltage_command", SAMPLE_QOS)
-        self.ref_sub = self.create_subscription(
-            JointState, "reference", self.on_reference, SAMPLE_QOS
-        )
-        self.meas_sub = self.create_subscription(
-            JointState, "displacement", self.on_displacement, SAMPLE_QOS
-        )
+        b = p["samples_per_message"]
+        self.pub = SamplePublisher(self, "voltage_command", b, SAMPLE_QOS)
+        self.ref_sub = subscribe_samples(self, "reference", b, self.on_reference, SAMPLE_QOS)
+        self.meas_sub = subscribe_samples(self, "displacement", b, self.on_displacement, SAMPLE_QOS)
         self.get_logger().info(
             f"PI kp {p['kp']:g} V/m, ki {p['ki']:g} V/(m s), feedforward "
             f"{p['feedforward_gain']:g} V/m, output {p['u_min']:g}..{p['u_max']:g} V, "
             f"pairing {p['pairing']}"
         )
 
-    def _width_ok(self, values) -> bool:
-        if len(values) == len(self.controllers):
+    def _width_ok(self, block: SampleBlock) -> bool:
+        if check_channels(self, block, "position", self.channels):
             return True
         self.bad_width += 1
-        self.get_logger().error(
-            f"sample has {len(values)} values for {len(self.controllers)} channels: dropped",
-            throttle_duration_sec=5.0,
-        )
         return False
 
-    def on_reference(self, msg: JointState) -> None:
-        ns = stamp_ns(msg.header.stamp)
-        if ns <= self.last_reference_stamp:
-            self.dropped_out_of_order += 1
+    def on_reference(self, block: SampleBlock) -> None:
+        start = newer_than(block, self.last_reference_stamp)
+        if start:
+            self.dropped_out_of_order += start
             self.get_logger().warning(
                 f"dropped a reference out of stamp order ({self.dropped_out_of_order} so far)",
                 throttle_duration_sec=5.0,
             )
+            if start == len(block):
+                return
+            block = block.tail(start)
+        if not self._width_ok(block):
             return
-        if not self._width_ok(msg.position):
-            return
-        self.last_reference_stamp = ns
+        self.last_reference_stamp = int(block.stamps[-1])
+        samples = zip(block.stamps.tolist(), block.values["position"].tolist(), strict=True)
         if self.lockstep:
-            self.pending.append(msg)
+            self.pending.extend(samples)
             self._drain()
         else:
-            self._command(msg, ns)
+            self._publish([self._command(ns, r) for ns, r in samples])
 
-    def on_displacement(self, msg: JointState) -> None:
-        ns = stamp_ns(msg.header.stamp)
-        if ns <= self.last_displacement_stamp or not self._width_ok(msg.position):
+    def on_displacement(self, block: SampleBlock) -> None:
+        start = newer_than(block, self.last_displacement_stamp)
+        if start == len(block) or not self._width_ok(block):
             return
-        self.last_displacement_stamp = ns
-        self.measurement = list(msg.position)
+        self.last_displacement_stamp = int(block.stamps[-1])
+        self.measurement = block.values["position"][-1].tolist()
         if self.lockstep:
             self._drain()
 
     def _drain(self) -> None:
-        # reference k waits for the displacement of reference k-1 (none for sample 0)
+        # reference k waits for the displacement of reference k-1 (none for sample 0), so
+        # with blocks (B > 1) commands go out one sample per message in this pairing
+        ready = []
         while self.pending and self.last_displacement_stamp >= self.last_processed_stamp:
-            msg = self.pending.popleft()
-            self._command(msg, stamp_ns(msg.header.stamp))
+            ns, r = self.pending.popleft()
+            ready.append(self._command(ns, r))
+        self._publish(ready)
 
-    def _command(self, msg: JointState, ns: int) -> None:
+    def _command(self, ns: int, references: list[float]) -> tuple[int, list[float]]:
         self.last_processed_stamp = ns
-        out = self._out
-        out.header = msg.header
-        out.name = msg.name
-        out.effort = [
+        return ns, [
             c.step(r, y)
-            for c, r, y in zip(self.controllers, msg.position, self.measurement, strict=True)
+            for c, r, y in zip(self.controllers, references, self.measurement, strict=True)
         ]
-        self.pub.publish(out)
+
+    def _publish(self, commands: list[tuple[int, list[float]]]) -> None:
+        if commands:
+            stamps = [ns for ns, _ in commands]
+            self.pub.publish(stamps, self.channels, {"effort": np.array([u for _, u in commands])})
 
     def destroy_node(self) -> None:
         counts = [(c.saturated_count, c.rejected_count) for c in self.controllers]

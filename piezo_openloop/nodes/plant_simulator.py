@@ -3,54 +3,71 @@
 Subscribes ``drive_voltage`` (JointState.effort, V), steps one plant per channel
 (:mod:`piezo_openloop.plant`, preset ``preset``) and publishes ``displacement``
 (JointState.position, m; velocity optional) with the same stamp, and the plant's ambient
-temperature on ``temperature`` (sensor_msgs/Temperature, degC) with the same stamp.
+temperature on ``temperature`` (sensor_msgs/Temperature, degC) with the same stamp (with
+``samples_per_message`` B > 1: one per message, the stamp and temperature of its first
+sample).
 Nothing depends on wall-clock time: the plant advances one sample period per message.
 """
 
 from __future__ import annotations
 
-from sensor_msgs.msg import JointState, Temperature
+import numpy as np
+from sensor_msgs.msg import Temperature
 
 from piezo_openloop.graph.chain import build_plant
-from piezo_openloop.nodes.common import SAMPLE_QOS, PiezoNode, run_node, stamp_ns
+from piezo_openloop.nodes.blocks import (
+    SampleBlock,
+    SamplePublisher,
+    check_channels,
+    newer_than,
+    subscribe_samples,
+)
+from piezo_openloop.nodes.common import SAMPLE_QOS, PiezoNode, run_node, set_stamp
 
 
 class PlantSimulator(PiezoNode):
     def __init__(self, node_name: str = "plant_simulator") -> None:
         super().__init__(node_name)
         p = self.params
-        self.plants = [build_plant(p, i) for i in range(len(p["channels"]))]
+        self.channels = list(p["channels"])
+        self.plants = [build_plant(p, i) for i in range(len(self.channels))]
         self.fs = p["sample_rate_hz"]
         self.velocity = p["publish_velocity"]
         self.last_stamp = -1
-        self.last_position = [0.0] * len(self.plants)
-        self._out = JointState()
+        self.last_position = np.zeros(len(self.plants))
         self._temp = Temperature()
         self._temp.header.frame_id = "ambient"
-        self.pub = self.create_publisher(JointState, "displacement", SAMPLE_QOS)
+        b = p["samples_per_message"]
+        self.pub = SamplePublisher(self, "displacement", b, SAMPLE_QOS)
         self.temp_pub = self.create_publisher(Temperature, "temperature", SAMPLE_QOS)
-        self.sub = self.create_subscription(JointState, "drive_voltage", self.on_drive, SAMPLE_QOS)
+        self.sub = subscribe_samples(self, "drive_voltage", b, self.on_drive, SAMPLE_QOS)
         self.get_logger().info(f"plant preset '{p['preset']}', seed {p['seed']}")
 
-    def on_drive(self, msg: JointState) -> None:
-        ns = stamp_ns(msg.header.stamp)
-        if ns <= self.last_stamp or len(msg.effort) != len(self.plants):
+    def on_drive(self, block: SampleBlock) -> None:
+        start = newer_than(block, self.last_stamp)
+        if start == len(block) or not check_channels(self, block, "effort", self.channels):
             return
-        self.last_stamp = ns
-        out = self._out
-        out.header = msg.header
-        out.name = msg.name
-        position = [p.step(v) for p, v in zip(self.plants, msg.effort, strict=True)]
-        out.position = position
+        block = block.tail(start) if start else block
+        self.last_stamp = int(block.stamps[-1])
+        drive = block.values["effort"]
+        position = np.empty_like(drive)
+        for i, plant in enumerate(self.plants):
+            # the first sample alone: the temperature message is that sample's
+            position[0, i] = plant.step(float(drive[0, i]))
+            if i == 0:
+                temperature = float(plant.temperature)
+            if len(drive) > 1:
+                position[1:, i] = plant.process(drive[1:, i])
+        values = {"position": position}
         if self.velocity:
-            out.velocity = [
-                (y - y0) * self.fs for y, y0 in zip(position, self.last_position, strict=True)
-            ]
-            self.last_position = position
-        self.pub.publish(out)
+            previous = np.vstack([self.last_position, position[:-1]])
+            values["velocity"] = (position - previous) * self.fs
+            self.last_position = position[-1].copy()
+        self.pub.publish(block.stamps, self.channels, values)
+        # one Temperature per message, stamped like the message's first sample
         temp = self._temp
-        temp.header.stamp = msg.header.stamp
-        temp.temperature = float(self.plants[0].temperature)
+        set_stamp(temp.header.stamp, int(block.stamps[0]))
+        temp.temperature = temperature
         self.temp_pub.publish(temp)
 
 

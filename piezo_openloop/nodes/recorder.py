@@ -14,13 +14,19 @@ import time
 from datetime import datetime
 from pathlib import Path
 
-from sensor_msgs.msg import JointState, Temperature
+from sensor_msgs.msg import Temperature
 
 from piezo_openloop.io import BagRecorder
+from piezo_openloop.io.blocks import decode_block
+from piezo_openloop.nodes.blocks import message_type
 from piezo_openloop.nodes.common import SAMPLE_QOS, NodeLoop, PiezoNode, run_node, stamp_ns
 from piezo_openloop.params.files import ParamsError, parse_params
 from piezo_openloop.registry import STAGES
-from piezo_openloop.signals import JOINT_STATE_MSGTYPE, TEMPERATURE_MSGTYPE
+from piezo_openloop.signals import (
+    JOINT_STATE_MSGTYPE,
+    JOINT_TRAJECTORY_MSGTYPE,
+    TEMPERATURE_MSGTYPE,
+)
 
 
 def default_bag_path() -> str:
@@ -32,16 +38,19 @@ class Recorder(PiezoNode):
         super().__init__(node_name)
         p = self.params
         self.bag_path = p["bag_path"] or default_bag_path()
+        # what is on the wire: JointState per sample, or JointTrajectory blocks (B > 1)
+        self.per_message = p["samples_per_message"]
+        sample_msgtype = JOINT_STATE_MSGTYPE if self.per_message == 1 else JOINT_TRAJECTORY_MSGTYPE
         topics = {}
         for rel in p["topics"]:
             full = self.resolve_topic_name(rel)
-            topics[full] = TEMPERATURE_MSGTYPE if rel == "temperature" else JOINT_STATE_MSGTYPE
+            topics[full] = TEMPERATURE_MSGTYPE if rel == "temperature" else sample_msgtype
         self.bag = BagRecorder(self.bag_path, storage=p["storage"], topics=topics).open()
         self.received = 0
         self.run_info_written = False
         self.subs = []
         for full, msgtype in topics.items():
-            cls = Temperature if msgtype == TEMPERATURE_MSGTYPE else JointState
+            cls = Temperature if msgtype == TEMPERATURE_MSGTYPE else message_type(self.per_message)
             self.subs.append(
                 self.create_subscription(
                     cls,
@@ -79,10 +88,14 @@ class Recorder(PiezoNode):
         super().destroy_node()
 
     def write_run_info(self, first_reference: bytes) -> None:
-        from rclpy.serialization import deserialize_message
-
         p = self.params
-        msg = deserialize_message(first_reference, JointState)
+        if self.per_message == 1:
+            from rclpy.serialization import deserialize_message
+            from sensor_msgs.msg import JointState
+
+            start_ns = stamp_ns(deserialize_message(first_reference, JointState).header.stamp)
+        else:
+            start_ns = int(decode_block(first_reference)[0][0])
         enabled = []
         if p["config_snapshot"]:
             try:
@@ -97,7 +110,7 @@ class Recorder(PiezoNode):
             except ParamsError as exc:
                 self.get_logger().warning(f"config_snapshot: {exc}")
         self.bag.write_run_info(
-            start_time_ns=stamp_ns(msg.header.stamp),
+            start_time_ns=start_ns,
             config_yaml=p["config_snapshot"],
             scenario=p["scenario_name"],
             stage_names=list(STAGES) if enabled else [],

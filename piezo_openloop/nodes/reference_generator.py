@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import time
 
-from sensor_msgs.msg import JointState
+import numpy as np
 
 from piezo_openloop.core.reference import (
     reference_signal,
@@ -20,7 +20,8 @@ from piezo_openloop.core.reference import (
     sample_times,
     stamp_offsets_ns,
 )
-from piezo_openloop.nodes.common import SAMPLE_QOS, PiezoNode, StopNode, run_node, set_stamp
+from piezo_openloop.nodes.blocks import SampleBlock, SamplePublisher, subscribe_samples
+from piezo_openloop.nodes.common import SAMPLE_QOS, PiezoNode, StopNode, run_node
 from piezo_openloop.params.schema import subtree
 
 
@@ -31,9 +32,10 @@ class ReferenceGenerator(PiezoNode):
         self.fs = p["sample_rate_hz"]
         scenario = subtree(p, "scenario")
         self.n = sample_count(scenario, self.fs)
-        self.values = reference_signal(scenario, sample_times(self.n, self.fs)).tolist()
-        self.offsets_ns = stamp_offsets_ns(self.n, self.fs).tolist()
+        self.values = np.asarray(reference_signal(scenario, sample_times(self.n, self.fs)))
+        self.offsets_ns = np.asarray(stamp_offsets_ns(self.n, self.fs), dtype=np.int64)
         self.channels = list(p["channels"])
+        self.per_message = p["samples_per_message"]
         self.window = p["window"]
         self.lockstep = p["pacing"] == "lockstep"
         self.published = 0
@@ -41,11 +43,9 @@ class ReferenceGenerator(PiezoNode):
         self.t0_ns = 0
         self.started = False
         self.done_at: float | None = None
-        self._msg = JointState()
-        self._msg.name = self.channels
-        self.pub = self.create_publisher(JointState, "reference", SAMPLE_QOS)
-        self.sub = self.create_subscription(
-            JointState, "displacement", self.on_displacement, SAMPLE_QOS
+        self.pub = SamplePublisher(self, "reference", self.per_message, SAMPLE_QOS)
+        self.sub = subscribe_samples(
+            self, "displacement", self.per_message, self.on_displacement, SAMPLE_QOS
         )
         self._matched_at: float | None = None
         self._not_before = time.monotonic() + p["start_delay_s"]
@@ -73,28 +73,41 @@ class ReferenceGenerator(PiezoNode):
         if self.lockstep:
             self.publish_upto(min(self.n, self.window))
         else:
-            self.timer = self.create_timer(1.0 / self.fs, self.on_timer)
+            self.timer = self.create_timer(self.per_message / self.fs, self.on_timer)
         self.watch = self.create_timer(0.1, self.check_done)
 
-    def publish_upto(self, k_end: int) -> None:
-        msg, pub, values, nch = self._msg, self.pub, self.values, len(self.channels)
-        t0, offsets = self.t0_ns, self.offsets_ns
-        for k in range(self.published, min(k_end, self.n)):
-            set_stamp(msg.header.stamp, t0 + offsets[k])
-            msg.position = [values[k]] * nch
-            pub.publish(msg)
-        self.published = max(self.published, min(k_end, self.n))
+    def publish_upto(self, k_end: int, whole_blocks: bool = False) -> None:
+        """Publish samples up to ``k_end`` in messages of ``samples_per_message`` B (the
+        last message of the run may be shorter); ``whole_blocks``: only messages whose
+        last sample is below ``k_end`` (realtime: a message goes out when its last
+        sample is due), else up to the message holding sample ``k_end - 1`` (lockstep)."""
+        b, n, nch = self.per_message, self.n, len(self.channels)
+        k_end = min(k_end, n)
+        start = self.published
+        if whole_blocks:
+            stop = start + (k_end - start) // b * b if k_end < n else n
+        else:
+            stop = min(n, start + -(-(k_end - start) // b) * b)
+        if stop <= start:
+            return
+        column = self.values[start:stop, None]
+        self.pub.publish(
+            self.t0_ns + self.offsets_ns[start:stop],
+            self.channels,
+            {"position": np.repeat(column, nch, axis=1)},
+        )
+        self.published = stop
 
     def on_timer(self) -> None:
         due = int((time.monotonic() - self._wall0) * self.fs) + 1
-        self.publish_upto(due)
+        self.publish_upto(due, whole_blocks=True)
         if self.published >= self.n:
             self.timer.cancel()
 
-    def on_displacement(self, msg: JointState) -> None:
+    def on_displacement(self, block: SampleBlock) -> None:
         if not self.started:
             return
-        self.returned += 1
+        self.returned += len(block)
         if self.lockstep:
             self.publish_upto(self.returned + self.window)
 

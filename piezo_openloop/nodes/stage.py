@@ -1,4 +1,4 @@
-"""A chain stage as a node: JointState in, one core block per channel, JointState out.
+"""A chain stage as a node: samples in, one core block per channel, samples out.
 
 Samples are processed strictly in stamp order and republished with the same stamp and
 channel names; a sample whose stamp is not newer than the last one is dropped and
@@ -7,56 +7,61 @@ counted (it would break the sample-for-sample equivalence with the offline chain
 
 from __future__ import annotations
 
-from sensor_msgs.msg import JointState
+import numpy as np
 
 from piezo_openloop.graph.chain import BUILDERS
-from piezo_openloop.nodes.common import SAMPLE_QOS, PiezoNode, run_node, stamp_ns
+from piezo_openloop.nodes.blocks import (
+    SampleBlock,
+    SamplePublisher,
+    check_channels,
+    newer_than,
+    subscribe_samples,
+)
+from piezo_openloop.nodes.common import SAMPLE_QOS, PiezoNode, run_node
 from piezo_openloop.registry import stage_io
 
 
 class StageNode(PiezoNode):
     """Subscribe the stage's input signal, publish its output signal (the registry's
     ``subscribes``/``publishes`` and the fields of the signal table), one block per
-    channel from :data:`piezo_openloop.graph.chain.BUILDERS`."""
+    channel from :data:`piezo_openloop.graph.chain.BUILDERS`; each message's samples go
+    through the block's ``process()`` (``samples_per_message`` B per message)."""
 
     def __init__(self, node_name: str) -> None:
         super().__init__(node_name)
         in_topic, in_field, out_topic, out_field = stage_io(node_name)
         make_block = BUILDERS[node_name]
-        self.blocks = [make_block(self.params) for _ in self.params["channels"]]
+        self.channels = list(self.params["channels"])
+        self.blocks = [make_block(self.params, i) for i in range(len(self.channels))]
         self.in_field = in_field
         self.out_field = out_field
         self.last_stamp = -1
         self.dropped_out_of_order = 0
         self.bad_width = 0
-        self._out = JointState()
-        self.pub = self.create_publisher(JointState, out_topic, SAMPLE_QOS)
-        self.sub = self.create_subscription(JointState, in_topic, self.on_sample, SAMPLE_QOS)
+        b = self.params["samples_per_message"]
+        self.pub = SamplePublisher(self, out_topic, b, SAMPLE_QOS)
+        self.sub = subscribe_samples(self, in_topic, b, self.on_block, SAMPLE_QOS)
 
-    def on_sample(self, msg: JointState) -> None:
-        ns = stamp_ns(msg.header.stamp)
-        if ns <= self.last_stamp:
-            self.dropped_out_of_order += 1
+    def on_block(self, block: SampleBlock) -> None:
+        start = newer_than(block, self.last_stamp)
+        if start:
+            self.dropped_out_of_order += start
             self.get_logger().warning(
                 f"dropped a sample out of stamp order ({self.dropped_out_of_order} so far)",
                 throttle_duration_sec=5.0,
             )
-            return
-        values = getattr(msg, self.in_field)
-        blocks = self.blocks
-        if len(values) != len(blocks):
+            if start == len(block):
+                return
+            block = block.tail(start)
+        if not check_channels(self, block, self.in_field, self.channels):
             self.bad_width += 1
-            self.get_logger().error(
-                f"sample has {len(values)} values for {len(blocks)} channels: dropped",
-                throttle_duration_sec=5.0,
-            )
             return
-        self.last_stamp = ns
-        out = self._out
-        out.header = msg.header
-        out.name = msg.name
-        setattr(out, self.out_field, [b.step(v) for b, v in zip(blocks, values, strict=True)])
-        self.pub.publish(out)
+        self.last_stamp = int(block.stamps[-1])
+        x = block.values[self.in_field]
+        y = np.empty_like(x)
+        for i, b in enumerate(self.blocks):
+            y[:, i] = b.process(x[:, i]) if len(x) > 1 else b.step(float(x[0, i]))
+        self.pub.publish(block.stamps, block.names, {self.out_field: y})
 
 
 def _stage_main(name: str, args: list[str] | None) -> None:

@@ -54,12 +54,26 @@ def _b(name, default, desc, ro=False) -> ParamSpec:
 COMMON = [
     ParamSpec("channels", "str[]", ["tip"], "actuator channel names, one per JointState entry"),
     _f("sample_rate_hz", 1000.0, "sample rate of the run (Hz)", 1.0, 100000.0, ro=True),
+    _i(
+        "samples_per_message",
+        1,
+        "B samples per message on every chain topic: 1 = one JointState per sample, "
+        "B > 1 = a JointTrajectory of B points",
+        1,
+        10000,
+    ),
 ]
 
 STAGE = [
     _b("enabled", True, "false: pass samples through unchanged (bypass)"),
     _s(
         "model_file", "", "model YAML written by `piezo-openloop identify` ('' = inline parameters)"
+    ),
+    ParamSpec(
+        "channel_model_files",
+        "str[]",
+        [""],
+        "one model file per channel (each its own actuator); [''] = model_file for every channel",
     ),
 ]
 
@@ -162,6 +176,12 @@ ACTUATOR_DRIVER = [
 PLANT_SIMULATOR = [
     *COMMON,
     _s("preset", "bimorph", "plant preset name (config/plants/NAME.yaml) or a path"),
+    ParamSpec(
+        "channel_presets",
+        "str[]",
+        [""],
+        "one plant preset per channel (name or path); [''] = preset for every channel",
+    ),
     _i("seed", 0, "noise seed (same seed, same output)", 0, 2**31 - 1),
     _b("publish_velocity", False, "fill JointState.velocity (m/s)"),
 ]

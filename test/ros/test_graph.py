@@ -80,6 +80,36 @@ def test_graph_and_offline_chain_agree_sample_for_sample(
     assert not np.allclose(graph.creep_compensated_reference, graph.shaped_reference)
 
 
+@pytest.mark.parametrize("per_message", [10, 100])
+def test_graph_in_blocks_agrees_with_the_offline_chain(tmp_path, ros_env, model_file, per_message):
+    """samples_per_message B: B samples per JointTrajectory on every chain topic, each
+    stage's process() on the block; the same samples as the offline chain."""
+    from rosbags.rosbag2 import Reader
+
+    overrides = _with_models(
+        model_file,
+        {"*": {"samples_per_message": per_message}, "reference_generator": {"pacing": "lockstep"}},
+    )
+    run, result = _run(tmp_path, "staircase", overrides)
+    graph = load_run(result.bag).drop_missing(("reference",))
+    offline = simulate_run(run, t0_ns=graph.t0_ns)
+    assert graph.time.size == offline.time.size == 4100
+    np.testing.assert_array_equal(graph.time, offline.time)
+    for name in SIGNALS:
+        if name != "temperature":
+            np.testing.assert_allclose(
+                getattr(graph, name), getattr(offline, name), rtol=1e-12, atol=1e-18, err_msg=name
+            )
+    # one temperature per message: that of its first sample, held over the message
+    first = np.repeat(np.arange(0, 4100, per_message), per_message)[:4100]
+    np.testing.assert_allclose(graph.temperature, offline.temperature[first], rtol=1e-12)
+    assert not np.allclose(graph.creep_compensated_reference, graph.shaped_reference)
+    with Reader(result.bag) as reader:
+        ref = reader.topics["/piezo/reference"]
+        assert ref.msgtype == "trajectory_msgs/msg/JointTrajectory"
+        assert ref.msgcount == -(-4100 // per_message)
+
+
 def _assert_complete(bag: Path, n: int, fs: float):
     """Every topic has the n samples of the run, in order, on the sample grid; after them
     only the driver's watchdog ramp (drive, displacement, temperature) may follow."""
