@@ -1,0 +1,171 @@
+"""Blocks of samples per message (``samples_per_message`` B) over real DDS, on this machine.
+
+Run:  .venv/bin/python benchmarks/bench_blocks.py [--quick] [--blocks 1,100]
+
+In one run, for each B (default 1 and 100), with all stages on (ZVD shaper, linear creep
+compensator, 7-operator PI inverse, bimorph preset):
+
+1. lockstep throughput of the seven-process graph: N samples over the span of the
+   recorder's receive times of the displacement messages (start-up excluded); window
+   50 samples for B = 1 (as bench_graph.py), 10 B for B > 1;
+2. realtime at ``--rate`` (default 10 kHz) for ``--duration`` s (default 60): samples
+   lost on every topic (B = 1 only with ``--realtime-b1``: it is known to lose samples
+   above 2 kHz, and the failing run takes minutes);
+3. latency of that realtime run: recorder receive time of the displacement message
+   minus that of the reference message holding the same samples (transport through the
+   five hops), and the worst sample's added latency (B - 1) / fs + transport;
+4. offline, one core: the compensator chain's process() per block of B (us/sample) and
+   the plant's process() per block of B at 10 kHz (times real time).
+
+The figures depend on the machine's load: they are printed with it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+from bench_graph import write_model  # benchmarks/ is the script's folder
+from rosbags.rosbag2 import Reader
+
+from piezo_openloop.core.block import Series
+from piezo_openloop.graph.chain import BUILDERS, build_plant
+from piezo_openloop.graph.launcher import GraphError, run_graph
+from piezo_openloop.graph.runconfig import resolve_run
+from piezo_openloop.io import SIGNALS
+from piezo_openloop.io.blocks import decode_block
+from piezo_openloop.io.runinfo import typestore
+from piezo_openloop.registry import STAGES
+
+
+def receive_times(bag: Path) -> dict[str, dict[int, int]]:
+    """topic basename -> {sample stamp ns: recorder receive time ns of its message}."""
+    store = typestore()
+    out: dict[str, dict[int, int]] = {}
+    with Reader(bag) as reader:
+        for conn in reader.connections:
+            base = conn.topic.rpartition("/")[2]
+            if base not in SIGNALS:
+                continue
+            series = out.setdefault(base, {})
+            for _, t_ns, raw in reader.messages(connections=[conn]):
+                if conn.msgtype == "trajectory_msgs/msg/JointTrajectory":
+                    stamps = decode_block(raw)[0].tolist()
+                else:
+                    msg = store.deserialize_cdr(raw, conn.msgtype)
+                    stamps = [msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec]
+                for s in stamps:
+                    series.setdefault(int(s), t_ns)
+    return out
+
+
+def graph_run(tmp: Path, name: str, fs: float, n: int, pacing: str, b: int) -> Path:
+    model = write_model(tmp / f"{name}_model.yaml", fs)
+    overrides = {s: {"model_file": str(model)} for s in STAGES}
+    overrides["*"] = {"sample_rate_hz": fs, "samples_per_message": b}
+    overrides["reference_generator"] = {
+        "pacing": pacing,
+        "window": 50 if b == 1 else 10 * b,
+        "scenario": {
+            "type": "sine",
+            "amplitude_m": 60e-6,
+            "frequency_hz": 1.0,
+            "start_time_s": 0.0,
+            "duration_s": n / fs,
+        },
+    }
+    run = resolve_run("default", None, overrides)
+    bag = tmp / name
+    run_graph(run, bag, scenario_name=name)
+    return bag
+
+
+def lockstep_rate(tmp: Path, n: int, b: int) -> float:
+    bag = graph_run(tmp, f"lockstep_b{b}", 1000.0, n, "lockstep", b)
+    disp = receive_times(bag)["displacement"]
+    t = np.array(sorted(disp.values()), dtype=np.int64)
+    first_block = t[t > t[0]][0] if b > 1 else t[0]  # the span of n - b samples
+    return (n - b) / ((t[-1] - first_block) * 1e-9) if b > 1 else (n - 1) / ((t[-1] - t[0]) * 1e-9)
+
+
+def realtime(tmp: Path, fs: float, duration: float, b: int) -> None:
+    n = round(fs * duration)
+    try:
+        bag = graph_run(tmp, f"realtime_b{b}", fs, n, "realtime", b)
+    except GraphError as exc:
+        print(f"  realtime {fs:g} Hz x {duration:g} s, B={b}: failed ({exc})")
+        return
+    times = receive_times(bag)
+    # temperature: one message per block (its first sample)
+    want = {t: -(-n // b) if t == "temperature" else n for t in SIGNALS}
+    lost = {t: want[t] - min(len(times.get(t, {})), want[t]) for t in SIGNALS}
+    total = sum(lost.values())
+    print(f"  realtime {fs:g} Hz x {duration:g} s, B={b}: {total} lost", lost if total else "")
+    ref, disp = times["reference"], times["displacement"]
+    firsts = sorted(ref)[::b]  # one sample per message
+    lat = np.array([disp[s] - ref[s] for s in firsts if s in disp], dtype=float) * 1e-6
+    batching = (b - 1) / fs * 1e3
+    print(
+        f"  latency B={b}: transport reference -> displacement median {np.median(lat):.2f} ms, "
+        f"p99 {np.percentile(lat, 99):.2f} ms, max {lat.max():.2f} ms ({lat.size} messages); "
+        f"worst sample (B-1)/fs + transport: {batching + np.median(lat):.2f} ms median, "
+        f"{batching + lat.max():.2f} ms max"
+    )
+
+
+def offline(fs: float, b: int, tmp: Path) -> None:
+    model = write_model(tmp / f"offline_{b}.yaml", fs)
+    run = resolve_run("default", None, {"*": {"sample_rate_hz": fs}})
+    params = {s: {**run[s], "model_file": str(model)} for s in STAGES}
+    chain = Series([BUILDERS[s](params[s]) for s in STAGES])
+    n = 200_000 if b > 1 else 20_000
+    t = np.arange(n) / fs
+    y = 60e-6 * (0.5 + 0.5 * np.sin(2 * math.pi * 5.0 * t))
+    t0 = time.perf_counter()
+    for k in range(0, n, b):
+        chain.process(y[k : k + b]) if b > 1 else chain.step(float(y[k]))
+    per_sample = (time.perf_counter() - t0) / n * 1e6
+    plant = build_plant(run["plant_simulator"])
+    u = 30.0 + 22.5 * np.sin(2 * math.pi * 5.0 * t) + 15.0 * (np.floor(t / 0.5) % 2)
+    t0 = time.perf_counter()
+    for k in range(0, n, b):
+        plant.process(u[k : k + b]) if b > 1 else plant.step(float(u[k]))
+    factor = (n / fs) / (time.perf_counter() - t0)
+    print(
+        f"  offline B={b} at {fs:g} Hz: compensator chain {per_sample:.2f} us/sample, "
+        f"plant {factor:.1f}x real time"
+    )
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true", help="short runs (10 s, fewer samples)")
+    ap.add_argument("--blocks", default="1,100", help="samples_per_message values")
+    ap.add_argument("--rate", type=float, default=10000.0, help="realtime rate (Hz)")
+    ap.add_argument("--duration", type=float, default=60.0, help="realtime run length (s)")
+    ap.add_argument("--realtime-b1", action="store_true", help="also run realtime at B=1")
+    ap.add_argument("--skip-realtime", action="store_true")
+    args = ap.parse_args()
+    duration = 10.0 if args.quick else args.duration
+    print(f"load average before: {os.getloadavg()[0]:.2f} (2 cores)")
+    with tempfile.TemporaryDirectory() as d:
+        tmp = Path(d)
+        for b in (int(x) for x in args.blocks.split(",")):
+            print(f"samples_per_message B={b}:")
+            offline(args.rate, b, tmp)
+            n = (5000 if args.quick else 20000) if b == 1 else (50_000 if args.quick else 300_000)
+            rate = lockstep_rate(tmp, n, b)
+            print(f"  lockstep, seven processes: {rate:8.0f} samples/s ({n} samples)")
+            print(f"  load average now: {os.getloadavg()[0]:.2f}")
+            if not args.skip_realtime and (b > 1 or args.realtime_b1):
+                realtime(tmp, args.rate, duration, b)
+    print(f"load average after: {os.getloadavg()[0]:.2f}")
+
+
+if __name__ == "__main__":
+    main()
