@@ -117,11 +117,12 @@ def register_simulate(p: argparse.ArgumentParser) -> None:
 
 def cmd_simulate(args: argparse.Namespace) -> int:
     from piezo_openloop.graph.runconfig import resolve_run, run_params_yaml
-    from piezo_openloop.graph.simulate import simulate_run
+    from piezo_openloop.graph.simulate import simulate_channels
     from piezo_openloop.io import write_lab_csv, write_run_bag
 
     run = resolve_run(args.config, args.scenario, _overrides(args))
-    data = simulate_run(run)
+    channels = simulate_channels(run)  # every channel, each with its own models and plant
+    data = channels[0]
     data.run_info = {
         "config_yaml": run_params_yaml(run),
         "scenario": str(args.scenario),
@@ -129,11 +130,17 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         "notes": "offline simulation (piezo-openloop simulate)",
     }
     out = Path(args.out) if args.out else _new_folder("sim")
-    if out.suffix == ".csv":
-        write_lab_csv(out, data)
+    if out.suffix == ".csv":  # a lab CSV holds one channel: one file per channel
+        for one in channels:
+            one.run_info = data.run_info
+            path = out if len(channels) == 1 else out.with_name(f"{out.stem}_{one.channel}.csv")
+            write_lab_csv(path, one)
+            print(f"{path}: channel {one.channel}")
     else:
-        write_run_bag(out, data, storage=args.storage)
-    print(f"{out}: {data.time.size} samples at {data.sample_rate_hz:g} Hz")
+        per_message = run["recorder"]["samples_per_message"]  # as the graph's recorder
+        write_run_bag(out, channels, storage=args.storage, samples_per_message=per_message)
+    names = ", ".join(c.channel for c in channels)
+    print(f"{out}: {data.time.size} samples at {data.sample_rate_hz:g} Hz, channels {names}")
     return 0
 
 
@@ -166,6 +173,12 @@ def register_identify(p: argparse.ArgumentParser) -> None:
         help="models to fit (default: hysteresis,creep,dynamics)",
     )
     p.add_argument("--out", required=True, help="model YAML to write (a ROS 2 params file)")
+    p.add_argument(
+        "--channel",
+        default=None,
+        help="channel of multi-channel runs to identify (default: the first); one model "
+        "file per channel, for its channel_model_files entry",
+    )
     p.add_argument(
         "--option",
         action="append",
@@ -209,7 +222,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
             part, path = None, item
         elif part not in PARTS:
             raise CommandError(f"--data {item}: '{part}' is not one of {', '.join(PARTS)}")
-        runs.append((part, load_run(path)))
+        runs.append((part, load_run(path, args.channel)))
     parts = [p.strip() for p in args.parts.split(",") if p.strip()]
     try:
         model = identify_model(runs, parts, options)

@@ -43,6 +43,9 @@ def register(parser: argparse.ArgumentParser) -> None:
         help="bag folder or lab CSV to compare; several for e.g. ZV and ZVD runs",
     )
     parser.add_argument("--baseline", required=True, metavar="RUN", help="the run to compare with")
+    parser.add_argument(
+        "--channel", default=None, help="channel of multi-channel runs (default: the first)"
+    )
     parser.add_argument("--json", metavar="FILE", help="write the figures as JSON")
     parser.add_argument("--plots", metavar="DIR", help="write PNG plots into this folder")
     parser.add_argument(
@@ -78,10 +81,11 @@ def register(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def load_compared_run(path: str | Path) -> RunData:
-    """A run ready for the figures: the driver watchdog ramp after the last reference
-    stamp and samples without displacement dropped.  RunDataError names the file."""
-    run = load_run(path)
+def load_compared_run(path: str | Path, channel: str | None = None) -> RunData:
+    """A run (channel ``channel``, default the first) ready for the figures: the driver
+    watchdog ramp after the last reference stamp and samples without displacement
+    dropped.  RunDataError names the file."""
+    run = load_run(path, channel)
     if run.displacement is None:
         raise RunDataError(f"{path}: no displacement signal, nothing to compare")
     if run.reference is not None:
@@ -139,7 +143,7 @@ def handler(args: argparse.Namespace) -> int:
         name, _, rest = str(exc).partition(":")
         raise _command_error(f"{OPTION_FLAGS.get(name, name)}:{rest}") from None
     paths = [str(args.baseline), *map(str, args.run)]
-    runs = [load_compared_run(p) for p in paths]
+    runs = [load_compared_run(p, getattr(args, "channel", None)) for p in paths]
     scenario = _scenario(paths, runs)
     for path, run in zip(paths[1:], runs[1:], strict=True):
         _check_comparable(path, run, paths[0], runs[0])

@@ -20,6 +20,13 @@ from piezo_openloop.params.schema import subtree
 from piezo_openloop.registry import NODES, STAGES
 
 
+def simulate_channels(run: RunParams, t0_ns: int = 0) -> list[RunData]:
+    """Every channel of a resolved run (``channels``), each with its own models
+    (``channel_model_files``) and plant (``channel_presets``, seed + channel)."""
+    names = run["reference_generator"]["channels"]
+    return [simulate_run(run, t0_ns, channel) for channel in range(len(names))]
+
+
 def simulate_run(run: RunParams, t0_ns: int = 0, channel: int = 0) -> RunData:
     """Simulate one channel of a resolved run; stamps t0_ns + k / fs (exact ns grid).
     A closed-loop run (a ``pi_controller`` node) is the sampled PI loop instead."""
@@ -42,7 +49,7 @@ def simulate_run(run: RunParams, t0_ns: int = 0, channel: int = 0) -> RunData:
         [NODES[s].publishes[0] for s in STAGES],
         strict=True,
     ):
-        x = BUILDERS[stage](run[stage]).process(x)
+        x = BUILDERS[stage](run[stage], channel).process(x)
         signals[name] = x
     driver = build_driver(run["actuator_driver"])
     drive = driver.process(x)

@@ -18,7 +18,7 @@ from __future__ import annotations
 import shutil
 import threading
 import time as _time
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from types import TracebackType
 from typing import Any
@@ -281,7 +281,7 @@ def run_info_for(run: RunData, run_info: RunInfo | Mapping[str, Any] | None = No
 
 def write_run_bag(
     path: str | Path,
-    run: RunData,
+    run: RunData | Sequence[RunData],
     storage: str = "mcap",
     run_info: RunInfo | Mapping[str, Any] | None = None,
     namespace: str = DEFAULT_NAMESPACE,
@@ -293,16 +293,28 @@ def write_run_bag(
     ``effort`` per INTERFACES.md) or a Temperature, serialised with rosbags; header stamp
     and bag timestamp both equal ``run.stamp_ns[k]``.  NaN samples (missing) are not
     written.  RunInfo (see :func:`run_info_for`) is written first, at ``run.t0_ns``.
+    ``run`` may be one RunData per channel (same time grid): each message then holds
+    every channel (``name`` = their channels), Temperature is channel 0's.
     With ``samples_per_message`` B > 1 the messages are those of the node graph: B
     samples per JointTrajectory (:mod:`piezo_openloop.io.blocks`) and one Temperature
     per message, at its first sample; the bag timestamp is the first sample's stamp.
     Returns the RunInfo written.
     """
     _storage_plugin(storage)
+    runs = [run] if isinstance(run, RunData) else list(run)
+    run = runs[0]
+    names = [r.channel for r in runs]
     stamps = run.stamp_ns
+    for other in runs[1:]:
+        if not np.array_equal(other.stamp_ns, stamps):
+            raise ValueError(f"run: channel '{other.channel}' has another time grid")
+    if len(set(names)) != len(names):
+        raise ValueError(f"run: channel names {names} repeat")
     if stamps.size and (stamps[0] < 0 or stamps[-1] >= 2**31 * NS_PER_S):
         raise ValueError("run: stamps (t0_ns + time) outside builtin_interfaces/Time range")
     info = run_info_for(run, run_info)
+    if len(runs) > 1:
+        info.channel_names = names
     signals = run.signals()
     topics = {topic_name(s, namespace): SIGNAL_FIELDS[s][0] for s in signals}
     if samples_per_message > 1:
@@ -314,27 +326,25 @@ def write_run_bag(
     rec.open()
     try:
         rec.write_run_info(info, timestamp_ns=run.t0_ns)
-        for signal, values in signals.items():
+        for signal, first in signals.items():
             topic = topic_name(signal, namespace)
             msgtype, field_name = SIGNAL_FIELDS[signal]
-            keep = ~np.isnan(values)  # NaN: a missing sample, not written
+            if msgtype == TEMPERATURE_MSGTYPE:
+                values = first
+                keep = ~np.isnan(values)  # NaN: a missing sample, not written
+            else:
+                values = np.column_stack([_signal(r, signal) for r in runs])
+                keep = ~np.isnan(values).any(axis=1)
             kept = stamps[keep]
             if samples_per_message > 1:
                 _write_blocks(
-                    rec,
-                    topic,
-                    msgtype,
-                    field_name,
-                    run.channel,
-                    kept,
-                    values[keep],
-                    samples_per_message,
+                    rec, topic, msgtype, field_name, names, kept, values[keep], samples_per_message
                 )
                 continue
             if msgtype == TEMPERATURE_MSGTYPE:
                 rows = encode_temperatures(kept, values[keep], frame_id=run.channel)
             else:
-                rows = encode_joint_states(kept, [run.channel], field_name, values[keep])
+                rows = encode_joint_states(kept, names, field_name, values[keep])
             write = rec.write_raw
             for stamp, row in zip(kept.tolist(), rows, strict=True):
                 write(topic, row.tobytes(), stamp)
@@ -346,12 +356,19 @@ def write_run_bag(
     return info
 
 
+def _signal(run: RunData, signal: str) -> np.ndarray:
+    values = getattr(run, signal)
+    if values is None:
+        raise ValueError(f"run: channel '{run.channel}' has no {signal}")
+    return values
+
+
 def _write_blocks(
     rec: BagRecorder,
     topic: str,
     msgtype: str,
     field_name: str,
-    channel: str,
+    names: list[str],
     stamps: np.ndarray,
     values: np.ndarray,
     samples_per_message: int,
@@ -360,9 +377,9 @@ def _write_blocks(
     for start, stop in split_blocks(stamps.size, samples_per_message):
         first = int(stamps[start])
         if msgtype == TEMPERATURE_MSGTYPE:
-            raw = temperature_cdr(first, float(values[start]), frame_id=channel)
+            raw = temperature_cdr(first, float(values[start]), frame_id=names[0])
         else:
-            raw = encode_block(stamps[start:stop], [channel], {field_name: values[start:stop]})
+            raw = encode_block(stamps[start:stop], names, {field_name: values[start:stop]})
         rec.write_raw(topic, raw, first)
 
 

@@ -1,0 +1,43 @@
+"""n channels end to end over real DDS: the two-finger gripper example
+(config/gripper_two_finger.yaml: two presets, a model file per channel, 100 samples per
+message) through the node graph equals the offline chain, channel by channel."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from piezo_openloop.graph.launcher import run_graph
+from piezo_openloop.graph.runconfig import resolve_run
+from piezo_openloop.graph.simulate import simulate_channels
+from piezo_openloop.io import SIGNALS, load_run
+
+pytestmark = pytest.mark.ros
+
+
+def test_two_finger_gripper_graph_agrees_with_offline_per_channel(tmp_path, ros_env):
+    overrides = {"reference_generator": {"pacing": "lockstep", "window": 1000}}
+    run = resolve_run("gripper_two_finger", "gripper_step", overrides)
+    assert run["plant_simulator"]["channel_presets"] == ["bimorph", "cantilever"]
+    result = run_graph(run, tmp_path / "bag", scenario_name="gripper_step")
+    assert load_run(result.bag).run_info["channel_names"] == ["left", "right"]
+    graph_first = load_run(result.bag, "left").drop_missing(("reference",))
+    offline = simulate_channels(run, t0_ns=graph_first.t0_ns)
+    for channel, want in zip(["left", "right"], offline, strict=True):
+        got = load_run(result.bag, channel).drop_missing(("reference",))
+        assert want.channel == channel and got.time.size == want.time.size == 4000
+        np.testing.assert_array_equal(got.time, want.time)
+        for name in SIGNALS:
+            if name != "temperature":  # one per message, channel 0's
+                np.testing.assert_allclose(
+                    getattr(got, name),
+                    getattr(want, name),
+                    rtol=1e-12,
+                    atol=1e-18,
+                    err_msg=f"{channel}: {name}",
+                )
+    left, right = offline
+    # two different actuators with their own models: different drives, both on target
+    assert np.max(np.abs(left.drive_voltage - right.drive_voltage)) > 5.0
+    for finger in offline:
+        assert abs(finger.displacement[-1] - 20e-6) < 2e-6, finger.channel
