@@ -110,12 +110,17 @@ def realtime(tmp: Path, fs: float, duration: float, b: int) -> None:
     firsts = sorted(ref)[::b]  # one sample per message
     lat = np.array([disp[s] - ref[s] for s in firsts if s in disp], dtype=float) * 1e-6
     batching = (b - 1) / fs * 1e3
-    print(
-        f"  latency B={b}: transport reference -> displacement median {np.median(lat):.2f} ms, "
-        f"p99 {np.percentile(lat, 99):.2f} ms, max {lat.max():.2f} ms ({lat.size} messages); "
-        f"worst sample (B-1)/fs + transport: {batching + np.median(lat):.2f} ms median, "
-        f"{batching + lat.max():.2f} ms max"
-    )
+    # the first seconds include late DDS matches between the nodes (TRANSIENT_LOCAL
+    # delivers the samples, late): the steady state is after them
+    steady = lat[int(2.0 * fs / b) :]
+    for label, x in (("whole run", lat), ("after the first 2 s", steady)):
+        if x.size:
+            print(
+                f"  latency B={b}, {label}: transport reference -> displacement median "
+                f"{np.median(x):.2f} ms, p99 {np.percentile(x, 99):.2f} ms, max {x.max():.2f} "
+                f"ms ({x.size} messages); worst sample (B-1)/fs + transport: "
+                f"{batching + np.median(x):.2f} ms median, {batching + x.max():.2f} ms max"
+            )
 
 
 def offline(fs: float, b: int, tmp: Path) -> None:
@@ -150,6 +155,7 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=60.0, help="realtime run length (s)")
     ap.add_argument("--realtime-b1", action="store_true", help="also run realtime at B=1")
     ap.add_argument("--skip-realtime", action="store_true")
+    ap.add_argument("--skip-lockstep", action="store_true")
     args = ap.parse_args()
     duration = 10.0 if args.quick else args.duration
     print(f"load average before: {os.getloadavg()[0]:.2f} (2 cores)")
@@ -159,8 +165,9 @@ def main() -> None:
             print(f"samples_per_message B={b}:")
             offline(args.rate, b, tmp)
             n = (5000 if args.quick else 20000) if b == 1 else (50_000 if args.quick else 300_000)
-            rate = lockstep_rate(tmp, n, b)
-            print(f"  lockstep, seven processes: {rate:8.0f} samples/s ({n} samples)")
+            if not args.skip_lockstep:
+                rate = lockstep_rate(tmp, n, b)
+                print(f"  lockstep, seven processes: {rate:8.0f} samples/s ({n} samples)")
             print(f"  load average now: {os.getloadavg()[0]:.2f}")
             if not args.skip_realtime and (b > 1 or args.realtime_b1):
                 realtime(tmp, args.rate, duration, b)

@@ -33,6 +33,11 @@ class StageNode(PiezoNode):
         make_block = BUILDERS[node_name]
         self.channels = list(self.params["channels"])
         self.blocks = [make_block(self.params, i) for i in range(len(self.channels))]
+        for block in self.blocks:
+            # the first process() call imports and builds what it needs (scipy, ~1 s
+            # here): do it now, not on the first samples; reset() is the initial state
+            block.process(np.zeros(2))
+            block.reset()
         self.in_field = in_field
         self.out_field = out_field
         self.last_stamp = -1

@@ -16,7 +16,12 @@ pytestmark = pytest.mark.ros
 
 
 def test_two_finger_gripper_graph_agrees_with_offline_per_channel(tmp_path, ros_env):
-    overrides = {"reference_generator": {"pacing": "lockstep", "window": 1000}}
+    overrides = {
+        "reference_generator": {"pacing": "lockstep", "window": 1000},
+        # the driver's watchdog is wall-clock: a stall of 1 s on a loaded machine would
+        # ramp to the safe state mid-run; here it only guards the end of the run
+        "actuator_driver": {"watchdog_timeout_s": 20.0},
+    }
     run = resolve_run("gripper_two_finger", "gripper_step", overrides)
     assert run["plant_simulator"]["channel_presets"] == ["bimorph", "cantilever"]
     result = run_graph(run, tmp_path / "bag", scenario_name="gripper_step")

@@ -88,7 +88,12 @@ def test_graph_in_blocks_agrees_with_the_offline_chain(tmp_path, ros_env, model_
 
     overrides = _with_models(
         model_file,
-        {"*": {"samples_per_message": per_message}, "reference_generator": {"pacing": "lockstep"}},
+        {
+            "*": {"samples_per_message": per_message},
+            "reference_generator": {"pacing": "lockstep"},
+            # wall-clock watchdog: no mid-run ramp on a loaded machine (see test_channels_graph)
+            "actuator_driver": {"watchdog_timeout_s": 20.0},
+        },
     )
     run, result = _run(tmp_path, "staircase", overrides)
     graph = load_run(result.bag).drop_missing(("reference",))
