@@ -46,3 +46,24 @@ def test_two_finger_gripper_graph_agrees_with_offline_per_channel(tmp_path, ros_
     assert np.max(np.abs(left.drive_voltage - right.drive_voltage)) > 5.0
     for finger in offline:
         assert abs(finger.displacement[-1] - 20e-6) < 2e-6, finger.channel
+
+
+def test_a_message_of_other_channels_is_an_error_naming_both():
+    from piezo_openloop.nodes.blocks import SampleBlock, check_channels
+
+    logged = []
+
+    class Logger:
+        def error(self, text, **kw):
+            logged.append(text)
+
+    class Node:
+        def get_logger(self):
+            return Logger()
+
+    block = SampleBlock(np.array([1, 2]), ["left", "right"], {"effort": np.zeros((2, 2))})
+    assert check_channels(Node(), block, "effort", ["left", "right"])
+    assert not logged
+    assert not check_channels(Node(), block, "effort", ["tip"])
+    assert "['left', 'right']" in logged[0] and "['tip']" in logged[0]
+    assert not check_channels(Node(), block, "position", ["left", "right"])  # no values
