@@ -82,16 +82,26 @@ def subscribe_samples(
 ):
     """Subscribe ``topic`` in the form of B; ``callback`` gets each message as a block."""
     if samples_per_message == 1:
-        return node.create_subscription(
-            JointState, topic, lambda msg: callback(_from_joint_state(msg)), qos
+        return _subscribe(
+            node, JointState, topic, lambda msg: callback(_from_joint_state(msg)), qos, False
         )
-    return node.create_subscription(
+    return _subscribe(
+        node,
         message_type(samples_per_message),
         topic,
         lambda raw: callback(_from_bytes(raw)),
         qos,
-        raw=True,
+        True,
     )
+
+
+def _subscribe(node: Node, msg_type: type, topic: str, callback: Callable, qos, raw: bool):
+    # A node with its own ``subscribe(msg_type, topic, callback, raw=)`` (the QoS chosen
+    # per topic, e.g. for inputs other people's nodes publish) subscribes through it.
+    subscribe = getattr(node, "subscribe", None)
+    if subscribe is not None:
+        return subscribe(msg_type, topic, callback, raw=raw)
+    return node.create_subscription(msg_type, topic, callback, qos, raw=raw)
 
 
 class SamplePublisher:
