@@ -30,9 +30,10 @@ STAGE_OUTPUTS = {s: NODES[s].publishes[0] for s in STAGES}
 
 
 def open_loop_chain(
-    run: RunParams, reference: Sequence[float] | np.ndarray
+    run: RunParams, reference: Sequence[float] | np.ndarray, channel: int = 0
 ) -> dict[str, np.ndarray]:
-    """The open-loop chain of a resolved run on one channel's reference (m), offline.
+    """The open-loop chain of a resolved run on channel ``channel``'s reference (m),
+    offline (each channel may have its own model files).
 
     The stages (input shaper, creep compensator, hysteresis inverse; a bypassed stage
     passes its input on) and the actuator driver, each a fresh block built from the
@@ -43,10 +44,17 @@ def open_loop_chain(
     x = np.asarray(reference, dtype=float)
     out: dict[str, np.ndarray] = {}
     for stage in STAGES:
-        x = BUILDERS[stage](run[stage]).process(x)
+        x = BUILDERS[stage](run[stage], channel).process(x)
         out[STAGE_OUTPUTS[stage]] = x
     out["drive_voltage"] = build_driver(run["actuator_driver"]).process(x)
     return out
+
+
+def simulate_channels(run: RunParams, t0_ns: int = 0) -> list[RunData]:
+    """Every channel of a resolved run (``channels``), each with its own models
+    (``channel_model_files``) and plant (``channel_presets``, seed + channel)."""
+    names = run["reference_generator"]["channels"]
+    return [simulate_run(run, t0_ns, channel) for channel in range(len(names))]
 
 
 def simulate_run(run: RunParams, t0_ns: int = 0, channel: int = 0) -> RunData:
@@ -64,7 +72,7 @@ def simulate_run(run: RunParams, t0_ns: int = 0, channel: int = 0) -> RunData:
     n = sample_count(scenario, fs)
     # The generator publishes Python floats computed by the same function.
     reference = reference_signal(scenario, sample_times(n, fs))
-    signals = {"reference": reference, **open_loop_chain(run, reference)}
+    signals = {"reference": reference, **open_loop_chain(run, reference, channel)}
     drive = signals.pop("drive_voltage")
     plant = build_plant(run["plant_simulator"], channel)
     sim = plant.simulate(drive)
