@@ -13,16 +13,16 @@
     channels: [left, right]
     sample_rate_hz: 10000.0
     samples_per_message: 100
-/piezo/input_shaper:
+/**/input_shaper:
   ros__parameters:
     channel_model_files: [package://piezo_openloop/config/models/bimorph.yaml, package://piezo_openloop/config/models/cantilever.yaml]
-/piezo/creep_compensator:
+/**/creep_compensator:
   ros__parameters:
     channel_model_files: [package://piezo_openloop/config/models/bimorph.yaml, package://piezo_openloop/config/models/cantilever.yaml]
-/piezo/hysteresis_inverse:
+/**/hysteresis_inverse:
   ros__parameters:
     channel_model_files: [package://piezo_openloop/config/models/bimorph.yaml, package://piezo_openloop/config/models/cantilever.yaml]
-/piezo/plant_simulator:
+/**/plant_simulator:
   ros__parameters:
     preset: bimorph
     channel_presets: [bimorph, cantilever]
