@@ -34,7 +34,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import itertools
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from typing import Any
 
@@ -47,6 +47,8 @@ from piezo_openloop.diagnose.effects import (
     Record,
     fastest_creep_time_constant,
 )
+from piezo_openloop.diagnose.events import validation_masks, where_windows
+from piezo_openloop.diagnose.evidence import CATCH_ALL, signature
 from piezo_openloop.diagnose.predictor import ModelPredictor
 from piezo_openloop.diagnose.residual import (
     correlation_time,
@@ -60,6 +62,10 @@ from piezo_openloop.diagnose.residual import (
 from piezo_openloop.io.run_data import RunData
 
 PAIR_WIDTH = 3  # candidates paired by the one-effect look-ahead
+# a catch-all refit is named only when it removes more than this many times the held-out
+# RMS (as a fraction of stroke) that it also removes on the reference records: the
+# model's own error varies from record to record (a factor 1.5 in RMS, 2.25 in power)
+MODEL_ERROR_MULTIPLE = 1.5
 
 
 @dataclass(frozen=True)
@@ -141,6 +147,13 @@ class Candidate:
     n_eff_holdout: float = 2.0
     holdout_rms_before: float = float("nan")
     criterion_rank: float = float("inf")
+    evidence: dict[str, Any] = field(default_factory=dict)
+    within_model_error: bool = False
+
+    @property
+    def removed_rms(self) -> float:
+        """Held-out RMS the candidate removes, sqrt(MSE_before - MSE_after) (m)."""
+        return float(np.sqrt(max(self.holdout_rms_before**2 - self.holdout_rms**2, 0.0)))
 
 
 @dataclass
@@ -164,6 +177,9 @@ class Diagnosis:
     disagreement_after: dict[str, Any] = field(default_factory=dict)
     noise_floor_m: float = 0.0
     n_windows: int = 10
+    validation: str = "blocks"
+    model_error: dict[str, Any] = field(default_factory=dict)
+    nuisance: list[dict[str, Any]] = field(default_factory=list)
 
     @property
     def names(self) -> list[str]:
@@ -256,27 +272,6 @@ def _criterion(r_before: np.ndarray, r_after: np.ndarray, mask: np.ndarray, tau:
     return n_eff * np.log(ma / mb) + p * np.log(n_eff), mb, ma
 
 
-def _where(t: np.ndarray, change: np.ndarray, count: int) -> list[dict[str, float]]:
-    """Windows where the effect's contribution is at least half its largest rms."""
-    e = window_edges(change.size, count)
-    w = np.array([rms(change[a:b]) for a, b in itertools.pairwise(e)])
-    if not np.any(w > 0):
-        return []
-    on = w >= 0.5 * w.max()
-    out: list[dict[str, float]] = []
-    i = 0
-    while i < on.size:
-        if on[i]:
-            j = i
-            while j + 1 < on.size and on[j + 1]:
-                j += 1
-            out.append({"t_start": float(t[e[i]]), "t_end": float(t[e[j + 1] - 1])})
-            i = j + 1
-        else:
-            i += 1
-    return out
-
-
 def _signals(run: RunData) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
     if not isinstance(run, RunData):
         raise ValueError(f"run: expected a RunData, got {type(run).__name__}")
@@ -311,21 +306,95 @@ def _judge(cand: Candidate, y, y_cur, y_new, train, hold, p) -> None:
     cand.earns_place = bool(cand.criterion_holdout < 0 and cand.criterion_train < 0 and ma < mb)
 
 
+def model_error_allowance(
+    references: Sequence[RunData], model: Mapping[str, Any], opts: DiagnoseOptions
+) -> dict[str, Any]:
+    """The model's own error on calibration-like records it was not fitted to.
+
+    For each reference run: the nominal model's held-out residual RMS, and the held-out
+    RMS each catch-all refit (:data:`.evidence.CATCH_ALL`) removes there, both as a
+    fraction of that run's stroke.  Returns {"records", "holdout_rms_fraction",
+    "removed_fraction": {name: largest fraction over the records}}.
+    """
+    removed: dict[str, float] = {name: 0.0 for name in CATCH_ALL}
+    rows = []
+    for ref in references:
+        t, v_raw, y_raw, temp = _signals(ref)
+        v, v_ok = _fill(v_raw)
+        y, y_ok = _fill(y_raw)
+        predictor = ModelPredictor(model, 1.0 / float(ref.sample_rate_hz))
+        train, hold, _ = validation_masks(v, opts.n_blocks)
+        valid = v_ok & y_ok
+        rec = Record(t, v, y, temp, predictor.sample_period, predictor, train & valid)
+        stroke = float(np.ptp(y[valid]))
+        y0 = AugmentedModel(rec, {}).predict()
+        names = [n for n in CATCH_ALL if n in opts.effects]
+        for c in _candidates(rec, {}, names, y0, hold & valid):
+            if c.params is not None and stroke > 0:
+                removed[c.name] = max(removed[c.name], c.removed_rms / stroke)
+        rows.append(rms(y - y0, hold & valid) / stroke if stroke > 0 else 0.0)
+    return {
+        "records": len(rows),
+        "holdout_rms_fraction": float(max(rows)) if rows else 0.0,
+        "removed_fraction": removed,
+    }
+
+
+def _evidence(cand: Candidate, rec: Record, y_cur: np.ndarray, fs: float) -> None:
+    if cand.params is None:
+        return
+    change = cand._y - y_cur  # type: ignore[attr-defined]
+    cand.evidence = signature(
+        cand.name, rec.t, rec.v, rec.y - y_cur, y_cur, change, rec.temperature, cand.params, fs
+    )
+    specific = cand.name in ("creep", "vibration", "thermal_drift", "rate_dependence",
+                             "time_delay")  # fmt: skip
+    if cand.earns_place and specific and not cand.evidence["present"]:
+        cand.earns_place = False
+        cand.note = f"no signature in the residual ({cand.evidence['test']})"
+
+
+def _allow(cand: Candidate, allowance: dict[str, Any] | None, stroke: float) -> None:
+    """Catch-all gate against the model's own error (in place)."""
+    if allowance is None or cand.name not in CATCH_ALL or cand.params is None:
+        return
+    limit = MODEL_ERROR_MULTIPLE * float(allowance["removed_fraction"].get(cand.name, 0.0))
+    cand.evidence = {
+        "test": "removes more than on the reference records",
+        "statistic": cand.removed_rms / stroke if stroke > 0 else 0.0,
+        "z": 0.0,
+        "present": bool(cand.removed_rms > limit * stroke),
+        "limit_fraction_of_stroke": limit,
+    }
+    if cand.earns_place and not cand.evidence["present"]:
+        cand.earns_place = False
+        cand.within_model_error = True
+        cand.note = (
+            f"within the model's own error: removes {cand.removed_rms:.3g} m held-out RMS, "
+            f"the reference records allow {limit * stroke:.3g} m"
+        )
+
+
 def diagnose(
     run: RunData,
     model: Mapping[str, Any],
     options: DiagnoseOptions | Mapping[str, Any] | None = None,
+    references: Sequence[RunData] | None = None,
 ) -> Diagnosis:
     """Find the effects missing from ``model`` (a model tree as identify writes) that
     explain ``run`` (measured drive voltage V and displacement m); see the module
-    docstring.  Raises ValueError naming the run signal or model part at fault."""
+    docstring.  ``references``: calibration-like runs of the same actuator that the
+    model was not fitted to (the null: what the model's own error looks like).  Raises
+    ValueError naming the run signal or model part at fault."""
     opts = DiagnoseOptions.from_any(options)
     t, v_raw, y_raw, temp = _signals(run)
     v, v_ok = _fill(v_raw)
     y, y_ok = _fill(y_raw)
     ts = 1.0 / float(run.sample_rate_hz)
+    fs = float(run.sample_rate_hz)
     predictor = ModelPredictor(model, ts)
-    train, hold = block_masks(t.size, opts.n_blocks)
+    allowance = model_error_allowance(references, model, opts) if references else None
+    train, hold, scheme = validation_masks(v, opts.n_blocks)
     valid = v_ok & y_ok
     train &= valid
     hold &= valid
@@ -334,12 +403,13 @@ def diagnose(
     floor = noise_floor(y[valid])
     accepted: dict[str, dict[str, Any]] = {}
     order: list[str] = []
+    nuisance: list[str] = []
     contributions: dict[str, np.ndarray] = {}
     scores: dict[str, Candidate] = {}
     y_before = AugmentedModel(rec, {}).predict()
     y_cur = y_before
     iterations: list[list[Candidate]] = []
-    for _ in range(opts.max_effects):
+    while len(order) < opts.max_effects:
         r = (y - y_cur)[valid]
         white = whiteness_test(r, opts.lags)["p_value"] > opts.alpha
         indep = independence_test(r, v[valid], opts.lags)["p_value"] > opts.alpha
@@ -348,9 +418,22 @@ def diagnose(
         rec = _with_time_scale(rec, accepted)
         tried = _candidates(rec, accepted, opts.effects, y_cur, hold)
         for cand in tried:
-            _gate(cand, cand.name, predictor, tried, opts, stroke, floor)
+            _gate(cand, cand.name, predictor, tried, opts, stroke, floor, allowance is not None)
+            _evidence(cand, rec, y_cur, fs)
+            _allow(cand, allowance, stroke)
         iterations.append(tried)
         good = [c for c in tried if c.earns_place]
+        if not good and allowance is not None and not nuisance:
+            # the model's own error: absorb it (not named) and look again on top of it
+            within = [c for c in tried if c.within_model_error]
+            if within:
+                c = min(within, key=lambda c: c.holdout_rms)
+                accepted[c.name] = c.params  # type: ignore[assignment]
+                nuisance.append(c.name)
+                contributions[c.name] = c._y - y_cur  # type: ignore[attr-defined]
+                scores[c.name] = c
+                y_cur = c._y  # type: ignore[attr-defined]
+                continue
         pair = None
         if not good:  # two effects at once may hide each other: look one ahead
             pair = _best_pair(rec, accepted, tried, y_cur, hold, opts, predictor, stroke, floor)
@@ -364,14 +447,17 @@ def diagnose(
             continue
         if not good:
             break
+        # a physical effect whose signature is in the residual goes before a catch-all
+        physical = [c for c in good if c.name not in CATCH_ALL and c.evidence.get("present")]
+        pool = physical or good
         # rank on one effective sample size (the best-fitting candidate's), so that
         # candidates compare by held-out error and parameter count alone
-        ref = min(good, key=lambda c: c.holdout_rms)
+        ref = min(pool, key=lambda c: c.holdout_rms)
         n_ref = ref.n_eff_holdout
-        for c in good:
+        for c in pool:
             ratio = (c.holdout_rms / c.holdout_rms_before) ** 2
             c.criterion_rank = float(n_ref * np.log(ratio) + c.n_params * np.log(n_ref))
-        best = min(good, key=lambda c: c.criterion_rank)
+        best = min(pool, key=lambda c: c.criterion_rank)
         accepted[best.name] = best.params  # type: ignore[assignment]
         order.append(best.name)
         contributions[best.name] = best._y - y_cur  # type: ignore[attr-defined]
@@ -385,19 +471,34 @@ def diagnose(
     for name in STAGES:
         if name in accepted:
             written[name] = CATALOGUE[name].write(model_out, _public(accepted[name]), rec)
-    effects = [
-        {
+
+    def entry(name: str) -> dict[str, Any]:
+        return {
             "name": name,
             "score": float(scores[name].score),
-            "where": _where(t, contributions[name], opts.n_windows),
+            "where": where_windows(t, v, contributions[name], opts.n_windows),
             "parameters": _public(accepted[name]),
             "written_to": written[name],
             "criterion_holdout": float(scores[name].criterion_holdout),
             "summary": CATALOGUE[name].summary,
+            "evidence": dict(scores[name].evidence),
+            "removed_rms_m": scores[name].removed_rms,
         }
-        for name in order
+
+    effects = [entry(name) for name in order]
+    diag = [
+        disagreement_map(
+            t[valid],
+            v[valid],
+            yh[valid],
+            (y - yh)[valid],
+            _sel(temp, valid),
+            fs,
+            opts.n_windows,
+            opts.lags,
+        )
+        for yh in (y_before, y_after)
     ]
-    fs = float(run.sample_rate_hz)
     return Diagnosis(
         effects=effects,
         time=t,
@@ -411,28 +512,13 @@ def diagnose(
         model_out=model_out,
         sample_rate_hz=fs,
         iterations=iterations,
-        disagreement_before=disagreement_map(
-            t[valid],
-            v[valid],
-            y_before[valid],
-            (y - y_before)[valid],
-            _sel(temp, valid),
-            fs,
-            opts.n_windows,
-            opts.lags,
-        ),
-        disagreement_after=disagreement_map(
-            t[valid],
-            v[valid],
-            y_after[valid],
-            (y - y_after)[valid],
-            _sel(temp, valid),
-            fs,
-            opts.n_windows,
-            opts.lags,
-        ),
-        noise_floor_m=noise_floor(y[valid]),
+        disagreement_before=diag[0],
+        disagreement_after=diag[1],
+        noise_floor_m=floor,
         n_windows=opts.n_windows,
+        validation=scheme,
+        model_error=allowance or {},
+        nuisance=[entry(name) for name in nuisance],
     )
 
 
@@ -540,6 +626,7 @@ def _gate(
     opts: DiagnoseOptions,
     stroke: float,
     floor: float,
+    references: bool = False,
 ) -> None:
     """Practical significance of a candidate that passed the criterion (in place).
 
@@ -557,8 +644,8 @@ def _gate(
         cand.earns_place = False
         cand.note = f"removes {removed:.3g} m held-out RMS, below the noise floor {floor:.3g} m"
         return
-    if not _refines(name, predictor):
-        return
+    if references or not _refines(name, predictor):
+        return  # with reference records, the model's own error is measured (_allow)
     simpler = [c for c in tried if c.name == "static_gain" and c.params is not None]
     if simpler and np.isfinite(simpler[0].holdout_rms):
         mse_b = min(mse_b, simpler[0].holdout_rms ** 2)

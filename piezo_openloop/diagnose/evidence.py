@@ -1,0 +1,139 @@
+"""Signatures of the physical effects in a residual (issue 17: the evidence for a name).
+
+A catch-all refit (``hysteresis``, ``static_gain``, ``hysteresis_asymmetry``) is a
+function of the input path and can bend itself to part of any discrepancy; a physical
+effect has a signature that such a function cannot have.  Each test returns
+``{"test", "statistic", "z", "present"}`` with z a normal score on the effective number
+of samples (n / correlation time) and ``present`` when |z| >= ``Z_PRESENT`` or the
+correlation is at least ``CORR_PRESENT`` (or, for the
+spectral peak, the peak ratio >= ``PEAK_RATIO``):
+
+- ``creep``: within holds (the samples from 3 samples after each step to the next step),
+  the residual with its per-hold mean removed against log10(time since the step) with
+  its per-hold mean removed, signed by the step direction (a drift that follows log
+  time, which a function of the input path cannot draw, the input being constant);
+- ``vibration``: the power of the residual's increments near the fitted mode frequency
+  in the windows after the steps (or the whole record), over the median power (a
+  spectral peak after edges);
+- ``thermal_drift``: correlation with the fitted temperature term (g y + o) dT;
+- ``rate_dependence``, ``time_delay``: correlation with the rate of the nominal
+  prediction (a lag against the input rate);
+- others: correlation with the candidate's own contribution.
+"""
+
+from __future__ import annotations
+
+import itertools
+from typing import Any
+
+import numpy as np
+from scipy.signal import welch
+
+from piezo_openloop.diagnose.events import find_steps
+from piezo_openloop.diagnose.residual import correlation_time
+
+Z_PRESENT = 3.0
+CORR_PRESENT = 0.8  # or a correlation this strong (a smooth regressor: few n_eff)
+PEAK_RATIO = 10.0
+CATCH_ALL = ("hysteresis", "static_gain", "hysteresis_asymmetry")
+
+
+def _z(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
+    """(correlation, z) of a and b: z = corr sqrt(n_eff), n_eff = n over the correlation
+    time of what the regression of a on b leaves (a coloured remainder is worth fewer
+    independent samples)."""
+    a = a - a.mean()
+    b = b - b.mean()
+    den = float(np.sqrt(np.sum(a * a) * np.sum(b * b)))
+    if den == 0 or a.size < 4:
+        return 0.0, 0.0
+    c = float(np.sum(a * b) / den)
+    rest = a - (float(np.sum(a * b)) / float(np.sum(b * b))) * b
+    n_eff = max(2.0, a.size / correlation_time(rest))
+    return c, c * float(np.sqrt(n_eff))
+
+
+def _result(test: str, stat: float, z: float, present: bool | None = None) -> dict[str, Any]:
+    return {
+        "test": test,
+        "statistic": float(stat),
+        "z": float(z),
+        "present": bool(
+            abs(z) >= Z_PRESENT or abs(stat) >= CORR_PRESENT if present is None else present
+        ),
+    }
+
+
+def creep_signature(t: np.ndarray, v: np.ndarray, r: np.ndarray) -> dict[str, Any]:
+    steps = find_steps(v)
+    if steps.size == 0:
+        return _result("log-time trend in holds", 0.0, 0.0, False)
+    bounds = np.concatenate([steps, [v.size]])
+    rs, xs = [], []
+    for a, b in itertools.pairwise(bounds):
+        a2 = a + 3
+        if b - a2 < 8:
+            continue
+        sign = np.sign(v[a] - v[a - 1]) if a > 0 else 1.0
+        lt = np.log10(t[a2:b] - t[a] + (t[1] - t[0]))
+        rs.append(r[a2:b] - r[a2:b].mean())
+        xs.append(sign * (lt - lt.mean()))
+    if not rs:
+        return _result("log-time trend in holds", 0.0, 0.0, False)
+    c, z = _z(np.concatenate(rs), np.concatenate(xs))
+    return _result("log-time trend in holds", c, z)
+
+
+def vibration_signature(v: np.ndarray, r: np.ndarray, fs: float, f_mode: float):
+    steps = find_steps(v)
+    d = np.diff(r)
+    if steps.size:
+        seg = max(32, int(np.median(np.diff(np.concatenate([steps, [v.size]])))) // 2)
+        parts = [d[s : s + seg] for s in steps if s + seg <= d.size]
+        d = np.concatenate(parts) if parts else d
+    nper = int(min(d.size, 256))
+    if nper < 16:
+        return _result("spectral peak after edges", 0.0, 0.0, False)
+    f, p = welch(d, fs=fs, nperseg=nper)
+    band = (f >= 0.8 * f_mode) & (f <= 1.25 * f_mode)
+    med = float(np.median(p[1:])) if p.size > 2 else 0.0
+    if not band.any() or med <= 0:
+        return _result("spectral peak after edges", 0.0, 0.0, False)
+    ratio = float(np.max(p[band]) / med)
+    return _result("spectral peak after edges", ratio, 0.0, ratio >= PEAK_RATIO)
+
+
+def signature(
+    name: str,
+    t: np.ndarray,
+    v: np.ndarray,
+    r: np.ndarray,
+    y_hat: np.ndarray,
+    change: np.ndarray,
+    temperature: np.ndarray | None,
+    params: dict[str, Any] | None,
+    fs: float,
+) -> dict[str, Any]:
+    """The signature test of effect ``name`` on residual r = measured - y_hat (m),
+    ``change`` the candidate's contribution (m); see the module docstring."""
+    if name == "creep":
+        out = creep_signature(t, v, r)
+        lam = float((params or {}).get("lambda_per_decade", 0.0))
+        sign = float(np.sign(lam))  # the drift goes the fit's way
+        out["present"] = bool(
+            out["z"] * sign >= Z_PRESENT or out["statistic"] * sign >= CORR_PRESENT
+        )
+        return out
+    if name == "vibration" and params:
+        return vibration_signature(v, r, fs, float(params["wn"]) / (2 * np.pi))
+    if name == "thermal_drift" and temperature is not None:
+        c, z = _z(r, change)  # change = (g y + o) dT: the temperature-driven term
+        return _result("correlation with the temperature term", c, z)
+    if name in ("rate_dependence", "time_delay"):
+        c, z = _z(r, -np.gradient(y_hat))
+        return _result("lag against the input rate", c, z)
+    c, z = _z(r, change)
+    return _result("correlation with its contribution", c, z)
+
+
+__all__ = ["CATCH_ALL", "signature"]

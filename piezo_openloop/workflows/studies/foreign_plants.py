@@ -1,0 +1,371 @@
+"""Foreign test plants for the discrepancy workflow (issue 17): not ``piezo_openloop.plant``.
+
+Actuators of other structures than the project's plant module, with randomized
+parameters, to judge ``diagnose`` on cases it was not developed against.  Chain (drive
+voltage v in V, displacement y in m)::
+
+    v -> [amplifier lag] -> [clip] -> H -> [bend] -> [gain] -> [creep] -> [modes]
+      -> [thermal] -> sensor lag -> [delay] -> quantiser + noise
+
+- H: a **Preisach** model (a triangle of relays (alpha >= beta) over 0..v_max with a
+  random smooth density and a reversible part; Mayergoyz 1991) or a rate-independent
+  **Duhem** model (Coleman-Hodgdon: dy = a |dx| (f(x) - y) + b dx, x = v / v_max, f a
+  bent anhysteretic curve);
+- creep: step-response kernel convolved with the increments of H's output, either the
+  **log law** lam log10(1 + t / t0) or the **fractional** law lam ((1 + t/t0)^alpha - 1);
+- modes: **two** unit-gain second-order modes, y = c1 G1[y] + (1 - c1) G2[y];
+- sensor: its own first-order lag (1..3 kHz), a quantiser (5..20 nm) and white noise
+  (20..80 nm); a temperature channel (degC).
+
+Each hidden effect (``ROWS``) is switched on in the measured run only; its strength is
+set by bisection so that its contribution (noise-free output with minus without it) has
+an RMS of ``effect_multiple`` x the sensor noise, ``effect_multiple`` log-uniform in
+[5, 40] (issue 17: effect RMS from about 5x the sensor noise upward).  The nominal model
+is ``identify --parts hysteresis`` on 0.1 Hz calibration triangles; ``reference_runs``
+are calibration-like triangles of other amplitudes that the model was not fitted to.
+numpy/scipy only (plus RunData).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy.signal import cont2discrete, fftconvolve, lfilter
+
+from piezo_openloop.io.run_data import RunData
+
+V_MAX = 100.0  # V, drive range 0..V_MAX
+ROWS = (
+    "none",
+    "creep",
+    "vibration",
+    "rate_dependence",
+    "hysteresis_asymmetry",
+    "thermal_drift",
+    "static_gain",
+    "time_delay",
+    "saturation",
+)
+EFFECT_MULTIPLE = (5.0, 40.0)  # effect RMS / sensor noise, log-uniform
+
+
+# ----------------------------------------------------------------------------- blocks
+def preisach_output(v: np.ndarray, alpha: np.ndarray, beta: np.ndarray, mu: np.ndarray):
+    """Sum of relays mu_j R_{alpha_j, beta_j}[v] (relay up at v >= alpha, down at v <= beta,
+    initially down); units of mu per relay."""
+    idx = np.arange(v.size)
+    up = np.where(v[None, :] >= alpha[:, None], idx, -1)
+    down = np.where(v[None, :] <= beta[:, None], idx, -1)
+    state = np.maximum.accumulate(up, axis=1) > np.maximum.accumulate(down, axis=1)
+    return mu @ state.astype(float)
+
+
+def duhem_output(x: np.ndarray, a: float, b: float, bend: float) -> np.ndarray:
+    """Rate-independent Duhem model dy = a |dx| (f(x) - y) + b dx, f(x) = x + bend x^2
+    (normalised units), integrated on the samples with sub-steps of |dx| <= 0.002."""
+    y = np.empty_like(x)
+    yk = float(x[0] + bend * x[0] ** 2)
+    y[0] = yk
+    for k in range(1, x.size):
+        dx = float(x[k] - x[k - 1])
+        n = max(1, int(np.ceil(abs(dx) / 0.002)))
+        h = dx / n
+        xk = float(x[k - 1])
+        for _ in range(n):
+            xk += h
+            yk += a * abs(h) * (xk + bend * xk * xk - yk) + b * h
+        y[k] = yk
+    return y
+
+
+def first_order(x: np.ndarray, cutoff_hz: float, ts: float) -> np.ndarray:
+    """Unit-gain first-order lag (exact for a held input) about x[0]."""
+    p = float(np.exp(-2 * np.pi * cutoff_hz * ts))
+    return lfilter([1 - p], [1, -p], x - x[0]) + x[0]
+
+
+def mode_output(x: np.ndarray, f_hz: float, zeta: float, ts: float) -> np.ndarray:
+    """Unit-gain mode wn^2 / (s^2 + 2 zeta wn s + wn^2), ZOH, about x[0]."""
+    wn = 2 * np.pi * f_hz
+    b, a, *_ = cont2discrete(([wn * wn], [1.0, 2 * zeta * wn, wn * wn]), ts, method="zoh")
+    return lfilter(np.ravel(b), a, x - x[0]) + x[0]
+
+
+def creep_kernel(t: np.ndarray, law: str, t0: float, alpha: float) -> np.ndarray:
+    """Step response of the creep (per unit step, 0 at t = 0): log or fractional law,
+    normalised to 1 at t = 100 s."""
+    if law == "log":
+        return np.log10(1 + t / t0) / np.log10(1 + 100.0 / t0)
+    return ((1 + t / t0) ** alpha - 1) / ((1 + 100.0 / t0) ** alpha - 1)
+
+
+# ----------------------------------------------------------------------------- plants
+@dataclass
+class ForeignPlant:
+    """One randomized foreign actuator (see the module docstring); SI units."""
+
+    kind: str  # "preisach" | "duhem"
+    gain_m: float  # displacement at full-range loading (m)
+    hyst: dict[str, Any]
+    sensor_cutoff_hz: float
+    quantum_m: float
+    noise_m: float
+    creep_law: str
+    creep_t0_s: float
+    creep_alpha: float
+    modes_hz: tuple[float, float]
+    mode_share: float
+    effect: dict[str, Any] = field(default_factory=dict)
+
+    @classmethod
+    def random(cls, rng: np.random.Generator) -> ForeignPlant:
+        kind = "preisach" if rng.random() < 0.5 else "duhem"
+        if kind == "preisach":
+            n = 14
+            lv = np.linspace(0, V_MAX, n + 1)
+            aa, bb = np.meshgrid(lv, lv, indexing="ij")
+            sel = aa > bb
+            alpha, beta = aa[sel], bb[sel]
+            width = rng.uniform(0.15, 0.5) * V_MAX
+            centre = rng.uniform(0.2, 0.8) * V_MAX
+            spread = rng.uniform(0.3, 0.8) * V_MAX
+            mu = np.exp(-(((alpha - beta) / width) ** 2)) * (
+                1 + rng.uniform(-0.6, 0.6) * np.tanh((0.5 * (alpha + beta) - centre) / spread)
+            )
+            reversible = rng.uniform(0.2, 0.5)
+            mu = (1 - reversible) * mu / mu.sum()
+            hyst = {"alpha": alpha, "beta": beta, "mu": mu, "reversible": reversible,
+                    "bend": rng.uniform(-0.15, 0.15)}  # fmt: skip
+        else:
+            hyst = {"a": rng.uniform(2.0, 6.0), "b": rng.uniform(0.4, 0.8),
+                    "bend": rng.uniform(-0.2, 0.2)}  # fmt: skip
+        f1 = float(np.exp(rng.uniform(np.log(150.0), np.log(1000.0))))
+        return cls(
+            kind=kind,
+            gain_m=rng.uniform(60e-6, 140e-6),
+            hyst=hyst,
+            sensor_cutoff_hz=rng.uniform(1000.0, 3000.0),
+            quantum_m=rng.uniform(5e-9, 20e-9),
+            noise_m=rng.uniform(20e-9, 80e-9),
+            creep_law="log" if rng.random() < 0.5 else "fractional",
+            creep_t0_s=float(np.exp(rng.uniform(np.log(0.01), np.log(0.2)))),
+            creep_alpha=rng.uniform(0.1, 0.35),
+            modes_hz=(f1, f1 * rng.uniform(2.2, 4.0)),
+            mode_share=rng.uniform(0.7, 0.9),
+        )
+
+    # the chain, stage by stage --------------------------------------------------
+    def hysteresis(self, v: np.ndarray) -> np.ndarray:
+        x = np.clip(v, 0.0, None) / V_MAX  # the relays live on 0..V_MAX
+        h = self.hyst
+        if self.kind == "preisach":
+            y = preisach_output(x * V_MAX, h["alpha"], h["beta"], h["mu"])
+            y = y + h["reversible"] * (x + h["bend"] * x * x) / (1 + h["bend"])
+        else:
+            y = duhem_output(x, h["a"], h["b"], h["bend"]) / (1 + h["bend"])
+        return self.gain_m * y
+
+    def noise_free(self, t: np.ndarray, v: np.ndarray, temp: np.ndarray) -> np.ndarray:
+        ts = float(t[1] - t[0])
+        e = self.effect
+        name = e.get("name", "none")
+        if name == "rate_dependence":
+            v = first_order(v, e["cutoff_hz"], ts)
+        if name == "saturation":
+            v = np.minimum(v, e["v_max"])
+        y = self.hysteresis(v)
+        if name == "hysteresis_asymmetry":
+            s = y / self.gain_m
+            y = y + self.gain_m * e["bend"] * (s * s - s)
+        if name == "static_gain":
+            y = e["gain"] * y
+        if name == "creep":
+            k = creep_kernel(t - t[0], self.creep_law, self.creep_t0_s, self.creep_alpha)
+            dy = np.diff(y, prepend=y[0])
+            y = y + e["lambda"] * fftconvolve(dy, k)[: y.size]
+        if name == "vibration":
+            f1, f2 = self.modes_hz
+            z = e["zeta"]
+            y = self.mode_share * mode_output(y, f1, z, ts) + (1 - self.mode_share) * (
+                mode_output(y, f2, z, ts)
+            )
+        if name == "thermal_drift":
+            dt = temp - temp[0]
+            y = (1 + e["gain_per_k"] * dt) * y + e["offset_m_per_k"] * dt
+        y = first_order(y, self.sensor_cutoff_hz, ts)
+        if name == "time_delay":
+            y = np.interp(t - e["delay_s"], t, y)
+        return y
+
+    def measure(self, t, v, temp, rng: np.random.Generator) -> RunData:
+        y = self.noise_free(t, v, temp) + self.noise_m * rng.standard_normal(t.size)
+        y = self.quantum_m * np.round(y / self.quantum_m)
+        temp_meas = temp + 0.005 * rng.standard_normal(t.size)
+        fs = 1.0 / float(t[1] - t[0])
+        k = self.gain_m / V_MAX
+        return RunData(time=t, reference=k * v, voltage_command=v, drive_voltage=v,
+                       displacement=y, temperature=temp_meas, sample_rate_hz=fs)  # fmt: skip
+
+
+# ----------------------------------------------------------------------------- signals
+def _time(duration: float, fs: float) -> np.ndarray:
+    return np.arange(round(duration * fs)) / fs
+
+
+def triangle(amplitude_v: float, freq: float, duration: float, fs: float):
+    t = _time(duration, fs)
+    ph = (t * freq) % 1.0
+    return t, amplitude_v * (1 - np.abs(2 * ph - 1))
+
+
+def staircase(rng, dwell: float, n: int, fs: float, lo=0.1, hi=0.9):
+    levels = rng.uniform(lo, hi, n) * V_MAX
+    t = _time(dwell * (n + 0.5), fs)
+    v = np.zeros_like(t)
+    for i, lev in enumerate(levels):
+        v[t >= dwell * (0.5 + i)] = lev
+    return t, v
+
+
+def sines(rng, fs: float, freqs: tuple[float, ...], duration: float):
+    t = _time(duration, fs)
+    lo, hi = rng.uniform(0.05, 0.3), rng.uniform(0.7, 0.95)
+    w = rng.uniform(0.5, 1.0, len(freqs))
+    w = w / w.sum()
+    s = sum(wi * np.sin(2 * np.pi * f * t - np.pi / 2) for wi, f in zip(w, freqs, strict=True))
+    s = (s - s.min()) / (s.max() - s.min())
+    return t, V_MAX * (lo + (hi - lo) * s)
+
+
+def measured_signal(row: str, rng: np.random.Generator):
+    """(t s, v V, temperature degC) of the measured run that shows ``row``'s effect."""
+    if row in ("creep", "static_gain", "hysteresis_asymmetry", "thermal_drift"):
+        t, v = staircase(rng, rng.uniform(2.0, 4.0), int(rng.integers(5, 8)), 50.0)
+    elif row == "vibration":
+        t, v = staircase(rng, rng.uniform(0.08, 0.15), int(rng.integers(5, 8)), 5000.0)
+    elif row in ("rate_dependence", "time_delay"):
+        f = rng.uniform(0.5, 1.5)
+        t, v = sines(rng, 200.0, (f, f * rng.uniform(3.0, 5.0)), 4.0 / f)
+    elif row == "saturation":
+        f = rng.uniform(0.1, 0.3)
+        t, v = sines(rng, 50.0, (f,), 2.0 / f)
+    else:  # none: the same actuator, a new signal (sines instead of triangles)
+        f = rng.uniform(0.1, 0.4)
+        t, v = sines(rng, 50.0, (f,), rng.uniform(2.0, 3.0) / f)
+        if rng.random() < 0.5:  # or a staircase (no creep: the same actuator)
+            t, v = staircase(rng, rng.uniform(1.0, 3.0), int(rng.integers(5, 8)), 50.0)
+    temp = 25.0 + np.cumsum(rng.normal(0.0, 2e-4, t.size))
+    if row == "thermal_drift":
+        rate = rng.uniform(0.1, 0.4) * rng.choice([-1.0, 1.0])
+        t_on = rng.uniform(0.1, 0.4) * t[-1]
+        temp = temp + rate * np.clip(t - t_on, 0.0, None)
+    return t, v, temp
+
+
+# ----------------------------------------------------------------------------- effects
+def effect_params(row: str, s: float, rng_sign: float, plant: ForeignPlant, v) -> dict:
+    """The effect of ``row`` at strength s > 0 (monotone in the contribution)."""
+    if row == "creep":
+        return {"name": row, "lambda": s}
+    if row == "vibration":
+        return {"name": row, "zeta": 1.0 / s}
+    if row == "rate_dependence":
+        return {"name": row, "cutoff_hz": 1.0 / (2 * np.pi * s)}
+    if row == "hysteresis_asymmetry":
+        return {"name": row, "bend": rng_sign * s}
+    if row == "thermal_drift":
+        return {"name": row, "gain_per_k": rng_sign * s, "offset_m_per_k": 0.0}
+    if row == "static_gain":
+        return {"name": row, "gain": 1.0 + rng_sign * s}
+    if row == "time_delay":
+        return {"name": row, "delay_s": s}
+    if row == "saturation":
+        return {"name": row, "v_max": float(np.max(v)) * (1 - s)}
+    return {"name": "none"}
+
+
+STRENGTH_RANGE: dict[str, tuple[float, float]] = {
+    "creep": (1e-4, 0.5),
+    "vibration": (3.0, 200.0),  # 1 / zeta
+    "rate_dependence": (1e-5, 0.5),  # s
+    "hysteresis_asymmetry": (1e-4, 0.5),
+    "thermal_drift": (1e-5, 0.1),
+    "static_gain": (1e-4, 0.5),
+    "time_delay": (1e-5, 0.2),
+    "saturation": (1e-4, 0.5),
+}
+
+
+def set_effect_size(plant: ForeignPlant, row: str, t, v, temp, target_rms: float, sign: float):
+    """Bisection (log strength) for the effect's contribution RMS = target_rms (m)."""
+    plant.effect = {}
+    base = plant.noise_free(t, v, temp)
+
+    def contribution(s: float) -> float:
+        plant.effect = effect_params(row, s, sign, plant, v)
+        return float(np.sqrt(np.mean((plant.noise_free(t, v, temp) - base) ** 2)))
+
+    lo, hi = np.log(STRENGTH_RANGE[row][0]), np.log(STRENGTH_RANGE[row][1])
+    for _ in range(18):
+        mid = 0.5 * (lo + hi)
+        if contribution(float(np.exp(mid))) < target_rms:
+            lo = mid
+        else:
+            hi = mid
+    size = contribution(float(np.exp(0.5 * (lo + hi))))
+    return size
+
+
+@dataclass
+class Case:
+    """One random case: the plant, its calibration and reference runs, the measured run
+    with the hidden effect ``row`` of contribution RMS ``effect_rms_m``."""
+
+    row: str
+    plant: ForeignPlant
+    calibration: list[RunData]
+    references: list[RunData]
+    measured: RunData
+    effect_rms_m: float
+
+
+def make_case(row: str, rng: np.random.Generator) -> Case:
+    if row not in ROWS:
+        raise ValueError(f"row: unknown {row!r}; known: {list(ROWS)}")
+    plant = ForeignPlant.random(rng)
+    flat = 25.0
+    cal = []
+    for amp in (0.3, 0.6, 0.9):
+        t, v = triangle(amp * V_MAX, 0.1, 20.0, 50.0)
+        cal.append(plant.measure(t, v, np.full(t.size, flat), rng))
+    refs = []  # calibration-like records of three kinds, the model not fitted to them
+    t, v = triangle(rng.uniform(0.4, 0.8) * V_MAX, 0.2, 10.0, 50.0)
+    refs.append(plant.measure(t, v, np.full(t.size, flat), rng))
+    t, v = staircase(rng, 1.0, 6, 50.0)
+    refs.append(plant.measure(t, v, np.full(t.size, flat), rng))
+    f = rng.uniform(0.1, 0.3)
+    t, v = sines(rng, 50.0, (f,), 2.0 / f)
+    refs.append(plant.measure(t, v, np.full(t.size, flat), rng))
+    t, v, temp = measured_signal(row, rng)
+    size = 0.0
+    if row != "none":
+        target = plant.noise_m * float(np.exp(rng.uniform(*np.log(EFFECT_MULTIPLE))))
+        size = set_effect_size(plant, row, t, v, temp, target, float(rng.choice([-1.0, 1.0])))
+    return Case(row, plant, cal, refs, plant.measure(t, v, temp, rng), size)
+
+
+def identify_nominal(case: Case, identify: Callable[..., Any]) -> dict[str, Any]:
+    """The nominal model: ``identify(runs, parts)`` on the calibration triangles."""
+    return identify([("hysteresis", r) for r in case.calibration], ["hysteresis"]).params
+
+
+__all__ = [
+    "ROWS",
+    "Case",
+    "ForeignPlant",
+    "identify_nominal",
+    "make_case",
+]
