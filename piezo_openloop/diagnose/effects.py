@@ -72,10 +72,37 @@ class Record:
     predictor: ModelPredictor
     train: np.ndarray
     fast_time_constant_s: float = 0.0
+    units: np.ndarray | None = None
+    local: bool = False
 
     @property
     def duration(self) -> float:
         return float(self.t[-1] - self.t[0]) + self.sample_period
+
+    def centred(self, a: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray:
+        """a[mask] (mask: the training samples by default), with the mean of each event
+        unit removed when the fit is ``local`` and the record has units (see
+        :func:`centre_units`); else a[mask] as is."""
+        mask = self.train if mask is None else mask
+        if not self.local or self.units is None:
+            return a[mask]
+        return centre_units(a[mask], self.units[mask])
+
+
+def centre_units(a: np.ndarray, labels: np.ndarray) -> np.ndarray:
+    """``a`` (n samples, or n x k columns) minus its mean over each label's samples.
+
+    The event units of a record with steps (:mod:`.events`): the model's own error of a
+    rate-independent static model is a constant per hold, so a local (time-dependent)
+    effect is fitted and judged on the shape within each unit, not on its level.
+    """
+    _, inv = np.unique(labels, return_inverse=True)
+    cnt = np.bincount(inv).astype(float)
+    if a.ndim == 1:
+        return a - (np.bincount(inv, a) / cnt)[inv]
+    sums = np.zeros((cnt.size, a.shape[1]))
+    np.add.at(sums, inv, a)
+    return a - (sums / cnt[:, None])[inv]
 
 
 Tail = Callable[[np.ndarray], np.ndarray]
@@ -115,7 +142,7 @@ def fastest_creep_time_constant(
 
 
 def _sse(y_hat: np.ndarray, rec: Record) -> float:
-    e = (rec.y - y_hat)[rec.train]
+    e = rec.centred(rec.y - y_hat)
     return float(e @ e)
 
 
@@ -125,6 +152,8 @@ class Effect:
     name = ""
     stage = ""
     summary = ""
+    local = False  # a time-dependent effect: judged within event units (Record.centred)
+    fit_local = False  # and fitted there too
 
     def available(self, rec: Record) -> str | None:
         """None if this record can show the effect, else the reason it cannot."""
@@ -172,11 +201,11 @@ class LinearEffect(Effect):
         base = tail(self.nominal(x, rec))
         zero = tail(np.zeros_like(x))
         cols = [tail(phi) - zero for phi in self.regressors(x, rec, meta)]
-        a = np.column_stack(cols)[rec.train]
+        a = rec.centred(np.column_stack(cols))
         scale = np.sqrt(np.sum(a * a, axis=0))
         if np.any(scale == 0):
             return None
-        theta, *_ = np.linalg.lstsq(a / scale, (rec.y - base)[rec.train], rcond=None)
+        theta, *_ = np.linalg.lstsq(a / scale, rec.centred(rec.y - base), rcond=None)
         return self.pack(meta, theta / scale)
 
     def apply(self, x: np.ndarray, params: Mapping[str, Any], rec: Record) -> np.ndarray:
@@ -257,6 +286,7 @@ class Creep(Effect):
     the ``creep`` section (the creep compensator uses it).
     """
 
+    local = True  # judged within event units (Record.centred)
     name = "creep"
     stage = "creep"
     summary = "drift that follows log time since the last step"
@@ -289,6 +319,8 @@ class Creep(Effect):
     def n_params(self, params):
         return 4  # rate, t_start, t_end, reference time
 
+    fit_local = True  # the drift's shape within the event units, then its level
+
     def fit(self, x, tail, rec):
         taus = self._grid(rec)
         if taus is None:
@@ -296,15 +328,16 @@ class Creep(Effect):
         u = x - x[0]
         base = tail(self.nominal(x, rec))
         zero = tail(np.zeros_like(x))
-        cols = np.column_stack(
+        raw = np.column_stack(
             [
                 tail(KelvinVoigtCreep(0.0, [1.0], [tau], rec.sample_period).process(u)) - zero
                 for tau in taus
             ]
-        )[rec.train]
-        col_u = (tail(u) - zero)[rec.train]
+        )
+        cols = rec.centred(raw)
+        col_u = rec.centred(tail(u) - zero)
         cum = np.concatenate([np.zeros((cols.shape[0], 1)), np.cumsum(cols, axis=1)], axis=1)
-        target = (rec.y - base)[rec.train]
+        target = rec.centred(rec.y - base)
         n_dec = int(ELEMENTS_PER_DECADE)
         starts = np.nonzero(taus <= 0.1 * rec.duration)[0]
         # the band reaches past the record: creep still drifts at its end (a band that
@@ -330,6 +363,10 @@ class Creep(Effect):
         if best is None:
             return None
         _, i, j, w, t_ref = best
+        if rec.local and rec.units is not None:
+            # the shape came from the drift within the event units, where the level
+            # (t_ref) does not show: choose t_ref on the levels, the rate kept
+            t_ref = self._reference_time(raw, tail(u) - zero, rec.y - base, taus, i, j, w, rec)
         band = taus[i:j]
         g = float(np.sum(-np.expm1(-t_ref / band)))
         return {
@@ -341,6 +378,23 @@ class Creep(Effect):
             "time_constants": [float(t) for t in band],
             "weights": [float(w)] * int(band.size),
         }
+
+    @staticmethod
+    def _reference_time(raw, col_u, target, taus, i, j, w, rec) -> float:
+        """t_ref (s) of the band taus[i:j] with rate w that fits the levels best (the
+        uncentred training samples): the time after a step at which the creep model is
+        at the static model's level."""
+        raw, col_u, target = raw[rec.train], col_u[rec.train], target[rec.train]
+        band_sum = raw[:, i:j].sum(axis=1)
+        # from one sample (the drift starts with the step) to a tenth of the record
+        lo, hi = rec.sample_period, max(0.1 * rec.duration, 2 * rec.sample_period)
+        refs = np.geomspace(lo, hi, int(np.ceil(ELEMENTS_PER_DECADE * np.log10(hi / lo))) + 1)
+        sse = []
+        for t_ref in refs:
+            g = float(np.sum(-np.expm1(-t_ref / taus[i:j])))
+            e = target - w * (band_sum - g * col_u)
+            sse.append(float(e @ e))
+        return float(refs[int(np.argmin(sse))])
 
     def write(self, model, params, rec):
         creep = model.get("creep")
@@ -389,6 +443,7 @@ class Vibration(Effect):
     (MODELS.md s.4) added, or re-fitted when the model has one.  Written into the
     ``shaper`` section (the input shaper is designed for it)."""
 
+    local = True  # judged within event units (Record.centred)
     name = "vibration"
     stage = "vibration"
     summary = "ringing: a lightly damped mode"
@@ -414,8 +469,11 @@ class Vibration(Effect):
         f_lo = max(20.0 / rec.duration, 1e-3)
         f_hi = 0.45 * fs
         best = (np.inf, None)
-        for f in np.concatenate([np.geomspace(f_lo, f_hi, 24), _spectral_peaks(rec, x, f_lo)]):
-            for z in (0.01, 0.05, 0.2, 0.5):
+        # a grid fine enough (4 % in frequency) that a short ring-down, which dephases
+        # within a few cycles at a wrong frequency, still starts near its minimum
+        n_f = int(np.ceil(np.log(f_hi / f_lo) / np.log(1.04))) + 1
+        for f in np.concatenate([np.geomspace(f_lo, f_hi, n_f), _spectral_peaks(rec, x, f_lo)]):
+            for z in (0.01, 0.03, 0.1, 0.3):
                 p = {"wn": 2 * np.pi * f, "zeta": z}
                 e = _sse(tail(self.apply(x, p, rec)), rec)
                 if e < best[0]:
@@ -427,7 +485,7 @@ class Vibration(Effect):
 
         def res(q: np.ndarray) -> np.ndarray:
             p = {"wn": float(np.exp(q[0])), "zeta": float(q[1])}
-            return (rec.y - tail(self.apply(x, p, rec)))[rec.train]
+            return rec.centred(rec.y - tail(self.apply(x, p, rec)))
 
         q0 = np.array([np.log(p0["wn"]), p0["zeta"]])
         try:
@@ -457,6 +515,7 @@ class RateDependence(Effect):
     ``hysteresis`` section of type ``rate_dependent_pi`` (whose inverse the hysteresis
     stage runs) when the model's hysteresis is a plain PI."""
 
+    local = True  # judged within event units (Record.centred)
     name = "rate_dependence"
     stage = "rate_dependence"
     summary = "loop or lag growing with input rate"
@@ -770,6 +829,7 @@ class TimeDelay(Effect):
     linear interpolation).  Feedforward cannot undo a delay without preview of the
     reference: written under ``diagnosed.time_delay`` (delay_s)."""
 
+    local = True  # judged within event units (Record.centred)
     name = "time_delay"
     stage = "time_delay"
     summary = "the measurement lags the model"

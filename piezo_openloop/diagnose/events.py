@@ -54,11 +54,21 @@ def _blocks(n: int, n_blocks: int, lo: int = 0) -> np.ndarray:
     return hold
 
 
-def validation_masks(v: np.ndarray, n_blocks: int) -> tuple[np.ndarray, np.ndarray, str]:
-    """(train, holdout, scheme) boolean masks over the samples of drive ``v`` (V);
-    scheme is ``events``, ``single_event`` or ``blocks`` (module docstring)."""
+def event_units(n: int, steps: np.ndarray) -> np.ndarray:
+    """Unit label per sample: 0 before the first step, i + 1 from step i on."""
+    units = np.zeros(n, dtype=int)
+    for i, s in enumerate(steps):
+        units[s:] = i + 1
+    return units
+
+
+def validation_masks(v: np.ndarray, n_blocks: int):
+    """(train, holdout, scheme, units): boolean masks over the samples of drive ``v``
+    (V); scheme is ``events``, ``single_event`` or ``blocks`` (module docstring); units
+    the event unit of each sample (:func:`event_units`), None for ``blocks``."""
     n = int(np.asarray(v).size)
     steps = find_steps(v)
+    units = event_units(n, steps) if steps.size else None
     if steps.size >= MIN_EVENTS:
         hold = np.zeros(n, dtype=bool)
         bounds = np.concatenate([steps, [n]])
@@ -69,7 +79,7 @@ def validation_masks(v: np.ndarray, n_blocks: int) -> tuple[np.ndarray, np.ndarr
         # the rest before the first step: blocks of its own
         if steps[0] > 1:
             hold[: steps[0]] = _blocks(int(steps[0]), 2)
-        return ~hold, hold, "events"
+        return ~hold, hold, "events", units
     if steps.size >= 1:
         k = int(steps[0])
         end = int(steps[1]) if steps.size > 1 else n
@@ -81,9 +91,9 @@ def validation_masks(v: np.ndarray, n_blocks: int) -> tuple[np.ndarray, np.ndarr
         hold[k:end] = octave % 2 == 0
         if end < n:
             hold[end:] = _blocks(n - end, 2)
-        return ~hold, hold, "single_event"
+        return ~hold, hold, "single_event", units
     hold = _blocks(n, n_blocks)
-    return ~hold, hold, "blocks"
+    return ~hold, hold, "blocks", None
 
 
 def where_windows(
@@ -132,4 +142,4 @@ def where_windows(
     return out
 
 
-__all__ = ["find_steps", "validation_masks", "where_windows"]
+__all__ = ["event_units", "find_steps", "validation_masks", "where_windows"]

@@ -84,22 +84,37 @@ def creep_signature(t: np.ndarray, v: np.ndarray, r: np.ndarray) -> dict[str, An
     return _result("log-time trend in holds", c, z)
 
 
-def vibration_signature(v: np.ndarray, r: np.ndarray, fs: float, f_mode: float):
-    steps = find_steps(v)
-    d = np.diff(r)
-    if steps.size:
-        seg = max(32, int(np.median(np.diff(np.concatenate([steps, [v.size]])))) // 2)
-        parts = [d[s : s + seg] for s in steps if s + seg <= d.size]
-        d = np.concatenate(parts) if parts else d
+def _peak_ratio(d: np.ndarray, fs: float, f_mode: float) -> float:
+    """Welch PSD of d: largest value in [0.8, 1.25] f_mode over the median (0 if none)."""
     nper = int(min(d.size, 256))
     if nper < 16:
-        return _result("spectral peak after edges", 0.0, 0.0, False)
-    f, p = welch(d, fs=fs, nperseg=nper)
+        return 0.0
+    f, p = welch(d, fs=fs, nperseg=nper, detrend="linear")
     band = (f >= 0.8 * f_mode) & (f <= 1.25 * f_mode)
     med = float(np.median(p[1:])) if p.size > 2 else 0.0
     if not band.any() or med <= 0:
-        return _result("spectral peak after edges", 0.0, 0.0, False)
-    ratio = float(np.max(p[band]) / med)
+        return 0.0
+    return float(np.max(p[band]) / med)
+
+
+def vibration_signature(
+    v: np.ndarray, r: np.ndarray, y_hat: np.ndarray, fs: float, f_mode: float, zeta: float
+):
+    """Peak of the residual spectrum near f_mode in the ring-down windows after the steps
+    (4 decay times 1 / (zeta wn) long, or the whole record without steps), over the
+    median of that spectrum, relative to the same ratio of the prediction ``y_hat``
+    (a peak the drive itself has, a periodic drive's harmonic, is not a mode)."""
+    steps = find_steps(v)
+    d, yh = np.asarray(r, dtype=float), np.asarray(y_hat, dtype=float)
+    if steps.size:
+        unit = int(np.median(np.diff(np.concatenate([steps, [v.size]]))))
+        ring = 4.0 / (max(zeta, 1e-3) * 2 * np.pi * f_mode) * fs
+        seg = int(min(max(32, ring), unit))
+        starts = [s for s in steps if s + seg <= d.size]
+        if starts:
+            d = np.concatenate([d[s : s + seg] - np.mean(d[s : s + seg]) for s in starts])
+            yh = np.concatenate([yh[s : s + seg] - np.mean(yh[s : s + seg]) for s in starts])
+    ratio = _peak_ratio(d, fs, f_mode) / max(1.0, _peak_ratio(yh, fs, f_mode))
     return _result("spectral peak after edges", ratio, 0.0, ratio >= PEAK_RATIO)
 
 
@@ -125,7 +140,8 @@ def signature(
         )
         return out
     if name == "vibration" and params:
-        return vibration_signature(v, r, fs, float(params["wn"]) / (2 * np.pi))
+        wn, zeta = float(params["wn"]), float(params["zeta"])
+        return vibration_signature(v, r, y_hat, fs, wn / (2 * np.pi), zeta)
     if name == "thermal_drift" and temperature is not None:
         c, z = _z(r, change)  # change = (g y + o) dT: the temperature-driven term
         return _result("correlation with the temperature term", c, z)

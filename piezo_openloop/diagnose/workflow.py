@@ -79,9 +79,10 @@ class DiagnoseOptions:
     alpha: level of those tests (residual white when both p-values exceed it).
     effects: catalogue entries to consider (default all).
     refine_tolerance: a *refinement* (an effect whose stage the model already has:
-        ``hysteresis`` on a model with a hysteresis, ``creep`` with a creep model,
-        ``vibration`` with a mode) is named only when the held-out RMS it removes,
-        sqrt(MSE_before - MSE_after), is at least this fraction of the stroke (peak to
+        ``hysteresis`` or ``static_gain`` on a model with a hysteresis, ``creep`` with a
+        creep model, ``vibration`` with a mode; without reference records) is named
+        only when the held-out RMS it removes, sqrt(MSE_before - MSE_after), is at
+        least this fraction of the stroke (peak to
         peak of the measured displacement): re-identification error of a part the
         model has is not a missing effect.  0.5 % is a third of the PI model class's
         published accuracy (about +-1.5 % of stroke, MODELS.md s.2).
@@ -149,6 +150,8 @@ class Candidate:
     criterion_rank: float = float("inf")
     evidence: dict[str, Any] = field(default_factory=dict)
     within_model_error: bool = False
+    local: bool = False  # judged within event units (effects.Record.centred)
+    size_rms: float = 0.0  # held-out RMS of its contribution (m)
 
     @property
     def removed_rms(self) -> float:
@@ -292,9 +295,16 @@ def _signals(run: RunData) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarr
     return run.time, v, run.displacement, temp
 
 
-def _judge(cand: Candidate, y, y_cur, y_new, train, hold, p) -> None:
+def _judge(cand: Candidate, y, y_cur, y_new, train, hold, p, rec: Record | None = None) -> None:
+    """Criteria of ``cand`` (in place); with a ``local`` record (:meth:`Record.centred`)
+    on the residuals with each event unit's mean removed, per set."""
     r_b, r_a = y - y_cur, y - y_new
     valid = train | hold
+    if rec is not None and rec.local and rec.units is not None:
+        cb, ca = np.zeros_like(r_b), np.zeros_like(r_a)
+        for m in (train, hold):
+            cb[m], ca[m] = rec.centred(r_b, m), rec.centred(r_a, m)
+        r_b, r_a = cb, ca
     tau = correlation_time(r_a[valid])
     cand.criterion_holdout, mb, ma = _criterion(r_b, r_a, hold, tau, p)
     cand.criterion_train, *_ = _criterion(r_b, r_a, train, tau, p)
@@ -323,9 +333,9 @@ def model_error_allowance(
         v, v_ok = _fill(v_raw)
         y, y_ok = _fill(y_raw)
         predictor = ModelPredictor(model, 1.0 / float(ref.sample_rate_hz))
-        train, hold, _ = validation_masks(v, opts.n_blocks)
+        train, hold, _, units = validation_masks(v, opts.n_blocks)
         valid = v_ok & y_ok
-        rec = Record(t, v, y, temp, predictor.sample_period, predictor, train & valid)
+        rec = Record(t, v, y, temp, predictor.sample_period, predictor, train & valid, units=units)
         stroke = float(np.ptp(y[valid]))
         y0 = AugmentedModel(rec, {}).predict()
         names = [n for n in CATCH_ALL if n in opts.effects]
@@ -340,18 +350,54 @@ def model_error_allowance(
     }
 
 
-def _evidence(cand: Candidate, rec: Record, y_cur: np.ndarray, fs: float) -> None:
+def _rank(tried: list[Candidate]) -> None:
+    """criterion_rank of every fitted candidate (in place): the held-out criterion on one
+    effective sample size, the best-fitting candidate's, so that candidates compare by
+    held-out error and parameter count alone."""
+    fitted = [c for c in tried if c.params is not None and np.isfinite(c.holdout_rms)]
+    if not fitted:
+        return
+    n_ref = min(fitted, key=lambda c: c.holdout_rms).n_eff_holdout
+    for c in fitted:
+        if c.holdout_rms_before > 0 and c.holdout_rms > 0:
+            ratio = (c.holdout_rms / c.holdout_rms_before) ** 2
+            c.criterion_rank = float(n_ref * np.log(ratio) + c.n_params * np.log(n_ref))
+
+
+def _catch_all_prediction(tried: list[Candidate], y_cur: np.ndarray) -> np.ndarray:
+    """The prediction of the best-fitting catch-all candidate (held-out RMS), else y_cur."""
+    ca = [c for c in tried if c.name in CATCH_ALL and c.params is not None]
+    ca = [c for c in ca if np.isfinite(c.holdout_rms) and c.holdout_rms < c.holdout_rms_before]
+    return min(ca, key=lambda c: c.holdout_rms)._y if ca else y_cur  # type: ignore[attr-defined]
+
+
+def _evidence(
+    cand: Candidate,
+    rec: Record,
+    y_cur: np.ndarray,
+    fs: float,
+    y_catch: np.ndarray,
+    catch_criterion: float,
+) -> None:
+    """The signature test of a candidate (in place), on the residual that the best
+    catch-all refit leaves (``y_catch``): a signature counts only where a function of
+    the input path cannot draw it.  A physical effect without its signature earns its
+    place only if its held-out criterion beats every catch-all's (``catch_criterion``)."""
     if cand.params is None:
         return
     change = cand._y - y_cur  # type: ignore[attr-defined]
+    r = rec.y - (y_cur if cand.name in CATCH_ALL else y_catch)
     cand.evidence = signature(
-        cand.name, rec.t, rec.v, rec.y - y_cur, y_cur, change, rec.temperature, cand.params, fs
+        cand.name, rec.t, rec.v, r, y_cur, change, rec.temperature, cand.params, fs
     )
     specific = cand.name in ("creep", "vibration", "thermal_drift", "rate_dependence",
                              "time_delay")  # fmt: skip
     if cand.earns_place and specific and not cand.evidence["present"]:
-        cand.earns_place = False
-        cand.note = f"no signature in the residual ({cand.evidence['test']})"
+        if cand.criterion_rank < catch_criterion:
+            cand.evidence["beats_catch_all"] = True  # no refit of the path does as well
+        else:
+            cand.earns_place = False
+            cand.note = f"no signature in the residual ({cand.evidence['test']})"
 
 
 def _allow(cand: Candidate, allowance: dict[str, Any] | None, stroke: float) -> None:
@@ -394,11 +440,11 @@ def diagnose(
     fs = float(run.sample_rate_hz)
     predictor = ModelPredictor(model, ts)
     allowance = model_error_allowance(references, model, opts) if references else None
-    train, hold, scheme = validation_masks(v, opts.n_blocks)
+    train, hold, scheme, units = validation_masks(v, opts.n_blocks)
     valid = v_ok & y_ok
     train &= valid
     hold &= valid
-    rec = Record(t, v, y, temp, ts, predictor, train)
+    rec = Record(t, v, y, temp, ts, predictor, train, units=units)
     stroke = float(np.ptp(y[valid]))
     floor = noise_floor(y[valid])
     accepted: dict[str, dict[str, Any]] = {}
@@ -417,9 +463,12 @@ def diagnose(
             break
         rec = _with_time_scale(rec, accepted)
         tried = _candidates(rec, accepted, opts.effects, y_cur, hold)
+        _rank(tried)
+        y_catch = _catch_all_prediction(tried, y_cur)
+        crit = min([c.criterion_rank for c in tried if c.name in CATCH_ALL], default=np.inf)
         for cand in tried:
             _gate(cand, cand.name, predictor, tried, opts, stroke, floor, allowance is not None)
-            _evidence(cand, rec, y_cur, fs)
+            _evidence(cand, rec, y_cur, fs, y_catch, crit)
             _allow(cand, allowance, stroke)
         iterations.append(tried)
         good = [c for c in tried if c.earns_place]
@@ -447,8 +496,9 @@ def diagnose(
             continue
         if not good:
             break
-        # a physical effect whose signature is in the residual goes before a catch-all
-        physical = [c for c in good if c.name not in CATCH_ALL and c.evidence.get("present")]
+        # a physical effect (its signature in the residual, or no catch-all refit doing as
+        # well: _evidence) goes before a catch-all
+        physical = [c for c in good if c.name not in CATCH_ALL]  # signature or beats them
         pool = physical or good
         # rank on one effective sample size (the best-fitting candidate's), so that
         # candidates compare by held-out error and parameter count alone
@@ -552,9 +602,10 @@ def _candidates(
             tried.append(Candidate(name, None, note=reason))
             continue
         tail = aug.tail(name)
+        rec_e = dataclasses.replace(rec, local=eff.local)
         try:
             with np.errstate(all="ignore"):
-                params = eff.fit(inputs[name], tail, rec)
+                params = eff.fit(inputs[name], tail, rec_e if eff.fit_local else rec)
                 y_new = tail(eff.apply(inputs[name], params, rec)) if params else None
         except (ValueError, np.linalg.LinAlgError, FloatingPointError) as exc:
             tried.append(Candidate(name, None, note=f"fit failed: {exc}"))
@@ -563,7 +614,9 @@ def _candidates(
             tried.append(Candidate(name, None, note="no fit"))
             continue
         cand = Candidate(name, params)
-        _judge(cand, rec.y, y_cur, y_new, rec.train, hold, eff.n_params(params))
+        _judge(cand, rec.y, y_cur, y_new, rec.train, hold, eff.n_params(params), rec_e)
+        cand.local = bool(rec_e.local and rec_e.units is not None)
+        cand.size_rms = rms(y_new - y_cur, hold)
         cand._y = y_new  # type: ignore[attr-defined]
         tried.append(cand)
     return tried
@@ -640,6 +693,8 @@ def _gate(
         return
     mse_b, mse_a = cand.holdout_rms_before**2, cand.holdout_rms**2
     removed = float(np.sqrt(max(mse_b - mse_a, 0.0)))
+    if cand.local:  # judged on the shape within event units: its size is its contribution
+        removed = max(removed, cand.size_rms)
     if removed < opts.noise_multiple * floor:
         cand.earns_place = False
         cand.note = f"removes {removed:.3g} m held-out RMS, below the noise floor {floor:.3g} m"
@@ -647,7 +702,7 @@ def _gate(
     if references or not _refines(name, predictor):
         return  # with reference records, the model's own error is measured (_allow)
     simpler = [c for c in tried if c.name == "static_gain" and c.params is not None]
-    if simpler and np.isfinite(simpler[0].holdout_rms):
+    if name != "static_gain" and simpler and np.isfinite(simpler[0].holdout_rms):
         mse_b = min(mse_b, simpler[0].holdout_rms ** 2)
     extra = float(np.sqrt(max(mse_b - mse_a, 0.0)))
     if extra < opts.refine_tolerance * stroke:
@@ -659,8 +714,11 @@ def _gate(
 
 
 def _refines(name: str, predictor: ModelPredictor) -> bool:
-    """Whether effect ``name`` re-fits a part the nominal model already has."""
-    part = {"hysteresis": "hysteresis", "creep": "creep", "vibration": "shaper"}.get(name)
+    """Whether effect ``name`` re-fits a part the nominal model already has (the gain of
+    an identified hysteresis model is such a part: its re-identification error, below
+    ``refine_tolerance`` x stroke, is not a missing effect)."""
+    part = {"hysteresis": "hysteresis", "static_gain": "hysteresis", "creep": "creep",
+            "vibration": "shaper"}.get(name)  # fmt: skip
     return part is not None and part in predictor.params
 
 
@@ -686,7 +744,9 @@ def _refit(rec: Record, accepted: dict[str, dict[str, Any]], y: np.ndarray) -> n
         eff = CATALOGUE[name]
         try:
             with np.errstate(all="ignore"):
-                params = eff.fit(inputs[name], aug.tail(name), rec)
+                params = eff.fit(
+                    inputs[name], aug.tail(name), dataclasses.replace(rec, local=eff.fit_local)
+                )
         except (ValueError, np.linalg.LinAlgError, FloatingPointError):
             continue
         if not params:

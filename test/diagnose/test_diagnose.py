@@ -155,11 +155,6 @@ def test_two_hidden_effects_are_found_in_turn(nominal):
     assert d.holdout_rms_after <= 0.5 * d.holdout_rms_before
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="known weakness: on a 2.5 s-dwell staircase a log creep band from 0.03 s "
-    "absorbs a +7 % gain; the pair look-ahead only runs when no single effect earns",
-)
 def test_creep_and_static_gain_are_both_named(nominal):
     params, _ = nominal
     plant = deep_merge(

@@ -289,7 +289,7 @@ def effect_params(row: str, s: float, rng_sign: float, plant: ForeignPlant, v) -
 
 STRENGTH_RANGE: dict[str, tuple[float, float]] = {
     "creep": (1e-4, 0.5),
-    "vibration": (3.0, 200.0),  # 1 / zeta
+    "vibration": (10.0, 200.0),  # 1 / zeta: a lightly damped mode (zeta <= 0.1)
     "rate_dependence": (1e-5, 0.5),  # s
     "hysteresis_asymmetry": (1e-4, 0.5),
     "thermal_drift": (1e-5, 0.1),

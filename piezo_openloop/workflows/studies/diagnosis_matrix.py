@@ -1,0 +1,112 @@
+"""Confusion matrix of ``diagnose`` on foreign plants (issue 17): hidden effect x first named.
+
+For every row of :data:`.foreign_plants.ROWS` (``none`` = the null: the same actuator,
+a new signal), ``cases_per_row`` random cases (:func:`.foreign_plants.make_case`, seeds
+[seed, row index, case index]): the nominal model is ``identify --parts hysteresis`` on
+the case's calibration triangles, then ``diagnose`` runs on the measured run with the
+case's reference records (calibration-like runs the model was not fitted to).  The
+column is the first effect named (``none`` when nothing is named).
+
+Run: ``python -m piezo_openloop.workflows.studies.diagnosis_matrix [--cases N] [--seed S]``
+(progress on stderr, Markdown on stdout).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+import numpy as np
+
+from piezo_openloop.diagnose import diagnose
+from piezo_openloop.identify import identify_model
+from piezo_openloop.workflows.studies.foreign_plants import ROWS, identify_nominal, make_case
+
+COLUMNS = (*ROWS[1:], "hysteresis", "none")
+
+
+def run_case(row: str, seed: int, index: int) -> dict[str, Any]:
+    """One case: {row, first, names, plant, effect_rms_m, noise_m, holdout before/after}."""
+    rng = np.random.default_rng([seed, ROWS.index(row), index])
+    case = make_case(row, rng)
+    model = identify_nominal(case, identify_model)
+    d = diagnose(case.measured, model, references=case.references)
+    return {
+        "row": row,
+        "first": d.names[0] if d.names else "none",
+        "names": list(d.names),
+        "plant": case.plant.kind,
+        "effect_rms_m": case.effect_rms_m,
+        "noise_m": case.plant.noise_m,
+        "holdout_rms_before_m": d.holdout_rms_before,
+        "holdout_rms_after_m": d.holdout_rms_after,
+        "model_error_fraction": float(d.model_error.get("holdout_rms_fraction", 0.0)),
+        "stroke_m": float(np.ptp(d.measured)),
+    }
+
+
+def compute(cases_per_row: int, seed: int, rows: tuple[str, ...] = ROWS, progress=None) -> dict:
+    """{"cases_per_row", "seed", "rows", "columns", "counts": {row: {column: n}},
+    "hit_rate": {row: fraction}, "cases": [run_case dicts]}."""
+    counts = {r: dict.fromkeys(COLUMNS, 0) for r in rows}
+    cases = []
+    for row in rows:
+        for i in range(int(cases_per_row)):
+            c = run_case(row, seed, i)
+            counts[row][c["first"]] += 1
+            cases.append(c)
+            if progress:
+                progress(f"{row} {i + 1}/{cases_per_row}: {c['first']} ({c['plant']})")
+    hit = {r: counts[r][r] / max(1, int(cases_per_row)) for r in rows}
+    return {
+        "cases_per_row": int(cases_per_row),
+        "seed": int(seed),
+        "rows": list(rows),
+        "columns": list(COLUMNS),
+        "counts": counts,
+        "hit_rate": hit,
+        "cases": cases,
+    }
+
+
+def render(figures: dict) -> str:
+    """Markdown: the confusion matrix, the hit rate per row, effect sizes."""
+    cols = figures["columns"]
+    n = figures["cases_per_row"]
+    lines = [
+        f"Hidden effect (row) x first effect named (column), {n} random foreign-plant cases "
+        f"per row (seed {figures['seed']}; Preisach or Duhem hysteresis, log or fractional "
+        "creep, two modes, sensor lag + quantiser; effect RMS 5..40 x sensor noise).",
+        "",
+        "| hidden \\ named | " + " | ".join(cols) + " | hit rate |",
+        "|---|" + "---|" * (len(cols) + 1),
+    ]
+    for r in figures["rows"]:
+        c = figures["counts"][r]
+        cells = [f"**{c[k]}**" if k == r else str(c[k]) for k in cols]
+        lines.append(f"| {r} | " + " | ".join(cells) + f" | {figures['hit_rate'][r]:.0%} |")
+    sizes = {}
+    for c in figures["cases"]:
+        sizes.setdefault(c["row"], []).append(c)
+    lines += ["", "| hidden | effect RMS / noise (median) | model's own error, % of stroke "
+              "(median, reference records) |", "|---|---|---|"]  # fmt: skip
+    for r, cs in sizes.items():
+        ratio = np.median([c["effect_rms_m"] / c["noise_m"] for c in cs])
+        err = np.median([c["model_error_fraction"] for c in cs]) * 100
+        lines.append(f"| {r} | {ratio:.1f} | {err:.2f} |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cases", type=int, default=30, help="random cases per row")
+    ap.add_argument("--seed", type=int, default=17)
+    args = ap.parse_args(argv)
+    figures = compute(args.cases, args.seed, progress=lambda s: print(s, file=sys.stderr))
+    print(render(figures))
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover - manual run
+    raise SystemExit(main())

@@ -1,0 +1,70 @@
+"""``diagnose`` on plants it was not developed against (issue 17): the foreign family of
+``workflows/studies/foreign_plants.py`` (Preisach or Duhem hysteresis, log or fractional
+creep, two modes, a sensor with its own lag and quantiser) and a single voltage jump
+that rings a mode.
+
+The full confusion matrix (30 random cases per row) is the study
+``python -m piezo_openloop.workflows.studies.diagnosis_matrix``; here a small fixed sample
+(2 cases per row, seed 17, the first cases of that study) keeps the suite fast.  The
+rates asserted are lower bounds for the rows the 30-case study finds reliably (hit rate
+>= 50 % there): at least one of the two cases named first correctly.  The null row asserts
+that at most one of its two cases names anything.  Rows below 50 % in the study are only
+checked to run (their figures are in the study's report, not hidden by a weak assert).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from piezo_openloop.diagnose import diagnose
+from piezo_openloop.io.run_data import RunData
+from piezo_openloop.workflows.studies import diagnosis_matrix
+from piezo_openloop.workflows.studies.foreign_plants import ROWS, first_order, mode_output
+
+RELIABLE = ("vibration", "saturation", "thermal_drift", "static_gain")
+
+
+@pytest.fixture(scope="module")
+def sample():
+    return diagnosis_matrix.compute(2, seed=17)
+
+
+def test_the_study_covers_every_row_and_renders(sample):
+    assert sample["rows"] == list(ROWS)
+    for row in ROWS:
+        assert sum(sample["counts"][row].values()) == 2
+    text = diagnosis_matrix.render(sample)
+    assert "| none |" in text and "hit rate" in text
+
+
+@pytest.mark.parametrize("row", RELIABLE)
+def test_reliable_rows_name_the_hidden_effect_first(sample, row):
+    assert sample["counts"][row][row] >= 1, sample["counts"][row]
+
+
+def test_null_row_rarely_names_anything(sample):
+    assert sample["counts"]["none"]["none"] >= 1, sample["counts"]["none"]
+
+
+def test_a_single_jump_that_rings_is_found_from_the_ring_down():
+    """A 5 kHz record with one jump that rings a 970 Hz mode (14 um peak to peak for
+    about 10 ms, sensor noise 0.1 um): the jump's window is split by octaves of time
+    since the jump, so the mode fitted on the first cycles must predict the later ones."""
+    fs = 5000.0
+    t = np.arange(int(0.4 * fs)) / fs
+    v = np.where(t >= 0.1, 60.0, 10.0)
+    k = 8e-6 / 50.0
+    y = first_order(k * mode_output(v, 970.0, 0.05, 1 / fs), 2500.0, 1 / fs)
+    y = y + 0.1e-6 * np.random.default_rng(3).standard_normal(t.size)
+    ring = (t >= 0.1) & (t < 0.11)
+    assert 12e-6 < np.ptp(y[ring]) < 16e-6
+    d = diagnose(RunData(time=t, drive_voltage=v, displacement=y), {"static_gain_m_per_v": k})
+    assert d.validation == "single_event"
+    assert d.names[:1] == ["vibration"], d.names
+    eff = d.effects[0]
+    assert abs(eff["parameters"]["wn"] / (2 * np.pi) - 970.0) < 0.2 * 970.0
+    assert eff["evidence"]["present"] and eff["evidence"]["test"] == "spectral peak after edges"
+    (win,) = eff["where"]
+    assert win["t_start"] == pytest.approx(0.1) and win["t_end"] < 0.13
+    assert d.holdout_rms_after < d.holdout_rms_before
