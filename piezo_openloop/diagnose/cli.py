@@ -1,5 +1,6 @@
-"""``piezo-openloop diagnose --measured RUN --model MODEL.yaml [--json F] [--plots DIR]
-[--out-model F]``: export ``register(parser)`` and ``handler(args) -> int``."""
+"""``piezo-openloop diagnose --measured RUN --model MODEL.yaml [--reference RUN ...]
+[--json F] [--plots DIR] [--out-model F]``: export ``register(parser)`` and
+``handler(args) -> int``."""
 
 from __future__ import annotations
 
@@ -15,6 +16,13 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", default=None, help="write the JSON report here")
     parser.add_argument("--plots", default=None, help="write residual/spectrum/loop PNGs here")
     parser.add_argument("--out-model", default=None, help="write the augmented model here")
+    parser.add_argument(
+        "--reference",
+        action="append",
+        default=[],
+        help="calibration-like run the model was not fitted to (repeatable): the null, "
+        "what the model's own error looks like",
+    )
 
 
 def handler(args: argparse.Namespace) -> int:
@@ -30,7 +38,8 @@ def handler(args: argparse.Namespace) -> int:
     if not model:
         raise ParamsError(f"{args.model}: no model parameters (expected some of {MODEL_KEYS})")
     try:
-        d = diagnose(run, model)
+        refs = [load_run(r, args.channel) for r in args.reference]
+        d = diagnose(run, model, references=refs or None)
     except ValueError as exc:
         raise CommandError(f"{args.measured} / {args.model}: {exc}") from None
     if args.out_model:
@@ -46,5 +55,10 @@ def handler(args: argparse.Namespace) -> int:
         f" held out {d.holdout_rms_before * 1e6:.4g} -> {d.holdout_rms_after * 1e6:.4g} um"
     )
     for e in d.effects:
-        print(f"  {e['name']}: score {e['score']:.3f}, written to {e['written_to']}")
+        ev = e["evidence"]
+        print(
+            f"  {e['name']}: score {e['score']:.3f}, written to {e['written_to']} "
+            f"({e['compensated_by']}); evidence: {ev.get('test', '-')} "
+            f"{ev.get('statistic', 0.0):.3g}"
+        )
     return 0

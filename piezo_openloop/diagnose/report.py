@@ -56,6 +56,7 @@ def report_dict(d: Diagnosis, model_out: str | None = None) -> dict[str, Any]:
                 "holdout_rms": float(c.holdout_rms),
                 "earns_place": bool(c.earns_place),
                 "note": c.note,
+                "evidence": plain_values(c.evidence),
             }
             for c in it
         ]
@@ -69,6 +70,9 @@ def report_dict(d: Diagnosis, model_out: str | None = None) -> dict[str, Any]:
         "holdout_rms_after": d.holdout_rms_after,
         "model_out": str(model_out) if model_out else "",
         "noise_floor_m": float(d.noise_floor_m),
+        "validation": d.validation,
+        "model_error": plain_values(d.model_error),
+        "nuisance": plain_values(d.nuisance),
         "windows": _windows(d),
         "disagreement_before": plain_values(d.disagreement_before),
         "disagreement_after": plain_values(d.disagreement_after),

@@ -2,9 +2,11 @@
 
 1. Simulate the model on the measured drive voltage (:class:`.predictor.ModelPredictor`)
    and form the residual r = measured - predicted (m).
-2. Split the record into ``n_blocks`` contiguous blocks: the even ones train, the odd
-   ones are held out (every part of the record is represented in both; the model runs
-   over the whole record, only the loss is split).
+2. Split the record into training and held-out samples with the events of the drive
+   as units (:func:`.events.validation_masks`: leave steps out, a single jump split by
+   octaves of time since it, else ``n_blocks`` contiguous blocks); the model runs over
+   the whole record, only the loss is split.  Time-dependent (``local``) effects are
+   judged with each event unit's mean removed (:meth:`.effects.Record.centred`).
 3. For every catalogue effect (:mod:`.effects`) not yet added: fit its augmentation on
    the training samples, then judge it on the held-out ones with an information
    criterion on the *effective* number of samples,
@@ -22,7 +24,15 @@
    input cross-correlation test, level ``alpha``) and a candidate earns its place; then
    refit the named effects once in turn with the others fixed.
 
-5. Practical significance (:func:`_gate`): a named effect removes at least the sensor
+5. Evidence (:func:`_evidence`, :mod:`.evidence`): each candidate's signature on what
+   the best catch-all refit leaves; a physical effect without it earns its place only
+   by beating every catch-all, and one that earns its place goes before them.  With
+   ``references`` (calibration-like runs the model was not fitted to), a catch-all must
+   remove more than ``MODEL_ERROR_MULTIPLE`` x what it removes there
+   (:func:`model_error_allowance`, :func:`_allow`); one within that error is absorbed
+   as a nuisance (written, not named) when nothing else earns its place.
+
+6. Practical significance (:func:`_gate`): a named effect removes at least the sensor
    noise floor of held-out RMS; a refinement of a part the model has (``hysteresis``,
    ``creep``, ``vibration`` re-fitted) removes at least ``refine_tolerance`` x stroke
    beyond ``static_gain``.  When no single effect earns its place, pairs of the best
@@ -66,6 +76,32 @@ PAIR_WIDTH = 3  # candidates paired by the one-effect look-ahead
 # RMS (as a fraction of stroke) that it also removes on the reference records: the
 # model's own error varies from record to record (a factor 1.5 in RMS, 2.25 in power)
 MODEL_ERROR_MULTIPLE = 1.5
+# the compensator stage that reads each model section diagnose writes
+STAGE_OF_SECTION = {
+    "hysteresis": "hysteresis_inverse",
+    "static_gain_m_per_v": "hysteresis_inverse (bypassed: V = y / static_gain_m_per_v)",
+    "creep": "creep_compensator",
+    "shaper": "input_shaper",
+}
+# why an effect written under diagnosed.<name> is not compensated by the chain
+NOT_COMPENSABLE = {
+    "thermal_drift": "no stage reads a temperature",
+    "time_delay": "a feedforward chain cannot undo a delay without preview of the reference",
+    "saturation": "the chain cannot drive beyond the amplifier's limits",
+    "hysteresis": "the corrected loading curve is not monotone, so it has no inverse",
+    "rate_dependence": "the inverse runs a rate-dependent model only over a plain PI",
+    "hysteresis_asymmetry": "the corrected dead-zone map is not monotone, so it has no inverse",
+    "creep": "the model's creep section is not a Kelvin-Voigt linear creep",
+    "vibration": "the fitted mode gives no valid shaper",
+}
+
+
+def compensation(name: str, written_to: str) -> str:
+    """The stage that compensates effect ``name`` written to ``written_to``, or
+    ``not compensable: <why>``."""
+    if written_to in STAGE_OF_SECTION:
+        return STAGE_OF_SECTION[written_to]
+    return f"not compensable: {NOT_COMPENSABLE.get(name, 'no stage reads it')}"
 
 
 @dataclass(frozen=True)
@@ -529,6 +565,7 @@ def diagnose(
             "where": where_windows(t, v, contributions[name], opts.n_windows),
             "parameters": _public(accepted[name]),
             "written_to": written[name],
+            "compensated_by": compensation(name, written[name]),
             "criterion_holdout": float(scores[name].criterion_holdout),
             "summary": CATALOGUE[name].summary,
             "evidence": dict(scores[name].evidence),

@@ -155,14 +155,23 @@ def test_two_hidden_effects_are_found_in_turn(nominal):
     assert d.holdout_rms_after <= 0.5 * d.holdout_rms_before
 
 
-def test_creep_and_static_gain_are_both_named(nominal):
-    params, _ = nominal
+def test_creep_and_static_gain_are_both_named_and_both_compensated(nominal, tmp_path):
+    """Creep + a +7 % gain on a 2.5 s-dwell staircase: the creep's shape is fitted within
+    the holds (its level by its reference time), so the gain is left to static_gain;
+    both go to sections a stage reads, and the compensation rerun with the augmented
+    model tracks better than with the nominal one."""
+    params, nominal_file = nominal
     plant = deep_merge(
         BASE, {"creep": {"enabled": True, "lambda_per_decade": 0.06}, "gain_scale": 1.07}
     )
     d = diagnose(_run(STAIRS, 100.0, plant, 913), params)
     assert set(d.names[:2]) == {"creep", "static_gain"}, d.names
     assert d.holdout_rms_after <= 0.5 * d.holdout_rms_before
+    assert {e["written_to"] for e in d.effects[:2]} == {"creep", "hysteresis"}
+    out = write_model_out(d, tmp_path / "augmented.yaml")
+    before = _tracking_rms(nominal_file, STAIRS, 100.0, plant, 914)
+    after = _tracking_rms(out, STAIRS, 100.0, plant, 914)
+    assert after < 0.5 * before, (before, after)
 
 
 @pytest.fixture(scope="module")

@@ -65,6 +65,7 @@ def test_a_single_jump_that_rings_is_found_from_the_ring_down():
     eff = d.effects[0]
     assert abs(eff["parameters"]["wn"] / (2 * np.pi) - 970.0) < 0.2 * 970.0
     assert eff["evidence"]["present"] and eff["evidence"]["test"] == "spectral peak after edges"
+    assert eff["written_to"] == "shaper" and eff["compensated_by"] == "input_shaper"
     (win,) = eff["where"]
     assert win["t_start"] == pytest.approx(0.1) and win["t_end"] < 0.13
     assert d.holdout_rms_after < d.holdout_rms_before

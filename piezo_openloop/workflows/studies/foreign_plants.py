@@ -369,3 +369,27 @@ __all__ = [
     "identify_nominal",
     "make_case",
 ]
+
+
+def feedforward_drive(model_file: str, reference_m: np.ndarray, fs: float) -> np.ndarray:
+    """Drive voltage (V) of the compensator chain for ``reference_m`` (m) with the stages
+    the model file has (input shaper, creep compensator, hysteresis inverse; the others
+    bypassed) and the default driver limits, as ``piezo-openloop feedforward`` runs it."""
+    from piezo_openloop.graph.chain import BUILDERS, build_driver
+    from piezo_openloop.graph.runconfig import resolve_run
+    from piezo_openloop.params.files import load_params
+
+    params = load_params(model_file)
+    has = {"input_shaper": "shaper", "creep_compensator": "creep",
+           "hysteresis_inverse": "hysteresis"}  # fmt: skip
+    over: dict[str, Any] = {
+        s: ({"model_file": str(model_file)} if part in params else {"enabled": False})
+        for s, part in has.items()
+    }
+    over["*"] = {"sample_rate_hz": float(fs)}
+    over["actuator_driver"] = {"limits": {"v_min": 0.0, "v_max": V_MAX}}
+    run = resolve_run("default", None, over)
+    x = np.asarray(reference_m, dtype=float)
+    for stage in ("input_shaper", "creep_compensator", "hysteresis_inverse"):
+        x = BUILDERS[stage](run[stage]).process(x)
+    return np.asarray(build_driver(run["actuator_driver"]).process(x))
