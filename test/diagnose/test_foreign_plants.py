@@ -69,3 +69,17 @@ def test_a_single_jump_that_rings_is_found_from_the_ring_down():
     (win,) = eff["where"]
     assert win["t_start"] == pytest.approx(0.1) and win["t_end"] < 0.13
     assert d.holdout_rms_after < d.holdout_rms_before
+
+
+REAL = diagnosis_matrix.DEFAULT_REAL_DATA
+if not (REAL / "test.csv").is_file():  # a worktree: shared/ beside the main checkout
+    REAL = REAL.parents[3] / "shared" / "data" / "yan9a"
+
+
+@pytest.mark.skipif(not (REAL / "test.csv").is_file(), reason="no shared/data/yan9a here")
+def test_real_records_every_named_effect_has_its_evidence_and_lowers_the_error():
+    real = diagnosis_matrix.real_data(REAL)
+    assert real["holdout_rms_after_m"] < real["holdout_rms_before_m"]
+    for e in real["effects"]:
+        assert e["evidence"]["present"] or e["evidence"].get("beats_catch_all"), e
+        assert e["where"] and e["compensated_by"]

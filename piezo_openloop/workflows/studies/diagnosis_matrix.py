@@ -7,14 +7,21 @@ the case's calibration triangles, then ``diagnose`` runs on the measured run wit
 case's reference records (calibration-like runs the model was not fitted to).  The
 column is the first effect named (``none`` when nothing is named).
 
-Run: ``python -m piezo_openloop.workflows.studies.diagnosis_matrix [--cases N] [--seed S]``
-(progress on stderr, Markdown on stdout).
+Real data (:func:`real_data`): the measured micromanipulator records of
+yan9a/DiscreteBacklashOperator (MIT licence, ``shared/data/yan9a``): the nominal model is
+``identify --parts hysteresis`` on the first 60 % of ``model.csv``, its last 40 % is the
+reference record, ``test.csv`` the measured run.
+
+Run: ``python -m piezo_openloop.workflows.studies.diagnosis_matrix [--cases N] [--seed S]
+[--real-data DIR]`` (progress on stderr, Markdown on stdout; DIR defaults to
+``../shared/data/yan9a`` beside the repository, skipped when absent).
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -70,6 +77,56 @@ def compute(cases_per_row: int, seed: int, rows: tuple[str, ...] = ROWS, progres
     }
 
 
+DEFAULT_REAL_DATA = Path(__file__).resolve().parents[3].parent / "shared" / "data" / "yan9a"
+REAL_FIT_FRACTION = 0.6  # of model.csv fitted; the rest is the reference record
+
+
+def real_data(folder: str | Path) -> dict[str, Any]:
+    """diagnose on the yan9a records (module docstring): names, RMS, evidence, where."""
+    from piezo_openloop.io import load_run
+
+    folder = Path(folder)
+    cal = load_run(folder / "model.csv")
+    measured = load_run(folder / "test.csv")
+    k = int(REAL_FIT_FRACTION * len(cal))
+    model = identify_model([("hysteresis", cal.select(slice(0, k)))], ["hysteresis"]).params
+    d = diagnose(measured, model, references=[cal.select(slice(k, None))])
+    return {
+        "folder": str(folder),
+        "names": list(d.names),
+        "validation": d.validation,
+        "holdout_rms_before_m": d.holdout_rms_before,
+        "holdout_rms_after_m": d.holdout_rms_after,
+        "stroke_m": float(np.ptp(d.measured)),
+        "effects": [
+            {k2: e[k2] for k2 in ("name", "score", "evidence", "compensated_by", "where")}
+            for e in d.effects
+        ],
+        "nuisance": [e["name"] for e in d.nuisance],
+    }
+
+
+def render_real(real: dict) -> str:
+    lines = [
+        "Real records (yan9a/DiscreteBacklashOperator, MIT): model from the first 60 % of "
+        "model.csv, reference its last 40 %, measured test.csv; validation "
+        f"`{real['validation']}`; held-out RMS {real['holdout_rms_before_m'] * 1e6:.3f} -> "
+        f"{real['holdout_rms_after_m'] * 1e6:.3f} um (stroke {real['stroke_m'] * 1e6:.1f} um); "
+        f"named: {', '.join(real['names']) or 'none'}.",
+        "",
+        "| effect | score | evidence | compensated by | first windows (s) |",
+        "|---|---|---|---|---|",
+    ]
+    for e in real["effects"]:
+        ev = e["evidence"]
+        win = ", ".join(f"{w['t_start']:.2f}-{w['t_end']:.2f}" for w in e["where"][:3])
+        lines.append(
+            f"| {e['name']} | {e['score']:.2f} | {ev.get('test', '-')}: "
+            f"{ev.get('statistic', 0.0):.3g} | {e['compensated_by']} | {win} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
 def render(figures: dict) -> str:
     """Markdown: the confusion matrix, the hit rate per row, effect sizes."""
     cols = figures["columns"]
@@ -102,9 +159,14 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", type=int, default=30, help="random cases per row")
     ap.add_argument("--seed", type=int, default=17)
+    ap.add_argument("--real-data", default=str(DEFAULT_REAL_DATA), help="yan9a records folder")
     args = ap.parse_args(argv)
     figures = compute(args.cases, args.seed, progress=lambda s: print(s, file=sys.stderr))
     print(render(figures))
+    if (Path(args.real_data) / "test.csv").is_file():
+        print(render_real(real_data(args.real_data)))
+    else:
+        print(f"(real records not found in {args.real_data}: skipped)")
     return 0
 
 
