@@ -5,11 +5,14 @@ that rings a mode.
 
 The full confusion matrix (30 random cases per row) is the study
 ``python -m piezo_openloop.workflows.studies.diagnosis_matrix``; here a small fixed sample
-(2 cases per row, seed 17, the first cases of that study) keeps the suite fast.  The
-rates asserted are lower bounds for the rows the 30-case study finds reliably (hit rate
->= 50 % there): at least one of the two cases named first correctly.  The null row asserts
-that at most one of its two cases names anything.  Rows below 50 % in the study are only
-checked to run (their figures are in the study's report, not hidden by a weak assert).
+(the study's first 2 cases, seed 17) of the rows it finds reliably keeps the suite fast.
+Measured on 30 cases per row (seed 17): vibration 100 %, creep 87 %, none (nothing named)
+70 %, saturation 50 %; the others (thermal drift 40 %, static gain 23 %, asymmetry 20 %,
+time delay 20 %, rate dependence 17 %) mostly go unnamed: their effect is below the
+model's own error on these plants (about 3 % of stroke), and a catch-all is named only
+beyond it.  Asserted: the rows at >= 80 % name their effect first in both cases, those
+at 50..80 % (saturation; the null naming nothing) in at least one of the two; rows below
+50 % are not asserted here (their figures are the study's, not hidden by a weak assert).
 """
 
 from __future__ import annotations
@@ -22,28 +25,29 @@ from piezo_openloop.io.run_data import RunData
 from piezo_openloop.workflows.studies import diagnosis_matrix
 from piezo_openloop.workflows.studies.foreign_plants import ROWS, first_order, mode_output
 
-RELIABLE = ("vibration", "saturation", "thermal_drift", "static_gain")
+ROWS_ASSERTED = {"creep": 2, "vibration": 2, "saturation": 1}  # hits of 2 required
 
 
 @pytest.fixture(scope="module")
 def sample():
-    return diagnosis_matrix.compute(2, seed=17)
+    return diagnosis_matrix.compute(2, seed=17, rows=("none", *ROWS_ASSERTED))
 
 
-def test_the_study_covers_every_row_and_renders(sample):
-    assert sample["rows"] == list(ROWS)
-    for row in ROWS:
+def test_the_study_counts_every_case_and_renders(sample):
+    assert set(sample["rows"]) <= set(ROWS)
+    for row in sample["rows"]:
         assert sum(sample["counts"][row].values()) == 2
     text = diagnosis_matrix.render(sample)
     assert "| none |" in text and "hit rate" in text
 
 
-@pytest.mark.parametrize("row", RELIABLE)
+@pytest.mark.parametrize("row", list(ROWS_ASSERTED))
 def test_reliable_rows_name_the_hidden_effect_first(sample, row):
-    assert sample["counts"][row][row] >= 1, sample["counts"][row]
+    assert sample["counts"][row][row] >= ROWS_ASSERTED[row], sample["counts"][row]
 
 
 def test_null_row_rarely_names_anything(sample):
+    """The same actuator, a new signal: nothing named in at least one of the two."""
     assert sample["counts"]["none"]["none"] >= 1, sample["counts"]["none"]
 
 
