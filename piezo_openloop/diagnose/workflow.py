@@ -482,13 +482,15 @@ def diagnose(
     hold &= valid
     rec = Record(t, v, y, temp, ts, predictor, train, units=units)
     stroke = float(np.ptp(y[valid]))
-    floor = noise_floor(y[valid])
     accepted: dict[str, dict[str, Any]] = {}
     order: list[str] = []
     nuisance: list[str] = []
     contributions: dict[str, np.ndarray] = {}
     scores: dict[str, Candidate] = {}
     y_before = AugmentedModel(rec, {}).predict()
+    # the sensor noise from the residual's second differences: the prediction takes the
+    # drive's own curvature out (a fast drive would inflate an estimate from y alone)
+    floor = noise_floor((y - y_before)[valid])
     y_cur = y_before
     iterations: list[list[Candidate]] = []
     while len(order) < opts.max_effects:
