@@ -147,11 +147,21 @@ def render(figures: dict) -> str:
     for c in figures["cases"]:
         sizes.setdefault(c["row"], []).append(c)
     lines += ["", "| hidden | effect RMS / noise (median) | model's own error, % of stroke "
-              "(median, reference records) |", "|---|---|---|"]  # fmt: skip
+              "(median, reference records) | hit rate, effect >= own error | "
+              "hit rate, effect < own error |", "|---|---|---|---|---|"]  # fmt: skip
     for r, cs in sizes.items():
         ratio = np.median([c["effect_rms_m"] / c["noise_m"] for c in cs])
         err = np.median([c["model_error_fraction"] for c in cs]) * 100
-        lines.append(f"| {r} | {ratio:.1f} | {err:.2f} |")
+        big = [c for c in cs if c["effect_rms_m"] >= c["model_error_fraction"] * c["stroke_m"]]
+        small = [c for c in cs if c not in big]
+
+        def rate(group: list[dict]) -> str:
+            if r == "none" or not group:
+                return "-"
+            hits = sum(c["first"] == r for c in group)
+            return f"{hits}/{len(group)}"
+
+        lines.append(f"| {r} | {ratio:.1f} | {err:.2f} | {rate(big)} | {rate(small)} |")
     return "\n".join(lines) + "\n"
 
 
