@@ -155,10 +155,10 @@ def render(figures: dict) -> str:
         big = [c for c in cs if c["effect_rms_m"] >= c["model_error_fraction"] * c["stroke_m"]]
         small = [c for c in cs if c not in big]
 
-        def rate(group: list[dict]) -> str:
-            if r == "none" or not group:
+        def rate(group: list[dict], row: str = r) -> str:
+            if row == "none" or not group:
                 return "-"
-            hits = sum(c["first"] == r for c in group)
+            hits = sum(c["first"] == row for c in group)
             return f"{hits}/{len(group)}"
 
         lines.append(f"| {r} | {ratio:.1f} | {err:.2f} | {rate(big)} | {rate(small)} |")
