@@ -87,3 +87,37 @@ def test_real_records_every_named_effect_has_its_evidence_and_lowers_the_error()
     for e in real["effects"]:
         assert e["evidence"]["present"] or e["evidence"].get("beats_catch_all"), e
         assert e["where"] and e["compensated_by"]
+
+
+def test_cli_takes_reference_runs_and_prints_the_evidence(tmp_path, capsys):
+    """``diagnose --reference`` on a foreign creep case (lab CSVs): the report carries the
+    model's own error on the references, and each effect its evidence and stage."""
+    import argparse
+    import json
+
+    from piezo_openloop.diagnose.cli import handler, register
+    from piezo_openloop.identify import identify_model
+    from piezo_openloop.io import write_lab_csv
+    from piezo_openloop.params.files import dump_params
+    from piezo_openloop.workflows.studies.foreign_plants import identify_nominal, make_case
+
+    case = make_case("creep", np.random.default_rng([17, ROWS.index("creep"), 0]))
+    dump_params(identify_nominal(case, identify_model), tmp_path / "model.yaml")
+    write_lab_csv(tmp_path / "measured.csv", case.measured)
+    refs = []
+    for i, ref in enumerate(case.references):
+        write_lab_csv(tmp_path / f"ref{i}.csv", ref)
+        refs += ["--reference", str(tmp_path / f"ref{i}.csv")]
+    parser = argparse.ArgumentParser()
+    register(parser)
+    args = parser.parse_args(
+        ["--measured", str(tmp_path / "measured.csv"), "--model", str(tmp_path / "model.yaml"),
+         "--json", str(tmp_path / "r.json"), *refs]
+    )  # fmt: skip
+    assert handler(args) == 0
+    rep = json.loads((tmp_path / "r.json").read_text())
+    assert rep["model_error"]["records"] == len(case.references)
+    assert rep["validation"] == "events"
+    assert rep["effects"] and rep["effects"][0]["name"] == "creep"
+    assert rep["effects"][0]["compensated_by"] == "creep_compensator"
+    assert "evidence: log-time trend in holds" in capsys.readouterr().out
