@@ -789,6 +789,12 @@ class Hysteresis(Effect):
         tree = self.tree(params, rec)
         pi = tree["pi"] if tree.get("type") == "modified_pi" else tree
         if np.all(np.cumsum(pi["weights"]) > 0):  # monotone loading curve: invertible
+            from piezo_openloop.core.hysteresis import HysteresisCompensator
+
+            try:  # and a state the inverse accepts (admissible: some input history has it)
+                HysteresisCompensator.from_params(tree)
+            except ValueError:
+                return super().write(model, params, rec)
             model["hysteresis"] = tree
             return "hysteresis"
         return super().write(model, params, rec)

@@ -88,7 +88,8 @@ NOT_COMPENSABLE = {
     "thermal_drift": "no stage reads a temperature",
     "time_delay": "a feedforward chain cannot undo a delay without preview of the reference",
     "saturation": "the chain cannot drive beyond the amplifier's limits",
-    "hysteresis": "the corrected loading curve is not monotone, so it has no inverse",
+    "hysteresis": "the corrected loading curve is not monotone (or its initial state not "
+    "admissible), so the inverse stage cannot run it",
     "rate_dependence": "the inverse runs a rate-dependent model only over a plain PI",
     "hysteresis_asymmetry": "the corrected dead-zone map is not monotone, so it has no inverse",
     "creep": "the model's creep section is not a Kelvin-Voigt linear creep",
