@@ -21,9 +21,11 @@ Each hidden effect (``ROWS``) is switched on in the measured run only; its stren
 set by bisection so that its contribution (noise-free output with minus without it) has
 an RMS of ``effect_multiple`` x the sensor noise, ``effect_multiple`` log-uniform in
 [5, 40] (issue 17: effect RMS from about 5x the sensor noise upward); the mode of
-``vibration`` stays lightly damped (zeta <= 0.1), so its contribution is often larger.  The nominal model
-is ``identify --parts hysteresis`` on 0.1 Hz calibration triangles; ``reference_runs``
-are calibration-like triangles of other amplitudes that the model was not fitted to.
+``vibration`` stays lightly damped (zeta <= 0.1), so its contribution is often larger.
+The nominal model is ``identify --parts hysteresis`` on 0.1 Hz calibration triangles;
+the case's ``references`` are calibration-like records of the same actuator, effect off,
+that the model was not fitted to: a triangle of another amplitude and rate, a
+staircase and an offset sine.
 numpy/scipy only (plus RunData).
 """
 
