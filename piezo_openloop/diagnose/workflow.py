@@ -2,9 +2,11 @@
 
 1. Simulate the model on the measured drive voltage (:class:`.predictor.ModelPredictor`)
    and form the residual r = measured - predicted (m).
-2. Split the record into ``n_blocks`` contiguous blocks: the even ones train, the odd
-   ones are held out (every part of the record is represented in both; the model runs
-   over the whole record, only the loss is split).
+2. Split the record into training and held-out samples with the events of the drive
+   as units (:func:`.events.validation_masks`: leave steps out, a single jump split by
+   octaves of time since it, else ``n_blocks`` contiguous blocks); the model runs over
+   the whole record, only the loss is split.  Time-dependent (``local``) effects are
+   judged with each event unit's mean removed (:meth:`.effects.Record.centred`).
 3. For every catalogue effect (:mod:`.effects`) not yet added: fit its augmentation on
    the training samples, then judge it on the held-out ones with an information
    criterion on the *effective* number of samples,
@@ -22,7 +24,15 @@
    input cross-correlation test, level ``alpha``) and a candidate earns its place; then
    refit the named effects once in turn with the others fixed.
 
-5. Practical significance (:func:`_gate`): a named effect removes at least the sensor
+5. Evidence (:func:`_evidence`, :mod:`.evidence`): each candidate's signature on what
+   the best catch-all refit leaves; a physical effect without it earns its place only
+   by beating every catch-all, and one that earns its place goes before them.  With
+   ``references`` (calibration-like runs the model was not fitted to), a catch-all must
+   remove more than ``MODEL_ERROR_MULTIPLE`` x what it removes there
+   (:func:`model_error_allowance`, :func:`_allow`); one within that error is absorbed
+   as a nuisance (written, not named) when nothing else earns its place.
+
+6. Practical significance (:func:`_gate`): a named effect removes at least the sensor
    noise floor of held-out RMS; a refinement of a part the model has (``hysteresis``,
    ``creep``, ``vibration`` re-fitted) removes at least ``refine_tolerance`` x stroke
    beyond ``static_gain``.  When no single effect earns its place, pairs of the best
@@ -34,7 +44,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import itertools
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from typing import Any
 
@@ -47,6 +57,8 @@ from piezo_openloop.diagnose.effects import (
     Record,
     fastest_creep_time_constant,
 )
+from piezo_openloop.diagnose.events import validation_masks, where_windows
+from piezo_openloop.diagnose.evidence import CATCH_ALL, signature
 from piezo_openloop.diagnose.predictor import ModelPredictor
 from piezo_openloop.diagnose.residual import (
     correlation_time,
@@ -60,6 +72,37 @@ from piezo_openloop.diagnose.residual import (
 from piezo_openloop.io.run_data import RunData
 
 PAIR_WIDTH = 3  # candidates paired by the one-effect look-ahead
+# a catch-all refit is named only when it removes more than this many times the held-out
+# RMS (as a fraction of stroke) that it also removes on the reference records: the
+# model's own error varies from record to record (a factor 1.5 in RMS, 2.25 in power)
+MODEL_ERROR_MULTIPLE = 1.5
+# the compensator stage that reads each model section diagnose writes
+STAGE_OF_SECTION = {
+    "hysteresis": "hysteresis_inverse",
+    "static_gain_m_per_v": "hysteresis_inverse (bypassed: V = y / static_gain_m_per_v)",
+    "creep": "creep_compensator",
+    "shaper": "input_shaper",
+}
+# why an effect written under diagnosed.<name> is not compensated by the chain
+NOT_COMPENSABLE = {
+    "thermal_drift": "no stage reads a temperature",
+    "time_delay": "a feedforward chain cannot undo a delay without preview of the reference",
+    "saturation": "the chain cannot drive beyond the amplifier's limits",
+    "hysteresis": "the corrected loading curve is not monotone (or its initial state not "
+    "admissible), so the inverse stage cannot run it",
+    "rate_dependence": "the inverse runs a rate-dependent model only over a plain PI",
+    "hysteresis_asymmetry": "the corrected dead-zone map is not monotone, so it has no inverse",
+    "creep": "the model's creep section is not a Kelvin-Voigt linear creep",
+    "vibration": "the fitted mode gives no valid shaper",
+}
+
+
+def compensation(name: str, written_to: str) -> str:
+    """The stage that compensates effect ``name`` written to ``written_to``, or
+    ``not compensable: <why>``."""
+    if written_to in STAGE_OF_SECTION:
+        return STAGE_OF_SECTION[written_to]
+    return f"not compensable: {NOT_COMPENSABLE.get(name, 'no stage reads it')}"
 
 
 @dataclass(frozen=True)
@@ -73,9 +116,10 @@ class DiagnoseOptions:
     alpha: level of those tests (residual white when both p-values exceed it).
     effects: catalogue entries to consider (default all).
     refine_tolerance: a *refinement* (an effect whose stage the model already has:
-        ``hysteresis`` on a model with a hysteresis, ``creep`` with a creep model,
-        ``vibration`` with a mode) is named only when the held-out RMS it removes,
-        sqrt(MSE_before - MSE_after), is at least this fraction of the stroke (peak to
+        ``hysteresis`` or ``static_gain`` on a model with a hysteresis, ``creep`` with a
+        creep model, ``vibration`` with a mode; without reference records) is named
+        only when the held-out RMS it removes, sqrt(MSE_before - MSE_after), is at
+        least this fraction of the stroke (peak to
         peak of the measured displacement): re-identification error of a part the
         model has is not a missing effect.  0.5 % is a third of the PI model class's
         published accuracy (about +-1.5 % of stroke, MODELS.md s.2).
@@ -141,6 +185,15 @@ class Candidate:
     n_eff_holdout: float = 2.0
     holdout_rms_before: float = float("nan")
     criterion_rank: float = float("inf")
+    evidence: dict[str, Any] = field(default_factory=dict)
+    within_model_error: bool = False
+    local: bool = False  # judged within event units (effects.Record.centred)
+    size_rms: float = 0.0  # held-out RMS of its contribution (m)
+
+    @property
+    def removed_rms(self) -> float:
+        """Held-out RMS the candidate removes, sqrt(MSE_before - MSE_after) (m)."""
+        return float(np.sqrt(max(self.holdout_rms_before**2 - self.holdout_rms**2, 0.0)))
 
 
 @dataclass
@@ -164,6 +217,9 @@ class Diagnosis:
     disagreement_after: dict[str, Any] = field(default_factory=dict)
     noise_floor_m: float = 0.0
     n_windows: int = 10
+    validation: str = "blocks"
+    model_error: dict[str, Any] = field(default_factory=dict)
+    nuisance: list[dict[str, Any]] = field(default_factory=list)
 
     @property
     def names(self) -> list[str]:
@@ -256,27 +312,6 @@ def _criterion(r_before: np.ndarray, r_after: np.ndarray, mask: np.ndarray, tau:
     return n_eff * np.log(ma / mb) + p * np.log(n_eff), mb, ma
 
 
-def _where(t: np.ndarray, change: np.ndarray, count: int) -> list[dict[str, float]]:
-    """Windows where the effect's contribution is at least half its largest rms."""
-    e = window_edges(change.size, count)
-    w = np.array([rms(change[a:b]) for a, b in itertools.pairwise(e)])
-    if not np.any(w > 0):
-        return []
-    on = w >= 0.5 * w.max()
-    out: list[dict[str, float]] = []
-    i = 0
-    while i < on.size:
-        if on[i]:
-            j = i
-            while j + 1 < on.size and on[j + 1]:
-                j += 1
-            out.append({"t_start": float(t[e[i]]), "t_end": float(t[e[j + 1] - 1])})
-            i = j + 1
-        else:
-            i += 1
-    return out
-
-
 def _signals(run: RunData) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
     if not isinstance(run, RunData):
         raise ValueError(f"run: expected a RunData, got {type(run).__name__}")
@@ -297,9 +332,16 @@ def _signals(run: RunData) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarr
     return run.time, v, run.displacement, temp
 
 
-def _judge(cand: Candidate, y, y_cur, y_new, train, hold, p) -> None:
+def _judge(cand: Candidate, y, y_cur, y_new, train, hold, p, rec: Record | None = None) -> None:
+    """Criteria of ``cand`` (in place); with a ``local`` record (:meth:`Record.centred`)
+    on the residuals with each event unit's mean removed, per set."""
     r_b, r_a = y - y_cur, y - y_new
     valid = train | hold
+    if rec is not None and rec.local and rec.units is not None:
+        cb, ca = np.zeros_like(r_b), np.zeros_like(r_a)
+        for m in (train, hold):
+            cb[m], ca[m] = rec.centred(r_b, m), rec.centred(r_a, m)
+        r_b, r_a = cb, ca
     tau = correlation_time(r_a[valid])
     cand.criterion_holdout, mb, ma = _criterion(r_b, r_a, hold, tau, p)
     cand.criterion_train, *_ = _criterion(r_b, r_a, train, tau, p)
@@ -311,35 +353,148 @@ def _judge(cand: Candidate, y, y_cur, y_new, train, hold, p) -> None:
     cand.earns_place = bool(cand.criterion_holdout < 0 and cand.criterion_train < 0 and ma < mb)
 
 
+def model_error_allowance(
+    references: Sequence[RunData], model: Mapping[str, Any], opts: DiagnoseOptions
+) -> dict[str, Any]:
+    """The model's own error on calibration-like records it was not fitted to.
+
+    For each reference run: the nominal model's held-out residual RMS, and the held-out
+    RMS each catch-all refit (:data:`.evidence.CATCH_ALL`) removes there, both as a
+    fraction of that run's stroke.  Returns {"records", "holdout_rms_fraction",
+    "removed_fraction": {name: largest fraction over the records}}.
+    """
+    removed: dict[str, float] = {name: 0.0 for name in CATCH_ALL}
+    rows = []
+    for ref in references:
+        t, v_raw, y_raw, temp = _signals(ref)
+        v, v_ok = _fill(v_raw)
+        y, y_ok = _fill(y_raw)
+        predictor = ModelPredictor(model, 1.0 / float(ref.sample_rate_hz))
+        train, hold, _, units = validation_masks(v, opts.n_blocks)
+        valid = v_ok & y_ok
+        rec = Record(t, v, y, temp, predictor.sample_period, predictor, train & valid, units=units)
+        stroke = float(np.ptp(y[valid]))
+        y0 = AugmentedModel(rec, {}).predict()
+        names = [n for n in CATCH_ALL if n in opts.effects]
+        for c in _candidates(rec, {}, names, y0, hold & valid):
+            if c.params is not None and stroke > 0:
+                removed[c.name] = max(removed[c.name], c.removed_rms / stroke)
+        rows.append(rms(y - y0, hold & valid) / stroke if stroke > 0 else 0.0)
+    return {
+        "records": len(rows),
+        "holdout_rms_fraction": float(max(rows)) if rows else 0.0,
+        "removed_fraction": removed,
+    }
+
+
+def _rank(tried: list[Candidate]) -> None:
+    """criterion_rank of every fitted candidate (in place): the held-out criterion on one
+    effective sample size, the best-fitting candidate's, so that candidates compare by
+    held-out error and parameter count alone."""
+    fitted = [c for c in tried if c.params is not None and np.isfinite(c.holdout_rms)]
+    if not fitted:
+        return
+    n_ref = min(fitted, key=lambda c: c.holdout_rms).n_eff_holdout
+    for c in fitted:
+        if c.holdout_rms_before > 0 and c.holdout_rms > 0:
+            ratio = (c.holdout_rms / c.holdout_rms_before) ** 2
+            c.criterion_rank = float(n_ref * np.log(ratio) + c.n_params * np.log(n_ref))
+
+
+def _catch_all_prediction(tried: list[Candidate], y_cur: np.ndarray) -> np.ndarray:
+    """The prediction of the best-fitting catch-all candidate (held-out RMS), else y_cur."""
+    ca = [c for c in tried if c.name in CATCH_ALL and c.params is not None]
+    ca = [c for c in ca if np.isfinite(c.holdout_rms) and c.holdout_rms < c.holdout_rms_before]
+    return min(ca, key=lambda c: c.holdout_rms)._y if ca else y_cur  # type: ignore[attr-defined]
+
+
+def _evidence(
+    cand: Candidate,
+    rec: Record,
+    y_cur: np.ndarray,
+    fs: float,
+    y_catch: np.ndarray,
+    catch_criterion: float,
+) -> None:
+    """The signature test of a candidate (in place), on the residual that the best
+    catch-all refit leaves (``y_catch``): a signature counts only where a function of
+    the input path cannot draw it.  A physical effect without its signature earns its
+    place only if its held-out criterion beats every catch-all's (``catch_criterion``)."""
+    if cand.params is None:
+        return
+    change = cand._y - y_cur  # type: ignore[attr-defined]
+    r = rec.y - (y_cur if cand.name in CATCH_ALL else y_catch)
+    cand.evidence = signature(
+        cand.name, rec.t, rec.v, r, y_cur, change, rec.temperature, cand.params, fs
+    )
+    specific = cand.name in ("creep", "vibration", "thermal_drift", "rate_dependence",
+                             "time_delay")  # fmt: skip
+    if cand.earns_place and specific and not cand.evidence["present"]:
+        if cand.criterion_rank < catch_criterion:
+            cand.evidence["beats_catch_all"] = True  # no refit of the path does as well
+        else:
+            cand.earns_place = False
+            cand.note = f"no signature in the residual ({cand.evidence['test']})"
+
+
+def _allow(cand: Candidate, allowance: dict[str, Any] | None, stroke: float) -> None:
+    """Catch-all gate against the model's own error (in place)."""
+    if allowance is None or cand.name not in CATCH_ALL or cand.params is None:
+        return
+    limit = MODEL_ERROR_MULTIPLE * float(allowance["removed_fraction"].get(cand.name, 0.0))
+    cand.evidence = {
+        "test": "removes more than on the reference records",
+        "statistic": cand.removed_rms / stroke if stroke > 0 else 0.0,
+        "z": 0.0,
+        "present": bool(cand.removed_rms > limit * stroke),
+        "limit_fraction_of_stroke": limit,
+    }
+    if cand.earns_place and not cand.evidence["present"]:
+        cand.earns_place = False
+        cand.within_model_error = True
+        cand.note = (
+            f"within the model's own error: removes {cand.removed_rms:.3g} m held-out RMS, "
+            f"the reference records allow {limit * stroke:.3g} m"
+        )
+
+
 def diagnose(
     run: RunData,
     model: Mapping[str, Any],
     options: DiagnoseOptions | Mapping[str, Any] | None = None,
+    references: Sequence[RunData] | None = None,
 ) -> Diagnosis:
     """Find the effects missing from ``model`` (a model tree as identify writes) that
     explain ``run`` (measured drive voltage V and displacement m); see the module
-    docstring.  Raises ValueError naming the run signal or model part at fault."""
+    docstring.  ``references``: calibration-like runs of the same actuator that the
+    model was not fitted to (the null: what the model's own error looks like).  Raises
+    ValueError naming the run signal or model part at fault."""
     opts = DiagnoseOptions.from_any(options)
     t, v_raw, y_raw, temp = _signals(run)
     v, v_ok = _fill(v_raw)
     y, y_ok = _fill(y_raw)
     ts = 1.0 / float(run.sample_rate_hz)
+    fs = float(run.sample_rate_hz)
     predictor = ModelPredictor(model, ts)
-    train, hold = block_masks(t.size, opts.n_blocks)
+    allowance = model_error_allowance(references, model, opts) if references else None
+    train, hold, scheme, units = validation_masks(v, opts.n_blocks)
     valid = v_ok & y_ok
     train &= valid
     hold &= valid
-    rec = Record(t, v, y, temp, ts, predictor, train)
+    rec = Record(t, v, y, temp, ts, predictor, train, units=units)
     stroke = float(np.ptp(y[valid]))
-    floor = noise_floor(y[valid])
     accepted: dict[str, dict[str, Any]] = {}
     order: list[str] = []
+    nuisance: list[str] = []
     contributions: dict[str, np.ndarray] = {}
     scores: dict[str, Candidate] = {}
     y_before = AugmentedModel(rec, {}).predict()
+    # the sensor noise from the residual's second differences: the prediction takes the
+    # drive's own curvature out (a fast drive would inflate an estimate from y alone)
+    floor = noise_floor((y - y_before)[valid])
     y_cur = y_before
     iterations: list[list[Candidate]] = []
-    for _ in range(opts.max_effects):
+    while len(order) < opts.max_effects:
         r = (y - y_cur)[valid]
         white = whiteness_test(r, opts.lags)["p_value"] > opts.alpha
         indep = independence_test(r, v[valid], opts.lags)["p_value"] > opts.alpha
@@ -347,10 +502,26 @@ def diagnose(
             break
         rec = _with_time_scale(rec, accepted)
         tried = _candidates(rec, accepted, opts.effects, y_cur, hold)
+        _rank(tried)
+        y_catch = _catch_all_prediction(tried, y_cur)
+        crit = min([c.criterion_rank for c in tried if c.name in CATCH_ALL], default=np.inf)
         for cand in tried:
-            _gate(cand, cand.name, predictor, tried, opts, stroke, floor)
+            _gate(cand, cand.name, predictor, tried, opts, stroke, floor, allowance is not None)
+            _evidence(cand, rec, y_cur, fs, y_catch, crit)
+            _allow(cand, allowance, stroke)
         iterations.append(tried)
         good = [c for c in tried if c.earns_place]
+        if not good and allowance is not None and not nuisance:
+            # the model's own error: absorb it (not named) and look again on top of it
+            within = [c for c in tried if c.within_model_error]
+            if within:
+                c = min(within, key=lambda c: c.holdout_rms)
+                accepted[c.name] = c.params  # type: ignore[assignment]
+                nuisance.append(c.name)
+                contributions[c.name] = c._y - y_cur  # type: ignore[attr-defined]
+                scores[c.name] = c
+                y_cur = c._y  # type: ignore[attr-defined]
+                continue
         pair = None
         if not good:  # two effects at once may hide each other: look one ahead
             pair = _best_pair(rec, accepted, tried, y_cur, hold, opts, predictor, stroke, floor)
@@ -364,14 +535,18 @@ def diagnose(
             continue
         if not good:
             break
+        # a physical effect (its signature in the residual, or no catch-all refit doing as
+        # well: _evidence) goes before a catch-all
+        physical = [c for c in good if c.name not in CATCH_ALL]  # signature or beats them
+        pool = physical or good
         # rank on one effective sample size (the best-fitting candidate's), so that
         # candidates compare by held-out error and parameter count alone
-        ref = min(good, key=lambda c: c.holdout_rms)
+        ref = min(pool, key=lambda c: c.holdout_rms)
         n_ref = ref.n_eff_holdout
-        for c in good:
+        for c in pool:
             ratio = (c.holdout_rms / c.holdout_rms_before) ** 2
             c.criterion_rank = float(n_ref * np.log(ratio) + c.n_params * np.log(n_ref))
-        best = min(good, key=lambda c: c.criterion_rank)
+        best = min(pool, key=lambda c: c.criterion_rank)
         accepted[best.name] = best.params  # type: ignore[assignment]
         order.append(best.name)
         contributions[best.name] = best._y - y_cur  # type: ignore[attr-defined]
@@ -385,19 +560,35 @@ def diagnose(
     for name in STAGES:
         if name in accepted:
             written[name] = CATALOGUE[name].write(model_out, _public(accepted[name]), rec)
-    effects = [
-        {
+
+    def entry(name: str) -> dict[str, Any]:
+        return {
             "name": name,
             "score": float(scores[name].score),
-            "where": _where(t, contributions[name], opts.n_windows),
+            "where": where_windows(t, v, contributions[name], opts.n_windows),
             "parameters": _public(accepted[name]),
             "written_to": written[name],
+            "compensated_by": compensation(name, written[name]),
             "criterion_holdout": float(scores[name].criterion_holdout),
             "summary": CATALOGUE[name].summary,
+            "evidence": dict(scores[name].evidence),
+            "removed_rms_m": scores[name].removed_rms,
         }
-        for name in order
+
+    effects = [entry(name) for name in order]
+    diag = [
+        disagreement_map(
+            t[valid],
+            v[valid],
+            yh[valid],
+            (y - yh)[valid],
+            _sel(temp, valid),
+            fs,
+            opts.n_windows,
+            opts.lags,
+        )
+        for yh in (y_before, y_after)
     ]
-    fs = float(run.sample_rate_hz)
     return Diagnosis(
         effects=effects,
         time=t,
@@ -411,28 +602,13 @@ def diagnose(
         model_out=model_out,
         sample_rate_hz=fs,
         iterations=iterations,
-        disagreement_before=disagreement_map(
-            t[valid],
-            v[valid],
-            y_before[valid],
-            (y - y_before)[valid],
-            _sel(temp, valid),
-            fs,
-            opts.n_windows,
-            opts.lags,
-        ),
-        disagreement_after=disagreement_map(
-            t[valid],
-            v[valid],
-            y_after[valid],
-            (y - y_after)[valid],
-            _sel(temp, valid),
-            fs,
-            opts.n_windows,
-            opts.lags,
-        ),
-        noise_floor_m=noise_floor(y[valid]),
+        disagreement_before=diag[0],
+        disagreement_after=diag[1],
+        noise_floor_m=floor,
         n_windows=opts.n_windows,
+        validation=scheme,
+        model_error=allowance or {},
+        nuisance=[entry(name) for name in nuisance],
     )
 
 
@@ -466,9 +642,10 @@ def _candidates(
             tried.append(Candidate(name, None, note=reason))
             continue
         tail = aug.tail(name)
+        rec_e = dataclasses.replace(rec, local=eff.local)
         try:
             with np.errstate(all="ignore"):
-                params = eff.fit(inputs[name], tail, rec)
+                params = eff.fit(inputs[name], tail, rec_e if eff.fit_local else rec)
                 y_new = tail(eff.apply(inputs[name], params, rec)) if params else None
         except (ValueError, np.linalg.LinAlgError, FloatingPointError) as exc:
             tried.append(Candidate(name, None, note=f"fit failed: {exc}"))
@@ -477,7 +654,9 @@ def _candidates(
             tried.append(Candidate(name, None, note="no fit"))
             continue
         cand = Candidate(name, params)
-        _judge(cand, rec.y, y_cur, y_new, rec.train, hold, eff.n_params(params))
+        _judge(cand, rec.y, y_cur, y_new, rec.train, hold, eff.n_params(params), rec_e)
+        cand.local = bool(rec_e.local and rec_e.units is not None)
+        cand.size_rms = rms(y_new - y_cur, hold)
         cand._y = y_new  # type: ignore[attr-defined]
         tried.append(cand)
     return tried
@@ -540,6 +719,7 @@ def _gate(
     opts: DiagnoseOptions,
     stroke: float,
     floor: float,
+    references: bool = False,
 ) -> None:
     """Practical significance of a candidate that passed the criterion (in place).
 
@@ -553,14 +733,16 @@ def _gate(
         return
     mse_b, mse_a = cand.holdout_rms_before**2, cand.holdout_rms**2
     removed = float(np.sqrt(max(mse_b - mse_a, 0.0)))
+    if cand.local:  # judged on the shape within event units: its size is its contribution
+        removed = max(removed, cand.size_rms)
     if removed < opts.noise_multiple * floor:
         cand.earns_place = False
         cand.note = f"removes {removed:.3g} m held-out RMS, below the noise floor {floor:.3g} m"
         return
-    if not _refines(name, predictor):
-        return
+    if references or not _refines(name, predictor):
+        return  # with reference records, the model's own error is measured (_allow)
     simpler = [c for c in tried if c.name == "static_gain" and c.params is not None]
-    if simpler and np.isfinite(simpler[0].holdout_rms):
+    if name != "static_gain" and simpler and np.isfinite(simpler[0].holdout_rms):
         mse_b = min(mse_b, simpler[0].holdout_rms ** 2)
     extra = float(np.sqrt(max(mse_b - mse_a, 0.0)))
     if extra < opts.refine_tolerance * stroke:
@@ -572,8 +754,11 @@ def _gate(
 
 
 def _refines(name: str, predictor: ModelPredictor) -> bool:
-    """Whether effect ``name`` re-fits a part the nominal model already has."""
-    part = {"hysteresis": "hysteresis", "creep": "creep", "vibration": "shaper"}.get(name)
+    """Whether effect ``name`` re-fits a part the nominal model already has (the gain of
+    an identified hysteresis model is such a part: its re-identification error, below
+    ``refine_tolerance`` x stroke, is not a missing effect)."""
+    part = {"hysteresis": "hysteresis", "static_gain": "hysteresis", "creep": "creep",
+            "vibration": "shaper"}.get(name)  # fmt: skip
     return part is not None and part in predictor.params
 
 
@@ -599,7 +784,9 @@ def _refit(rec: Record, accepted: dict[str, dict[str, Any]], y: np.ndarray) -> n
         eff = CATALOGUE[name]
         try:
             with np.errstate(all="ignore"):
-                params = eff.fit(inputs[name], aug.tail(name), rec)
+                params = eff.fit(
+                    inputs[name], aug.tail(name), dataclasses.replace(rec, local=eff.fit_local)
+                )
         except (ValueError, np.linalg.LinAlgError, FloatingPointError):
             continue
         if not params:

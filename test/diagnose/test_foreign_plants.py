@@ -1,0 +1,123 @@
+"""``diagnose`` on plants it was not developed against (issue 17): the foreign family of
+``workflows/studies/foreign_plants.py`` (Preisach or Duhem hysteresis, log or fractional
+creep, two modes, a sensor with its own lag and quantiser) and a single voltage jump
+that rings a mode.
+
+The full confusion matrix (30 random cases per row) is the study
+``python -m piezo_openloop.workflows.studies.diagnosis_matrix``; here a small fixed sample
+(the study's first 2 cases, seed 17) of the rows it finds reliably keeps the suite fast.
+Measured on 30 cases per row (seed 17): vibration 100 %, creep 87 %, none (nothing named)
+70 %, saturation 50 %; the others (thermal drift 40 %, static gain 23 %, asymmetry 20 %,
+time delay 20 %, rate dependence 17 %) mostly go unnamed: their effect is below the
+model's own error on these plants (about 3 % of stroke), and a catch-all is named only
+beyond it.  Asserted: the rows at >= 80 % name their effect first in both cases, those
+at 50..80 % (saturation; the null naming nothing) in at least one of the two; rows below
+50 % are not asserted here (their figures are the study's, not hidden by a weak assert).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from piezo_openloop.diagnose import diagnose
+from piezo_openloop.io.run_data import RunData
+from piezo_openloop.workflows.studies import diagnosis_matrix
+from piezo_openloop.workflows.studies.foreign_plants import ROWS, first_order, mode_output
+
+ROWS_ASSERTED = {"creep": 2, "vibration": 2, "saturation": 1}  # hits of 2 required
+
+
+@pytest.fixture(scope="module")
+def sample():
+    return diagnosis_matrix.compute(2, seed=17, rows=("none", *ROWS_ASSERTED))
+
+
+def test_the_study_counts_every_case_and_renders(sample):
+    assert set(sample["rows"]) <= set(ROWS)
+    for row in sample["rows"]:
+        assert sum(sample["counts"][row].values()) == 2
+    text = diagnosis_matrix.render(sample)
+    assert "| none |" in text and "hit rate" in text
+
+
+@pytest.mark.parametrize("row", list(ROWS_ASSERTED))
+def test_reliable_rows_name_the_hidden_effect_first(sample, row):
+    assert sample["counts"][row][row] >= ROWS_ASSERTED[row], sample["counts"][row]
+
+
+def test_null_row_rarely_names_anything(sample):
+    """The same actuator, a new signal: nothing named in at least one of the two."""
+    assert sample["counts"]["none"]["none"] >= 1, sample["counts"]["none"]
+
+
+def test_a_single_jump_that_rings_is_found_from_the_ring_down():
+    """A 5 kHz record with one jump that rings a 970 Hz mode (14 um peak to peak for
+    about 10 ms, sensor noise 0.1 um): the jump's window is split by octaves of time
+    since the jump, so the mode fitted on the first cycles must predict the later ones."""
+    fs = 5000.0
+    t = np.arange(int(0.4 * fs)) / fs
+    v = np.where(t >= 0.1, 60.0, 10.0)
+    k = 8e-6 / 50.0
+    y = first_order(k * mode_output(v, 970.0, 0.05, 1 / fs), 2500.0, 1 / fs)
+    y = y + 0.1e-6 * np.random.default_rng(3).standard_normal(t.size)
+    ring = (t >= 0.1) & (t < 0.11)
+    assert 12e-6 < np.ptp(y[ring]) < 16e-6
+    d = diagnose(RunData(time=t, drive_voltage=v, displacement=y), {"static_gain_m_per_v": k})
+    assert d.validation == "single_event"
+    assert d.names[:1] == ["vibration"], d.names
+    eff = d.effects[0]
+    assert abs(eff["parameters"]["wn"] / (2 * np.pi) - 970.0) < 0.2 * 970.0
+    assert eff["evidence"]["present"] and eff["evidence"]["test"] == "spectral peak after edges"
+    assert eff["written_to"] == "shaper" and eff["compensated_by"] == "input_shaper"
+    (win,) = eff["where"]
+    assert win["t_start"] == pytest.approx(0.1) and win["t_end"] < 0.13
+    assert d.holdout_rms_after < d.holdout_rms_before
+
+
+REAL = diagnosis_matrix.DEFAULT_REAL_DATA
+if not (REAL / "test.csv").is_file():  # a worktree: shared/ beside the main checkout
+    REAL = REAL.parents[3] / "shared" / "data" / "yan9a"
+
+
+@pytest.mark.skipif(not (REAL / "test.csv").is_file(), reason="no shared/data/yan9a here")
+def test_real_records_every_named_effect_has_its_evidence_and_lowers_the_error():
+    real = diagnosis_matrix.real_data(REAL)
+    assert real["holdout_rms_after_m"] < real["holdout_rms_before_m"]
+    for e in real["effects"]:
+        assert e["evidence"]["present"] or e["evidence"].get("beats_catch_all"), e
+        assert e["where"] and e["compensated_by"]
+
+
+def test_cli_takes_reference_runs_and_prints_the_evidence(tmp_path, capsys):
+    """``diagnose --reference`` on a foreign creep case (lab CSVs): the report carries the
+    model's own error on the references, and each effect its evidence and stage."""
+    import argparse
+    import json
+
+    from piezo_openloop.diagnose.cli import handler, register
+    from piezo_openloop.identify import identify_model
+    from piezo_openloop.io import write_lab_csv
+    from piezo_openloop.params.files import dump_params
+    from piezo_openloop.workflows.studies.foreign_plants import identify_nominal, make_case
+
+    case = make_case("creep", np.random.default_rng([17, ROWS.index("creep"), 0]))
+    dump_params(identify_nominal(case, identify_model), tmp_path / "model.yaml")
+    write_lab_csv(tmp_path / "measured.csv", case.measured)
+    refs = []
+    for i, ref in enumerate(case.references):
+        write_lab_csv(tmp_path / f"ref{i}.csv", ref)
+        refs += ["--reference", str(tmp_path / f"ref{i}.csv")]
+    parser = argparse.ArgumentParser()
+    register(parser)
+    args = parser.parse_args(
+        ["--measured", str(tmp_path / "measured.csv"), "--model", str(tmp_path / "model.yaml"),
+         "--json", str(tmp_path / "r.json"), *refs]
+    )  # fmt: skip
+    assert handler(args) == 0
+    rep = json.loads((tmp_path / "r.json").read_text())
+    assert rep["model_error"]["records"] == len(case.references)
+    assert rep["validation"] == "events"
+    assert rep["effects"] and rep["effects"][0]["name"] == "creep"
+    assert rep["effects"][0]["compensated_by"] == "creep_compensator"
+    assert "evidence: log-time trend in holds" in capsys.readouterr().out
