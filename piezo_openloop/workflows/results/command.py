@@ -6,6 +6,8 @@
 from __future__ import annotations
 
 import argparse
+import sys
+import time
 from pathlib import Path
 
 from piezo_openloop.workflows.results.figures import bimorph_results, cantilever_results
@@ -27,16 +29,53 @@ def thesis_section(report_path: str | Path) -> str:
     return thesis_pi.markdown_section(result.rows, [f"{PLOTS_DIR}/{p.name}" for p in plots])
 
 
-def generate(out: str | Path, quick: bool = False) -> Path:
-    """Compute every figure and write the markdown report to ``out``.
+DIAGNOSIS_CASES_PER_ROW = 30
+DIAGNOSIS_SEED = 17
 
-    ``quick``: short holds, fewer hold targets and no thesis study (tests).
+
+def diagnosis_section(progress) -> str:
+    """The discrepancy workflow on foreign plants (the confusion matrix over
+    :data:`DIAGNOSIS_CASES_PER_ROW` random cases per row) and on the real records
+    (:mod:`piezo_openloop.workflows.studies.diagnosis_matrix`, a few minutes)."""
+    from piezo_openloop.workflows.studies import diagnosis_matrix
+
+    figures = diagnosis_matrix.compute(DIAGNOSIS_CASES_PER_ROW, DIAGNOSIS_SEED, progress=progress)
+    text = "## Diagnosis on plants it was not developed against\n\n"
+    text += "`python -m piezo_openloop.workflows.studies.diagnosis_matrix`\n\n"
+    text += diagnosis_matrix.render(figures)
+    real = Path(diagnosis_matrix.DEFAULT_REAL_DATA)
+    if (real / "test.csv").is_file():
+        text += "\n" + diagnosis_matrix.render_real(diagnosis_matrix.real_data(real))
+    return text
+
+
+def generate(out: str | Path, quick: bool = False) -> Path:
+    """Compute every figure and write the markdown report to ``out``, saying on stderr
+    which stage runs and how long it has taken.
+
+    ``quick``: short holds, fewer hold targets, no thesis and no diagnosis study (tests).
     """
     path = Path(out)
     path.parent.mkdir(parents=True, exist_ok=True)
-    thesis = "" if quick else thesis_section(path)
-    text = render_markdown(bimorph_results(quick), cantilever_results(quick), thesis)
+    t0 = time.monotonic()
+
+    def progress(stage: str) -> None:
+        print(f"[{time.monotonic() - t0:7.1f} s] {stage}", file=sys.stderr, flush=True)
+
+    progress("bimorph experiments")
+    bimorph = bimorph_results(quick)
+    progress("cantilever experiments")
+    cantilever = cantilever_results(quick)
+    thesis = ""
+    if not quick:
+        progress("thesis PI study")
+        thesis = thesis_section(path)
+    text = render_markdown(bimorph, cantilever, thesis)
+    if not quick:
+        progress("diagnosis study")
+        text = text.rstrip("\n") + "\n\n" + diagnosis_section(lambda s: progress(f"  {s}"))
     path.write_text(text, encoding="utf-8")
+    progress(f"wrote {path}")
     return path
 
 
