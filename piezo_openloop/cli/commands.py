@@ -172,7 +172,8 @@ def register_identify(p: argparse.ArgumentParser) -> None:
         default=[],
         metavar="KEY=VALUE",
         help="an identification option (IdentifyOptions field), e.g. "
-        "hysteresis_model=shaped_pi, creep_elements=6, shaper=zv (repeatable)",
+        "hysteresis_model=shaped_pi, creep_elements=6, shaper=zv (repeatable); "
+        "hysteresis_model defaults to auto (class and size chosen on held-out data)",
     )
 
 
@@ -202,6 +203,8 @@ def cmd_identify(args: argparse.Namespace) -> int:
     from piezo_openloop.io import load_run
 
     options = _identify_options(args.option)
+    # the command line chooses the hysteresis class on held-out data unless told
+    options.setdefault("hysteresis_model", "auto")
     runs = []
     for item in args.data:
         part, sep, path = item.partition("=")

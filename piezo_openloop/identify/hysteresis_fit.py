@@ -22,14 +22,17 @@ from collections.abc import Sequence
 
 import numpy as np
 from scipy.optimize import lsq_linear
+from scipy.signal import lfilter, lfilter_zi
 
 from piezo_openloop.core.hysteresis import (
     DeadZoneSuperposition,
     ModifiedPrandtlIshlinskii,
     PrandtlIshlinskii,
+    RateDependentPI,
     ShapedPrandtlIshlinskii,
     play_operator_matrix,
 )
+from piezo_openloop.core.linear import DiscreteTransferFunction
 from piezo_openloop.core.metrics import fit_percent
 
 Record = tuple[np.ndarray, np.ndarray]
@@ -50,12 +53,18 @@ def _check_records(records: Sequence[Record]) -> list[Record]:
     return out
 
 
-def _cumulative_columns(x: np.ndarray, r: np.ndarray) -> np.ndarray:
+def _start(x: np.ndarray, rest: float | None) -> float:
+    """Play state at the start of a record: ``rest`` (V, the actuator at rest at that
+    voltage before the record) or, for None, x[0] (demagnetised at the first sample)."""
+    return float(x[0]) if rest is None else float(rest)
+
+
+def _cumulative_columns(x: np.ndarray, r: np.ndarray, rest: float | None = None) -> np.ndarray:
     """Regressors of the cumulative weights W_i: z_i - z_{i+1} (z_{n+1} = 0), shape (n, N).
 
-    The play states start at x[0] (demagnetised at the first sample); z_0 = x.
+    The play states start at :func:`_start` (x[0] unless ``rest`` is given); z_0 = x.
     """
-    z = play_operator_matrix(x, r, float(x[0]))
+    z = play_operator_matrix(x, r, _start(x, rest))
     z[0] = x
     return z - np.vstack([z[1:], np.zeros((1, x.size))])
 
@@ -103,22 +112,27 @@ def _min_slope(records: Sequence[Record]) -> float:
 
 
 def fit_pi_records(
-    records: Sequence[Record], thresholds: Sequence[float] | np.ndarray
+    records: Sequence[Record],
+    thresholds: Sequence[float] | np.ndarray,
+    rest: float | None = None,
 ) -> tuple[PrandtlIshlinskii, float]:
     """PI model V -> m (with offset) fitted to all ``records`` at once; (model, fit %).
 
-    Each record (x V, y m) starts from the demagnetised state at its first sample; the
-    model returned starts from the demagnetised state at the first record's x[0].
-    Bounds and offset as :func:`piezo_openloop.core.hysteresis.identify_pi`.
+    Each record (x V, y m) starts from the demagnetised state at its first sample (or,
+    with ``rest`` (V), from the actuator at rest at that voltage); the model returned
+    starts from that state of the first record.  Bounds and offset as
+    :func:`piezo_openloop.core.hysteresis.identify_pi`.
     """
     recs = _check_records(records)
     r = np.asarray(thresholds, dtype=float)
     PrandtlIshlinskii(r, np.ones_like(r))  # validates the thresholds
     lower = np.append(np.full(r.size, _min_slope(recs)), -np.inf)
-    cols = np.hstack([np.vstack([_cumulative_columns(x, r), np.ones(x.size)]) for x, _ in recs])
+    cols = np.hstack(
+        [np.vstack([_cumulative_columns(x, r, rest), np.ones(x.size)]) for x, _ in recs]
+    )
     rhs = np.concatenate([y for _, y in recs])
     p = _solve(cols, rhs, lower)
-    x0 = float(recs[0][0][0])
+    x0 = _start(recs[0][0], rest)
     model = PrandtlIshlinskii(
         r,
         np.diff(p[: r.size], prepend=0.0),
@@ -133,6 +147,7 @@ def fit_modified_pi_records(
     thresholds: Sequence[float] | np.ndarray,
     n_dead_zones: int = 3,
     min_dead_zone_slope: float = 1e-2,
+    rest: float | None = None,
 ) -> tuple[ModifiedPrandtlIshlinskii, float]:
     """Kuhnen's modified PI y = y_c + S[P[x]] fitted to all ``records``; (model, fit %).
 
@@ -153,7 +168,9 @@ def fit_modified_pi_records(
         raise ValueError("y is constant: nothing to identify")
     h = np.arange(1, int(n_dead_zones) + 1) * (half / (n_dead_zones + 1))
     u = y_all - y_c
-    pi_cols = np.hstack([np.vstack([_cumulative_columns(x, r), np.ones(x.size)]) for x, _ in recs])
+    pi_cols = np.hstack(
+        [np.vstack([_cumulative_columns(x, r, rest), np.ones(x.size)]) for x, _ in recs]
+    )
     cols = [pi_cols]
     lower = [np.full(r.size, _min_slope(recs)), np.array([-np.inf])]
     rhs = u.copy()
@@ -168,7 +185,7 @@ def fit_modified_pi_records(
     n_r = r.size
     q_pos = p[n_r + 1 : n_r + 1 + h.size]
     q_neg = p[n_r + 1 + h.size :]
-    x0 = float(recs[0][0][0])
+    x0 = _start(recs[0][0], rest)
     pi = PrandtlIshlinskii(
         r, np.diff(p[:n_r], prepend=0.0), offset=float(p[n_r]), initial_state=np.full(n_r, x0)
     )
@@ -198,6 +215,7 @@ def fit_shaped_pi_records(
     thresholds: Sequence[float] | np.ndarray,
     n_knots: int = 10,
     ridge: float = 1e-8,
+    rest: float | None = None,
 ) -> tuple[ShapedPrandtlIshlinskii, float]:
     """Shaped PI y = offset + sum_i G_i(z_i) fitted to all ``records``; (model, fit %).
 
@@ -206,14 +224,14 @@ def fit_shaped_pi_records(
     in the records; the slopes solve one bounded least-squares problem (operator 0's
     >= 1e-3 ptp(y)/ptp(x), the others >= 0) with a tiny ``ridge`` for segments no record
     reaches.  The model returned starts from the demagnetised state at the first
-    record's x[0].
+    record's x[0] (or at ``rest``, V, as :func:`fit_pi_records`).
     """
     recs = _check_records(records)
     if int(n_knots) != n_knots or n_knots < 2:
         raise ValueError(f"n_knots: must be an integer >= 2, got {n_knots!r}")
     r = np.asarray(thresholds, dtype=float)
     PrandtlIshlinskii(r, np.ones_like(r))  # validates the thresholds
-    zs = [play_operator_matrix(x, r, float(x[0])) for x, _ in recs]
+    zs = [play_operator_matrix(x, r, _start(x, rest)) for x, _ in recs]
     span = float(np.ptp(np.concatenate([x for x, _ in recs])))
     knots = np.empty((r.size, int(n_knots)))
     for i in range(r.size):
@@ -235,7 +253,7 @@ def fit_shaped_pi_records(
     lower[:n_seg] = _min_slope(recs)
     lower[-1] = -np.inf
     p = _solve(cols, rhs, lower, ridge)
-    x0 = float(recs[0][0][0])
+    x0 = _start(recs[0][0], rest)
     model = ShapedPrandtlIshlinskii(
         r,
         knots,
@@ -243,4 +261,87 @@ def fit_shaped_pi_records(
         offset=float(p[-1]),
         initial_state=np.full(r.size, x0),
     )
+    return model, records_fit_percent(model, recs)
+
+
+def lag_filter(delay: int, pole: float) -> tuple[np.ndarray, np.ndarray]:
+    """(b, a) of G(z) = z^-delay (1 - pole) / (1 - pole z^-1): unit DC gain, ``delay``
+    samples of dead time and one real pole (0 <= pole < 1; 0: a pure delay)."""
+    if int(delay) != delay or delay < 0:
+        raise ValueError(f"delay: must be an integer >= 0 (samples), got {delay!r}")
+    if not 0.0 <= pole < 1.0:
+        raise ValueError(f"pole: must be in [0, 1), got {pole!r}")
+    b = np.concatenate([np.zeros(int(delay)), [1.0 - pole]])
+    return b, np.array([1.0, -float(pole)])
+
+
+def _settled_filter(
+    b: np.ndarray, a: np.ndarray, rows: np.ndarray, before: np.ndarray
+) -> np.ndarray:
+    """G applied along each row, started in the equilibrium for ``before`` (one value per
+    row: the row's value in the state before its first sample)."""
+    n = max(b.size, a.size)
+    bp, ap = np.pad(b, (0, n - b.size)), np.pad(a, (0, n - a.size))
+    if n == 1:
+        return bp[0] * rows
+    zi = lfilter_zi(bp, ap)
+    return lfilter(bp, ap, rows, axis=-1, zi=zi[None, :] * before[:, None])[0]
+
+
+def _rest_columns(n: int, x_start: float) -> np.ndarray:
+    """Cumulative-weight regressors in the start state (all z_i = x_start): 0 .. 0, x_start."""
+    out = np.zeros(n)
+    out[-1] = x_start
+    return out
+
+
+def fit_rate_dependent_pi_records(
+    records: Sequence[Record],
+    thresholds: Sequence[float] | np.ndarray,
+    sample_period: float,
+    delay: int,
+    pole: float,
+    rest: float | None = None,
+    cache: dict | None = None,
+) -> tuple[RateDependentPI, float]:
+    """Rate-dependent PI y = G[P[x]] (MODELS.md s.2 "Rate dependence") fitted jointly.
+
+    G = :func:`lag_filter` (``delay`` samples, ``pole``) is fixed, so y is linear in the
+    PI weights and offset: y = offset + sum_i W_i G[z_i - z_{i+1}] with G started at
+    rest; one bounded least-squares problem as :func:`fit_pi_records` on the filtered
+    regressors (no ARX bias from fitting P first).  ``sample_period`` Ts (s).  The model
+    returned is ``settled`` (G starts in the equilibrium of P's rest output).
+    ``cache``: optional dict kept by the caller across calls on the same records, which
+    reuses the play regressors of equal thresholds (a search over delay and pole).
+    """
+    recs = _check_records(records)
+    r = np.asarray(thresholds, dtype=float)
+    PrandtlIshlinskii(r, np.ones_like(r))
+    b, a = lag_filter(delay, pole)
+    lower = np.append(np.full(r.size, _min_slope(recs)), -np.inf)
+    key = (r.tobytes(), rest, tuple(x.size for x, _ in recs))
+    plain = cache.get(key) if cache is not None else None
+    if plain is None:
+        plain = [_cumulative_columns(x, r, rest) for x, _ in recs]
+        if cache is not None:
+            cache[key] = plain
+    cols = np.hstack(
+        [
+            np.vstack(
+                [_settled_filter(b, a, c, _rest_columns(r.size, _start(x, rest))), np.ones(x.size)]
+            )
+            for c, (x, _) in zip(plain, recs, strict=True)
+        ]
+    )
+    rhs = np.concatenate([y for _, y in recs])
+    p = _solve(cols, rhs, lower)
+    x0 = _start(recs[0][0], rest)
+    pi = PrandtlIshlinskii(
+        r,
+        np.diff(p[: r.size], prepend=0.0),
+        offset=float(p[r.size]),
+        initial_state=np.full(r.size, x0),
+    )
+    linear = DiscreteTransferFunction(b, a, float(sample_period))
+    model = RateDependentPI(pi, linear, settled=True)
     return model, records_fit_percent(model, recs)

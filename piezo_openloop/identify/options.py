@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, fields
 from typing import Any
 
 THRESHOLD_METHODS = ("partition", "uniform")
-HYSTERESIS_MODELS = ("pi", "modified_pi", "shaped_pi")
+HYSTERESIS_MODELS = ("pi", "modified_pi", "shaped_pi", "rate_dependent_pi", "auto")
+RECORD_STARTS = ("auto", "first_sample", "rest")
 CREEP_FORMS = ("linear", "log")
 SHAPER_TYPES = ("zv", "zvd", "zvdd", "ei")
 
@@ -25,7 +27,21 @@ class IdentifyOptions:
     hysteresis_model: "pi" (plain PI), "modified_pi" (Kuhnen's dead-zone output map,
         asymmetric loops) or "shaped_pi" (every operator through its own nondecreasing
         piecewise-linear shape: rising and falling branches shaped independently,
-        :class:`~piezo_openloop.core.hysteresis.ShapedPrandtlIshlinskii`).
+        :class:`~piezo_openloop.core.hysteresis.ShapedPrandtlIshlinskii`),
+        "rate_dependent_pi" (a PI in series with a unit-gain lag, fitted jointly) or
+        "auto" (class and size chosen on held-out data:
+        :mod:`piezo_openloop.identify.selection`).  With "auto" or "rate_dependent_pi"
+        the size (and lag) is chosen on held-out data, not by the Fig. 6 rule.
+    holdout_fraction: share of every hysteresis record (its last samples) held out for
+        that selection.
+    selection_tol_pct: the selection takes the smallest candidate whose held-out fit is
+        within this many percentage points of the best.
+    max_delay_samples: largest dead time (samples) of the rate-dependent lag tried.
+    record_start: state of the actuator before each hysteresis record: "first_sample"
+        (demagnetised at the first voltage sample), "rest" (at rest at
+        ``rest_voltage_v``, e.g. a record that starts with a jump from 0 V) or "auto"
+        (the better in-sample fit of the two; the same when x[0] = rest_voltage_v).
+    rest_voltage_v: the rest voltage (V) of record_start "rest".
     n_dead_zones: dead zones per side of the modified PI.
     shape_knots: knots per operator shape function of the shaped PI (>= 2).
     creep_form: "linear" (cantilever paper: Kelvin-Voigt elements, compensated without
@@ -50,6 +66,11 @@ class IdentifyOptions:
     hysteresis_model: str = "pi"
     n_dead_zones: int = 3
     shape_knots: int = 10
+    holdout_fraction: float = 0.25
+    selection_tol_pct: float = 0.1
+    max_delay_samples: int = 4
+    record_start: str = "auto"
+    rest_voltage_v: float = 0.0
     creep_form: str = "linear"
     creep_elements: int = 3
     creep_skip_s: float = 0.05
@@ -81,6 +102,22 @@ class IdentifyOptions:
             raise ValueError(f"shape_knots: must be an integer >= 2, got {k!r}")
         if int(self.n_dead_zones) != self.n_dead_zones or self.n_dead_zones < 0:
             raise ValueError(f"n_dead_zones: must be an integer >= 0, got {self.n_dead_zones!r}")
+        if not 0.0 < self.holdout_fraction < 1.0:
+            raise ValueError(f"holdout_fraction: must be in (0, 1), got {self.holdout_fraction!r}")
+        if not self.selection_tol_pct >= 0:
+            raise ValueError(
+                f"selection_tol_pct: must be >= 0 (percentage points), "
+                f"got {self.selection_tol_pct!r}"
+            )
+        d = self.max_delay_samples
+        if isinstance(d, bool) or int(d) != d or d < 0:
+            raise ValueError(f"max_delay_samples: must be an integer >= 0, got {d!r}")
+        if self.record_start not in RECORD_STARTS:
+            raise ValueError(
+                f"record_start: must be one of {RECORD_STARTS}, got {self.record_start!r}"
+            )
+        if not math.isfinite(self.rest_voltage_v):
+            raise ValueError(f"rest_voltage_v: must be finite (V), got {self.rest_voltage_v!r}")
         if self.creep_form not in CREEP_FORMS:
             raise ValueError(f"creep_form: must be one of {CREEP_FORMS}, got {self.creep_form!r}")
         if int(self.creep_elements) != self.creep_elements or self.creep_elements < 1:

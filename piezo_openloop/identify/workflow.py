@@ -46,11 +46,7 @@ from piezo_openloop.core.creep import (
     identify_log_creep,
 )
 from piezo_openloop.core.dynamics import identify_second_order
-from piezo_openloop.core.hysteresis import (
-    partition_thresholds,
-    static_model,
-    uniform_thresholds,
-)
+from piezo_openloop.core.hysteresis import static_model
 from piezo_openloop.core.metrics import creep_drift, overshoot_percent
 from piezo_openloop.core.shaping import shaper_from_params
 from piezo_openloop.identify.checks import (
@@ -66,13 +62,14 @@ from piezo_openloop.identify.checks import (
     classify_run,
     run_name,
 )
-from piezo_openloop.identify.hysteresis_fit import (
-    fit_modified_pi_records,
-    fit_pi_records,
-    fit_shaped_pi_records,
-    simulate_records,
-)
+from piezo_openloop.identify.hysteresis_fit import simulate_records
 from piezo_openloop.identify.options import IdentifyOptions
+from piezo_openloop.identify.selection import (
+    Candidate,
+    fit_candidate,
+    format_table,
+    select_hysteresis,
+)
 from piezo_openloop.io.run_data import RunData
 
 LabelledRun = tuple[str | None, RunData]
@@ -140,6 +137,16 @@ def _part_summary(part: str, params: Mapping[str, Any], d: Mapping[str, Any]) ->
         if "error_range_m" in d:
             lo, hi = d["error_range_m"]
             out.append(f"model error {lo * 1e6:.3g} .. {hi * 1e6:.3g} um")
+        if d.get("record_start"):
+            out.append(f"records start from: {d['record_start']}")
+        if d.get("lag"):
+            lag = d["lag"]
+            out.append(
+                f"rate-dependent lag: {lag['delay_samples']} samples, pole {lag['pole']:.3g}"
+            )
+        if d.get("held_out"):
+            out.append("held-out selection (last samples of every record not fitted):")
+            out.extend(f"  {line}" for line in format_table(d["held_out"]))
     elif part == "creep":
         c = params["creep"]
         gcr = c.get("gcr", {})
@@ -273,46 +280,46 @@ def _fit_hysteresis(
     opts: IdentifyOptions,
     xv: np.ndarray,
     yv: np.ndarray,
+    rest: float | None = None,
 ) -> tuple[Any, float]:
-    if opts.threshold_method == "partition":
-        r = partition_thresholds(xv, yv, n)
-    else:
-        r = uniform_thresholds(max(float(np.max(np.abs(x - x[0]))) for x, _ in records), n)
-    if opts.hysteresis_model == "modified_pi":
-        return fit_modified_pi_records(records, r, n_dead_zones=opts.n_dead_zones)
-    if opts.hysteresis_model == "shaped_pi":
-        return fit_shaped_pi_records(records, r, n_knots=opts.shape_knots)
-    return fit_pi_records(records, r)
+    cand = Candidate(opts.hysteresis_model, n)
+    return fit_candidate(cand, records, opts, (xv, yv), 1.0, rest)
 
 
-def identify_hysteresis(
-    named_runs: Sequence[tuple[str, RunData]],
+def _record_start(
+    records: Sequence[tuple[np.ndarray, np.ndarray]],
     opts: IdentifyOptions,
-    creep: Mapping[str, Any] | None = None,
-    rest_m: float = 0.0,
-) -> tuple[dict[str, Any], float, dict[str, Any]]:
-    """Fit the forward hysteresis model V -> m; returns (params, fit %, details).
+    xv: np.ndarray,
+    yv: np.ndarray,
+) -> float | None:
+    """Start state of the records (IdentifyOptions.record_start): None (first sample) or
+    the rest voltage (V); "auto" compares the in-sample fit of a 6-operator PI."""
+    rest = float(opts.rest_voltage_v)
+    if opts.record_start == "first_sample":
+        return None
+    if opts.record_start == "rest":
+        return rest
+    if all(float(x[0]) == rest for x, _ in records):
+        return None  # the same state
+    probe = replace(opts, hysteresis_model="pi")
+    fits = {}
+    for start in (None, rest):
+        try:
+            fits[start] = _fit_hysteresis(records, 6, probe, xv, yv, start)[1]
+        except ValueError:
+            fits[start] = -np.inf
+    return rest if fits[rest] > fits[None] else None
 
-    The runs are grouped into records by :func:`hysteresis_records` (consecutive files
-    of one recording are joined, separate runs each start from rest) and fitted at once
-    (:mod:`piezo_openloop.identify.hysteresis_fit`).  Operator count:
-    ``opts.n_operators`` or the bimorph paper's selection (see IdentifyOptions).
 
-    With ``creep`` (creep compensator params, refinement pass) each record's
-    displacement is first mapped through the creep compensator about ``rest_m`` (the
-    static model's rest displacement, m), which removes the creep the slow runs still
-    contain, so the PI model sees the creep-free loop: PI[V] = C[y] when
-    y = (a + Gcr)[PI[V]].
-    """
-    grouped = hysteresis_records(named_runs)
-    records = []
-    for _, fs, x, y in grouped:
-        if creep is not None:
-            comp = creep_compensator_from_params(at_sample_period(creep, 1.0 / fs))
-            y = comp.process(y - rest_m) + rest_m
-        records.append((x, y))
-    xv, yv = _virgin_curve(records)
-    names = ", ".join(n for n, _ in named_runs)
+def _select_operator_count(
+    records: Sequence[tuple[np.ndarray, np.ndarray]],
+    opts: IdentifyOptions,
+    xv: np.ndarray,
+    yv: np.ndarray,
+    rest: float | None,
+    names: str,
+) -> tuple[int, dict[int, tuple[Any, float]], dict[int, float]]:
+    """The bimorph paper's Fig. 6 rule (IdentifyOptions.n_operators)."""
     counts = (
         [int(opts.n_operators)]
         if opts.n_operators is not None
@@ -323,7 +330,7 @@ def identify_hysteresis(
     errors: dict[int, float] = {}
     for n in counts:
         try:
-            model, fit = _fit_hysteresis(records, n, opts, xv, yv)
+            model, fit = _fit_hysteresis(records, n, opts, xv, yv, rest)
         except ValueError as exc:
             if fitted:  # too few loading samples for more thresholds: stop the search
                 break
@@ -337,15 +344,80 @@ def identify_hysteresis(
         if errors[n] <= (1.0 + opts.operator_rel_tol) * min(errors[m] for m in done[i:]):
             chosen = n
             break
-    model, fit = fitted[chosen]
+    return chosen, fitted, errors
+
+
+def identify_hysteresis(
+    named_runs: Sequence[tuple[str, RunData]],
+    opts: IdentifyOptions,
+    creep: Mapping[str, Any] | None = None,
+    rest_m: float = 0.0,
+    progress: Any = None,
+    fixed: Candidate | None = None,
+) -> tuple[dict[str, Any], float, dict[str, Any]]:
+    """Fit the forward hysteresis model V -> m; returns (params, fit %, details).
+
+    The runs are grouped into records by :func:`hysteresis_records` (consecutive files
+    of one recording are joined, separate runs each start from rest) and fitted at once
+    (:mod:`piezo_openloop.identify.hysteresis_fit`), each from the start state of
+    ``opts.record_start``.  Model class and size: ``opts.hysteresis_model`` "auto" or
+    "rate_dependent_pi" choose on held-out data (:mod:`piezo_openloop.identify.selection`,
+    the table in ``details["held_out"]``); the other classes take ``opts.n_operators``
+    or the bimorph paper's selection (see IdentifyOptions).
+
+    With ``creep`` (creep compensator params, refinement pass) each record's
+    displacement is first mapped through the creep compensator about ``rest_m`` (the
+    static model's rest displacement, m), which removes the creep the slow runs still
+    contain, so the PI model sees the creep-free loop: PI[V] = C[y] when
+    y = (a + Gcr)[PI[V]].  A refinement pass keeps the chosen class and size:
+    ``fixed`` (a :class:`~piezo_openloop.identify.selection.Candidate`) is fitted as is.
+    """
+    grouped = hysteresis_records(named_runs)
+    records = []
+    for _, fs, x, y in grouped:
+        if creep is not None:
+            comp = creep_compensator_from_params(at_sample_period(creep, 1.0 / fs))
+            y = comp.process(y - rest_m) + rest_m
+        records.append((x, y))
+    rates = {fs for _, fs, _, _ in grouped}
+    ts = 1.0 / rates.pop() if len(rates) == 1 else None
+    xv, yv = _virgin_curve(records)
+    names = ", ".join(n for n, _ in named_runs)
+    rest = _record_start(records, opts, xv, yv)
+    y_all = np.concatenate([y for _, y in records])
+    table: list[dict[str, Any]] = []
+    errors: dict[int, float] = {}
+    lag: dict[str, float] = {}
+    if fixed is not None or opts.hysteresis_model in ("auto", "rate_dependent_pi"):
+        try:
+            if fixed is not None:
+                cand = fixed
+            else:
+                cand, table = select_hysteresis(records, opts, (xv, yv), ts, rest, progress)
+            model, fit = fit_candidate(cand, records, opts, (xv, yv), ts or 1.0, rest)
+        except ValueError as exc:
+            raise IdentificationError(f"{names}: hysteresis fit failed ({exc})") from None
+        chosen = cand.n_operators
+        if cand.model == "rate_dependent_pi":
+            lag = {"delay_samples": cand.delay, "pole": cand.pole}
+    else:
+        chosen, fitted, errors = _select_operator_count(records, opts, xv, yv, rest, names)
+        model, fit = fitted[chosen]
     err = y_all - np.concatenate(simulate_records(model, records))
     details = {
         "runs": [n for n, _ in named_runs],
         "records": len(records),
         "n_operators": chosen,
+        "model": model.to_params()["type"],
         "operator_errors": errors if len(errors) > 1 else {},
         "error_range_m": (float(np.min(err)), float(np.max(err))),
         "stroke_m": float(np.ptp(y_all)),
+        "record_start": "first sample" if rest is None else f"rest at {rest:g} V",
+        "candidate": vars(
+            cand if (fixed is not None or table) else Candidate(opts.hysteresis_model, chosen)
+        ).copy(),
+        **({"held_out": table} if table else {}),
+        **({"lag": lag} if lag else {}),
     }
     return model.to_params(), float(fit), details
 
@@ -367,7 +439,7 @@ def scale_hysteresis(tree: Mapping[str, Any], factor: float) -> dict[str, Any]:
 
     ``pi``: weights and offset scaled; ``modified_pi``: the dead-zone weights and the
     offset (y = offset + S[P[x]] with S linear in its weights); ``shaped_pi``: the
-    segment slopes and the offset.
+    segment slopes and the offset; ``rate_dependent_pi``: its PI (G has unit gain).
     """
     out = {k: (dict(v) if isinstance(v, Mapping) else v) for k, v in tree.items()}
     if out.get("type") == "pi":
@@ -376,6 +448,9 @@ def scale_hysteresis(tree: Mapping[str, Any], factor: float) -> dict[str, Any]:
         out["dead_zone"]["weights"] = [float(w) * factor for w in out["dead_zone"]["weights"]]
     elif out.get("type") == "shaped_pi":
         out["slopes"] = [float(w) * factor for w in out["slopes"]]
+    elif out.get("type") == "rate_dependent_pi":
+        out["pi"] = scale_hysteresis(out["pi"], factor)  # G has unit DC gain
+        return out
     else:
         raise ValueError(f"hysteresis: cannot rescale a model of type {out.get('type')!r}")
     out["offset"] = float(out.get("offset", 0.0)) * factor
@@ -616,17 +691,24 @@ def _fit_creep_part(
     passes = 0
     # the operator-count search happened in the first fit; the refits keep its count
     search = details["hysteresis"].get("operator_errors", {})
+    table = details["hysteresis"].get("held_out")
     while passes < int(opts.refine_passes):
         fixed = replace(opts, n_operators=details["hysteresis"]["n_operators"])
         rest = float(static_model(params).process(np.zeros(1))[0])
         params["hysteresis"], fits["hysteresis"], details["hysteresis"] = identify_hysteresis(
-            assigned["hysteresis"], fixed, params["creep"], rest
+            assigned["hysteresis"],
+            fixed,
+            params["creep"],
+            rest,
+            fixed=Candidate(**details["hysteresis"]["candidate"]),
         )
         g = creep_pass()
         passes += 1
         if abs(g - 1.0) <= 1e-3:
             break
     details["hysteresis"]["operator_errors"] = search
+    if table:
+        details["hysteresis"]["held_out"] = table
     details["hysteresis"]["refine_passes"] = passes
     details["hysteresis"]["final_scale"] = g
 

@@ -105,8 +105,18 @@ def stable_inverse(
     return DiscreteTransferFunction(a, num, g.sample_period), delay
 
 
+def _rest_output(pi: PrandtlIshlinskii) -> float:
+    """P at its initial state, without stepping it: offset + sum_i w_i z_i(-1) (unit of y)."""
+    return float(pi.offset + np.dot(pi.weights, pi.initial_state))
+
+
 class RateDependentPI(StreamingBlock):
-    """Rate-dependent PI model y = G[P[x]] (bimorph paper), e.g. V -> m."""
+    """Rate-dependent PI model y = G[P[x]] (bimorph paper), e.g. V -> m.
+
+    ``settled``: False (default) starts G from the zero state; True starts it in the
+    equilibrium for P's output at its initial state (an actuator at rest, so that the
+    model's first output is P's rest displacement, not a transient from 0 m).
+    """
 
     type_name = "rate_dependent_pi"
 
@@ -115,6 +125,7 @@ class RateDependentPI(StreamingBlock):
         pi: PrandtlIshlinskii,
         linear: DiscreteTransferFunction,
         max_zero_radius: float = 0.9,
+        settled: bool = False,
     ) -> None:
         if not isinstance(pi, PrandtlIshlinskii):
             raise ValueError("pi must be a PrandtlIshlinskii")
@@ -125,10 +136,14 @@ class RateDependentPI(StreamingBlock):
         self.pi = pi
         self.linear = linear
         self.max_zero_radius = float(max_zero_radius)
+        self.settled = bool(settled)
+        self.reset()
 
     def reset(self) -> None:
         self.pi.reset()
         self.linear.reset()
+        if self.settled:
+            self.linear.set_steady_state(_rest_output(self.pi))
 
     def step(self, u: float) -> float:
         return self.linear.step(self.pi.step(u))
@@ -138,15 +153,18 @@ class RateDependentPI(StreamingBlock):
 
     def inverse(self) -> RateDependentPIInverse:
         """Compensator x = P^-1[G^+[y_d]], G^+ from :func:`stable_inverse`."""
-        return RateDependentPIInverse(self.pi, self.linear, self.max_zero_radius)
+        return RateDependentPIInverse(self.pi, self.linear, self.max_zero_radius, self.settled)
 
     def to_params(self) -> dict[str, Any]:
-        return {
+        out: dict[str, Any] = {
             "type": self.type_name,
             "pi": self.pi.to_params(),
             "linear": self.linear.to_params(),
             "max_zero_radius": self.max_zero_radius,
         }
+        if self.settled:
+            out["settled"] = True
+        return out
 
     @classmethod
     def from_params(cls, params: Mapping[str, Any]) -> RateDependentPI:
@@ -158,6 +176,7 @@ class RateDependentPI(StreamingBlock):
             PrandtlIshlinskii.from_params(params["pi"]),
             DiscreteTransferFunction.from_params(params["linear"]),
             float(params.get("max_zero_radius", 0.9)),
+            bool(params.get("settled", False)),
         )
 
 
@@ -168,6 +187,7 @@ class RateDependentPIInverse(StreamingBlock):
     inverse of :func:`stable_inverse`: the delay of G is not inverted (``delay_samples``
     poles at z = 0), and zeros outside ``max_zero_radius`` are replaced by their static
     gain.  So the compensated plant tracks y_d delayed by ``delay_samples`` samples.
+    ``settled``: G^+ starts in the equilibrium for the model's rest displacement.
     """
 
     type_name = "rate_dependent_pi_inverse"
@@ -177,14 +197,18 @@ class RateDependentPIInverse(StreamingBlock):
         pi: PrandtlIshlinskii,
         linear: DiscreteTransferFunction,
         max_zero_radius: float = 0.9,
+        settled: bool = False,
     ) -> None:
-        self.model = RateDependentPI(pi, linear, max_zero_radius)
+        self.model = RateDependentPI(pi, linear, max_zero_radius, settled)
         self.linear_inverse, self.delay_samples = stable_inverse(linear, max_zero_radius)
         self.pi_inverse = pi.inverse()
+        self.reset()
 
     def reset(self) -> None:
         self.linear_inverse.reset()
         self.pi_inverse.reset()
+        if self.model.settled:
+            self.linear_inverse.set_steady_state(_rest_output(self.model.pi))
 
     def step(self, u: float) -> float:
         return self.pi_inverse.step(self.linear_inverse.step(u))
@@ -204,7 +228,7 @@ class RateDependentPIInverse(StreamingBlock):
     def from_params(cls, params: Mapping[str, Any]) -> RateDependentPIInverse:
         _check_type(params, cls.type_name)
         model = RateDependentPI.from_params({**params, "type": RateDependentPI.type_name})
-        return cls(model.pi, model.linear, model.max_zero_radius)
+        return cls(model.pi, model.linear, model.max_zero_radius, model.settled)
 
 
 def identify_rate_dependent_pi(
