@@ -17,6 +17,13 @@
 /piezo/hysteresis_inverse:
   ros__parameters:
     model_file: models/bimorph.yaml
+/piezo/actuator_driver:
+  ros__parameters:
+    # the preset amplifier's real range (config/plants/bimorph.yaml output_min_v /
+    # output_max_v): the compensated triangles drive below 0 V (to about -17 V)
+    limits:
+      v_min: -30.0
+      v_max: 150.0
 /piezo/plant_simulator:
   ros__parameters:
     preset: bimorph

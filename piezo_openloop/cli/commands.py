@@ -102,6 +102,11 @@ def cmd_run(args: argparse.Namespace) -> int:
     print(f"bag: {result.bag}  ({result.wall_s:.1f} s wall, logs in {result.log_dir})")
     for topic, count in bag_topic_counts(result.bag).items():
         print(f"  {topic:40s} {count:8d}")
+    from piezo_openloop.io import load_run
+
+    recorded = load_run(result.bag)
+    if recorded.voltage is not None and recorded.voltage.size:
+        _report_saturation(recorded.voltage, run["actuator_driver"])
     return 0
 
 
@@ -264,7 +269,26 @@ def cmd_feedforward(args: argparse.Namespace) -> int:
     voltage = build_driver(run["actuator_driver"]).process(x)
     write_drive_csv(args.out, ref.time, ref.reference, voltage)
     print(f"{args.out}: {voltage.size} samples, {voltage.min():.3f} .. {voltage.max():.3f} V")
+    _report_saturation(voltage, run["actuator_driver"])
     return 0
+
+
+def _report_saturation(voltage, driver: dict) -> dict[str, float]:
+    """Print the share of drive samples at each driver limit, and warn on stderr."""
+    import sys
+
+    from piezo_openloop.core.metrics import saturation_shares, saturation_warning
+
+    lo, hi = float(driver["limits.v_min"]), float(driver["limits.v_max"])
+    shares = saturation_shares(voltage, lo, hi)
+    print(
+        f"at driver limits: {100 * shares['v_min']:.3g} % at v_min {lo:g} V, "
+        f"{100 * shares['v_max']:.3g} % at v_max {hi:g} V"
+    )
+    warning = saturation_warning(shares, lo, hi)
+    if warning:
+        print(warning, file=sys.stderr)
+    return shares
 
 
 # ---------------------------------------------------------------- in their own packages

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 from piezo_openloop.io import RunData, RunDataError, load_run
@@ -125,6 +126,28 @@ def _scenario(paths: list[str], runs: list[RunData]) -> Scenario:
     return first
 
 
+def _saturation(path: str, run: RunData) -> dict[str, float] | None:
+    """Share of drive samples at each driver limit (limits from the run's configuration
+    snapshot); prints it and warns on stderr.  None when the run has no drive or limits."""
+    from piezo_openloop.compare.scenario import config_snapshot
+    from piezo_openloop.core.metrics import saturation_shares, saturation_warning
+
+    driver = config_snapshot(run.run_info or {}, "actuator_driver") or {}
+    limits = driver.get("limits") if isinstance(driver.get("limits"), dict) else None
+    if run.voltage is None or not limits or "v_min" not in limits or "v_max" not in limits:
+        return None
+    lo, hi = float(limits["v_min"]), float(limits["v_max"])
+    shares = {**saturation_shares(run.voltage, lo, hi), "limit_v_min": lo, "limit_v_max": hi}
+    print(
+        f"{path}: at driver limits {100 * shares['v_min']:.3g} % (v_min {lo:g} V), "
+        f"{100 * shares['v_max']:.3g} % (v_max {hi:g} V)"
+    )
+    warning = saturation_warning(shares, lo, hi)
+    if warning:
+        print(f"{path}: {warning}", file=sys.stderr)
+    return shares
+
+
 def handler(args: argparse.Namespace) -> int:
     """Load the runs, compute the figures, print the table, write JSON and plots."""
     try:
@@ -160,6 +183,7 @@ def handler(args: argparse.Namespace) -> int:
             )
     baseline, compared = items[0], items[1:]
     print(comparison_table(scenario, baseline, compared))
+    saturation = {item.path: _saturation(item.path, item.run) for item in items}
     plots: list[Path] = []
     if args.plots:
         plots = write_plots(args.plots, scenario, baseline, compared, options)
@@ -167,6 +191,7 @@ def handler(args: argparse.Namespace) -> int:
             print(f"plot: {p}")
     if args.json:
         doc = comparison_document(scenario, baseline, compared, options, plots)
+        doc["saturation"] = {k: v for k, v in saturation.items() if v is not None}
         out = Path(args.json)
         try:
             out.parent.mkdir(parents=True, exist_ok=True)

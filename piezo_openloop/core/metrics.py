@@ -285,3 +285,38 @@ def harmonic_response(
         dphi = np.arctan2(cy[1], cy[0]) - np.arctan2(cu[1], cu[0])
         phases[i] = -((-dphi + np.pi) % (2 * np.pi) - np.pi)
     return gains, phases
+
+
+SATURATION_TOLERANCE_V = 1e-6  # a sample within this of a driver limit sits at it (V)
+
+
+def saturation_shares(
+    voltage: ArrayLike, v_min: float, v_max: float, tol: float = SATURATION_TOLERANCE_V
+) -> dict[str, float]:
+    """Share (0..1) of the drive samples at each driver limit (INTERFACES.md "Driver").
+
+    ``voltage``: drive voltage after the driver (V); ``v_min``/``v_max``: its range limits
+    (V).  Returns {"v_min": share at or below v_min + tol, "v_max": share at or above
+    v_max - tol}: a compensator whose drive sits at a limit is not applied there.
+    """
+    v = _vec(voltage, "voltage")
+    if not v_min < v_max:
+        raise ValueError(f"v_min {v_min!r} must be below v_max {v_max!r}")
+    if v.size == 0:
+        return {"v_min": 0.0, "v_max": 0.0}
+    return {
+        "v_min": float(np.mean(v <= v_min + tol)),
+        "v_max": float(np.mean(v >= v_max - tol)),
+    }
+
+
+def saturation_warning(shares: dict[str, float], v_min: float, v_max: float) -> str | None:
+    """One line naming the limits the drive sits at (None when it never does)."""
+    hit = [
+        f"{100 * shares[k]:.3g} % of samples at {k} = {lim:g} V"
+        for k, lim in (("v_min", v_min), ("v_max", v_max))
+        if shares[k] > 0
+    ]
+    if not hit:
+        return None
+    return "warning: drive saturated: " + "; ".join(hit) + " (widen the driver limits or the range)"
