@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from datetime import datetime
 from pathlib import Path
 
@@ -220,7 +221,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
         runs.append((part, load_run(path)))
     parts = [p.strip() for p in args.parts.split(",") if p.strip()]
     try:
-        model = identify_model(runs, parts, options)
+        model = identify_model(runs, parts, options, progress=lambda text: print(text, flush=True))
     except IdentificationError as exc:
         raise CommandError(str(exc)) from None
     write_model(model, args.out)
@@ -275,8 +276,6 @@ def cmd_feedforward(args: argparse.Namespace) -> int:
 
 def _report_saturation(voltage, driver: dict) -> dict[str, float]:
     """Print the share of drive samples at each driver limit, and warn on stderr."""
-    import sys
-
     from piezo_openloop.core.metrics import saturation_shares, saturation_warning
 
     lo, hi = float(driver["limits.v_min"]), float(driver["limits.v_max"])

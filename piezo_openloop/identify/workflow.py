@@ -28,6 +28,7 @@ and ``static_gain_m_per_v``.  Parts not asked for are absent.
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -718,6 +719,7 @@ def identify_model(
     runs: Sequence[LabelledRun],
     parts: Iterable[str] = PARTS,
     options: IdentifyOptions | Mapping[str, Any] | None = None,
+    progress: Any = None,
 ) -> IdentifiedModel:
     """Identify the requested compensator models from measured runs (MODELS.md s.1-s.4).
 
@@ -725,7 +727,8 @@ def identify_model(
     says what the run is for, an unlabelled run is used for every requested part it can
     inform (rules: :mod:`piezo_openloop.identify.checks`).  ``parts``: which models to
     fit; the others are left out of the result.  ``options``: :class:`IdentifyOptions`
-    or a mapping of its fields.
+    or a mapping of its fields.  ``progress``: optional callable(str), told each stage
+    with the elapsed time (s) as it starts.
 
     Raises ``IdentificationError`` naming the run and what is missing when the data
     cannot give a requested part; ``ValueError`` for bad arguments.
@@ -739,12 +742,19 @@ def identify_model(
     if not runs:
         raise IdentificationError("no runs given: nothing to identify")
     assigned, notes = assign_runs(runs, ordered, opts.min_hold_s)
+    started = time.monotonic()
+
+    def stage(text: str) -> None:
+        if progress is not None:
+            progress(f"[{time.monotonic() - started:7.1f} s] {text}")
+
     params: dict[str, Any] = {}
     fits: dict[str, float] = {}
     details: dict[str, dict[str, Any]] = {}
     if "hysteresis" in assigned:
+        stage(f"hysteresis ({opts.hysteresis_model}) from {len(assigned['hysteresis'])} run(s)")
         params["hysteresis"], fits["hysteresis"], details["hysteresis"] = identify_hysteresis(
-            assigned["hysteresis"], opts
+            assigned["hysteresis"], opts, progress=stage
         )
         xs = [check_hysteresis_run(r, n)[1:] for n, r in assigned["hysteresis"]]
         params["static_gain_m_per_v"] = linear_static_gain(
@@ -759,13 +769,16 @@ def identify_model(
             "check the sign of the displacement signal"
         )
     if "creep" in assigned:
+        stage("creep (and hysteresis refinement passes)")
         _fit_creep_part(assigned, params, fits, details, opts)
     if "dynamics" in assigned:
+        stage("dynamics")
         params["shaper"], fits["dynamics"], details["dynamics"] = identify_dynamics(
             assigned["dynamics"], params, opts
         )
     if notes:
         details["notes"] = {"items": notes}
+    stage("done")
     return IdentifiedModel(params=params, fits=fits, details=details)
 
 
