@@ -147,12 +147,17 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 def register_demo(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", help="output folder (default: demo_output/<time>)")
     p.add_argument("--preset", default="bimorph", help="plant preset (default: bimorph)")
+    p.add_argument(
+        "--reidentify",
+        action="store_true",
+        help="identify the model again (default: the shipped config/models/PRESET.yaml)",
+    )
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
     from piezo_openloop.workflows.demo import run_demo
 
-    run_demo(args.out, preset=args.preset)
+    run_demo(args.out, preset=args.preset, reidentify=args.reidentify)
     return 0
 
 

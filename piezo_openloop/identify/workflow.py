@@ -63,6 +63,14 @@ from piezo_openloop.identify.checks import (
     classify_run,
     run_name,
 )
+from piezo_openloop.identify.excitation import (
+    MAX_REL_SIGMA_WN,
+    MIN_EXCITATION_SHARE,
+    MIN_RSS_RATIO,
+    fit_mode,
+    longest_hold,
+    mode_sigmas,
+)
 from piezo_openloop.identify.hysteresis_fit import simulate_records
 from piezo_openloop.identify.options import IdentifyOptions
 from piezo_openloop.identify.selection import (
@@ -168,7 +176,12 @@ def _part_summary(part: str, params: Mapping[str, Any], d: Mapping[str, Any]) ->
             f"mode {s['wn'] / (2 * np.pi):.5g} Hz (wn {s['wn']:.5g} rad/s), zeta "
             f"{s['zeta']:.4g}; shaper {s['type']}"
         )
-        if "gain" in d:
+        if "sigma_wn" in d:
+            out.append(
+                f"1-sigma: {d['sigma_wn'] / (2 * np.pi):.3g} Hz, zeta {d['sigma_zeta']:.3g} "
+                f"(fitted on {d.get('excitation', 'one step')})"
+            )
+        if "overshoot_pct" in d:
             out.append(f"gain {d['gain']:.4g} m/m, measured overshoot {d['overshoot_pct']:.3g} %")
     return out
 
@@ -476,9 +489,7 @@ def identify_creep(
     multiplies the hysteresis model by (:func:`scale_hysteresis`) so that the product is
     unchanged.  The fitted model is then y = (a + Gcr) u with unit gain at t0.
     """
-    checked = [
-        (name, run, *check_creep_run(run, name, opts.min_hold_s)) for name, run in named_runs
-    ]
+    checked = [_creep_window(name, run, opts.min_hold_s) for name, run in named_runs]
     name, run, t, x, y, step = max(checked, key=lambda c: c[5].hold_s)
     ts = 1.0 / float(run.sample_rate_hz)
     u = static_model(params).process(x)
@@ -532,6 +543,36 @@ def identify_creep(
         "hold_s": step.hold_s,
     }
     return out, float(fit), details
+
+
+def _creep_window(
+    name: str, run: RunData, min_hold_s: float
+) -> tuple[str, RunData, np.ndarray, np.ndarray, np.ndarray, StepInfo]:
+    """The run's step and hold (:func:`check_creep_run`); when the run is not one step
+    from rest, its longest hold anywhere (:func:`~piezo_openloop.identify.excitation.
+    longest_hold`) with the level before it, named ``RUN (hold from t = ... s)``."""
+    try:
+        return (name, run, *check_creep_run(run, name, min_hold_s))
+    except IdentificationError as exc:
+        if "no voltage step" not in str(exc):
+            raise
+        t, x, _ = check_signals(run, name)
+        hold = longest_hold(t, x)
+        if hold is None:
+            raise IdentificationError(
+                f"{name}: no voltage hold for creep identification (need a level held for "
+                f"at least {min_hold_s:.4g} s after a change of the voltage)"
+            ) from None
+        c, a, b = hold
+        sub = run.select(slice(c, b + 1))
+        label = f"{name} (hold from t = {t[a]:.4g} s)"
+        try:
+            return (label, sub, *check_creep_run(sub, label, min_hold_s))
+        except IdentificationError as inner:
+            raise IdentificationError(
+                f"{exc}; nor a hold after a fast change (need a level held for at least "
+                f"{min_hold_s:.4g} s; the longest one: {inner})"
+            ) from None
 
 
 def identify_log_creep_controller(
@@ -599,22 +640,59 @@ def identify_dynamics(
 ) -> tuple[dict[str, Any], float, dict[str, Any]]:
     """Fit the lightly damped mode and design the shaper; returns (params, fit %, details).
 
-    Uses the run with the highest sample rate.  Input = displacement predicted by the
-    static (and, if identified, creep) model for the applied voltage; window from up to
-    10 % of ``dynamics_window_s`` before the step to ``dynamics_window_s`` after it.
+    Input = displacement predicted by the static (and, if identified, creep) model for
+    the applied voltage.  A run with one step from rest (the highest sample rate wins)
+    is fitted as before: window from 10 % of ``dynamics_window_s`` before the step to
+    ``dynamics_window_s`` after it.  Otherwise (a step train, staircase, chirp, PRBS or
+    multisine, starting anywhere) the longest run at the highest rate is fitted whole
+    (:func:`~piezo_openloop.identify.excitation.fit_mode`).  Both report wn and zeta
+    with their 1-sigma (``details["sigma_wn"]``, ``details["sigma_zeta"]``).
     """
-    checked = [(name, run, *check_dynamics_run(run, name)) for name, run in named_runs]
-    name, run, t, x, y, step = max(checked, key=lambda c: c[1].sample_rate_hz)
+    steps, others, reasons = [], [], []
+    for name, run in named_runs:
+        try:
+            steps.append((name, run, *check_dynamics_run(run, name)))
+        except IdentificationError as exc:
+            if "no voltage step" not in str(exc):
+                raise
+            t, x, y = check_signals(run, name)
+            check_sample_rate(run, name, "dynamics")
+            others.append((name, run, t, x, y))
+            reasons.append(str(exc))
+    if steps:
+        name, run, t, x, y, step = max(steps, key=lambda c: c[1].sample_rate_hz)
+        t_lo = step.t_step - 0.1 * opts.dynamics_window_s
+        sel = (t >= t_lo) & (t <= step.t_step + opts.dynamics_window_s)
+    else:
+        name, run, t, x, y = max(others, key=lambda c: (c[1].sample_rate_hz, c[2].size))
+        sel, step = np.ones(t.size, dtype=bool), None
     ts = 1.0 / float(run.sample_rate_hz)
     u = static_model(params).process(x)
     if "creep" in params:
         u = creep_model_output(params["creep"], u - u[0], ts) + u[0]
-    t_lo = step.t_step - 0.1 * opts.dynamics_window_s
-    sel = (t >= t_lo) & (t <= step.t_step + opts.dynamics_window_s)
     try:
-        model, fit = identify_second_order(t[sel], u[sel], y[sel])
+        if step is not None:
+            model, fit = identify_second_order(t[sel], u[sel], y[sel])
+            sig = mode_sigmas(model, u[sel], y[sel], ts)
+        else:
+            model, fit, sig = fit_mode(u[sel], y[sel], ts)
     except ValueError as exc:
         raise IdentificationError(f"{name}: second-order fit failed ({exc})") from None
+    if step is None and not (
+        sig["rel_wn"] <= MAX_REL_SIGMA_WN
+        and sig["rss_ratio"] >= MIN_RSS_RATIO
+        and sig["excitation_share"] >= MIN_EXCITATION_SHARE
+    ):
+        raise IdentificationError(
+            f"{reasons[0] if reasons else name}; and the record is not informative for "
+            "dynamics: the voltage puts "
+            f"{100 * sig['excitation_share']:.3g} % of its power near the fitted "
+            f"{model.wn / (2 * np.pi):.4g} Hz mode (need >= {100 * MIN_EXCITATION_SHARE:g} %), "
+            f"frequency uncertain by {100 * sig['rel_wn']:.3g} % (need <= "
+            f"{100 * MAX_REL_SIGMA_WN:.3g} %), residual reduced {sig['rss_ratio']:.3g}x "
+            f"(need >= {MIN_RSS_RATIO:g}x); record a fast voltage step or step train, a chirp "
+            "through the mode, PRBS or multisine"
+        )
     fs = 1.0 / ts
     fd = model.damped_frequency / (2 * np.pi)
     if model.zeta >= 1 or fd == 0:
@@ -636,8 +714,12 @@ def identify_dynamics(
     details = {
         "runs": [name],
         "gain": float(model.gain),
-        "overshoot_pct": _overshoot(t[sel], y[sel], step),
+        "sigma_wn": float(sig["wn"]),
+        "sigma_zeta": float(sig["zeta"]),
+        "excitation": "one step" if step is not None else "whole record",
     }
+    if step is not None:
+        details["overshoot_pct"] = _overshoot(t[sel], y[sel], step)
     return shaper, float(fit), details
 
 
@@ -649,11 +731,18 @@ def _overshoot(t: np.ndarray, y: np.ndarray, step: StepInfo) -> float:
 
 
 def _step_static_gain(named_runs: Iterable[tuple[str, RunData]], part: str) -> float:
-    """Displacement change per volt of a step (m/V): the fallback static gain."""
+    """Displacement change per volt of a step (m/V): the fallback static gain; for a run
+    that is not one step (a staircase, a sweep), the least-squares slope of the record."""
     for name, run in named_runs:
         checker = check_creep_run if part == "creep" else check_dynamics_run
         args = (run, name, 0.0) if part == "creep" else (run, name)
-        t, _, y, step = checker(*args)
+        try:
+            t, _, y, step = checker(*args)
+        except IdentificationError as exc:
+            if "no voltage step" not in str(exc):
+                raise
+            _, x, y = check_signals(run, name)
+            return linear_static_gain(x, y)
         k = step.index
         after = t >= step.t_step + min(0.05, 0.5 * step.hold_s)
         return float((np.mean(y[after][:50]) - np.mean(y[:k])) / step.size)

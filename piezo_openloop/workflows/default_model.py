@@ -22,10 +22,13 @@ from piezo_openloop.params.resources import config_dir
 from piezo_openloop.workflows.experiments import IDENTIFY_OPTIONS, identification_runs
 
 
-def identify_preset(preset: str):
-    """The compensator models identified from the simulated experiments on ``preset``."""
+def identify_preset(preset: str, progress=None):
+    """The compensator models identified from the simulated experiments on ``preset``;
+    ``progress``: optional callable(str) told each stage (identify_model)."""
+    if progress is not None:
+        progress("simulating the identification experiments ...")
     runs = identification_runs(preset=preset)
-    return identify_model(runs, options=IDENTIFY_OPTIONS.get(preset))
+    return identify_model(runs, options=IDENTIFY_OPTIONS.get(preset), progress=progress)
 
 
 def regenerate(preset: str, out: Path) -> str:

@@ -2,9 +2,11 @@
 compensated chain on the simulated bimorph actuator, both through the node graph and
 recorded to bags, compared side by side, with plots.
 
-1. identification experiments run offline on the plant preset (with another noise seed
-   than the graph runs) and the models are fitted from them (:mod:`piezo_openloop.
-   experiments`, :func:`piezo_openloop.identify.identify_model`);
+1. the model: the shipped ``config/models/PRESET.yaml`` (``make models``); with
+   ``--reidentify`` the identification experiments run offline on the plant preset
+   (with another noise seed than the graph runs) and the models are fitted from them
+   (:mod:`piezo_openloop.experiments`, :func:`piezo_openloop.identify.identify_model`),
+   with progress lines;
 2. every scenario runs twice through the seven-node graph: all stages bypassed
    (V = y_r / k_static), and the full chain with the identified model;
 3. the headline figures of MODELS.md s.6 are tabulated and plotted.
@@ -22,6 +24,7 @@ from piezo_openloop.graph.launcher import run_graph
 from piezo_openloop.graph.runconfig import resolve_run
 from piezo_openloop.identify import write_model
 from piezo_openloop.io import RunData, load_run
+from piezo_openloop.params.resources import config_dir
 from piezo_openloop.workflows.default_model import identify_preset
 from piezo_openloop.workflows.experiments import BYPASS
 
@@ -106,17 +109,35 @@ def _plots(out: Path, runs: dict[tuple[str, str], RunData]) -> list[Path]:
     return paths
 
 
-def run_demo(out: str | Path | None = None, preset: str = "bimorph") -> Path:
+def run_demo(
+    out: str | Path | None = None, preset: str = "bimorph", reidentify: bool = False
+) -> Path:
+    """The demo (module docstring).  The model is the shipped one
+    (``config/models/PRESET.yaml``, what ``make models`` writes) unless ``reidentify``
+    or there is none; then it is identified here, with progress lines."""
+    import shutil
+    import time
+
+    started = time.monotonic()
+
+    def say(text: str) -> None:
+        print(f"[{time.monotonic() - started:7.1f} s] {text}", flush=True)
+
     out = Path(out) if out else Path("demo_output") / datetime.now().strftime("%Y%m%d_%H%M%S")
     out.mkdir(parents=True, exist_ok=False)
     print(f"demo output folder: {out}")
-    print("1/3 identification experiments on the simulated actuator (offline) ...")
-    model = identify_preset(preset)
     model_file = out / "model.yaml"
-    write_model(model, model_file)
-    print(model.report())
-    print(f"    model written to {model_file}")
-    print("2/3 node graph runs (seven processes, lockstep pacing) ...")
+    shipped = config_dir() / "models" / f"{preset}.yaml"
+    if shipped.is_file() and not reidentify:
+        say(f"1/3 model: the shipped {shipped} (--reidentify fits it again)")
+        shutil.copyfile(shipped, model_file)
+    else:
+        say("1/3 identification experiments on the simulated actuator (offline) ...")
+        model = identify_preset(preset, progress=lambda text: say(f"    {text}"))
+        write_model(model, model_file)
+        print(model.report())
+        print(f"    model written to {model_file}")
+    say("2/3 node graph runs (seven processes, lockstep pacing) ...")
     runs: dict[tuple[str, str], RunData] = {}
     for scenario, spec in SCENARIOS.items():
         for mode in ("baseline", "compensated"):
@@ -135,7 +156,7 @@ def run_demo(out: str | Path | None = None, preset: str = "bimorph") -> Path:
             result = run_graph(run, bag, scenario_name=scenario)
             runs[(scenario, mode)] = load_run(bag).drop_missing(("reference",))
             print(f"    {bag} ({result.wall_s:.1f} s)")
-    print("3/3 comparison")
+    say("3/3 comparison")
     rows = []
     for scenario in SCENARIOS:
         base, comp = (

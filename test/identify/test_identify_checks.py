@@ -97,11 +97,15 @@ def test_no_step(part):
         identify_model([(part, _run(v, 1e-6 * v, 2000.0, "tri.csv"))], parts=[part])
 
 
-def test_staircase_is_not_a_step():
+def test_staircase_is_not_one_step_but_its_long_hold_is_used():
+    """Issue 14: creep from any hold long enough in any record (this staircase was
+    refused as "no voltage step for creep" before)."""
     t = np.arange(4000) / 20.0
     v = np.where(t >= 10, 30.0, 0.0) + np.where(t >= 100, 10.0, 0.0)
-    with pytest.raises(IdentificationError, match=r"bad\.csv: no voltage step for creep"):
-        identify_model([("creep", _run(v, 1e-6 * v + 1e-9 * t, 20.0))], parts=["creep"])
+    y = 1e-6 * v * (1 + 0.02 * np.log10(1 + np.maximum(t - 10, 0)))
+    model = identify_model([("creep", _run(v, y, 20.0, "stairs.csv"))], parts=["creep"])
+    assert model.details["creep"]["runs"] == ["stairs.csv (hold from t = 100 s)"]  # the longest
+    assert model.details["creep"]["hold_s"] >= 60.0
 
 
 def test_hold_too_short_for_creep():
