@@ -178,6 +178,12 @@ def register_identify(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--out", required=True, help="model YAML to write (a ROS 2 params file)")
     p.add_argument(
+        "--plan",
+        metavar="MANIFEST",
+        help="manifest.yaml written by `plan`: an unlabelled RUN whose file name starts "
+        "with a planned drive's name is used for that drive's part",
+    )
+    p.add_argument(
         "--option",
         action="append",
         default=[],
@@ -216,11 +222,23 @@ def cmd_identify(args: argparse.Namespace) -> int:
     options = _identify_options(args.option)
     # the command line chooses the hysteresis class on held-out data unless told
     options.setdefault("hysteresis_model", "auto")
+    manifest = None
+    if args.plan:
+        from piezo_openloop.identify.plan import read_manifest
+
+        try:
+            manifest = read_manifest(args.plan)
+        except (OSError, ValueError) as exc:
+            raise CommandError(f"--plan {args.plan}: {exc}") from None
     runs = []
     for item in args.data:
         part, sep, path = item.partition("=")
         if not sep:
             part, path = None, item
+            if manifest is not None:
+                from piezo_openloop.identify.plan import label_from_plan
+
+                part = label_from_plan(manifest, path)
         elif part not in PARTS:
             raise CommandError(f"--data {item}: '{part}' is not one of {', '.join(PARTS)}")
         runs.append((part, load_run(path)))
@@ -232,6 +250,35 @@ def cmd_identify(args: argparse.Namespace) -> int:
     write_model(model, args.out)
     print(model.report())
     print(f"model written to {args.out}")
+    return 0
+
+
+# ---------------------------------------------------------------- plan
+def register_plan(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--config", default="default", help="the lab's run configuration (driver limits, rate)"
+    )
+    p.add_argument("--out", required=True, help="folder for the drive CSVs and manifest.yaml")
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
+    from piezo_openloop.graph.runconfig import resolve_run
+    from piezo_openloop.identify.plan import read_manifest, write_plan
+
+    run = resolve_run(args.config, None, None)
+    driver = run["actuator_driver"]
+    fs = float(run["reference_generator"]["sample_rate_hz"])
+    lo, hi = float(driver["limits.v_min"]), float(driver["limits.v_max"])
+    path = write_plan(lo, hi, fs, args.out)
+    for entry in read_manifest(path)["runs"]:
+        a, b = entry["voltage_range_v"]
+        print(
+            f"{Path(args.out) / entry['file']}: {entry['part']}, {entry['duration_s']:.4g} s, "
+            f"{a:g} .. {b:g} V"
+        )
+    for note in read_manifest(path)["notes"]:
+        print(f"note: {note}")
+    print(f"manifest: {path} (record each drive, then: identify --plan {path} --data RUN ...)")
     return 0
 
 
@@ -315,6 +362,7 @@ COMMANDS = {
     "demo": (register_demo, cmd_demo),
     "identify": (register_identify, cmd_identify),
     "feedforward": (register_feedforward, cmd_feedforward),
+    "plan": (register_plan, cmd_plan),
     "compare": _lazy("piezo_openloop.compare.cli"),
     "diagnose": _lazy("piezo_openloop.diagnose.cli"),
     "thesis-pi": _lazy("piezo_openloop.workflows.studies.thesis_pi"),
@@ -326,6 +374,7 @@ HELP = {
     "demo": "baseline and compensated runs on the simulated actuator, compared",
     "identify": "fit the compensator models from recorded runs",
     "feedforward": "the compensator chain offline on a reference trajectory (CSV)",
+    "plan": "the calibration drives (CSV + manifest) a lab records for identify",
     "compare": "offline comparison of a run against a baseline",
     "diagnose": "find and name what a model is missing, add it",
     "thesis-pi": "the thesis's PI feedback baseline beside the open-loop chain (offline study)",

@@ -760,7 +760,11 @@ def _fit_creep_part(
 
     Each pass refits the hysteresis on the creep-compensated slow runs (operator count
     kept) and the creep again, normalised at t0 (:func:`identify_creep`); the passes
-    stop early once the hysteresis scale moves by less than 0.1 %.
+    stop early once the hysteresis scale moves by less than 0.1 %.  With
+    ``hysteresis_model`` "auto" the first fit was a plain PI (the slow runs still hold
+    creep, whose drift after a reversal looks like rate dependence), and the held-out
+    selection runs in the first pass, on the creep-compensated runs; the later passes
+    keep its choice.
     """
     have_h = "hysteresis" in params
 
@@ -782,16 +786,23 @@ def _fit_creep_part(
     # the operator-count search happened in the first fit; the refits keep its count
     search = details["hysteresis"].get("operator_errors", {})
     table = details["hysteresis"].get("held_out")
-    while passes < int(opts.refine_passes):
-        fixed = replace(opts, n_operators=details["hysteresis"]["n_operators"])
+    select_now = opts.hysteresis_model == "auto"
+    while passes < max(int(opts.refine_passes), int(select_now)):
         rest = float(static_model(params).process(np.zeros(1))[0])
-        params["hysteresis"], fits["hysteresis"], details["hysteresis"] = identify_hysteresis(
-            assigned["hysteresis"],
-            fixed,
-            params["creep"],
-            rest,
-            fixed=Candidate(**details["hysteresis"]["candidate"]),
-        )
+        if select_now:
+            params["hysteresis"], fits["hysteresis"], details["hysteresis"] = identify_hysteresis(
+                assigned["hysteresis"], opts, params["creep"], rest
+            )
+            table, search, select_now = details["hysteresis"].get("held_out"), {}, False
+        else:
+            fixed = replace(opts, n_operators=details["hysteresis"]["n_operators"])
+            params["hysteresis"], fits["hysteresis"], details["hysteresis"] = identify_hysteresis(
+                assigned["hysteresis"],
+                fixed,
+                params["creep"],
+                rest,
+                fixed=Candidate(**details["hysteresis"]["candidate"]),
+            )
         g = creep_pass()
         passes += 1
         if abs(g - 1.0) <= 1e-3:
@@ -842,8 +853,14 @@ def identify_model(
     details: dict[str, dict[str, Any]] = {}
     if "hysteresis" in assigned:
         stage(f"hysteresis ({opts.hysteresis_model}) from {len(assigned['hysteresis'])} run(s)")
+        # with creep to come, "auto" selects on the creep-compensated runs (_fit_creep_part)
+        first = (
+            replace(opts, hysteresis_model="pi")
+            if opts.hysteresis_model == "auto" and "creep" in assigned
+            else opts
+        )
         params["hysteresis"], fits["hysteresis"], details["hysteresis"] = identify_hysteresis(
-            assigned["hysteresis"], opts, progress=stage
+            assigned["hysteresis"], first, progress=stage
         )
         xs = [check_hysteresis_run(r, n)[1:] for n, r in assigned["hysteresis"]]
         params["static_gain_m_per_v"] = linear_static_gain(
