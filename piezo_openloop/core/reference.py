@@ -17,11 +17,22 @@ Every scenario is a mapping (a ROS 2 parameter subtree ``scenario.*``)::
                             #   linear in between, the last level held after
     frequencies_hz: [...]   # multisine: one component per entry, equal amplitudes
     f_start_hz / f_end_hz   # chirp: logarithmic sweep
+    file: run.csv           # csv: plays a CSV with a ``time`` column (s) and ``column``,
+    column: reference       #   linearly interpolated at the run's sample times (first /
+    scale: 1.0              #   last value outside), times ``scale``; the run lasts the
+                            #   file (its last time + one file sample period)
+
+A drive in V plays through the graph or ``simulate`` with every stage bypassed: the
+bypassed hysteresis inverse outputs V = y_r / k_static, so ``column: voltage`` with
+``scale`` = k_static (m/V, ``static_gain_m_per_v`` of the model) reaches the driver as
+the CSV's voltage (a planned calibration drive or ``feedforward`` output).
 """
 
 from __future__ import annotations
 
+import os
 from collections.abc import Mapping
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -35,6 +46,7 @@ SCENARIO_TYPES = (
     "chirp",
     "piecewise_linear",
     "hold",
+    "csv",
 )
 
 SCENARIO_DEFAULTS: dict[str, Any] = {
@@ -50,6 +62,9 @@ SCENARIO_DEFAULTS: dict[str, Any] = {
     "frequencies_hz": [1.0, 3.0, 7.0],
     "f_start_hz": 1.0,
     "f_end_hz": 100.0,
+    "file": "",
+    "column": "reference",
+    "scale": 1.0,
 }
 
 
@@ -81,6 +96,12 @@ def scenario_with_defaults(scenario: Mapping[str, Any]) -> dict[str, Any]:
             )
         if times[0] < 0.0 or np.any(np.diff(times) <= 0.0):
             raise ValueError("scenario.times_s: must be >= 0 and strictly increasing")
+    if s["type"] == "csv":
+        if not str(s["file"]):
+            raise ValueError("scenario.file: a csv scenario needs the CSV file to play")
+        times, _ = csv_samples(str(s["file"]), str(s["column"]))
+        step = float(np.median(np.diff(times))) if times.size > 1 else 0.0
+        s["duration_s"] = float(times[-1] + step)
     if s["type"] == "multisine" and len(s["frequencies_hz"]) == 0:
         raise ValueError("scenario.frequencies_hz: a multisine needs at least one frequency")
     return s
@@ -106,6 +127,9 @@ def reference_signal(scenario: Mapping[str, Any], t: np.ndarray) -> np.ndarray:
     tau = t - float(s["start_time_s"])
     on = tau >= 0.0
     kind = s["type"]
+    if kind == "csv":
+        times, values = csv_samples(str(s["file"]), str(s["column"]))
+        return float(s["scale"]) * np.interp(t, times, values)
     if kind == "hold":
         y = np.full_like(t, off)
     elif kind == "step":
@@ -137,6 +161,33 @@ def reference_signal(scenario: Mapping[str, Any], t: np.ndarray) -> np.ndarray:
         phase = 2.0 * np.pi * f0 * (np.expm1(k * np.where(on, tau, 0.0)) / k)
         y = np.where(on, off + 0.5 * amp * (1.0 - np.cos(phase)), off)
     return y
+
+
+@lru_cache(maxsize=8)
+def _read_csv(path: str, mtime_ns: int) -> tuple[list[str], np.ndarray]:
+    del mtime_ns  # part of the cache key only
+    with open(path, encoding="utf-8") as fh:
+        lines = [ln for ln in fh if ln.strip() and not ln.lstrip().startswith("#")]
+    if len(lines) < 2:
+        raise ValueError(f"scenario.file {path}: needs a header row and at least one sample")
+    names = [n.strip() for n in lines[0].split(",")]
+    data = np.loadtxt(lines[1:], delimiter=",", ndmin=2)
+    return names, data
+
+
+def csv_samples(path: str, column: str) -> tuple[np.ndarray, np.ndarray]:
+    """(time s from the first sample, ``column``) of a CSV with a ``time`` column."""
+    try:
+        names, data = _read_csv(path, os.stat(path).st_mtime_ns)
+    except OSError as exc:
+        raise ValueError(f"scenario.file {path}: cannot read ({exc.strerror})") from None
+    for need in ("time", column):
+        if need not in names:
+            raise ValueError(f"scenario.file {path}: no column '{need}' (has {names})")
+    t = data[:, names.index("time")]
+    if t.size > 1 and np.any(np.diff(t) <= 0):
+        raise ValueError(f"scenario.file {path}: time must increase")
+    return t - t[0], data[:, names.index(column)]
 
 
 def stamp_offsets_ns(n: int, sample_rate_hz: float) -> np.ndarray:

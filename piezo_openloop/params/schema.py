@@ -115,6 +115,9 @@ REFERENCE_GENERATOR = [
     ),
     _f("scenario.f_start_hz", SCENARIO_DEFAULTS["f_start_hz"], "chirp start (Hz)", 1e-6, 5e4),
     _f("scenario.f_end_hz", SCENARIO_DEFAULTS["f_end_hz"], "chirp end (Hz)", 1e-6, 5e4),
+    _s("scenario.file", SCENARIO_DEFAULTS["file"], "csv: the CSV to play (time + column)"),
+    _s("scenario.column", SCENARIO_DEFAULTS["column"], "csv: the column to play"),
+    _f("scenario.scale", SCENARIO_DEFAULTS["scale"], "csv: factor on the column", -1e6, 1e6),
 ]
 
 INPUT_SHAPER = [*COMMON, *STAGE]  # the shaper design: shaper.* (core.shaping.shaper_from_params)
