@@ -190,7 +190,7 @@ def register_identify(p: argparse.ArgumentParser) -> None:
         metavar="KEY=VALUE",
         help="an identification option (IdentifyOptions field), e.g. "
         "hysteresis_model=shaped_pi, creep_elements=6, shaper=zv (repeatable); "
-        "hysteresis_model defaults to auto (class and size chosen on held-out data)",
+        "hysteresis_model and creep_form default to auto (chosen on held-out data)",
     )
 
 
@@ -220,8 +220,10 @@ def cmd_identify(args: argparse.Namespace) -> int:
     from piezo_openloop.io import load_run
 
     options = _identify_options(args.option)
-    # the command line chooses the hysteresis class on held-out data unless told
+    # the command line chooses the hysteresis class and the creep form on held-out data
+    # unless told
     options.setdefault("hysteresis_model", "auto")
+    options.setdefault("creep_form", "auto")
     manifest = None
     if args.plan:
         from piezo_openloop.identify.plan import read_manifest

@@ -10,7 +10,7 @@ from typing import Any
 THRESHOLD_METHODS = ("partition", "uniform")
 HYSTERESIS_MODELS = ("pi", "modified_pi", "shaped_pi", "rate_dependent_pi", "auto")
 RECORD_STARTS = ("auto", "first_sample", "rest")
-CREEP_FORMS = ("linear", "log")
+CREEP_FORMS = ("linear", "log", "auto")
 SHAPER_TYPES = ("zv", "zvd", "zvdd", "ei")
 
 
@@ -47,6 +47,9 @@ class IdentifyOptions:
     creep_form: "linear" (cantilever paper: Kelvin-Voigt elements, compensated without
         inversion) or "log" (bimorph paper: d0 (1 + lam log10(t/t0)), streamed as a
         Kelvin-Voigt bank).
+        "auto": both fitted on the first ``1 - holdout_fraction`` of the hold, the one
+        with the better fit on the held-out rest of the hold is kept (table in the
+        report).
     creep_elements: first-order elements of the linear creep model.
     creep_skip_s: seconds after the step left out of the creep fit (the fast transient;
         t0 = 0.05 s of the bimorph paper).

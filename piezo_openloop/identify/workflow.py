@@ -48,7 +48,7 @@ from piezo_openloop.core.creep import (
 )
 from piezo_openloop.core.dynamics import identify_second_order
 from piezo_openloop.core.hysteresis import static_model
-from piezo_openloop.core.metrics import creep_drift, overshoot_percent
+from piezo_openloop.core.metrics import creep_drift, fit_percent, overshoot_percent
 from piezo_openloop.core.shaping import shaper_from_params
 from piezo_openloop.identify.checks import (
     MIN_SAMPLES_PER_PERIOD,
@@ -166,6 +166,12 @@ def _part_summary(part: str, params: Mapping[str, Any], d: Mapping[str, Any]) ->
             out.append(f"linear creep: a = {c['static_gain']:.4g} m/m, tau = {taus} s")
         if "dc_gain" in d:
             out.append(f"static gain of (hysteresis inverse + actuator): {d['dc_gain']:.4g} m/m")
+        for r in d.get("held_out", []):
+            mark = "  <- chosen" if r["chosen"] else ""
+            out.append(
+                f"held out ({r['form']}): fit train {r['fit_train_pct']:.3f} %, end of the "
+                f"hold {r['fit_held_out_pct']:.3f} %{mark}"
+            )
         if "measured_drift_m" in d:
             out.append(
                 f"measured drift {d['measured_drift_m'] * 1e6:.4g} um over {d['hold_s']:.4g} s hold"
@@ -472,6 +478,56 @@ def scale_hysteresis(tree: Mapping[str, Any], factor: float) -> dict[str, Any]:
 
 
 def identify_creep(
+    named_runs: Sequence[tuple[str, RunData]],
+    params: Mapping[str, Any],
+    opts: IdentifyOptions,
+) -> tuple[dict[str, Any], float, dict[str, Any]]:
+    """:func:`identify_creep_form` for ``opts.creep_form``; "auto" chooses the form on
+    the held-out end of the hold (IdentifyOptions.creep_form), the table in
+    ``details["held_out"]`` (form, fit train %, fit held-out %, chosen)."""
+    if opts.creep_form != "auto":
+        return identify_creep_form(named_runs, params, opts)
+    name, run, t, x, y, step = max(
+        (_creep_window(n, r, opts.min_hold_s) for n, r in named_runs),
+        key=lambda c: c[5].hold_s,
+    )
+    frac = float(opts.holdout_fraction)
+    t_cut = step.t_step + (1.0 - frac) * step.hold_s
+    train = run.select(t <= t_cut)
+    ts = 1.0 / float(run.sample_rate_hz)
+    u = static_model(params).process(x)
+    k = step.index
+    u_rel = u - float(np.mean(u[:k]))
+    y_rel = y - float(np.mean(y[:k]))
+    tail = t > t_cut
+    rows = []
+    for form in ("linear", "log"):
+        fopts = replace(opts, creep_form=form, min_hold_s=(1.0 - frac) * opts.min_hold_s)
+        try:
+            c, fit_tr, d = identify_creep_form([(name, train)], params, fopts)
+        except IdentificationError:
+            continue
+        y_hat = d["hysteresis_scale"] * creep_model_output(c, u_rel, ts)
+        rows.append(
+            {
+                "form": form,
+                "fit_train_pct": float(fit_tr),
+                "fit_held_out_pct": fit_percent(y_rel[tail], y_hat[tail]),
+                "chosen": False,
+            }
+        )
+    if not rows:
+        raise IdentificationError(f"{name}: creep fit failed for both forms")
+    best = max(rows, key=lambda r: r["fit_held_out_pct"])
+    best["chosen"] = True
+    out, fit, details = identify_creep_form(
+        [(name, run)], params, replace(opts, creep_form=best["form"])
+    )
+    details["held_out"] = rows
+    return out, fit, details
+
+
+def identify_creep_form(
     named_runs: Sequence[tuple[str, RunData]],
     params: Mapping[str, Any],
     opts: IdentifyOptions,

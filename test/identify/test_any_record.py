@@ -72,3 +72,17 @@ def test_prbs_and_chirp_give_the_mode(kind):
     f = m.params["shaper"]["wn"] / (2 * np.pi)
     assert abs(f - MODE_HZ) < 0.03 * MODE_HZ, f
     assert m.details["dynamics"]["sigma_wn"] / m.params["shaper"]["wn"] < 0.1
+
+
+def test_creep_form_is_chosen_on_the_held_out_end_of_the_hold():
+    from identify_synthetic import step_voltage
+
+    _, v_h = triangles(fs=200.0)
+    hyst = measured_run(v_h, 200.0, seed=1, source="tri.csv")
+    creep = measured_run(step_voltage(50.0, 100.0, 50.0, 1.0), 50.0, seed=2, source="hold.csv")
+    runs = [("hysteresis", hyst), ("creep", creep)]
+    m = identify_model(runs, ["hysteresis", "creep"], {"n_operators": 6, "creep_form": "auto"})
+    table = {r["form"]: r for r in m.details["creep"]["held_out"]}
+    assert table["log"]["chosen"]  # the synthetic actuator creeps logarithmically
+    assert table["log"]["fit_held_out_pct"] > table["linear"]["fit_held_out_pct"]
+    assert "lam" in m.details["creep"]
