@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from datetime import datetime
 from pathlib import Path
 
@@ -102,6 +103,11 @@ def cmd_run(args: argparse.Namespace) -> int:
     print(f"bag: {result.bag}  ({result.wall_s:.1f} s wall, logs in {result.log_dir})")
     for topic, count in bag_topic_counts(result.bag).items():
         print(f"  {topic:40s} {count:8d}")
+    from piezo_openloop.io import load_run
+
+    recorded = load_run(result.bag)
+    if recorded.voltage is not None and recorded.voltage.size:
+        _report_saturation(recorded.voltage, run["actuator_driver"])
     return 0
 
 
@@ -148,12 +154,17 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 def register_demo(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", help="output folder (default: demo_output/<time>)")
     p.add_argument("--preset", default="bimorph", help="plant preset (default: bimorph)")
+    p.add_argument(
+        "--reidentify",
+        action="store_true",
+        help="identify the model again (default: the shipped config/models/PRESET.yaml)",
+    )
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
     from piezo_openloop.workflows.demo import run_demo
 
-    run_demo(args.out, preset=args.preset)
+    run_demo(args.out, preset=args.preset, reidentify=args.reidentify)
     return 0
 
 
@@ -180,12 +191,19 @@ def register_identify(p: argparse.ArgumentParser) -> None:
         "file per channel, for its channel_model_files entry",
     )
     p.add_argument(
+        "--plan",
+        metavar="MANIFEST",
+        help="manifest.yaml written by `plan`: an unlabelled RUN whose file name starts "
+        "with a planned drive's name is used for that drive's part",
+    )
+    p.add_argument(
         "--option",
         action="append",
         default=[],
         metavar="KEY=VALUE",
         help="an identification option (IdentifyOptions field), e.g. "
-        "hysteresis_model=shaped_pi, creep_elements=6, shaper=zv (repeatable)",
+        "hysteresis_model=shaped_pi, creep_elements=6, shaper=zv (repeatable); "
+        "hysteresis_model and creep_form default to auto (chosen on held-out data)",
     )
 
 
@@ -215,22 +233,67 @@ def cmd_identify(args: argparse.Namespace) -> int:
     from piezo_openloop.io import load_run
 
     options = _identify_options(args.option)
+    # the command line chooses the hysteresis class and the creep form on held-out data
+    # unless told
+    options.setdefault("hysteresis_model", "auto")
+    options.setdefault("creep_form", "auto")
+    manifest = None
+    if args.plan:
+        from piezo_openloop.identify.plan import read_manifest
+
+        try:
+            manifest = read_manifest(args.plan)
+        except (OSError, ValueError) as exc:
+            raise CommandError(f"--plan {args.plan}: {exc}") from None
     runs = []
     for item in args.data:
         part, sep, path = item.partition("=")
         if not sep:
             part, path = None, item
+            if manifest is not None:
+                from piezo_openloop.identify.plan import label_from_plan
+
+                part = label_from_plan(manifest, path)
         elif part not in PARTS:
             raise CommandError(f"--data {item}: '{part}' is not one of {', '.join(PARTS)}")
         runs.append((part, load_run(path, args.channel)))
     parts = [p.strip() for p in args.parts.split(",") if p.strip()]
     try:
-        model = identify_model(runs, parts, options)
+        model = identify_model(runs, parts, options, progress=lambda text: print(text, flush=True))
     except IdentificationError as exc:
         raise CommandError(str(exc)) from None
     write_model(model, args.out)
     print(model.report())
     print(f"model written to {args.out}")
+    return 0
+
+
+# ---------------------------------------------------------------- plan
+def register_plan(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--config", default="default", help="the lab's run configuration (driver limits, rate)"
+    )
+    p.add_argument("--out", required=True, help="folder for the drive CSVs and manifest.yaml")
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
+    from piezo_openloop.graph.runconfig import resolve_run
+    from piezo_openloop.identify.plan import read_manifest, write_plan
+
+    run = resolve_run(args.config, None, None)
+    driver = run["actuator_driver"]
+    fs = float(run["reference_generator"]["sample_rate_hz"])
+    lo, hi = float(driver["limits.v_min"]), float(driver["limits.v_max"])
+    path = write_plan(lo, hi, fs, args.out)
+    for entry in read_manifest(path)["runs"]:
+        a, b = entry["voltage_range_v"]
+        print(
+            f"{Path(args.out) / entry['file']}: {entry['part']}, {entry['duration_s']:.4g} s, "
+            f"{a:g} .. {b:g} V"
+        )
+    for note in read_manifest(path)["notes"]:
+        print(f"note: {note}")
+    print(f"manifest: {path} (record each drive, then: identify --plan {path} --data RUN ...)")
     return 0
 
 
@@ -271,7 +334,24 @@ def cmd_feedforward(args: argparse.Namespace) -> int:
     voltage = open_loop_chain(run, ref.reference)["drive_voltage"]
     write_drive_csv(args.out, ref.time, ref.reference, voltage)
     print(f"{args.out}: {voltage.size} samples, {voltage.min():.3f} .. {voltage.max():.3f} V")
+    _report_saturation(voltage, run["actuator_driver"])
     return 0
+
+
+def _report_saturation(voltage, driver: dict) -> dict[str, float]:
+    """Print the share of drive samples at each driver limit, and warn on stderr."""
+    from piezo_openloop.core.metrics import saturation_shares, saturation_warning
+
+    lo, hi = float(driver["limits.v_min"]), float(driver["limits.v_max"])
+    shares = saturation_shares(voltage, lo, hi)
+    print(
+        f"at driver limits: {100 * shares['v_min']:.3g} % at v_min {lo:g} V, "
+        f"{100 * shares['v_max']:.3g} % at v_max {hi:g} V"
+    )
+    warning = saturation_warning(shares, lo, hi)
+    if warning:
+        print(warning, file=sys.stderr)
+    return shares
 
 
 # ---------------------------------------------------------------- in their own packages
@@ -294,6 +374,7 @@ COMMANDS = {
     "demo": (register_demo, cmd_demo),
     "identify": (register_identify, cmd_identify),
     "feedforward": (register_feedforward, cmd_feedforward),
+    "plan": (register_plan, cmd_plan),
     "compare": _lazy("piezo_openloop.compare.cli"),
     "diagnose": _lazy("piezo_openloop.diagnose.cli"),
     "thesis-pi": _lazy("piezo_openloop.workflows.studies.thesis_pi"),
@@ -305,6 +386,7 @@ HELP = {
     "demo": "baseline and compensated runs on the simulated actuator, compared",
     "identify": "fit the compensator models from recorded runs",
     "feedforward": "the compensator chain offline on a reference trajectory (CSV)",
+    "plan": "the calibration drives (CSV + manifest) a lab records for identify",
     "compare": "offline comparison of a run against a baseline",
     "diagnose": "find and name what a model is missing, add it",
     "thesis-pi": "the thesis's PI feedback baseline beside the open-loop chain (offline study)",

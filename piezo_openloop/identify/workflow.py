@@ -28,6 +28,7 @@ and ``static_gain_m_per_v``.  Parts not asked for are absent.
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -47,12 +48,10 @@ from piezo_openloop.core.creep import (
 )
 from piezo_openloop.core.dynamics import identify_second_order
 from piezo_openloop.core.hysteresis import (
-    partition_thresholds,
     scale_hysteresis,
     static_model,
-    uniform_thresholds,
 )
-from piezo_openloop.core.metrics import creep_drift, overshoot_percent
+from piezo_openloop.core.metrics import creep_drift, fit_percent, overshoot_percent
 from piezo_openloop.core.shaping import shaper_from_params
 from piezo_openloop.identify.checks import (
     MIN_SAMPLES_PER_PERIOD,
@@ -67,13 +66,22 @@ from piezo_openloop.identify.checks import (
     classify_run,
     run_name,
 )
-from piezo_openloop.identify.hysteresis_fit import (
-    fit_modified_pi_records,
-    fit_pi_records,
-    fit_shaped_pi_records,
-    simulate_records,
+from piezo_openloop.identify.excitation import (
+    MAX_REL_SIGMA_WN,
+    MIN_EXCITATION_SHARE,
+    MIN_RSS_RATIO,
+    fit_mode,
+    longest_hold,
+    mode_sigmas,
 )
+from piezo_openloop.identify.hysteresis_fit import simulate_records
 from piezo_openloop.identify.options import IdentifyOptions
+from piezo_openloop.identify.selection import (
+    Candidate,
+    fit_candidate,
+    format_table,
+    select_hysteresis,
+)
 from piezo_openloop.io.run_data import RunData
 
 LabelledRun = tuple[str | None, RunData]
@@ -141,6 +149,16 @@ def _part_summary(part: str, params: Mapping[str, Any], d: Mapping[str, Any]) ->
         if "error_range_m" in d:
             lo, hi = d["error_range_m"]
             out.append(f"model error {lo * 1e6:.3g} .. {hi * 1e6:.3g} um")
+        if d.get("record_start"):
+            out.append(f"records start from: {d['record_start']}")
+        if d.get("lag"):
+            lag = d["lag"]
+            out.append(
+                f"rate-dependent lag: {lag['delay_samples']} samples, pole {lag['pole']:.3g}"
+            )
+        if d.get("held_out"):
+            out.append("held-out selection (last samples of every record not fitted):")
+            out.extend(f"  {line}" for line in format_table(d["held_out"]))
     elif part == "creep":
         c = params["creep"]
         gcr = c.get("gcr", {})
@@ -151,6 +169,12 @@ def _part_summary(part: str, params: Mapping[str, Any], d: Mapping[str, Any]) ->
             out.append(f"linear creep: a = {c['static_gain']:.4g} m/m, tau = {taus} s")
         if "dc_gain" in d:
             out.append(f"static gain of (hysteresis inverse + actuator): {d['dc_gain']:.4g} m/m")
+        for r in d.get("held_out", []):
+            mark = "  <- chosen" if r["chosen"] else ""
+            out.append(
+                f"held out ({r['form']}): fit train {r['fit_train_pct']:.3f} %, end of the "
+                f"hold {r['fit_held_out_pct']:.3f} %{mark}"
+            )
         if "measured_drift_m" in d:
             out.append(
                 f"measured drift {d['measured_drift_m'] * 1e6:.4g} um over {d['hold_s']:.4g} s hold"
@@ -161,7 +185,12 @@ def _part_summary(part: str, params: Mapping[str, Any], d: Mapping[str, Any]) ->
             f"mode {s['wn'] / (2 * np.pi):.5g} Hz (wn {s['wn']:.5g} rad/s), zeta "
             f"{s['zeta']:.4g}; shaper {s['type']}"
         )
-        if "gain" in d:
+        if "sigma_wn" in d:
+            out.append(
+                f"1-sigma: {d['sigma_wn'] / (2 * np.pi):.3g} Hz, zeta {d['sigma_zeta']:.3g} "
+                f"(fitted on {d.get('excitation', 'one step')})"
+            )
+        if "overshoot_pct" in d:
             out.append(f"gain {d['gain']:.4g} m/m, measured overshoot {d['overshoot_pct']:.3g} %")
     return out
 
@@ -274,46 +303,46 @@ def _fit_hysteresis(
     opts: IdentifyOptions,
     xv: np.ndarray,
     yv: np.ndarray,
+    rest: float | None = None,
 ) -> tuple[Any, float]:
-    if opts.threshold_method == "partition":
-        r = partition_thresholds(xv, yv, n)
-    else:
-        r = uniform_thresholds(max(float(np.max(np.abs(x - x[0]))) for x, _ in records), n)
-    if opts.hysteresis_model == "modified_pi":
-        return fit_modified_pi_records(records, r, n_dead_zones=opts.n_dead_zones)
-    if opts.hysteresis_model == "shaped_pi":
-        return fit_shaped_pi_records(records, r, n_knots=opts.shape_knots)
-    return fit_pi_records(records, r)
+    cand = Candidate(opts.hysteresis_model, n)
+    return fit_candidate(cand, records, opts, (xv, yv), 1.0, rest)
 
 
-def identify_hysteresis(
-    named_runs: Sequence[tuple[str, RunData]],
+def _record_start(
+    records: Sequence[tuple[np.ndarray, np.ndarray]],
     opts: IdentifyOptions,
-    creep: Mapping[str, Any] | None = None,
-    rest_m: float = 0.0,
-) -> tuple[dict[str, Any], float, dict[str, Any]]:
-    """Fit the forward hysteresis model V -> m; returns (params, fit %, details).
+    xv: np.ndarray,
+    yv: np.ndarray,
+) -> float | None:
+    """Start state of the records (IdentifyOptions.record_start): None (first sample) or
+    the rest voltage (V); "auto" compares the in-sample fit of a 6-operator PI."""
+    rest = float(opts.rest_voltage_v)
+    if opts.record_start == "first_sample":
+        return None
+    if opts.record_start == "rest":
+        return rest
+    if all(float(x[0]) == rest for x, _ in records):
+        return None  # the same state
+    probe = replace(opts, hysteresis_model="pi")
+    fits = {}
+    for start in (None, rest):
+        try:
+            fits[start] = _fit_hysteresis(records, 6, probe, xv, yv, start)[1]
+        except ValueError:
+            fits[start] = -np.inf
+    return rest if fits[rest] > fits[None] else None
 
-    The runs are grouped into records by :func:`hysteresis_records` (consecutive files
-    of one recording are joined, separate runs each start from rest) and fitted at once
-    (:mod:`piezo_openloop.identify.hysteresis_fit`).  Operator count:
-    ``opts.n_operators`` or the bimorph paper's selection (see IdentifyOptions).
 
-    With ``creep`` (creep compensator params, refinement pass) each record's
-    displacement is first mapped through the creep compensator about ``rest_m`` (the
-    static model's rest displacement, m), which removes the creep the slow runs still
-    contain, so the PI model sees the creep-free loop: PI[V] = C[y] when
-    y = (a + Gcr)[PI[V]].
-    """
-    grouped = hysteresis_records(named_runs)
-    records = []
-    for _, fs, x, y in grouped:
-        if creep is not None:
-            comp = creep_compensator_from_params(at_sample_period(creep, 1.0 / fs))
-            y = comp.process(y - rest_m) + rest_m
-        records.append((x, y))
-    xv, yv = _virgin_curve(records)
-    names = ", ".join(n for n, _ in named_runs)
+def _select_operator_count(
+    records: Sequence[tuple[np.ndarray, np.ndarray]],
+    opts: IdentifyOptions,
+    xv: np.ndarray,
+    yv: np.ndarray,
+    rest: float | None,
+    names: str,
+) -> tuple[int, dict[int, tuple[Any, float]], dict[int, float]]:
+    """The bimorph paper's Fig. 6 rule (IdentifyOptions.n_operators)."""
     counts = (
         [int(opts.n_operators)]
         if opts.n_operators is not None
@@ -324,7 +353,7 @@ def identify_hysteresis(
     errors: dict[int, float] = {}
     for n in counts:
         try:
-            model, fit = _fit_hysteresis(records, n, opts, xv, yv)
+            model, fit = _fit_hysteresis(records, n, opts, xv, yv, rest)
         except ValueError as exc:
             if fitted:  # too few loading samples for more thresholds: stop the search
                 break
@@ -338,15 +367,80 @@ def identify_hysteresis(
         if errors[n] <= (1.0 + opts.operator_rel_tol) * min(errors[m] for m in done[i:]):
             chosen = n
             break
-    model, fit = fitted[chosen]
+    return chosen, fitted, errors
+
+
+def identify_hysteresis(
+    named_runs: Sequence[tuple[str, RunData]],
+    opts: IdentifyOptions,
+    creep: Mapping[str, Any] | None = None,
+    rest_m: float = 0.0,
+    progress: Any = None,
+    fixed: Candidate | None = None,
+) -> tuple[dict[str, Any], float, dict[str, Any]]:
+    """Fit the forward hysteresis model V -> m; returns (params, fit %, details).
+
+    The runs are grouped into records by :func:`hysteresis_records` (consecutive files
+    of one recording are joined, separate runs each start from rest) and fitted at once
+    (:mod:`piezo_openloop.identify.hysteresis_fit`), each from the start state of
+    ``opts.record_start``.  Model class and size: ``opts.hysteresis_model`` "auto" or
+    "rate_dependent_pi" choose on held-out data (:mod:`piezo_openloop.identify.selection`,
+    the table in ``details["held_out"]``); the other classes take ``opts.n_operators``
+    or the bimorph paper's selection (see IdentifyOptions).
+
+    With ``creep`` (creep compensator params, refinement pass) each record's
+    displacement is first mapped through the creep compensator about ``rest_m`` (the
+    static model's rest displacement, m), which removes the creep the slow runs still
+    contain, so the PI model sees the creep-free loop: PI[V] = C[y] when
+    y = (a + Gcr)[PI[V]].  A refinement pass keeps the chosen class and size:
+    ``fixed`` (a :class:`~piezo_openloop.identify.selection.Candidate`) is fitted as is.
+    """
+    grouped = hysteresis_records(named_runs)
+    records = []
+    for _, fs, x, y in grouped:
+        if creep is not None:
+            comp = creep_compensator_from_params(at_sample_period(creep, 1.0 / fs))
+            y = comp.process(y - rest_m) + rest_m
+        records.append((x, y))
+    rates = {fs for _, fs, _, _ in grouped}
+    ts = 1.0 / rates.pop() if len(rates) == 1 else None
+    xv, yv = _virgin_curve(records)
+    names = ", ".join(n for n, _ in named_runs)
+    rest = _record_start(records, opts, xv, yv)
+    y_all = np.concatenate([y for _, y in records])
+    table: list[dict[str, Any]] = []
+    errors: dict[int, float] = {}
+    lag: dict[str, float] = {}
+    if fixed is not None or opts.hysteresis_model in ("auto", "rate_dependent_pi"):
+        try:
+            if fixed is not None:
+                cand = fixed
+            else:
+                cand, table = select_hysteresis(records, opts, (xv, yv), ts, rest, progress)
+            model, fit = fit_candidate(cand, records, opts, (xv, yv), ts or 1.0, rest)
+        except ValueError as exc:
+            raise IdentificationError(f"{names}: hysteresis fit failed ({exc})") from None
+        chosen = cand.n_operators
+        if cand.model == "rate_dependent_pi":
+            lag = {"delay_samples": cand.delay, "pole": cand.pole}
+    else:
+        chosen, fitted, errors = _select_operator_count(records, opts, xv, yv, rest, names)
+        model, fit = fitted[chosen]
     err = y_all - np.concatenate(simulate_records(model, records))
     details = {
         "runs": [n for n, _ in named_runs],
         "records": len(records),
         "n_operators": chosen,
+        "model": model.to_params()["type"],
         "operator_errors": errors if len(errors) > 1 else {},
         "error_range_m": (float(np.min(err)), float(np.max(err))),
         "stroke_m": float(np.ptp(y_all)),
+        "record_start": "first sample" if rest is None else f"rest at {rest:g} V",
+        "candidate": vars(
+            cand if (fixed is not None or table) else Candidate(opts.hysteresis_model, chosen)
+        ).copy(),
+        **({"held_out": table} if table else {}),
+        **({"lag": lag} if lag else {}),
     }
     return model.to_params(), float(fit), details
 
@@ -368,6 +462,56 @@ def identify_creep(
     params: Mapping[str, Any],
     opts: IdentifyOptions,
 ) -> tuple[dict[str, Any], float, dict[str, Any]]:
+    """:func:`identify_creep_form` for ``opts.creep_form``; "auto" chooses the form on
+    the held-out end of the hold (IdentifyOptions.creep_form), the table in
+    ``details["held_out"]`` (form, fit train %, fit held-out %, chosen)."""
+    if opts.creep_form != "auto":
+        return identify_creep_form(named_runs, params, opts)
+    name, run, t, x, y, step = max(
+        (_creep_window(n, r, opts.min_hold_s) for n, r in named_runs),
+        key=lambda c: c[5].hold_s,
+    )
+    frac = float(opts.holdout_fraction)
+    t_cut = step.t_step + (1.0 - frac) * step.hold_s
+    train = run.select(t <= t_cut)
+    ts = 1.0 / float(run.sample_rate_hz)
+    u = static_model(params).process(x)
+    k = step.index
+    u_rel = u - float(np.mean(u[:k]))
+    y_rel = y - float(np.mean(y[:k]))
+    tail = t > t_cut
+    rows = []
+    for form in ("linear", "log"):
+        fopts = replace(opts, creep_form=form, min_hold_s=(1.0 - frac) * opts.min_hold_s)
+        try:
+            c, fit_tr, d = identify_creep_form([(name, train)], params, fopts)
+        except IdentificationError:
+            continue
+        y_hat = d["hysteresis_scale"] * creep_model_output(c, u_rel, ts)
+        rows.append(
+            {
+                "form": form,
+                "fit_train_pct": float(fit_tr),
+                "fit_held_out_pct": fit_percent(y_rel[tail], y_hat[tail]),
+                "chosen": False,
+            }
+        )
+    if not rows:
+        raise IdentificationError(f"{name}: creep fit failed for both forms")
+    best = max(rows, key=lambda r: r["fit_held_out_pct"])
+    best["chosen"] = True
+    out, fit, details = identify_creep_form(
+        [(name, run)], params, replace(opts, creep_form=best["form"])
+    )
+    details["held_out"] = rows
+    return out, fit, details
+
+
+def identify_creep_form(
+    named_runs: Sequence[tuple[str, RunData]],
+    params: Mapping[str, Any],
+    opts: IdentifyOptions,
+) -> tuple[dict[str, Any], float, dict[str, Any]]:
     """Fit the creep model of (hysteresis inverse + actuator); returns (params, fit %, details).
 
     Uses the run with the longest hold.  Input u = static model of the applied voltage
@@ -382,9 +526,7 @@ def identify_creep(
     (:func:`~piezo_openloop.core.hysteresis.scale_hysteresis`) so that the product is
     unchanged.  The fitted model is then y = (a + Gcr) u with unit gain at t0.
     """
-    checked = [
-        (name, run, *check_creep_run(run, name, opts.min_hold_s)) for name, run in named_runs
-    ]
+    checked = [_creep_window(name, run, opts.min_hold_s) for name, run in named_runs]
     name, run, t, x, y, step = max(checked, key=lambda c: c[5].hold_s)
     ts = 1.0 / float(run.sample_rate_hz)
     u = static_model(params).process(x)
@@ -438,6 +580,36 @@ def identify_creep(
         "hold_s": step.hold_s,
     }
     return out, float(fit), details
+
+
+def _creep_window(
+    name: str, run: RunData, min_hold_s: float
+) -> tuple[str, RunData, np.ndarray, np.ndarray, np.ndarray, StepInfo]:
+    """The run's step and hold (:func:`check_creep_run`); when the run is not one step
+    from rest, its longest hold anywhere (:func:`~piezo_openloop.identify.excitation.
+    longest_hold`) with the level before it, named ``RUN (hold from t = ... s)``."""
+    try:
+        return (name, run, *check_creep_run(run, name, min_hold_s))
+    except IdentificationError as exc:
+        if "no voltage step" not in str(exc):
+            raise
+        t, x, _ = check_signals(run, name)
+        hold = longest_hold(t, x)
+        if hold is None:
+            raise IdentificationError(
+                f"{name}: no voltage hold for creep identification (need a level held for "
+                f"at least {min_hold_s:.4g} s after a change of the voltage)"
+            ) from None
+        c, a, b = hold
+        sub = run.select(slice(c, b + 1))
+        label = f"{name} (hold from t = {t[a]:.4g} s)"
+        try:
+            return (label, sub, *check_creep_run(sub, label, min_hold_s))
+        except IdentificationError as inner:
+            raise IdentificationError(
+                f"{exc}; nor a hold after a fast change (need a level held for at least "
+                f"{min_hold_s:.4g} s; the longest one: {inner})"
+            ) from None
 
 
 def identify_log_creep_controller(
@@ -505,22 +677,59 @@ def identify_dynamics(
 ) -> tuple[dict[str, Any], float, dict[str, Any]]:
     """Fit the lightly damped mode and design the shaper; returns (params, fit %, details).
 
-    Uses the run with the highest sample rate.  Input = displacement predicted by the
-    static (and, if identified, creep) model for the applied voltage; window from up to
-    10 % of ``dynamics_window_s`` before the step to ``dynamics_window_s`` after it.
+    Input = displacement predicted by the static (and, if identified, creep) model for
+    the applied voltage.  A run with one step from rest (the highest sample rate wins)
+    is fitted as before: window from 10 % of ``dynamics_window_s`` before the step to
+    ``dynamics_window_s`` after it.  Otherwise (a step train, staircase, chirp, PRBS or
+    multisine, starting anywhere) the longest run at the highest rate is fitted whole
+    (:func:`~piezo_openloop.identify.excitation.fit_mode`).  Both report wn and zeta
+    with their 1-sigma (``details["sigma_wn"]``, ``details["sigma_zeta"]``).
     """
-    checked = [(name, run, *check_dynamics_run(run, name)) for name, run in named_runs]
-    name, run, t, x, y, step = max(checked, key=lambda c: c[1].sample_rate_hz)
+    steps, others, reasons = [], [], []
+    for name, run in named_runs:
+        try:
+            steps.append((name, run, *check_dynamics_run(run, name)))
+        except IdentificationError as exc:
+            if "no voltage step" not in str(exc):
+                raise
+            t, x, y = check_signals(run, name)
+            check_sample_rate(run, name, "dynamics")
+            others.append((name, run, t, x, y))
+            reasons.append(str(exc))
+    if steps:
+        name, run, t, x, y, step = max(steps, key=lambda c: c[1].sample_rate_hz)
+        t_lo = step.t_step - 0.1 * opts.dynamics_window_s
+        sel = (t >= t_lo) & (t <= step.t_step + opts.dynamics_window_s)
+    else:
+        name, run, t, x, y = max(others, key=lambda c: (c[1].sample_rate_hz, c[2].size))
+        sel, step = np.ones(t.size, dtype=bool), None
     ts = 1.0 / float(run.sample_rate_hz)
     u = static_model(params).process(x)
     if "creep" in params:
         u = creep_model_output(params["creep"], u - u[0], ts) + u[0]
-    t_lo = step.t_step - 0.1 * opts.dynamics_window_s
-    sel = (t >= t_lo) & (t <= step.t_step + opts.dynamics_window_s)
     try:
-        model, fit = identify_second_order(t[sel], u[sel], y[sel])
+        if step is not None:
+            model, fit = identify_second_order(t[sel], u[sel], y[sel])
+            sig = mode_sigmas(model, u[sel], y[sel], ts)
+        else:
+            model, fit, sig = fit_mode(u[sel], y[sel], ts)
     except ValueError as exc:
         raise IdentificationError(f"{name}: second-order fit failed ({exc})") from None
+    if step is None and not (
+        sig["rel_wn"] <= MAX_REL_SIGMA_WN
+        and sig["rss_ratio"] >= MIN_RSS_RATIO
+        and sig["excitation_share"] >= MIN_EXCITATION_SHARE
+    ):
+        raise IdentificationError(
+            f"{reasons[0] if reasons else name}; and the record is not informative for "
+            "dynamics: the voltage puts "
+            f"{100 * sig['excitation_share']:.3g} % of its power near the fitted "
+            f"{model.wn / (2 * np.pi):.4g} Hz mode (need >= {100 * MIN_EXCITATION_SHARE:g} %), "
+            f"frequency uncertain by {100 * sig['rel_wn']:.3g} % (need <= "
+            f"{100 * MAX_REL_SIGMA_WN:.3g} %), residual reduced {sig['rss_ratio']:.3g}x "
+            f"(need >= {MIN_RSS_RATIO:g}x); record a fast voltage step or step train, a chirp "
+            "through the mode, PRBS or multisine"
+        )
     fs = 1.0 / ts
     fd = model.damped_frequency / (2 * np.pi)
     if model.zeta >= 1 or fd == 0:
@@ -542,8 +751,12 @@ def identify_dynamics(
     details = {
         "runs": [name],
         "gain": float(model.gain),
-        "overshoot_pct": _overshoot(t[sel], y[sel], step),
+        "sigma_wn": float(sig["wn"]),
+        "sigma_zeta": float(sig["zeta"]),
+        "excitation": "one step" if step is not None else "whole record",
     }
+    if step is not None:
+        details["overshoot_pct"] = _overshoot(t[sel], y[sel], step)
     return shaper, float(fit), details
 
 
@@ -555,11 +768,18 @@ def _overshoot(t: np.ndarray, y: np.ndarray, step: StepInfo) -> float:
 
 
 def _step_static_gain(named_runs: Iterable[tuple[str, RunData]], part: str) -> float:
-    """Displacement change per volt of a step (m/V): the fallback static gain."""
+    """Displacement change per volt of a step (m/V): the fallback static gain; for a run
+    that is not one step (a staircase, a sweep), the least-squares slope of the record."""
     for name, run in named_runs:
         checker = check_creep_run if part == "creep" else check_dynamics_run
         args = (run, name, 0.0) if part == "creep" else (run, name)
-        t, _, y, step = checker(*args)
+        try:
+            t, _, y, step = checker(*args)
+        except IdentificationError as exc:
+            if "no voltage step" not in str(exc):
+                raise
+            _, x, y = check_signals(run, name)
+            return linear_static_gain(x, y)
         k = step.index
         after = t >= step.t_step + min(0.05, 0.5 * step.hold_s)
         return float((np.mean(y[after][:50]) - np.mean(y[:k])) / step.size)
@@ -577,7 +797,11 @@ def _fit_creep_part(
 
     Each pass refits the hysteresis on the creep-compensated slow runs (operator count
     kept) and the creep again, normalised at t0 (:func:`identify_creep`); the passes
-    stop early once the hysteresis scale moves by less than 0.1 %.
+    stop early once the hysteresis scale moves by less than 0.1 %.  With
+    ``hysteresis_model`` "auto" the first fit was a plain PI (the slow runs still hold
+    creep, whose drift after a reversal looks like rate dependence), and the held-out
+    selection runs in the first pass, on the creep-compensated runs; the later passes
+    keep its choice.
     """
     have_h = "hysteresis" in params
 
@@ -598,17 +822,31 @@ def _fit_creep_part(
     passes = 0
     # the operator-count search happened in the first fit; the refits keep its count
     search = details["hysteresis"].get("operator_errors", {})
-    while passes < int(opts.refine_passes):
-        fixed = replace(opts, n_operators=details["hysteresis"]["n_operators"])
+    table = details["hysteresis"].get("held_out")
+    select_now = opts.hysteresis_model == "auto"
+    while passes < max(int(opts.refine_passes), int(select_now)):
         rest = float(static_model(params).process(np.zeros(1))[0])
-        params["hysteresis"], fits["hysteresis"], details["hysteresis"] = identify_hysteresis(
-            assigned["hysteresis"], fixed, params["creep"], rest
-        )
+        if select_now:
+            params["hysteresis"], fits["hysteresis"], details["hysteresis"] = identify_hysteresis(
+                assigned["hysteresis"], opts, params["creep"], rest
+            )
+            table, search, select_now = details["hysteresis"].get("held_out"), {}, False
+        else:
+            fixed = replace(opts, n_operators=details["hysteresis"]["n_operators"])
+            params["hysteresis"], fits["hysteresis"], details["hysteresis"] = identify_hysteresis(
+                assigned["hysteresis"],
+                fixed,
+                params["creep"],
+                rest,
+                fixed=Candidate(**details["hysteresis"]["candidate"]),
+            )
         g = creep_pass()
         passes += 1
         if abs(g - 1.0) <= 1e-3:
             break
     details["hysteresis"]["operator_errors"] = search
+    if table:
+        details["hysteresis"]["held_out"] = table
     details["hysteresis"]["refine_passes"] = passes
     details["hysteresis"]["final_scale"] = g
 
@@ -618,6 +856,7 @@ def identify_model(
     runs: Sequence[LabelledRun],
     parts: Iterable[str] = PARTS,
     options: IdentifyOptions | Mapping[str, Any] | None = None,
+    progress: Any = None,
 ) -> IdentifiedModel:
     """Identify the requested compensator models from measured runs (MODELS.md s.1-s.4).
 
@@ -625,7 +864,8 @@ def identify_model(
     says what the run is for, an unlabelled run is used for every requested part it can
     inform (rules: :mod:`piezo_openloop.identify.checks`).  ``parts``: which models to
     fit; the others are left out of the result.  ``options``: :class:`IdentifyOptions`
-    or a mapping of its fields.
+    or a mapping of its fields.  ``progress``: optional callable(str), told each stage
+    with the elapsed time (s) as it starts.
 
     Raises ``IdentificationError`` naming the run and what is missing when the data
     cannot give a requested part; ``ValueError`` for bad arguments.
@@ -639,12 +879,25 @@ def identify_model(
     if not runs:
         raise IdentificationError("no runs given: nothing to identify")
     assigned, notes = assign_runs(runs, ordered, opts.min_hold_s)
+    started = time.monotonic()
+
+    def stage(text: str) -> None:
+        if progress is not None:
+            progress(f"[{time.monotonic() - started:7.1f} s] {text}")
+
     params: dict[str, Any] = {}
     fits: dict[str, float] = {}
     details: dict[str, dict[str, Any]] = {}
     if "hysteresis" in assigned:
+        stage(f"hysteresis ({opts.hysteresis_model}) from {len(assigned['hysteresis'])} run(s)")
+        # with creep to come, "auto" selects on the creep-compensated runs (_fit_creep_part)
+        first = (
+            replace(opts, hysteresis_model="pi")
+            if opts.hysteresis_model == "auto" and "creep" in assigned
+            else opts
+        )
         params["hysteresis"], fits["hysteresis"], details["hysteresis"] = identify_hysteresis(
-            assigned["hysteresis"], opts
+            assigned["hysteresis"], first, progress=stage
         )
         xs = [check_hysteresis_run(r, n)[1:] for n, r in assigned["hysteresis"]]
         params["static_gain_m_per_v"] = linear_static_gain(
@@ -659,13 +912,16 @@ def identify_model(
             "check the sign of the displacement signal"
         )
     if "creep" in assigned:
+        stage("creep (and hysteresis refinement passes)")
         _fit_creep_part(assigned, params, fits, details, opts)
     if "dynamics" in assigned:
+        stage("dynamics")
         params["shaper"], fits["dynamics"], details["dynamics"] = identify_dynamics(
             assigned["dynamics"], params, opts
         )
     if notes:
         details["notes"] = {"items": notes}
+    stage("done")
     return IdentifiedModel(params=params, fits=fits, details=details)
 
 

@@ -49,6 +49,16 @@ def diagnosis_section(progress) -> str:
     return text
 
 
+def out_of_sample_section() -> str:
+    """Compensation judged on trajectories, records and a plant not used to identify it,
+    in-sample beside out-of-sample (:mod:`piezo_openloop.workflows.studies.out_of_sample`)."""
+    from piezo_openloop.workflows.studies import out_of_sample
+
+    text = "## Out of sample: trajectories and records not used for identification\n\n"
+    text += "`python -m piezo_openloop.workflows.studies.out_of_sample`\n\n"
+    return text + out_of_sample.render(out_of_sample.compute(quick=False))
+
+
 def generate(out: str | Path, quick: bool = False) -> Path:
     """Compute every figure and write the markdown report to ``out``, saying on stderr
     which stage runs and how long it has taken.
@@ -72,6 +82,8 @@ def generate(out: str | Path, quick: bool = False) -> Path:
         thesis = thesis_section(path)
     text = render_markdown(bimorph, cantilever, thesis)
     if not quick:
+        progress("out-of-sample study")
+        text = text.rstrip("\n") + "\n\n" + out_of_sample_section()
         progress("diagnosis study")
         text = text.rstrip("\n") + "\n\n" + diagnosis_section(lambda s: progress(f"  {s}"))
     path.write_text(text, encoding="utf-8")
