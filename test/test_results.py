@@ -86,9 +86,13 @@ def test_generate_links_the_thesis_plots_under_results(tmp_path, monkeypatch):
     monkeypatch.setattr(command, "cantilever_results", lambda quick: c)
     seen = []
     monkeypatch.setattr(command, "thesis_section", lambda p: seen.append(p) or "## thesis\n")
+    monkeypatch.setattr(command, "out_of_sample_section", lambda: "## out of sample\n")
+    monkeypatch.setattr(command, "diagnosis_section", lambda progress: "## diagnosis\n")
     path = command.generate(tmp_path / "docs" / "results.md")
     assert seen == [tmp_path / "docs" / "results.md"]
-    assert path.read_text().rstrip().endswith("## thesis")
+    text = path.read_text()
+    assert text.rstrip().endswith("## thesis")
+    assert text.index("## out of sample") < text.index("## diagnosis") < text.index("## thesis")
     seen.clear()
     command.generate(tmp_path / "q.md", quick=True)
     assert seen == []  # --quick leaves the ~100 s study out

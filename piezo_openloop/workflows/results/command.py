@@ -76,16 +76,16 @@ def generate(out: str | Path, quick: bool = False) -> Path:
     bimorph = bimorph_results(quick)
     progress("cantilever experiments")
     cantilever = cantilever_results(quick)
-    thesis = ""
-    if not quick:
-        progress("thesis PI study")
-        thesis = thesis_section(path)
-    text = render_markdown(bimorph, cantilever, thesis)
+    studies = thesis = ""
     if not quick:
         progress("out-of-sample study")
-        text = text.rstrip("\n") + "\n\n" + out_of_sample_section()
+        studies = out_of_sample_section() + "\n"
         progress("diagnosis study")
-        text = text.rstrip("\n") + "\n\n" + diagnosis_section(lambda s: progress(f"  {s}"))
+        studies += diagnosis_section(lambda s: progress(f"  {s}")) + "\n"
+        progress("thesis PI study")
+        thesis = thesis_section(path)
+    # the studies before the thesis section, which closes the report
+    text = render_markdown(bimorph, cantilever, studies + thesis)
     path.write_text(text, encoding="utf-8")
     progress(f"wrote {path}")
     return path
