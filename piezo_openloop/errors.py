@@ -38,10 +38,20 @@ class GraphError(UserError, RuntimeError):
     its log is."""
 
 
+class Interrupted(KeyboardInterrupt):
+    """Ctrl-C, SIGTERM or SIGHUP to a command: raised in the main thread so that every
+    ``finally`` runs (nodes stopped, bag finalized); ``signum`` is the signal."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
+
+
 __all__ = [
     "CommandError",
     "GraphError",
     "IdentificationError",
+    "Interrupted",
     "ParamsError",
     "RunDataError",
     "UserError",

@@ -9,14 +9,16 @@ from collections.abc import Iterator
 
 import pytest
 
-from piezo_openloop.graph.rosenv import apply_to_environ, reserve_domain_id
+from piezo_openloop.graph.rosenv import LEASED_ENV, apply_to_environ, reserve_domain_id
 
 
 @pytest.fixture(scope="session")
 def ros_env() -> Iterator[dict[str, str]]:
     """Reserve a private domain id; yield the environment for child processes."""
     lease = reserve_domain_id()
-    saved = {k: os.environ.get(k) for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID")}
+    saved = {
+        k: os.environ.get(k) for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID", LEASED_ENV)
+    }
     apply_to_environ(lease)
     try:
         yield dict(os.environ)

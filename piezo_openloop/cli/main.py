@@ -7,12 +7,13 @@ parameter at fault and exit status 2, never a traceback for a user error.
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from collections.abc import Callable
 
 from piezo_openloop import __version__
 from piezo_openloop.cli import commands
-from piezo_openloop.errors import UserError
+from piezo_openloop.errors import Interrupted, UserError
 
 # Every error type of the package derives from UserError (piezo_openloop.errors).
 USER_ERRORS: tuple[type[BaseException], ...] = (UserError, FileNotFoundError)
@@ -34,14 +35,19 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     handler: Callable[[argparse.Namespace], int] = commands.COMMANDS[args.command][1]
+    from piezo_openloop.graph.procs import signals_interrupt
+
     try:
-        return handler(args)
+        with signals_interrupt():  # SIGTERM and SIGHUP act as Ctrl-C
+            return handler(args)
     except USER_ERRORS as exc:
         print(f"piezo-openloop {args.command}: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print(f"piezo-openloop {args.command}: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        signum = exc.signum if isinstance(exc, Interrupted) else int(signal.SIGINT)
+        name = signal.Signals(signum).name
+        print(f"piezo-openloop {args.command}: interrupted ({name})", file=sys.stderr)
+        return 128 + signum
 
 
 if __name__ == "__main__":

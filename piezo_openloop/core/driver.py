@@ -6,8 +6,11 @@ periods in which nothing arrived; the output is published as ``drive_voltage``.
 
 Per sample, in this order (each clamping reason has its own counter):
 
-1. *Reject* a command that is not a finite real number (NaN, +-inf, None, bool, str): the
-   target is the last output (hold) -- ``rejected_count``.
+1. *Reject* a command that is not a finite real number (NaN, +-inf, a huge int beyond
+   float range, None, bool, str), or one at a time that is not finite: a fault, the driver
+   goes to the safe state at once (state "watchdog": ramp to ``safe_voltage`` at the slew
+   limit, then "safe"), never holds -- ``rejected_count`` (``watchdog_count`` counts the
+   trip).
 2. *Range*: clip the target to [v_min, v_max] -- ``range_count``.
 3. *Frequency/amplitude guard* (optional, MODELS.md s.5: benders broke at 120 um and
    150 Hz): a swing detector on the clipped command.  A swing is a reversal of at least
@@ -25,8 +28,10 @@ Per sample, in this order (each clamping reason has its own counter):
 
 Watchdog: when no *accepted* command has arrived for ``watchdog_timeout_s`` (checked in
 :meth:`check_watchdog`, :meth:`idle` and on rejected samples), the driver enters state
-"watchdog" and ramps at the slew limit to ``safe_voltage``; once there it is "safe".  A
-stream of garbage therefore also trips the watchdog.  The next accepted command resumes
+"watchdog" and ramps at the slew limit to ``safe_voltage``; once there it is "safe".
+The watchdog compares times of one clock: the node calls it on a monotonic clock, so a
+sample clock that stops (``use_sim_time``) or a NaN time cannot keep it from firing (a
+non-finite time is itself a fault).  The next accepted command resumes
 "running" (the slew limit applies to the way back).  Initial state: "safe", output at
 safe_voltage.
 
@@ -49,6 +54,19 @@ import numpy as np
 from piezo_openloop.core.checks import finite_number
 
 STATES = ("safe", "running", "frequency_guard", "watchdog")
+
+
+def _as_float(x: Any) -> float:
+    """A real number as float; NaN for anything else (None, bool, str, an int beyond the
+    float range, ...)."""
+    if type(x) is float:
+        return x
+    if isinstance(x, numbers.Real) and not isinstance(x, bool):
+        try:
+            return float(x)
+        except (OverflowError, ValueError, TypeError):
+            return math.nan
+    return math.nan
 
 
 def _optional_positive(name: str, value: Any) -> float | None:
@@ -185,12 +203,14 @@ class SafeDriver:
         }
 
     def check_watchdog(self, now_s: float) -> bool:
-        """Trip the watchdog if no command was accepted for watchdog_timeout_s.
+        """Trip the watchdog if no command was accepted for watchdog_timeout_s (or
+        ``now_s`` is not a finite time).
 
         Returns True while the driver is in the watchdog ramp or has reached the safe state.
         """
         if self.state in ("running", "frequency_guard"):
-            if now_s - self.last_input_t > self._timeout:
+            now_s = _as_float(now_s)
+            if not now_s - self.last_input_t <= self._timeout:  # NaN trips too
                 self.state = "watchdog"
                 self.watchdog_count += 1
                 self._reset_guard()
@@ -238,21 +258,35 @@ class SafeDriver:
         self.state = "running"
         return v
 
+    def _time(self, t: Any) -> float:
+        """The sample's time (s): own clock without ``t``; NaN for a time that is not a
+        finite real number (the clock is left where it was)."""
+        if t is None:
+            self.t += self.sample_period
+            return self.t
+        t = _as_float(t)
+        if math.isfinite(t):
+            self.t = t
+        return t
+
+    def _to_safe_state(self) -> float:
+        """A fault: ramp to safe_voltage at the slew limit (state "watchdog", then "safe")."""
+        if self.state in ("running", "frequency_guard"):
+            self.state = "watchdog"
+            self.watchdog_count += 1
+            self._reset_guard()
+        v = self._slew_to(self._safe)
+        if v == self._safe:
+            self.state = "safe"
+        return v
+
     def step(self, v_command: Any, t: float | None = None) -> float:
         """One command sample (V) at time t (s) -> drive voltage (V)."""
-        t = self.t + self.sample_period if t is None else float(t)
-        self.t = t
-        if type(v_command) is float:
-            v = v_command
-        elif isinstance(v_command, numbers.Real) and not isinstance(v_command, bool):
-            v = float(v_command)
-        else:  # None, bool, str, containers, ...: not a voltage
-            v = math.nan
-        if not math.isfinite(v):
+        t = self._time(t)
+        v = _as_float(v_command)
+        if not (math.isfinite(v) and math.isfinite(t)):
             self.rejected_count += 1
-            if self.check_watchdog(t):
-                return self._slew_to(self._safe)
-            return self._slew_to(self.v_out)
+            return self._to_safe_state()
         self.last_input_t = t
         if v > self._v_max:
             v = self._v_max
@@ -268,8 +302,9 @@ class SafeDriver:
 
     def idle(self, t: float | None = None) -> float:
         """A sample period without a command: hold, or ramp to safe_voltage on watchdog."""
-        t = self.t + self.sample_period if t is None else float(t)
-        self.t = t
+        t = self._time(t)
+        if not math.isfinite(t):
+            return self._to_safe_state()
         if self.check_watchdog(t):
             v = self._slew_to(self._safe)
             if v == self._safe:

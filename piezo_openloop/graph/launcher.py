@@ -6,7 +6,10 @@ Order: recorder, plant, driver, stages, and the reference generator last; the ge
 starts publishing once its subscribers match and exits when every sample has come back
 as displacement; then the other nodes are stopped from upstream to downstream, each
 flushing what it published, and the recorder last, which drains and finalizes the bag
-(SIGINT, then SIGTERM, then SIGKILL).
+(SIGINT, then SIGTERM, then SIGKILL).  The same happens when the launcher is
+interrupted (Ctrl-C, SIGTERM, SIGHUP: :func:`piezo_openloop.graph.procs.signals_interrupt`
+in the CLI); the nodes die with the launcher if it is killed, and the domain lease is
+held by every node process until the last is gone.
 """
 
 from __future__ import annotations
@@ -19,8 +22,8 @@ from pathlib import Path
 
 from piezo_openloop.core.reference import sample_count
 from piezo_openloop.errors import GraphError
-from piezo_openloop.graph.procs import start_process, stop_process
-from piezo_openloop.graph.rosenv import LOCALHOST_ENV, DomainLease, reserve_domain_id
+from piezo_openloop.graph.procs import start_process, stop_all
+from piezo_openloop.graph.rosenv import LOCALHOST_ENV, DomainLease, lease_for_environment
 from piezo_openloop.graph.runconfig import RunParams, run_params_yaml
 from piezo_openloop.params.schema import subtree
 from piezo_openloop.registry import NODES, stop_order
@@ -95,8 +98,12 @@ def run_graph(
     if timeout_s is None:
         timeout_s = 60.0 + (duration if gen["pacing"] == "realtime" else 0.0) + n / 200.0
 
-    lease = reserve_domain_id() if "ROS_DOMAIN_ID" not in os.environ else None
+    try:
+        lease = lease_for_environment()
+    except RuntimeError as exc:
+        raise GraphError(str(exc)) from None
     env = ros_child_env(lease)
+    keep_fds = () if lease is None else (lease.fileno(),)
     procs = {}
     result = GraphResult(bag=bag, log_dir=log_dir)
     t_start = time.monotonic()
@@ -115,12 +122,16 @@ def run_graph(
                 ],
                 env,
                 log_dir / "graph.log",
+                pass_fds=keep_fds,
             )
             generator = procs["graph"]
         else:
             for name in start_names(run):
                 procs[name] = start_process(
-                    node_command(name, params_file), env, log_dir / f"{name}.log"
+                    node_command(name, params_file),
+                    env,
+                    log_dir / f"{name}.log",
+                    pass_fds=keep_fds,
                 )
                 time.sleep(0.05)
             generator = procs["reference_generator"]
@@ -142,11 +153,14 @@ def run_graph(
     finally:
         # Upstream first: every node flushes what it published (acknowledged by the
         # recorder) as it exits; the recorder last drains and finalizes the bag.
-        for name in stop_order(list(procs)) if not single_process else list(procs):
-            result.statuses[name] = stop_process(procs[name])
-        if lease is not None:
-            lease.release()
-        result.wall_s = time.monotonic() - t_start
+        # An interruption meanwhile does not cut this short (stop_all).
+        order = stop_order(list(procs)) if not single_process else list(procs)
+        try:
+            result.statuses.update(stop_all({name: procs[name] for name in order}))
+        finally:
+            if lease is not None:
+                lease.release()
+            result.wall_s = time.monotonic() - t_start
     bad = {k: v for k, v in result.statuses.items() if v not in (0, -2)}
     if bad:
         name, code = next(iter(bad.items()))

@@ -1,23 +1,54 @@
 """Starting and stopping node processes the way a launch file would (no ROS import).
 
 Each node runs in its own process group (a SIGTERM to our parent would not reach it),
-and is stopped with SIGINT, then SIGTERM, then SIGKILL after timeouts.
+and is stopped with SIGINT, then SIGTERM, then SIGKILL after timeouts.  A node can never
+outlive its launcher: on Linux each child asks the kernel for SIGTERM when its parent
+dies (``prctl(PR_SET_PDEATHSIG)``), and exits at once if the parent is already gone.
+:func:`signals_interrupt` turns SIGTERM and SIGHUP to the launcher into the same
+:class:`~piezo_openloop.errors.Interrupted` as Ctrl-C, so every ``finally`` runs.
 """
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
 import os
 import signal
 import subprocess
+import sys
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
+
+from piezo_openloop.errors import Interrupted
+
+PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+def _die_with_parent(parent_pid: int) -> Callable[[], None]:
+    """preexec_fn: SIGTERM when the parent dies; exit if it died before we asked."""
+
+    def preexec() -> None:
+        if sys.platform.startswith("linux"):
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
+        if os.getppid() != parent_pid:
+            os._exit(1)
+
+    return preexec
 
 
 def start_process(
-    cmd: Sequence[str], env: Mapping[str, str], log_path: str | Path | None = None
+    cmd: Sequence[str],
+    env: Mapping[str, str],
+    log_path: str | Path | None = None,
+    pass_fds: Sequence[int] = (),
 ) -> subprocess.Popen:
-    """Start ``cmd`` in a new session (own process group); output to ``log_path``."""
+    """Start ``cmd`` in a new session (own process group); output to ``log_path``.
+
+    The child gets SIGTERM when this process dies.  ``pass_fds`` stay open in the child
+    (the domain lease: its lock then lasts until the last child is gone)."""
     out = open(log_path, "wb") if log_path else subprocess.DEVNULL
     try:
         return subprocess.Popen(
@@ -27,6 +58,8 @@ def start_process(
             stderr=subprocess.STDOUT,
             stdin=subprocess.DEVNULL,
             start_new_session=True,
+            pass_fds=tuple(pass_fds),
+            preexec_fn=_die_with_parent(os.getpid()),
         )
     finally:
         if log_path:
@@ -52,6 +85,48 @@ def stop_process(proc: subprocess.Popen, sigint_s: float = 10.0, sigterm_s: floa
         except ProcessLookupError:
             pass
     return proc.wait()
+
+
+def stop_all(procs: Mapping[str, subprocess.Popen]) -> dict[str, int]:
+    """Stop every process in the given order (:func:`stop_process`), also when a signal
+    interrupts us meanwhile: the interruption is re-raised once all are gone."""
+    statuses: dict[str, int] = {}
+    pending: BaseException | None = None
+    for name, proc in procs.items():
+        while name not in statuses:
+            try:
+                statuses[name] = stop_process(proc)
+            except KeyboardInterrupt as exc:
+                pending = pending or exc
+    if pending is not None:
+        raise pending
+    return statuses
+
+
+@contextlib.contextmanager
+def signals_interrupt() -> Iterator[None]:
+    """SIGINT, SIGTERM and SIGHUP raise :class:`Interrupted` in the main thread, once;
+    later ones are ignored (the clean-up they interrupted finishes).  Outside the main
+    thread this does nothing."""
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    raised = False
+
+    def on_signal(signum: int, frame: object) -> None:
+        nonlocal raised
+        if not raised:
+            raised = True
+            raise Interrupted(signum)
+
+    saved = {sig: signal.signal(sig, on_signal) for sig in STOP_SIGNALS}
+    try:
+        yield
+    finally:
+        for sig, handler in saved.items():
+            signal.signal(sig, handler)
 
 
 def wait_until(predicate: Callable[[], bool], timeout: float, period: float = 0.1) -> bool:

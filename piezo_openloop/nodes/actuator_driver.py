@@ -7,6 +7,8 @@ frequency/amplitude guard): :class:`piezo_openloop.core.driver.SafeDriver`, one 
 channel.  Watchdog: when no command arrives for ``watchdog_timeout_s`` of wall time, the
 driver ramps every channel to ``limits.safe_voltage`` at the slew limit, publishing the
 ramp with stamps that continue the sample grid, and then holds (the defined safe state).
+The watchdog's timers run on the steady (monotonic) clock, so ``use_sim_time`` (a ROS
+clock that only moves with /clock) cannot stop them.
 In a real set-up this node writes to the DAQ; here it feeds the plant simulator.
 """
 
@@ -15,6 +17,7 @@ from __future__ import annotations
 import math
 import time
 
+from rclpy.clock import Clock, ClockType
 from sensor_msgs.msg import JointState
 
 from piezo_openloop.graph.chain import build_driver
@@ -38,8 +41,11 @@ class ActuatorDriver(PiezoNode):
         self.sub = self.create_subscription(
             JointState, "voltage_command", self.on_command, SAMPLE_QOS
         )
+        self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         if self.timeout > 0.0:
-            self.watchdog_timer = self.create_timer(min(0.05, self.timeout / 2), self.on_watchdog)
+            self.watchdog_timer = self.create_timer(
+                min(0.05, self.timeout / 2), self.on_watchdog, clock=self.steady
+            )
         lim = self.drivers[0].limits
         self.get_logger().info(
             f"limits {lim.v_min:g}..{lim.v_max:g} V, slew {lim.slew_rate_v_per_s:g} V/s, "
@@ -86,7 +92,7 @@ class ActuatorDriver(PiezoNode):
         self.get_logger().warning(
             f"watchdog: no command for {self.timeout:g} s, ramping to the safe state"
         )
-        self.ramp_timer = self.create_timer(self.period_ns * 1e-9, self.on_ramp)
+        self.ramp_timer = self.create_timer(self.period_ns * 1e-9, self.on_ramp, clock=self.steady)
 
     def on_ramp(self) -> None:
         self.last_stamp += self.period_ns

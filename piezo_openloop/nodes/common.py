@@ -129,18 +129,29 @@ class PiezoNode(Node):
         """At shutdown, before the node is destroyed: flush what it published."""
         flush_publishers(self)
 
+    def stop_status(self) -> int:
+        """Exit status when stopped by a signal: 0, unless the node's work was cut short."""
+        return 0
+
 
 class StopFlag:
-    """Set by SIGINT/SIGTERM in place of rclpy's handler, so that a node can finish its
-    work (flush what it published, drain a bag) before the context goes down."""
+    """Set by SIGINT/SIGTERM/SIGHUP in place of rclpy's handler, so that a node can finish
+    its work (flush what it published, drain a bag) before the context goes down.  The
+    first signal also arms an alarm: a node whose clean-up hangs is ended by SIGALRM
+    ``deadline_s`` later (a node never outlives its launcher for long)."""
 
-    def __init__(self) -> None:
+    def __init__(self, deadline_s: int = 30) -> None:
         self.set = False
-        signal.signal(signal.SIGINT, self._on_signal)
-        signal.signal(signal.SIGTERM, self._on_signal)
+        self.signum = 0
+        self.deadline_s = deadline_s
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+            signal.signal(sig, self._on_signal)
 
     def _on_signal(self, signum, frame) -> None:
+        if not self.set:
+            signal.alarm(self.deadline_s)
         self.set = True
+        self.signum = signum
 
 
 FLUSH_TIMEOUT = Duration(seconds=10.0)
@@ -191,6 +202,8 @@ def run_nodes(factories: Sequence[Callable[[], Node]], args: list[str] | None = 
             except StopNode as done:
                 status = done.status
                 break
+        if stop.set:
+            status = max([status, *(getattr(n, "stop_status", lambda: 0)() for n in nodes)])
         for node in reversed(nodes):
             on_stop = getattr(node, "on_stop", None)
             if on_stop is not None:

@@ -5,7 +5,9 @@ catches up, so the average rate is exact).  Pacing ``lockstep``: at most ``windo
 samples are in flight; the next ones go out only as ``displacement`` samples come back,
 so long experiments run faster than real time without losing a sample.  Stamps are
 t_start + k / fs exactly.  The node exits (status 0) once every sample has come back as
-displacement (status 1 if some did not within ``completion_timeout_s``).
+displacement.  Status 1, with an error message, if no displacement came back for
+``completion_timeout_s`` (also in lockstep, where the window then never advances), and
+when stopped by a signal before every sample came back.
 """
 
 from __future__ import annotations
@@ -40,7 +42,7 @@ class ReferenceGenerator(PiezoNode):
         self.returned = 0
         self.t0_ns = 0
         self.started = False
-        self.done_at: float | None = None
+        self.progress_at = time.monotonic()
         self._msg = JointState()
         self._msg.name = self.channels
         self.pub = self.create_publisher(JointState, "reference", SAMPLE_QOS)
@@ -74,6 +76,7 @@ class ReferenceGenerator(PiezoNode):
             self.publish_upto(min(self.n, self.window))
         else:
             self.timer = self.create_timer(1.0 / self.fs, self.on_timer)
+        self.progress_at = time.monotonic()
         self.watch = self.create_timer(0.1, self.check_done)
 
     def publish_upto(self, k_end: int) -> None:
@@ -95,24 +98,41 @@ class ReferenceGenerator(PiezoNode):
         if not self.started:
             return
         self.returned += 1
+        self.progress_at = time.monotonic()
         if self.lockstep:
             self.publish_upto(self.returned + self.window)
 
     def check_done(self) -> None:
-        if self.published < self.n:
-            return
-        if not self.params["wait_for_displacement"] or self.returned >= self.n:
+        waiting = self.params["wait_for_displacement"]
+        if self.published >= self.n and (not waiting or self.returned >= self.n):
             self.get_logger().info(f"done: {self.published} published, {self.returned} returned")
             self.watch.cancel()  # in one process with the recorder, the spin goes on a while
             raise StopNode(0)
-        if self.done_at is None:
-            self.done_at = time.monotonic()
-        elif time.monotonic() - self.done_at > self.params["completion_timeout_s"]:
+        # Realtime pacing publishes on its own; lockstep (and the end of any run) waits
+        # for displacement: no displacement for completion_timeout_s is a failure.
+        if (self.published < self.n and not self.lockstep) or not waiting:
+            return
+        silent_s = time.monotonic() - self.progress_at
+        if silent_s > self.params["completion_timeout_s"]:
             self.get_logger().error(
-                f"incomplete: {self.n - self.returned} of {self.n} samples never came back"
+                f"incomplete: no displacement for {silent_s:.1f} s "
+                f"(completion_timeout_s); {self.n - self.returned} of {self.n} samples "
+                f"never came back ({self.published} published)"
             )
             self.watch.cancel()
             raise StopNode(1)
+
+    def stop_status(self) -> int:
+        """Stopped by a signal before every sample came back: status 1."""
+        complete = self.published >= self.n and (
+            self.returned >= self.n or not self.params["wait_for_displacement"]
+        )
+        if not complete:
+            self.get_logger().error(
+                f"stopped before the end: {self.published} of {self.n} samples published, "
+                f"{self.returned} returned"
+            )
+        return 0 if complete else 1
 
 
 def main(args: list[str] | None = None) -> None:

@@ -44,13 +44,49 @@ def test_small_commands_pass_through_exactly():
     assert d.counters() == dict.fromkeys(d.counters(), 0)
 
 
-@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf, None, "12", object()])
-def test_nonfinite_commands_hold_last_value(bad):
-    d = SafeDriver(limits(), TS)
-    d.step(10.0)
-    assert d.step(bad) == 10.0
-    assert d.rejected_count == 1
-    assert d.step(11.0) == 11.0
+@pytest.mark.parametrize(
+    "bad", [math.nan, math.inf, -math.inf, None, "12", object(), 10**400, -(10**400)]
+)
+def test_nonfinite_commands_go_to_the_safe_state(bad):
+    """Issue 15: a command that is not a finite number is a fault: the driver ramps to
+    safe_voltage at the slew limit at once (never holds), and resumes on the next good
+    command."""
+    lim = limits(safe_voltage=0.0, slew_rate_v_per_s=1e5)  # 10 V per sample
+    d = SafeDriver(lim, TS)
+    d.process(np.linspace(0.0, 40.0, 9))  # 5 V per sample: 40 V, running
+    assert d.v_out == 40.0 and d.state == "running"
+    assert d.step(bad) == 30.0
+    assert d.rejected_count == 1 and d.state == "watchdog" and d.watchdog_count == 1
+    out = [d.idle() for _ in range(5)]
+    assert out == [20.0, 10.0, 0.0, 0.0, 0.0] and d.state == "safe"
+    assert d.step(5.0) == 5.0 and d.state == "running"
+
+
+@pytest.mark.parametrize("bad_t", [math.nan, math.inf, -math.inf, 10**400, None])
+def test_nonfinite_time_goes_to_the_safe_state(bad_t):
+    """A NaN (or infinite, or overflowing) time stamp can neither disable the watchdog nor
+    raise: it is a fault like a NaN command."""
+    lim = limits(safe_voltage=0.0, slew_rate_v_per_s=1e5, watchdog_timeout_s=0.01)
+    d = SafeDriver(lim, TS)
+    d.process(np.full(10, 30.0), 1.0 + TS * np.arange(10))
+    assert d.v_out == 30.0
+    if bad_t is None:  # a time the driver cannot use in idle()
+        assert d.idle(math.nan) == 20.0
+    else:
+        assert d.step(30.0, bad_t) == 20.0
+    assert d.state == "watchdog" and d.rejected_count == (0 if bad_t is None else 1)
+    assert d.idle(bad_t if bad_t is not None else math.nan) == 10.0
+    assert d.idle() == 0.0 and d.state == "safe"
+    assert d.check_watchdog(math.nan)
+
+
+def test_nan_time_of_an_accepted_command_cannot_stop_the_watchdog():
+    lim = limits(safe_voltage=0.0, slew_rate_v_per_s=1e5, watchdog_timeout_s=0.01)
+    d = SafeDriver(lim, TS)
+    d.step(30.0, 1.0)
+    d.step(30.0, math.nan)  # refused: the last accepted time stays 1.0
+    d.step(30.0, 1.0 + TS)  # accepted again
+    assert d.check_watchdog(1.0 + 1.0)  # 1 s of silence on a finite clock trips
 
 
 def test_watchdog_ramps_to_safe_voltage_at_slew_limit():
@@ -73,13 +109,14 @@ def test_watchdog_ramps_to_safe_voltage_at_slew_limit():
     assert d.step(50.0) == pytest.approx(6.0) and d.state == "running"
 
 
-def test_garbage_stream_trips_watchdog():
-    lim = limits(safe_voltage=0.0)
+def test_garbage_stream_goes_to_the_safe_state():
+    lim = limits(safe_voltage=0.0)  # 20 V per sample
     d = SafeDriver(lim, TS)
     d.process(np.full(50, 80.0))
     out = d.process(np.full(2000, np.nan))
     assert d.rejected_count == 2000 and d.watchdog_count == 1
-    assert out[0] == 80.0 and out[-1] == 0.0 and d.state == "watchdog"
+    np.testing.assert_array_equal(out[:5], [60.0, 40.0, 20.0, 0.0, 0.0])
+    assert out[-1] == 0.0 and d.state == "safe"
     assert d.idle() == 0.0 and d.state == "safe"
 
 
