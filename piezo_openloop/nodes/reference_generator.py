@@ -43,6 +43,7 @@ class ReferenceGenerator(PiezoNode):
         self.t0_ns = 0
         self.started = False
         self.progress_at = time.monotonic()
+        self.n_stop = self.n  # samples to publish at most (less once stopping)
         self._msg = JointState()
         self._msg.name = self.channels
         self.pub = self.create_publisher(JointState, "reference", SAMPLE_QOS)
@@ -72,6 +73,7 @@ class ReferenceGenerator(PiezoNode):
         self.t0_ns = self.params["t_start_ns"] or self.get_clock().now().nanoseconds
         self.started = True
         self._wall0 = time.monotonic()
+        self.get_logger().info(f"publishing from t0 = {self.t0_ns} ns")
         if self.lockstep:
             self.publish_upto(min(self.n, self.window))
         else:
@@ -82,11 +84,12 @@ class ReferenceGenerator(PiezoNode):
     def publish_upto(self, k_end: int) -> None:
         msg, pub, values, nch = self._msg, self.pub, self.values, len(self.channels)
         t0, offsets = self.t0_ns, self.offsets_ns
-        for k in range(self.published, min(k_end, self.n)):
+        k_end = min(k_end, self.n, self.n_stop)
+        for k in range(self.published, k_end):
             set_stamp(msg.header.stamp, t0 + offsets[k])
             msg.position = [values[k]] * nch
             pub.publish(msg)
-        self.published = max(self.published, min(k_end, self.n))
+        self.published = max(self.published, k_end)
 
     def on_timer(self) -> None:
         due = int((time.monotonic() - self._wall0) * self.fs) + 1
@@ -121,6 +124,15 @@ class ReferenceGenerator(PiezoNode):
             )
             self.watch.cancel()
             raise StopNode(1)
+
+    def on_stop(self, loop) -> None:
+        """Publish nothing more (in one process with the recorder, its drain spins this
+        node's timers too), then flush."""
+        self.n_stop = min(self.published, self.n)
+        for timer in (getattr(self, "timer", None), self.wait_timer):
+            if timer is not None:
+                timer.cancel()
+        super().on_stop(loop)
 
     def stop_status(self) -> int:
         """Stopped by a signal before every sample came back: status 1."""

@@ -1,0 +1,59 @@
+"""Issue 15 item 3: the actuator_driver node's watchdog runs on the steady clock, so
+``use_sim_time`` switched on at run time (a ROS clock that never moves without /clock)
+does not keep 80 V on the actuator."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+from fault_procs import NODE
+
+from piezo_openloop.graph.procs import start_process, stop_process, wait_until
+from piezo_openloop.nodes.common import SAMPLE_QOS, set_stamp
+
+pytestmark = pytest.mark.ros
+
+FS = 200.0  # Hz
+SLEW = 4000.0  # V/s: 20 V per sample
+
+
+def test_watchdog_fires_with_use_sim_time_set_at_run_time(probe, tmp_path):
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
+    from sensor_msgs.msg import JointState
+
+    node, executor = probe
+    cmd = [*NODE, "actuator_driver", "--ros-args", "-p", f"sample_rate_hz:={FS}"]
+    cmd += ["-p", "watchdog_timeout_s:=0.3", "-p", f"limits.slew_rate_v_per_s:={SLEW}"]
+    log = tmp_path / "driver.log"
+    proc = start_process(cmd, dict(__import__("os").environ), log)
+    received: list[float] = []
+    pub = node.create_publisher(JointState, "/piezo/voltage_command", SAMPLE_QOS)
+    sub = node.create_subscription(
+        JointState, "/piezo/drive_voltage", lambda m: received.append(m.effort[0]), SAMPLE_QOS
+    )
+    client = AsyncParameterClient(node, "/piezo/actuator_driver")
+    try:
+        assert wait_until(client.services_are_ready, 120.0), log.read_text()
+        future = client.set_parameters([Parameter("use_sim_time", value=True)])
+        executor.spin_until_future_complete(future, timeout_sec=120.0)
+        assert future.done() and future.result().results[0].successful
+        assert wait_until(lambda: pub.get_subscription_count() > 0, 120.0)
+        assert wait_until(lambda: sub.get_publisher_count() > 0, 120.0)
+        msg = JointState()
+        msg.name = ["tip"]
+        for k in range(10):  # 80 V, then silence
+            set_stamp(msg.header.stamp, 10**9 + k * round(1e9 / FS))
+            msg.effort = [80.0]
+            pub.publish(msg)
+        deadline = time.monotonic() + 120.0  # hang guard only
+        while time.monotonic() < deadline and not (len(received) > 10 and received[-1] == 0.0):
+            executor.spin_once(timeout_sec=0.05)
+    finally:
+        node.destroy_publisher(pub)
+        node.destroy_subscription(sub)
+        stop_process(proc)
+    assert 80.0 in received, log.read_text()
+    assert received[-1] == 0.0, f"watchdog did not ramp to 0 V: {received[-5:]}"
+    assert "watchdog" in log.read_text()
