@@ -29,7 +29,11 @@ def _overrides(args: argparse.Namespace) -> dict:
         *parents, leaf = name.split(".")
         for part in parents:
             target = target.setdefault(part, {})
-        target[leaf] = yaml.safe_load(value)
+        try:
+            target[leaf] = yaml.safe_load(value)
+        except yaml.YAMLError as exc:
+            reason = " ".join(str(exc).split())
+            raise CommandError(f"--set {item!r}: VALUE is not plain YAML ({reason})") from None
     if getattr(args, "bypass", None):
         for stage in args.bypass.split(","):
             stage = stage.strip()
@@ -116,11 +120,13 @@ def register_simulate(p: argparse.ArgumentParser) -> None:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
+    from piezo_openloop.graph.preflight import check_run
     from piezo_openloop.graph.runconfig import resolve_run, run_params_yaml
     from piezo_openloop.graph.simulate import simulate_run
     from piezo_openloop.io import write_lab_csv, write_run_bag
 
     run = resolve_run(args.config, args.scenario, _overrides(args))
+    check_run(run)
     data = simulate_run(run)
     data.run_info = {
         "config_yaml": run_params_yaml(run),
@@ -211,6 +217,9 @@ def cmd_identify(args: argparse.Namespace) -> int:
             raise CommandError(f"--data {item}: '{part}' is not one of {', '.join(PARTS)}")
         runs.append((part, load_run(path)))
     parts = [p.strip() for p in args.parts.split(",") if p.strip()]
+    unknown = [p for p in parts if p not in PARTS]
+    if unknown or not parts:
+        raise CommandError(f"--parts {args.parts!r}: expected some of {', '.join(PARTS)}")
     try:
         model = identify_model(runs, parts, options)
     except IdentificationError as exc:
@@ -288,6 +297,7 @@ COMMANDS = {
     "diagnose": _lazy("piezo_openloop.diagnose.cli"),
     "thesis-pi": _lazy("piezo_openloop.workflows.studies.thesis_pi"),
     "results": _lazy("piezo_openloop.workflows.results"),
+    "reindex": _lazy("piezo_openloop.cli.reindex"),
 }
 HELP = {
     "run": "the node graph for one configuration and scenario, recorded to a bag",
@@ -299,4 +309,5 @@ HELP = {
     "diagnose": "find and name what a model is missing, add it",
     "thesis-pi": "the thesis's PI feedback baseline beside the open-loop chain (offline study)",
     "results": "the reproduction report: our figures beside the papers' (docs/results.md)",
+    "reindex": "rebuild the index and metadata of a bag whose recorder was killed",
 }

@@ -9,10 +9,10 @@ baseline) are compared with the same baseline.
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 from piezo_openloop.io import RunData, RunDataError, load_run
+from piezo_openloop.io.json_out import dumps_finite
 
 from .figures import FigureOptions, run_figures
 from .report import ComparedRun, comparison_document, comparison_table, write_plots
@@ -170,7 +170,7 @@ def handler(args: argparse.Namespace) -> int:
         out = Path(args.json)
         try:
             out.parent.mkdir(parents=True, exist_ok=True)
-            out.write_text(json.dumps(doc, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+            out.write_text(dumps_finite(doc) + "\n", encoding="utf-8")
         except OSError as exc:
             raise _command_error(f"--json {out}: cannot write ({exc.strerror})") from None
         print(f"json: {out}")

@@ -26,6 +26,9 @@ def handler(args: argparse.Namespace) -> int:
 
     run = load_run(args.measured, args.channel)
     params = load_params(args.model)
+    unknown = sorted(set(params) - set(MODEL_KEYS))
+    if unknown:
+        raise ParamsError(f"{args.model}: unknown model key(s) {unknown} (known: {MODEL_KEYS})")
     model = {k: params[k] for k in MODEL_KEYS if k in params}
     if not model:
         raise ParamsError(f"{args.model}: no model parameters (expected some of {MODEL_KEYS})")

@@ -9,7 +9,6 @@ disagreement maps, the candidates tried per iteration, ``model_out``.
 from __future__ import annotations
 
 import itertools
-import json
 from pathlib import Path
 from typing import Any
 
@@ -17,6 +16,7 @@ import numpy as np
 
 from piezo_openloop.diagnose.residual import window_edges
 from piezo_openloop.diagnose.workflow import Diagnosis
+from piezo_openloop.io.json_out import dumps_finite, finite_json
 from piezo_openloop.params.files import dump_params, plain_values
 
 
@@ -74,12 +74,12 @@ def report_dict(d: Diagnosis, model_out: str | None = None) -> dict[str, Any]:
         "disagreement_after": plain_values(d.disagreement_after),
         "iterations": its,
     }
-    return json.loads(json.dumps(out, default=float))  # numpy scalars -> float
+    return finite_json(out)  # numpy scalars -> float; NaN/inf -> null (valid JSON)
 
 
 def write_json(d: Diagnosis, path: str | Path, model_out: str | None = None) -> Path:
     path = Path(path)
-    path.write_text(json.dumps(report_dict(d, model_out), indent=2) + "\n", encoding="utf-8")
+    path.write_text(dumps_finite(report_dict(d, model_out)) + "\n", encoding="utf-8")
     return path
 
 

@@ -80,15 +80,18 @@ def build_driver(p: Mapping[str, Any]):
     """V -> V: the safety limits of :class:`piezo_openloop.core.driver.SafeDriver`."""
     from piezo_openloop.core.driver import DriverLimits, SafeDriver
 
-    limits = DriverLimits(
-        v_min=p["limits.v_min"],
-        v_max=p["limits.v_max"],
-        slew_rate_v_per_s=p["limits.slew_rate_v_per_s"],
-        max_frequency_hz=p["limits.max_frequency_hz"] or None,
-        max_amplitude_v=p["limits.max_amplitude_v"] or None,
-        safe_voltage=p["limits.safe_voltage"],
-        watchdog_timeout_s=p["watchdog_timeout_s"] or 1e9,
-    )
+    try:
+        limits = DriverLimits(
+            v_min=p["limits.v_min"],
+            v_max=p["limits.v_max"],
+            slew_rate_v_per_s=p["limits.slew_rate_v_per_s"],
+            max_frequency_hz=p["limits.max_frequency_hz"] or None,
+            max_amplitude_v=p["limits.max_amplitude_v"] or None,
+            safe_voltage=p["limits.safe_voltage"],
+            watchdog_timeout_s=p["watchdog_timeout_s"] or 1e9,
+        )
+    except ValueError as exc:
+        raise ParamsError(f"actuator_driver: limits: {exc}") from None
     return SafeDriver(limits, 1.0 / p["sample_rate_hz"])
 
 

@@ -75,6 +75,9 @@ def run_graph(
     timeout_s: float | None = None,
 ) -> GraphResult:
     """Run the resolved configuration through the node graph into ``bag``."""
+    from piezo_openloop.graph.preflight import check_run
+
+    check_run(run)  # a bad value is refused here, by name, before any bag exists
     bag = Path(bag)
     if bag.exists():
         raise GraphError(f"{bag}: the bag folder exists already; choose a new --bag")

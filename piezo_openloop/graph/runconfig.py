@@ -68,7 +68,13 @@ def resolve_run(
 
 def names_node(path: Path, node: str) -> bool:
     """Whether the params file has a section for ``node`` itself (not only ``/**``)."""
-    doc = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
+    try:
+        doc = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
+        reason = " ".join(str(exc).split())
+        raise ParamsError(f"{path}: not a readable YAML params file ({reason})") from None
+    if not isinstance(doc, Mapping):
+        raise ParamsError(f"{path}: a params file is a mapping of node names to ros__parameters")
     return any(str(key).rstrip("/").rpartition("/")[2] == node for key in doc)
 
 

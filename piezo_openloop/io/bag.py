@@ -97,17 +97,20 @@ def _refuse_existing(path: Path) -> None:
 class BagRecorder:
     """Write raw CDR messages to a new rosbag2 bag (mcap default, or sqlite3).
 
-    ``topics`` maps fully qualified topic names to message types (default:
-    :func:`run_topics` for ``/piezo``); the RunInfo topic ``run_info_topic`` is always
-    added.  Every connection carries the message definition and its RIHS01 hash.
+        ``topics`` maps fully qualified topic names to message types (default:
+        :func:`run_topics` for ``/piezo``); the RunInfo topic ``run_info_topic`` is always
+        added.  Every connection carries the message definition and its RIHS01 hash.
 
-    Thread safety: ``write_raw`` and ``close`` take one re-entrant lock, so executor
-    threads and a shutdown path may call them concurrently.  A ``close()`` that
-    interrupts a ``write_raw`` in the same thread (a signal handler) is deferred until that
-    write returns.  Messages written after ``close()`` are dropped and counted in
-    ``dropped_after_close``.  With sqlite3, rosbags commits only on close, so a process
-    killed without ``close()`` loses the sqlite3 data; mcap keeps the finished chunks.
+        Thread safety: ``write_raw`` and ``close`` take one re-entrant lock, so executor
+        threads and a shutdown path may call them concurrently.  A ``close()`` that
+        interrupts a ``write_raw`` in the same thread (a signal handler) is deferred until that
+        write returns.  Messages written after ``close()`` are dropped and counted in
+        ``dropped_after_close``.  With sqlite3, rosbags commits only on close, so a process
+        killed without ``close()`` keeps what the last :meth:`flush` put on disk (mcap: the
+    closed chunks, sqlite3: the committed rows); ``piezo-openloop reindex`` makes it a bag.
     """
+
+    FLUSH_PERIOD_S = 0.5  # s: at most this much is lost when the recorder is killed
 
     def __init__(
         self,
@@ -195,6 +198,21 @@ class BagRecorder:
     ) -> None:
         # Keep what was recorded, also on an exception or Ctrl-C.
         self.close()
+
+    def flush(self) -> None:
+        """Put everything written so far on disk, readable after a SIGKILL (with
+        ``piezo-openloop reindex``): mcap closes the pending chunk, sqlite3 commits.
+        The recorder node calls this every ``FLUSH_PERIOD_S``."""
+        with self._lock:
+            storage = getattr(self._writer, "storage", None)
+            if storage is None:
+                return
+            if hasattr(storage, "close_chunk"):  # rosbags McapWriter
+                if storage.chunk.bio.tell():
+                    storage.close_chunk()
+                storage.bio.flush()
+            elif hasattr(storage, "conn"):  # rosbags Sqlite3Writer
+                storage.conn.commit()
 
     @property
     def is_open(self) -> bool:
@@ -326,21 +344,54 @@ def write_run_bag(
 # ---------------------------------------------------------------- reading
 
 
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+
+
+def _reindex_hint(path: Path) -> str:
+    return f"run `piezo-openloop reindex {path}` to rebuild its index and metadata"
+
+
+def _unreadable(path: Path, exc: BaseException) -> RunDataError:
+    """A bag rosbags cannot read (corrupt, truncated): one line, with the way out."""
+    reason = " ".join(f"{type(exc).__name__}: {exc}".split())
+    return RunDataError(
+        f"{path}: cannot read bag ({reason}); if its recorder was killed, " + _reindex_hint(path)
+    )
+
+
 def _open_reader(path: Path) -> Reader:
     """Open a bag directory, or its single storage file when metadata.yaml is missing
-    (a recorder that was killed before close)."""
+    and the file is complete (an mcap without its summary, as a killed recorder leaves
+    it, is refused with the advice to reindex it)."""
     target = path
     if path.is_dir() and not (path / "metadata.yaml").exists():
         files = sorted(path.glob("*.mcap")) + sorted(path.glob("*.db3"))
         if len(files) != 1:
             raise RunDataError(f"{path}: not a rosbag2 directory (no metadata.yaml)")
         target = files[0]
+    if target.suffix == ".mcap" and not _mcap_complete(target):
+        raise RunDataError(
+            f"{path}: the bag was not finalized (its recorder was killed?); " + _reindex_hint(path)
+        )
     try:
         reader = Reader(target)
         reader.open()
     except Exception as exc:
-        raise RunDataError(f"{path}: cannot open bag ({exc})") from None
+        raise _unreadable(path, exc) from None
     return reader
+
+
+def _mcap_complete(path: Path) -> bool:
+    """Whether an mcap file ends with its closing magic (written last, with the summary)."""
+    try:
+        with path.open("rb") as f:
+            f.seek(0, 2)
+            if f.tell() < 2 * len(MCAP_MAGIC):
+                return False
+            f.seek(-len(MCAP_MAGIC), 2)
+            return f.read() == MCAP_MAGIC
+    except OSError:
+        return False
 
 
 def _find_namespace(path: Path, topics: Iterable[str]) -> str:
@@ -426,6 +477,10 @@ def read_topic_series(
     try:
         connections, msgtype = _topic_connections(path, reader, topic)
         raws = _read_raws(reader, connections)[topic]
+    except RunDataError:
+        raise
+    except Exception as exc:  # rosbags on a corrupt file: OverflowError, struct.error, ...
+        raise _unreadable(path, exc) from None
     finally:
         reader.close()
     stamps, values, _ = _decode_series(f"{path}: topic {topic!r}", msgtype, raws, field, channel)
@@ -499,6 +554,10 @@ def read_bag_run(
             connections += conns
         raws = _read_raws(reader, connections)
         info = _read_run_info(path, reader, topic_name(RUN_INFO_TOPIC, ns))
+    except RunDataError:
+        raise
+    except Exception as exc:  # rosbags on a corrupt file: OverflowError, struct.error, ...
+        raise _unreadable(path, exc) from None
     finally:
         reader.close()
     series: dict[str, tuple[np.ndarray, np.ndarray]] = {}

@@ -106,7 +106,7 @@ class ActuatorDriver(PiezoNode):
             self.get_logger().info("safe state reached")
 
     def destroy_node(self) -> None:
-        counts = [d.counters() for d in self.drivers]
+        counts = [d.counters() for d in getattr(self, "drivers", [])]  # [] if __init__ failed
         self.get_logger().info(f"driver counters per channel: {counts}")
         super().destroy_node()
 

@@ -110,7 +110,7 @@ class PiControllerNode(PiezoNode):
         self.pub.publish(out)
 
     def destroy_node(self) -> None:
-        counts = [(c.saturated_count, c.rejected_count) for c in self.controllers]
+        counts = [(c.saturated_count, c.rejected_count) for c in getattr(self, "controllers", [])]
         self.get_logger().info(f"PI (saturated, rejected) samples per channel: {counts}")
         super().destroy_node()
 

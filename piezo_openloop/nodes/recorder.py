@@ -14,6 +14,7 @@ import time
 from datetime import datetime
 from pathlib import Path
 
+from rclpy.clock import Clock, ClockType
 from sensor_msgs.msg import JointState, Temperature
 
 from piezo_openloop.io import BagRecorder
@@ -51,6 +52,12 @@ class Recorder(PiezoNode):
                     raw=True,
                 )
             )
+        # on disk every FLUSH_PERIOD_S: a SIGKILL loses at most that (then reindex)
+        self.flush_timer = self.create_timer(
+            BagRecorder.FLUSH_PERIOD_S,
+            self.bag.flush,
+            clock=Clock(clock_type=ClockType.STEADY_TIME),
+        )
         self.get_logger().info(f"recording {len(topics)} topics to {self.bag_path}")
 
     def _writer_for(self, topic: str, is_reference: bool):
@@ -74,8 +81,10 @@ class Recorder(PiezoNode):
 
     def destroy_node(self) -> None:
         """Finalize the bag (also after an error), then destroy the node."""
-        self.bag.close()
-        self.get_logger().info(f"bag {self.bag_path} finalized: {self.bag.message_counts}")
+        bag = getattr(self, "bag", None)  # None if __init__ failed before opening it
+        if bag is not None:
+            bag.close()
+            self.get_logger().info(f"bag {self.bag_path} finalized: {bag.message_counts}")
         super().destroy_node()
 
     def write_run_info(self, first_reference: bytes) -> None:

@@ -73,6 +73,8 @@ def load_params(path: str | Path, node_name: str | None = None) -> dict[str, Any
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ParamsError(f"{path}: cannot read params file ({exc.strerror})") from None
+    except UnicodeDecodeError as exc:
+        raise ParamsError(f"{path}: not UTF-8 text (byte {exc.start})") from None
     return parse_params(text, node_name, source=str(path))
 
 
@@ -82,7 +84,8 @@ def parse_params(text: str, node_name: str | None = None, source: str = "<text>"
     try:
         doc = yaml.safe_load(text)
     except yaml.YAMLError as exc:
-        raise ParamsError(f"{path}: not valid YAML ({exc})") from None
+        reason = " ".join(str(exc).split())  # one line
+        raise ParamsError(f"{path}: not valid YAML ({reason})") from None
     if not isinstance(doc, Mapping):
         raise ParamsError(f"{path}: a params file is a mapping of node names to ros__parameters")
     merged: dict[str, Any] = {}

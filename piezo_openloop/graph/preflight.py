@@ -1,0 +1,44 @@
+"""Check a resolved run before anything starts (no ROS import): every block the graph and
+the offline chain will build is built once here, and the scenario is evaluated, so a bad
+value is one :class:`~piezo_openloop.errors.ParamsError` naming the node and parameter,
+never a traceback in a node's log beside a valid-looking empty bag."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+from piezo_openloop.errors import ParamsError
+from piezo_openloop.graph.chain import BUILDERS, build_driver, build_plant
+from piezo_openloop.params.schema import subtree
+
+
+def check_scenario(gen: Mapping[str, Any]) -> int:
+    """The reference generator's scenario: valid fields, a finite signal; its length n."""
+    import numpy as np
+
+    from piezo_openloop.core.reference import reference_signal, sample_count, sample_times
+
+    scenario = subtree(gen, "scenario")
+    fs = gen["sample_rate_hz"]
+    try:
+        n = sample_count(scenario, fs)
+        values = reference_signal(scenario, sample_times(n, fs))
+    except (KeyError, ValueError, TypeError) as exc:
+        raise ParamsError(f"reference_generator: {exc}") from None
+    if not np.all(np.isfinite(values)):
+        raise ParamsError("reference_generator: the scenario gives non-finite reference values")
+    return n
+
+
+def check_run(run: Mapping[str, Mapping[str, Any]]) -> None:
+    """Build every block of ``run`` once (ParamsError on the first bad value)."""
+    if "reference_generator" in run:
+        check_scenario(run["reference_generator"])
+    for stage, build in BUILDERS.items():
+        if stage in run:
+            build(run[stage])
+    if "actuator_driver" in run:
+        build_driver(run["actuator_driver"])
+    if "plant_simulator" in run:
+        build_plant(run["plant_simulator"])
