@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 
 from piezo_openloop.params.files import ParamsError, load_params
 
@@ -36,6 +37,11 @@ def handler(args: argparse.Namespace) -> int:
         d = diagnose(run, model)
     except ValueError as exc:
         raise CommandError(f"{args.measured} / {args.model}: {exc}") from None
+    if not all(map(math.isfinite, (d.residual_rms_before, d.residual_rms_after))):
+        raise CommandError(
+            f"{args.measured} / {args.model}: the residual is not finite (values beyond "
+            "float range?): nothing to diagnose"
+        )
     if args.out_model:
         write_model_out(d, args.out_model)
     if args.json:
