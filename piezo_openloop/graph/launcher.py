@@ -75,9 +75,11 @@ def run_graph(
     timeout_s: float | None = None,
 ) -> GraphResult:
     """Run the resolved configuration through the node graph into ``bag``."""
-    from piezo_openloop.graph.preflight import check_run
+    from piezo_openloop.graph.preflight import check_run, protection_warnings
 
     check_run(run)  # a bad value is refused here, by name, before any bag exists
+    for warning in protection_warnings(run):
+        print(f"warning: {warning}", file=sys.stderr)
     bag = Path(bag)
     if bag.exists():
         raise GraphError(f"{bag}: the bag folder exists already; choose a new --bag")

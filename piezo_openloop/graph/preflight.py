@@ -42,3 +42,50 @@ def check_run(run: Mapping[str, Mapping[str, Any]]) -> None:
         build_driver(run["actuator_driver"])
     if "plant_simulator" in run:
         build_plant(run["plant_simulator"])
+
+
+def protection_warnings(run: Mapping[str, Mapping[str, Any]]) -> list[str]:
+    """Configuration values that switch the actuator's protection off: no watchdog, no
+    frequency guard, or voltage limits beyond the simulated preset's amplifier."""
+    p = run.get("actuator_driver")
+    if p is None:
+        return []
+    out = driver_warnings(p)
+    plant = run.get("plant_simulator")
+    if plant is not None:
+        try:
+            from piezo_openloop.params.files import load_params
+            from piezo_openloop.plant.presets import preset_path
+
+            tree = load_params(preset_path(plant["preset"]))
+            electronics = tree.get("plant", {}).get("electronics", {})
+        except (ValueError, OSError, AttributeError):
+            electronics = {}
+        lo, hi = electronics.get("output_min_v"), electronics.get("output_max_v")
+        if hi is not None and p["limits.v_max"] > hi:
+            out.append(
+                f"actuator_driver: limits.v_max = {p['limits.v_max']:g} V is beyond the "
+                f"'{plant['preset']}' amplifier's {hi:g} V"
+            )
+        if lo is not None and p["limits.v_min"] < lo:
+            out.append(
+                f"actuator_driver: limits.v_min = {p['limits.v_min']:g} V is beyond the "
+                f"'{plant['preset']}' amplifier's {lo:g} V"
+            )
+    return out
+
+
+def driver_warnings(p: Mapping[str, Any]) -> list[str]:
+    """The driver's own protection switched off (watchdog, frequency guard)."""
+    out = []
+    if not p["watchdog_timeout_s"]:
+        out.append(
+            "actuator_driver: watchdog_timeout_s = 0: no watchdog, a stalled command "
+            "stream holds the last voltage"
+        )
+    if not (p["limits.max_frequency_hz"] and p["limits.max_amplitude_v"]):
+        out.append(
+            "actuator_driver: the frequency guard is off (limits.max_frequency_hz or "
+            "limits.max_amplitude_v = 0): nothing refuses an oscillation at the mode"
+        )
+    return out

@@ -21,6 +21,7 @@ from rclpy.clock import Clock, ClockType
 from sensor_msgs.msg import JointState
 
 from piezo_openloop.graph.chain import build_driver
+from piezo_openloop.graph.preflight import driver_warnings
 from piezo_openloop.nodes.common import SAMPLE_QOS, PiezoNode, run_node, set_stamp, stamp_ns
 
 
@@ -46,6 +47,8 @@ class ActuatorDriver(PiezoNode):
             self.watchdog_timer = self.create_timer(
                 min(0.05, self.timeout / 2), self.on_watchdog, clock=self.steady
             )
+        for warning in driver_warnings(p):
+            self.get_logger().warning(warning)
         lim = self.drivers[0].limits
         self.get_logger().info(
             f"limits {lim.v_min:g}..{lim.v_max:g} V, slew {lim.slew_rate_v_per_s:g} V/s, "

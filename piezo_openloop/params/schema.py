@@ -140,10 +140,21 @@ ACTUATOR_DRIVER = [
         1e9,
         ro=True,
     ),
-    _f("limits.max_frequency_hz", 0.0, "frequency guard (Hz), 0 = off", 0.0, 1e6, ro=True),
+    # On by default (issue 15): an oscillation above 100 Hz and 20 V amplitude (40 V peak
+    # to peak) is held at its centre, so a full-range square wave near a mode (bimorph
+    # 500 Hz, cantilever 477 Hz, thesis bender 814 Hz) never reaches the actuator, while
+    # the chain's shaped steps (monotonic) and slow sweeps pass (docs/models.md s.5).
+    _f(
+        "limits.max_frequency_hz",
+        100.0,
+        "frequency guard (Hz), 0 = off",
+        0.0,
+        1e6,
+        ro=True,
+    ),
     _f(
         "limits.max_amplitude_v",
-        0.0,
+        20.0,
         "amplitude above which the guard acts (V), 0 = off",
         0.0,
         1000.0,
