@@ -5,7 +5,9 @@ catches up, so the average rate is exact).  Pacing ``lockstep``: at most ``windo
 samples are in flight; the next ones go out only as ``displacement`` samples come back,
 so long experiments run faster than real time without losing a sample.  Stamps are
 t_start + k / fs exactly.  The node exits (status 0) once every sample has come back as
-displacement.  Status 1, with an error message, if no displacement came back for
+displacement.  Before the first sample it refuses to start (status 3, naming them) when
+a run topic has more than one publisher: another graph on the same domain.  Status 1,
+with an error message, if no displacement came back for
 ``completion_timeout_s`` (also in lockstep, where the window then never advances), and
 when stopped by a signal before every sample came back.
 """
@@ -24,6 +26,7 @@ from piezo_openloop.core.reference import (
 )
 from piezo_openloop.nodes.common import SAMPLE_QOS, PiezoNode, StopNode, run_node, set_stamp
 from piezo_openloop.params.schema import subtree
+from piezo_openloop.signals import SIGNALS
 
 
 class ReferenceGenerator(PiezoNode):
@@ -70,6 +73,7 @@ class ReferenceGenerator(PiezoNode):
         if now - self._matched_at < self.params["settle_s"]:
             return
         self.wait_timer.cancel()
+        self.refuse_foreign("refusing to start")
         self.t0_ns = self.params["t_start_ns"] or self.get_clock().now().nanoseconds
         self.started = True
         self._wall0 = time.monotonic()
@@ -80,6 +84,37 @@ class ReferenceGenerator(PiezoNode):
             self.timer = self.create_timer(1.0 / self.fs, self.on_timer)
         self.progress_at = time.monotonic()
         self.watch = self.create_timer(0.1, self.check_done)
+        self.graph_watch = self.create_timer(
+            1.0, lambda: self.refuse_foreign("stopping the run, its samples are mixed")
+        )
+
+    def refuse_foreign(self, what: str) -> None:
+        """StopNode(3), naming them, when a run topic has a publisher this graph did not
+        start.  Checked before the first sample and every second of the run (discovery of
+        another process can take seconds)."""
+        foreign = self.foreign_publishers()
+        if foreign:
+            self.get_logger().error(
+                f"{what}: the run's topics have publishers this graph did not start "
+                f"(another graph on this ROS_DOMAIN_ID?): {'; '.join(foreign)}"
+            )
+            for timer in (getattr(self, "timer", None), getattr(self, "watch", None)):
+                if timer is not None:
+                    timer.cancel()
+            raise StopNode(3)
+
+    def foreign_publishers(self) -> list[str]:
+        """Run topics with more publishers than the one node of a graph that publishes
+        each (``topic: node, node``): another graph, or a stray publisher, would mix its
+        samples into this run."""
+        out = []
+        for signal in SIGNALS:
+            topic = self.resolve_topic_name(signal)
+            infos = self.get_publishers_info_by_topic(topic)
+            if len(infos) > 1:
+                names = ", ".join(f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos)
+                out.append(f"{topic}: {len(infos)} publishers ({names})")
+        return out
 
     def publish_upto(self, k_end: int) -> None:
         msg, pub, values, nch = self._msg, self.pub, self.values, len(self.channels)
@@ -109,6 +144,7 @@ class ReferenceGenerator(PiezoNode):
         waiting = self.params["wait_for_displacement"]
         if self.published >= self.n and (not waiting or self.returned >= self.n):
             self.get_logger().info(f"done: {self.published} published, {self.returned} returned")
+            self.graph_watch.cancel()
             self.watch.cancel()  # in one process with the recorder, the spin goes on a while
             raise StopNode(0)
         # Realtime pacing publishes on its own; lockstep (and the end of any run) waits
