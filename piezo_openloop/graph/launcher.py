@@ -93,6 +93,7 @@ def run_graph(
     rec["plant_preset"] = run["plant_simulator"]["preset"]
     gen = run["reference_generator"]
     gen["wait_for_subscribers"] = max(gen["wait_for_subscribers"], 2)  # shaper + recorder
+    relax_lockstep_watchdog(run)
     rec["config_snapshot"] = ""  # the snapshot is the run without itself
     rec["config_snapshot"] = run_params_yaml(run)
     params_file = log_dir / "run_params.yaml"
@@ -171,6 +172,19 @@ def run_graph(
         name, code = next(iter(bad.items()))
         raise GraphError(_failure(name, code, log_dir))
     return result
+
+
+def relax_lockstep_watchdog(run: RunParams) -> None:
+    """Lockstep pacing with the simulated plant: the graph sets the pace, so a wall-time
+    gap between commands is the machine's load, not a stalled source; the driver's
+    watchdog then waits as long as the generator does (``completion_timeout_s``) before
+    it ramps.  (A trip that happens anyway is an event and fails the run: it never mixes
+    into the samples.)  Realtime pacing and hardware keep the configured watchdog."""
+    gen, drv = run["reference_generator"], run.get("actuator_driver")
+    if gen["pacing"] != "lockstep" or drv is None or "plant_simulator" not in run:
+        return
+    if 0.0 < drv["watchdog_timeout_s"] < gen["completion_timeout_s"]:
+        drv["watchdog_timeout_s"] = gen["completion_timeout_s"]
 
 
 def _failure(name: str, status: int, log_dir: Path) -> str:

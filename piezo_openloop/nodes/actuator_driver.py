@@ -8,21 +8,34 @@ channel.  Watchdog: when no command arrives for ``watchdog_timeout_s`` of wall t
 driver ramps every channel to ``limits.safe_voltage`` at the slew limit, publishing the
 ramp with stamps that continue the sample grid, and then holds (the defined safe state).
 The watchdog's timers run on the steady (monotonic) clock, so ``use_sim_time`` (a ROS
-clock that only moves with /clock) cannot stop them.
+clock that only moves with /clock) cannot stop them.  Every trip is an event on
+``driver_event`` (std_msgs/String, JSON ``{"event", "stamp_ns", ...}``, recorded in the
+bag); a trip in the middle of a run (commands came again after it) also ends the node
+with status 4, so such a run fails loudly instead of mixing the safe ramp into its
+samples.
 In a real set-up this node writes to the DAQ; here it feeds the plant simulator.
 """
 
 from __future__ import annotations
 
+import json
 import math
 import time
 
 from rclpy.clock import Clock, ClockType
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 
 from piezo_openloop.graph.chain import build_driver
 from piezo_openloop.graph.preflight import driver_warnings
-from piezo_openloop.nodes.common import SAMPLE_QOS, PiezoNode, run_node, set_stamp, stamp_ns
+from piezo_openloop.nodes.common import (
+    EVENT_QOS,
+    SAMPLE_QOS,
+    PiezoNode,
+    run_node,
+    set_stamp,
+    stamp_ns,
+)
 
 
 class ActuatorDriver(PiezoNode):
@@ -39,6 +52,9 @@ class ActuatorDriver(PiezoNode):
         self.ramp_timer = None
         self._out = JointState()
         self.pub = self.create_publisher(JointState, "drive_voltage", SAMPLE_QOS)
+        self.event_pub = self.create_publisher(String, "driver_event", EVENT_QOS)
+        self.tripped_at: int | None = None  # stamp of the last watchdog trip
+        self.mid_run_trips: list[int] = []  # trips after which commands came again
         self.sub = self.create_subscription(
             JointState, "voltage_command", self.on_command, SAMPLE_QOS
         )
@@ -57,6 +73,10 @@ class ActuatorDriver(PiezoNode):
 
     def on_command(self, msg: JointState) -> None:
         ns = stamp_ns(msg.header.stamp)
+        if self.tripped_at is not None:  # commands again after a trip: it was mid-run
+            self.mid_run_trips.append(self.tripped_at)
+            self.event("watchdog_mid_run", self.tripped_at, first_command_ns=ns)
+            self.tripped_at = None
         if ns <= self.last_stamp:
             # Only after a watchdog ramp (which used these stamps): the stall was a fault,
             # the run is incomplete and the generator will say so.
@@ -95,6 +115,8 @@ class ActuatorDriver(PiezoNode):
         self.get_logger().warning(
             f"watchdog: no command for {self.timeout:g} s, ramping to the safe state"
         )
+        self.tripped_at = self.last_stamp
+        self.event("watchdog", self.last_stamp, timeout_s=self.timeout)
         self.ramp_timer = self.create_timer(self.period_ns * 1e-9, self.on_ramp, clock=self.steady)
 
     def on_ramp(self) -> None:
@@ -108,9 +130,25 @@ class ActuatorDriver(PiezoNode):
             self.ramp_timer.cancel()
             self.get_logger().info("safe state reached")
 
+    def event(self, name: str, stamp: int, **fields: object) -> None:
+        """One event on ``driver_event`` (recorded in the bag)."""
+        self.event_pub.publish(
+            String(data=json.dumps({"event": name, "stamp_ns": stamp, **fields}))
+        )
+
+    def stop_status(self) -> int:
+        """4 when the watchdog tripped in the middle of the run."""
+        return 4 if self.mid_run_trips else 0
+
     def destroy_node(self) -> None:
         counts = [d.counters() for d in getattr(self, "drivers", [])]  # [] if __init__ failed
         self.get_logger().info(f"driver counters per channel: {counts}")
+        if getattr(self, "mid_run_trips", None):
+            self.get_logger().error(
+                f"the watchdog tripped during the run (no command for {self.timeout:g} s "
+                f"after stamp {self.mid_run_trips[0]} ns; {self.late_count} command(s) "
+                "dropped): the drive recorded after it is the safe ramp, not the chain"
+            )
         super().destroy_node()
 
 

@@ -48,6 +48,15 @@ SAMPLE_QOS = QoSProfile(
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
 
+# Events (std_msgs/String, JSON): few, none lost, a late subscriber (the recorder) gets
+# them all.
+EVENT_QOS = QoSProfile(
+    reliability=ReliabilityPolicy.RELIABLE,
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1000,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+
 _PTYPE = {
     "bool": ParameterType.PARAMETER_BOOL,
     "int": ParameterType.PARAMETER_INTEGER,

@@ -16,12 +16,22 @@ from pathlib import Path
 
 from rclpy.clock import Clock, ClockType
 from sensor_msgs.msg import JointState, Temperature
+from std_msgs.msg import String
 
 from piezo_openloop.io import BagRecorder
-from piezo_openloop.nodes.common import SAMPLE_QOS, NodeLoop, PiezoNode, run_node, stamp_ns
+from piezo_openloop.nodes.common import (
+    EVENT_QOS,
+    SAMPLE_QOS,
+    NodeLoop,
+    PiezoNode,
+    run_node,
+    stamp_ns,
+)
 from piezo_openloop.params.files import ParamsError, parse_params
 from piezo_openloop.registry import STAGES
 from piezo_openloop.signals import JOINT_STATE_MSGTYPE, TEMPERATURE_MSGTYPE
+
+STRING_MSGTYPE = "std_msgs/msg/String"
 
 
 def default_bag_path() -> str:
@@ -37,18 +47,22 @@ class Recorder(PiezoNode):
         for rel in p["topics"]:
             full = self.resolve_topic_name(rel)
             topics[full] = TEMPERATURE_MSGTYPE if rel == "temperature" else JOINT_STATE_MSGTYPE
+        events = self.resolve_topic_name("driver_event")
+        topics[events] = STRING_MSGTYPE  # the driver's events (watchdog trips)
         self.bag = BagRecorder(self.bag_path, storage=p["storage"], topics=topics).open()
         self.received = 0
         self.run_info_written = False
         self.subs = []
         for full, msgtype in topics.items():
-            cls = Temperature if msgtype == TEMPERATURE_MSGTYPE else JointState
+            cls = {TEMPERATURE_MSGTYPE: Temperature, STRING_MSGTYPE: String}.get(
+                msgtype, JointState
+            )
             self.subs.append(
                 self.create_subscription(
                     cls,
                     full,
                     self._writer_for(full, full.endswith("/reference")),
-                    SAMPLE_QOS,
+                    EVENT_QOS if msgtype == STRING_MSGTYPE else SAMPLE_QOS,
                     raw=True,
                 )
             )

@@ -57,3 +57,60 @@ def test_watchdog_fires_with_use_sim_time_set_at_run_time(probe, tmp_path):
     assert 80.0 in received, log.read_text()
     assert received[-1] == 0.0, f"watchdog did not ramp to 0 V: {received[-5:]}"
     assert "watchdog" in log.read_text()
+
+
+def test_a_mid_run_trip_is_an_event_and_fails_the_node(probe, tmp_path):
+    """Issue 15 item 8: a watchdog trip with commands after it (a stall in the middle
+    of a run) is published as an event and ends the driver with status 4, never mixed
+    silently into the samples."""
+    import json
+    import os
+    import signal
+
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import String
+
+    from piezo_openloop.nodes.common import EVENT_QOS
+
+    node, executor = probe
+    cmd = [*NODE, "actuator_driver", "--ros-args", "-p", f"sample_rate_hz:={FS}"]
+    cmd += ["-p", "watchdog_timeout_s:=0.2"]
+    log = tmp_path / "driver.log"
+    proc = start_process(cmd, dict(os.environ), log)
+    events: list[dict] = []
+    pub = node.create_publisher(JointState, "/piezo/voltage_command", SAMPLE_QOS)
+    sub = node.create_subscription(
+        String, "/piezo/driver_event", lambda m: events.append(json.loads(m.data)), EVENT_QOS
+    )
+    msg = JointState()
+    msg.name = ["tip"]
+
+    def publish(ks):
+        for k in ks:
+            set_stamp(msg.header.stamp, 10**9 + k * round(1e9 / FS))
+            msg.effort = [30.0]
+            pub.publish(msg)
+
+    def spin_until(predicate):
+        deadline = time.monotonic() + 120.0  # hang guard only
+        while time.monotonic() < deadline and not predicate():
+            executor.spin_once(timeout_sec=0.05)
+        return predicate()
+
+    try:
+        assert wait_until(lambda: pub.get_subscription_count() > 0, 120.0), log.read_text()
+        assert wait_until(lambda: sub.get_publisher_count() > 0, 120.0)
+        publish(range(10))
+        assert spin_until(lambda: any(e["event"] == "watchdog" for e in events))
+        publish(range(10, 20))  # the stalled source comes back
+        assert spin_until(lambda: any(e["event"] == "watchdog_mid_run" for e in events))
+        os.killpg(proc.pid, signal.SIGINT)
+        status = proc.wait(timeout=120)
+    finally:
+        node.destroy_publisher(pub)
+        node.destroy_subscription(sub)
+        stop_process(proc)
+    assert status == 4, log.read_text()
+    assert "the watchdog tripped during the run" in log.read_text()
+    trip = next(e for e in events if e["event"] == "watchdog")
+    assert trip["stamp_ns"] == 10**9 + 9 * round(1e9 / FS)  # after the 10th command
