@@ -65,8 +65,8 @@ def test_garbage_in_safe_drive_out_then_watchdog(ros_env, probe_node, tmp_path):
 
         executor = rclpy.executors.SingleThreadedExecutor(context=probe_node.context)
         executor.add_node(probe_node)
-        assert wait_until(lambda: pub.get_subscription_count() > 0, 20.0), "driver not matched"
-        assert wait_until(lambda: sub.get_publisher_count() > 0, 20.0)
+        assert wait_until(lambda: pub.get_subscription_count() > 0, 120.0), "driver not matched"
+        assert wait_until(lambda: sub.get_publisher_count() > 0, 120.0)
         commands = [10.0, 50.0, math.nan, 1e30, -1e30, math.inf, 30.0, -math.inf, 1e300, 59.0]
         commands += [120.0] * 20
         msg = JointState()
@@ -76,7 +76,7 @@ def test_garbage_in_safe_drive_out_then_watchdog(ros_env, probe_node, tmp_path):
             set_stamp(msg.header.stamp, 10**9 + k * period)
             msg.effort = [v]
             pub.publish(msg)
-        deadline = time.monotonic() + 15.0
+        deadline = time.monotonic() + 120.0  # hang guard only
         # the commands, then silence: the watchdog ramps 60 V down at 4 V per sample
         while time.monotonic() < deadline and not (
             len(received) > len(commands) and received[-1][1] == 0.0
@@ -109,15 +109,17 @@ def test_hardware_limits_are_read_only_at_run_time(ros_env, probe_node, tmp_path
     executor.add_node(probe_node)
     client = AsyncParameterClient(probe_node, "/piezo/actuator_driver")
     try:
-        assert wait_until(lambda: client.services_are_ready(), 20.0), (
+        assert wait_until(lambda: client.services_are_ready(), 120.0), (
             tmp_path / "driver.log"
         ).read_text()
         future = client.set_parameters([Parameter("limits.v_max", value=500.0)])
-        executor.spin_until_future_complete(future, timeout_sec=10.0)
+        executor.spin_until_future_complete(future, timeout_sec=120.0)  # hang guard only
+        assert future.done(), "no answer from the parameter service"
         result = future.result().results[0]
         assert not result.successful and "read-only" in result.reason.lower()
         future = client.get_parameters(["limits.v_max"])
-        executor.spin_until_future_complete(future, timeout_sec=10.0)
+        executor.spin_until_future_complete(future, timeout_sec=120.0)  # hang guard only
+        assert future.done(), "no answer from the parameter service"
         assert future.result().values[0].double_value == V_MAX
     finally:
         executor.remove_node(probe_node)
