@@ -26,13 +26,18 @@ PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
 
+# Looked up once in the parent: after fork() (in a process with threads, e.g. rclpy's)
+# the child must not dlopen or import.
+_PRCTL = ctypes.CDLL(None, use_errno=True).prctl if sys.platform.startswith("linux") else None
+
+
 def _die_with_parent(parent_pid: int) -> Callable[[], None]:
     """preexec_fn: SIGTERM when the parent dies; exit if it died before we asked."""
+    sigterm = int(signal.SIGTERM)
 
     def preexec() -> None:
-        if sys.platform.startswith("linux"):
-            libc = ctypes.CDLL(None, use_errno=True)
-            libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
+        if _PRCTL is not None:
+            _PRCTL(PR_SET_PDEATHSIG, sigterm, 0, 0, 0)
         if os.getppid() != parent_pid:
             os._exit(1)
 
