@@ -28,6 +28,10 @@
       v_min: -150.0
       v_max: 150.0
       slew_rate_v_per_s: 1.0e+8  # 1e4 V per sample: out of the way, as in the thesis
+      # No frequency guard, as in the thesis: the PI's own step transient rings above
+      # 100 Hz at more than 20 V, and holding its centre would open the loop.
+      max_frequency_hz: 0.0
+      max_amplitude_v: 0.0
 /piezo/plant_simulator:
   ros__parameters:
     preset: thesis_phs
