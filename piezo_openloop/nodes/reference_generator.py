@@ -9,7 +9,7 @@ displacement.  Before the first sample it refuses to start (status 3, naming the
 a run topic has more than one publisher: another graph on the same domain.  Status 1,
 with an error message, if no displacement came back for
 ``completion_timeout_s`` (also in lockstep, where the window then never advances), and
-when stopped by a signal before every sample came back.
+when stopped by a signal after its first sample and before every sample came back.
 """
 
 from __future__ import annotations
@@ -171,10 +171,14 @@ class ReferenceGenerator(PiezoNode):
         super().on_stop(loop)
 
     def stop_status(self) -> int:
-        """Stopped by a signal before every sample came back: status 1."""
+        """Stopped by a signal after it started and before every sample came back:
+        status 1 (stopped while still waiting for its subscribers: 0)."""
         complete = self.published >= self.n and (
             self.returned >= self.n or not self.params["wait_for_displacement"]
         )
+        if not self.started:
+            self.get_logger().info("stopped before the first sample")
+            return 0
         if not complete:
             self.get_logger().error(
                 f"stopped before the end: {self.published} of {self.n} samples published, "
