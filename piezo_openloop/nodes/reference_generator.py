@@ -165,7 +165,8 @@ class ReferenceGenerator(PiezoNode):
         """Publish nothing more (in one process with the recorder, its drain spins this
         node's timers too), then flush."""
         self.n_stop = min(self.published, self.n)
-        for timer in (getattr(self, "timer", None), self.wait_timer):
+        timers = ("timer", "wait_timer", "watch", "graph_watch")
+        for timer in (getattr(self, name, None) for name in timers):
             if timer is not None:
                 timer.cancel()
         super().on_stop(loop)
