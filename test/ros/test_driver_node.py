@@ -99,6 +99,18 @@ def test_garbage_in_safe_drive_out_then_watchdog(ros_env, probe_node, tmp_path):
     assert all(b - a == period for a, b in itertools.pairwise(stamps))
 
 
+def _answer(executor, call, attempts: int = 8, wait_s: float = 15.0):
+    """The result of a service ``call()``, asked again when no answer comes: a request
+    sent before the reply path has matched is lost (a DDS discovery race, worse under
+    load), and the parameter services are idempotent.  Hang guard: attempts * wait_s."""
+    for _ in range(attempts):
+        future = call()
+        executor.spin_until_future_complete(future, timeout_sec=wait_s)
+        if future.done():
+            return future.result()
+    raise AssertionError(f"no answer from the parameter service in {attempts} requests")
+
+
 def test_hardware_limits_are_read_only_at_run_time(ros_env, probe_node, tmp_path):
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
@@ -112,15 +124,13 @@ def test_hardware_limits_are_read_only_at_run_time(ros_env, probe_node, tmp_path
         assert wait_until(lambda: client.services_are_ready(), 120.0), (
             tmp_path / "driver.log"
         ).read_text()
-        future = client.set_parameters([Parameter("limits.v_max", value=500.0)])
-        executor.spin_until_future_complete(future, timeout_sec=120.0)  # hang guard only
-        assert future.done(), "no answer from the parameter service"
-        result = future.result().results[0]
+        result = _answer(
+            executor, lambda: client.set_parameters([Parameter("limits.v_max", value=500.0)])
+        )
+        result = result.results[0]
         assert not result.successful and "read-only" in result.reason.lower()
-        future = client.get_parameters(["limits.v_max"])
-        executor.spin_until_future_complete(future, timeout_sec=120.0)  # hang guard only
-        assert future.done(), "no answer from the parameter service"
-        assert future.result().values[0].double_value == V_MAX
+        values = _answer(executor, lambda: client.get_parameters(["limits.v_max"])).values
+        assert values[0].double_value == V_MAX
     finally:
         executor.remove_node(probe_node)
         stop_process(proc)
