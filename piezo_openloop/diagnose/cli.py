@@ -5,6 +5,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 
 from piezo_openloop.params.files import ParamsError, load_params
 
@@ -34,6 +35,9 @@ def handler(args: argparse.Namespace) -> int:
 
     run = load_run(args.measured, args.channel)
     params = load_params(args.model)
+    unknown = sorted(set(params) - set(MODEL_KEYS))
+    if unknown:
+        raise ParamsError(f"{args.model}: unknown model key(s) {unknown} (known: {MODEL_KEYS})")
     model = {k: params[k] for k in MODEL_KEYS if k in params}
     if not model:
         raise ParamsError(f"{args.model}: no model parameters (expected some of {MODEL_KEYS})")
@@ -42,6 +46,11 @@ def handler(args: argparse.Namespace) -> int:
         d = diagnose(run, model, references=refs or None)
     except ValueError as exc:
         raise CommandError(f"{args.measured} / {args.model}: {exc}") from None
+    if not all(map(math.isfinite, (d.residual_rms_before, d.residual_rms_after))):
+        raise CommandError(
+            f"{args.measured} / {args.model}: the residual is not finite (values beyond "
+            "float range?): nothing to diagnose"
+        )
     if args.out_model:
         write_model_out(d, args.out_model)
     if args.json:

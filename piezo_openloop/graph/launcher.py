@@ -6,7 +6,10 @@ Order: recorder, plant, driver, stages, and the reference generator last; the ge
 starts publishing once its subscribers match and exits when every sample has come back
 as displacement; then the other nodes are stopped from upstream to downstream, each
 flushing what it published, and the recorder last, which drains and finalizes the bag
-(SIGINT, then SIGTERM, then SIGKILL).
+(SIGINT, then SIGTERM, then SIGKILL).  The same happens when the launcher is
+interrupted (Ctrl-C, SIGTERM, SIGHUP: :func:`piezo_openloop.graph.procs.signals_interrupt`
+in the CLI); the nodes die with the launcher if it is killed, and the domain lease is
+held by every node process until the last is gone.
 """
 
 from __future__ import annotations
@@ -19,8 +22,8 @@ from pathlib import Path
 
 from piezo_openloop.core.reference import sample_count
 from piezo_openloop.errors import GraphError
-from piezo_openloop.graph.procs import start_process, stop_process
-from piezo_openloop.graph.rosenv import LOCALHOST_ENV, DomainLease, reserve_domain_id
+from piezo_openloop.graph.procs import start_process, stop_all
+from piezo_openloop.graph.rosenv import LOCALHOST_ENV, DomainLease, lease_for_environment
 from piezo_openloop.graph.runconfig import RunParams, run_params_yaml
 from piezo_openloop.params.schema import subtree
 from piezo_openloop.registry import NODES, stop_order
@@ -72,6 +75,11 @@ def run_graph(
     timeout_s: float | None = None,
 ) -> GraphResult:
     """Run the resolved configuration through the node graph into ``bag``."""
+    from piezo_openloop.graph.preflight import check_run, protection_warnings
+
+    check_run(run)  # a bad value is refused here, by name, before any bag exists
+    for warning in protection_warnings(run):
+        print(f"warning: {warning}", file=sys.stderr)
     bag = Path(bag)
     if bag.exists():
         raise GraphError(f"{bag}: the bag folder exists already; choose a new --bag")
@@ -85,6 +93,7 @@ def run_graph(
     rec["plant_preset"] = run["plant_simulator"]["preset"]
     gen = run["reference_generator"]
     gen["wait_for_subscribers"] = max(gen["wait_for_subscribers"], 2)  # shaper + recorder
+    relax_lockstep_watchdog(run)
     rec["config_snapshot"] = ""  # the snapshot is the run without itself
     rec["config_snapshot"] = run_params_yaml(run)
     params_file = log_dir / "run_params.yaml"
@@ -95,8 +104,12 @@ def run_graph(
     if timeout_s is None:
         timeout_s = 60.0 + (duration if gen["pacing"] == "realtime" else 0.0) + n / 200.0
 
-    lease = reserve_domain_id() if "ROS_DOMAIN_ID" not in os.environ else None
+    try:
+        lease = lease_for_environment()
+    except RuntimeError as exc:
+        raise GraphError(str(exc)) from None
     env = ros_child_env(lease)
+    keep_fds = () if lease is None else (lease.fileno(),)
     procs = {}
     result = GraphResult(bag=bag, log_dir=log_dir)
     t_start = time.monotonic()
@@ -115,12 +128,16 @@ def run_graph(
                 ],
                 env,
                 log_dir / "graph.log",
+                pass_fds=keep_fds,
             )
             generator = procs["graph"]
         else:
             for name in start_names(run):
                 procs[name] = start_process(
-                    node_command(name, params_file), env, log_dir / f"{name}.log"
+                    node_command(name, params_file),
+                    env,
+                    log_dir / f"{name}.log",
+                    pass_fds=keep_fds,
                 )
                 time.sleep(0.05)
             generator = procs["reference_generator"]
@@ -142,16 +159,32 @@ def run_graph(
     finally:
         # Upstream first: every node flushes what it published (acknowledged by the
         # recorder) as it exits; the recorder last drains and finalizes the bag.
-        for name in stop_order(list(procs)) if not single_process else list(procs):
-            result.statuses[name] = stop_process(procs[name])
-        if lease is not None:
-            lease.release()
-        result.wall_s = time.monotonic() - t_start
+        # An interruption meanwhile does not cut this short (stop_all).
+        order = stop_order(list(procs)) if not single_process else list(procs)
+        try:
+            result.statuses.update(stop_all({name: procs[name] for name in order}))
+        finally:
+            if lease is not None:
+                lease.release()
+            result.wall_s = time.monotonic() - t_start
     bad = {k: v for k, v in result.statuses.items() if v not in (0, -2)}
     if bad:
         name, code = next(iter(bad.items()))
         raise GraphError(_failure(name, code, log_dir))
     return result
+
+
+def relax_lockstep_watchdog(run: RunParams) -> None:
+    """Lockstep pacing with the simulated plant: the graph sets the pace, so a wall-time
+    gap between commands is the machine's load, not a stalled source; the driver's
+    watchdog then waits as long as the generator does (``completion_timeout_s``) before
+    it ramps.  (A trip that happens anyway is an event and fails the run: it never mixes
+    into the samples.)  Realtime pacing and hardware keep the configured watchdog."""
+    gen, drv = run["reference_generator"], run.get("actuator_driver")
+    if gen["pacing"] != "lockstep" or drv is None or "plant_simulator" not in run:
+        return
+    if 0.0 < drv["watchdog_timeout_s"] < gen["completion_timeout_s"]:
+        drv["watchdog_timeout_s"] = gen["completion_timeout_s"]
 
 
 def _failure(name: str, status: int, log_dir: Path) -> str:

@@ -1,23 +1,33 @@
 """actuator_driver: the last stage before the hardware, with its safety limits.
 
-Subscribes ``voltage_command`` (JointState.effort, V), publishes ``drive_voltage`` (the
-same stamps).  Whatever arrives (NaN, inf, bursts, values out of range), the output stays
-within the read-only hardware limits ``limits.*`` (voltage range, slew rate, optional
-frequency/amplitude guard): :class:`piezo_openloop.core.driver.SafeDriver`, one per
+Subscribes ``voltage_command`` (effort, V), publishes ``drive_voltage`` (the same stamps;
+per-sample JointState, or blocks of ``samples_per_message``).  Whatever arrives (NaN,
+inf, bursts, values out of range), the output stays within the read-only hardware
+limits ``limits.*`` (voltage range, slew rate, optional frequency/amplitude guard): :class:`piezo_openloop.core.driver.SafeDriver`, one per
 channel.  Watchdog: when no command arrives for ``watchdog_timeout_s`` of wall time, the
 driver ramps every channel to ``limits.safe_voltage`` at the slew limit, publishing the
 ramp with stamps that continue the sample grid, and then holds (the defined safe state).
+The watchdog's timers run on the steady (monotonic) clock, so ``use_sim_time`` (a ROS
+clock that only moves with /clock) cannot stop them.  Every trip is an event on
+``driver_event`` (std_msgs/String, JSON ``{"event", "stamp_ns", ...}``, recorded in the
+bag); a trip in the middle of a run (commands came again after it) also ends the node
+with status 4, so such a run fails loudly instead of mixing the safe ramp into its
+samples.
 In a real set-up this node writes to the DAQ; here it feeds the plant simulator.
 """
 
 from __future__ import annotations
 
+import json
 import math
 import time
 
 import numpy as np
+from rclpy.clock import Clock, ClockType
+from std_msgs.msg import String
 
 from piezo_openloop.graph.chain import build_driver
+from piezo_openloop.graph.preflight import driver_warnings
 from piezo_openloop.nodes.blocks import (
     SampleBlock,
     SamplePublisher,
@@ -25,7 +35,7 @@ from piezo_openloop.nodes.blocks import (
     newer_than,
     subscribe_samples,
 )
-from piezo_openloop.nodes.common import SAMPLE_QOS, PiezoNode, run_node
+from piezo_openloop.nodes.common import EVENT_QOS, SAMPLE_QOS, PiezoNode, run_node
 
 
 class ActuatorDriver(PiezoNode):
@@ -42,9 +52,17 @@ class ActuatorDriver(PiezoNode):
         self.ramp_timer = None
         b = p["samples_per_message"]
         self.pub = SamplePublisher(self, "drive_voltage", b, SAMPLE_QOS)
+        self.event_pub = self.create_publisher(String, "driver_event", EVENT_QOS)
+        self.tripped_at: int | None = None  # stamp of the last watchdog trip
+        self.mid_run_trips: list[int] = []  # trips after which commands came again
         self.sub = subscribe_samples(self, "voltage_command", b, self.on_command, SAMPLE_QOS)
+        self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         if self.timeout > 0.0:
-            self.watchdog_timer = self.create_timer(min(0.05, self.timeout / 2), self.on_watchdog)
+            self.watchdog_timer = self.create_timer(
+                min(0.05, self.timeout / 2), self.on_watchdog, clock=self.steady
+            )
+        for warning in driver_warnings(p):
+            self.get_logger().warning(warning)
         lim = self.drivers[0].limits
         self.get_logger().info(
             f"limits {lim.v_min:g}..{lim.v_max:g} V, slew {lim.slew_rate_v_per_s:g} V/s, "
@@ -52,6 +70,10 @@ class ActuatorDriver(PiezoNode):
         )
 
     def on_command(self, block: SampleBlock) -> None:
+        if self.tripped_at is not None:  # commands again after a trip: it was mid-run
+            self.mid_run_trips.append(self.tripped_at)
+            self.event("watchdog_mid_run", self.tripped_at, first_command_ns=int(block.stamps[0]))
+            self.tripped_at = None
         start = newer_than(block, self.last_stamp)
         if start:
             # Only after a watchdog ramp (which used these stamps): the stall was a fault,
@@ -74,7 +96,7 @@ class ActuatorDriver(PiezoNode):
         if check_channels(self, block, "effort", self.names):
             values = block.values["effort"]
         else:
-            # A malformed sample is a non-finite command on every channel: hold.
+            # A malformed sample is a non-finite command on every channel: the safe state.
             values = np.full((len(block), len(drivers)), math.nan)
         out = np.empty_like(values)
         for i, d in enumerate(drivers):
@@ -93,7 +115,9 @@ class ActuatorDriver(PiezoNode):
         self.get_logger().warning(
             f"watchdog: no command for {self.timeout:g} s, ramping to the safe state"
         )
-        self.ramp_timer = self.create_timer(self.period_ns * 1e-9, self.on_ramp)
+        self.tripped_at = self.last_stamp
+        self.event("watchdog", self.last_stamp, timeout_s=self.timeout)
+        self.ramp_timer = self.create_timer(self.period_ns * 1e-9, self.on_ramp, clock=self.steady)
 
     def on_ramp(self) -> None:
         self.last_stamp += self.period_ns
@@ -103,9 +127,25 @@ class ActuatorDriver(PiezoNode):
             self.ramp_timer.cancel()
             self.get_logger().info("safe state reached")
 
+    def event(self, name: str, stamp: int, **fields: object) -> None:
+        """One event on ``driver_event`` (recorded in the bag)."""
+        self.event_pub.publish(
+            String(data=json.dumps({"event": name, "stamp_ns": stamp, **fields}))
+        )
+
+    def stop_status(self) -> int:
+        """4 when the watchdog tripped in the middle of the run."""
+        return 4 if self.mid_run_trips else 0
+
     def destroy_node(self) -> None:
-        counts = [d.counters() for d in self.drivers]
+        counts = [d.counters() for d in getattr(self, "drivers", [])]  # [] if __init__ failed
         self.get_logger().info(f"driver counters per channel: {counts}")
+        if getattr(self, "mid_run_trips", None):
+            self.get_logger().error(
+                f"the watchdog tripped during the run (no command for {self.timeout:g} s "
+                f"after stamp {self.mid_run_trips[0]} ns; {self.late_count} command(s) "
+                "dropped): the drive recorded after it is the safe ramp, not the chain"
+            )
         super().destroy_node()
 
 

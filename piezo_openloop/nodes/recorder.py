@@ -14,12 +14,14 @@ import time
 from datetime import datetime
 from pathlib import Path
 
+from rclpy.clock import Clock, ClockType
 from sensor_msgs.msg import Temperature
+from std_msgs.msg import String
 
 from piezo_openloop.io import BagRecorder
 from piezo_openloop.io.blocks import decode_block
 from piezo_openloop.nodes.blocks import message_type
-from piezo_openloop.nodes.common import NodeLoop, PiezoNode, run_node, stamp_ns
+from piezo_openloop.nodes.common import EVENT_QOS, NodeLoop, PiezoNode, run_node, stamp_ns
 from piezo_openloop.params.files import ParamsError, parse_params
 from piezo_openloop.registry import STAGES
 from piezo_openloop.signals import (
@@ -27,6 +29,8 @@ from piezo_openloop.signals import (
     JOINT_TRAJECTORY_MSGTYPE,
     TEMPERATURE_MSGTYPE,
 )
+
+STRING_MSGTYPE = "std_msgs/msg/String"
 
 
 def default_bag_path() -> str:
@@ -45,17 +49,27 @@ class Recorder(PiezoNode):
         for rel in p["topics"]:
             full = self.resolve_topic_name(rel)
             topics[full] = TEMPERATURE_MSGTYPE if rel == "temperature" else sample_msgtype
+        events = self.resolve_topic_name("driver_event")
+        topics[events] = STRING_MSGTYPE  # the driver's events (watchdog trips)
         self.bag = BagRecorder(self.bag_path, storage=p["storage"], topics=topics).open()
         self.received = 0
         self.run_info_written = False
         self.subs = []
         for full, msgtype in topics.items():
-            cls = Temperature if msgtype == TEMPERATURE_MSGTYPE else message_type(self.per_message)
-            self.subs.append(
-                self.subscribe(
-                    cls, full, self._writer_for(full, full.endswith("/reference")), raw=True
+            writer = self._writer_for(full, full.endswith("/reference"))
+            if msgtype == STRING_MSGTYPE:
+                self.subs.append(
+                    self.create_subscription(String, full, writer, EVENT_QOS, raw=True)
                 )
-            )
+                continue
+            cls = Temperature if msgtype == TEMPERATURE_MSGTYPE else message_type(self.per_message)
+            self.subs.append(self.subscribe(cls, full, writer, raw=True))
+        # on disk every FLUSH_PERIOD_S: a SIGKILL loses at most that (then reindex)
+        self.flush_timer = self.create_timer(
+            BagRecorder.FLUSH_PERIOD_S,
+            self.bag.flush,
+            clock=Clock(clock_type=ClockType.STEADY_TIME),
+        )
         self.get_logger().info(f"recording {len(topics)} topics to {self.bag_path}")
 
     def _writer_for(self, topic: str, is_reference: bool):
@@ -79,8 +93,10 @@ class Recorder(PiezoNode):
 
     def destroy_node(self) -> None:
         """Finalize the bag (also after an error), then destroy the node."""
-        self.bag.close()
-        self.get_logger().info(f"bag {self.bag_path} finalized: {self.bag.message_counts}")
+        bag = getattr(self, "bag", None)  # None if __init__ failed before opening it
+        if bag is not None:
+            bag.close()
+            self.get_logger().info(f"bag {self.bag_path} finalized: {bag.message_counts}")
         super().destroy_node()
 
     def write_run_info(self, first_reference: bytes) -> None:

@@ -65,8 +65,8 @@ def test_garbage_in_safe_drive_out_then_watchdog(ros_env, probe_node, tmp_path):
 
         executor = rclpy.executors.SingleThreadedExecutor(context=probe_node.context)
         executor.add_node(probe_node)
-        assert wait_until(lambda: pub.get_subscription_count() > 0, 20.0), "driver not matched"
-        assert wait_until(lambda: sub.get_publisher_count() > 0, 20.0)
+        assert wait_until(lambda: pub.get_subscription_count() > 0, 120.0), "driver not matched"
+        assert wait_until(lambda: sub.get_publisher_count() > 0, 120.0)
         commands = [10.0, 50.0, math.nan, 1e30, -1e30, math.inf, 30.0, -math.inf, 1e300, 59.0]
         commands += [120.0] * 20
         msg = JointState()
@@ -76,7 +76,7 @@ def test_garbage_in_safe_drive_out_then_watchdog(ros_env, probe_node, tmp_path):
             set_stamp(msg.header.stamp, 10**9 + k * period)
             msg.effort = [v]
             pub.publish(msg)
-        deadline = time.monotonic() + 15.0
+        deadline = time.monotonic() + 120.0  # hang guard only
         # the commands, then silence: the watchdog ramps 60 V down at 4 V per sample
         while time.monotonic() < deadline and not (
             len(received) > len(commands) and received[-1][1] == 0.0
@@ -99,6 +99,18 @@ def test_garbage_in_safe_drive_out_then_watchdog(ros_env, probe_node, tmp_path):
     assert all(b - a == period for a, b in itertools.pairwise(stamps))
 
 
+def _answer(executor, call, attempts: int = 8, wait_s: float = 15.0):
+    """The result of a service ``call()``, asked again when no answer comes: a request
+    sent before the reply path has matched is lost (a DDS discovery race, worse under
+    load), and the parameter services are idempotent.  Hang guard: attempts * wait_s."""
+    for _ in range(attempts):
+        future = call()
+        executor.spin_until_future_complete(future, timeout_sec=wait_s)
+        if future.done():
+            return future.result()
+    raise AssertionError(f"no answer from the parameter service in {attempts} requests")
+
+
 def test_hardware_limits_are_read_only_at_run_time(ros_env, probe_node, tmp_path):
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
@@ -109,26 +121,24 @@ def test_hardware_limits_are_read_only_at_run_time(ros_env, probe_node, tmp_path
     executor.add_node(probe_node)
     client = AsyncParameterClient(probe_node, "/piezo/actuator_driver")
     try:
-        assert wait_until(lambda: client.services_are_ready(), 20.0), (
+        assert wait_until(lambda: client.services_are_ready(), 120.0), (
             tmp_path / "driver.log"
         ).read_text()
-        future = client.set_parameters([Parameter("limits.v_max", value=500.0)])
-        executor.spin_until_future_complete(future, timeout_sec=10.0)
-        result = future.result().results[0]
+        result = _answer(
+            executor, lambda: client.set_parameters([Parameter("limits.v_max", value=500.0)])
+        )
+        result = result.results[0]
         assert not result.successful and "read-only" in result.reason.lower()
-        future = client.get_parameters(["limits.v_max"])
-        executor.spin_until_future_complete(future, timeout_sec=10.0)
-        assert future.result().values[0].double_value == V_MAX
+        values = _answer(executor, lambda: client.get_parameters(["limits.v_max"])).values
+        assert values[0].double_value == V_MAX
         # what `ros2 param describe` shows: nothing of the run can change while it runs
         names = ["limits.v_max", "watchdog_timeout_s", "sample_rate_hz", "channels"]
-        future = client.describe_parameters(names)
-        executor.spin_until_future_complete(future, timeout_sec=10.0)
-        descriptors = future.result().descriptors
+        descriptors = _answer(executor, lambda: client.describe_parameters(names)).descriptors
         assert [d.name for d in descriptors] == names
         assert all(d.read_only for d in descriptors)
-        future = client.set_parameters([Parameter("watchdog_timeout_s", value=0.0)])
-        executor.spin_until_future_complete(future, timeout_sec=10.0)
-        result = future.result().results[0]
+        result = _answer(
+            executor, lambda: client.set_parameters([Parameter("watchdog_timeout_s", value=0.0)])
+        ).results[0]
         assert not result.successful and "read-only" in result.reason.lower()
     finally:
         executor.remove_node(probe_node)
