@@ -3,8 +3,8 @@
 Subscribes ``voltage_command`` (effort, V), publishes ``drive_voltage`` (the same stamps;
 per-sample JointState, or blocks of ``samples_per_message``).  Whatever arrives (NaN,
 inf, bursts, values out of range), the output stays within the read-only hardware
-limits ``limits.*`` (voltage range, slew rate, optional frequency/amplitude guard): :class:`piezo_openloop.core.driver.SafeDriver`, one per
-channel.  Watchdog: when no command arrives for ``watchdog_timeout_s`` of wall time, the
+limits ``limits.*`` (voltage range, slew rate, optional frequency/amplitude guard):
+:class:`piezo_openloop.core.driver.SafeDriver`, one per channel.  Watchdog: when no command arrives for ``watchdog_timeout_s`` of wall time, the
 driver ramps every channel to ``limits.safe_voltage`` at the slew limit, publishing the
 ramp with stamps that continue the sample grid, and then holds (the defined safe state).
 The watchdog's timers run on the steady (monotonic) clock, so ``use_sim_time`` (a ROS
