@@ -1,18 +1,18 @@
 """actuator_driver: the last stage before the hardware, with its safety limits.
 
-Subscribes ``voltage_command`` (effort, V), publishes ``drive_voltage`` (the same stamps;
-per-sample JointState, or blocks of ``samples_per_message``).  Whatever arrives (NaN,
-inf, bursts, values out of range), the output stays within the read-only hardware
+Subscribes ``voltage_command`` (effort, V), publishes ``drive_voltage`` (the same
+stamps; per-sample JointState, or blocks of ``samples_per_message``).  Whatever arrives
+(NaN, inf, bursts, values out of range), the output stays within the read-only hardware
 limits ``limits.*`` (voltage range, slew rate, optional frequency/amplitude guard):
-:class:`piezo_openloop.core.driver.SafeDriver`, one per channel.  Watchdog: when no command arrives for ``watchdog_timeout_s`` of wall time, the
-driver ramps every channel to ``limits.safe_voltage`` at the slew limit, publishing the
-ramp with stamps that continue the sample grid, and then holds (the defined safe state).
-The watchdog's timers run on the steady (monotonic) clock, so ``use_sim_time`` (a ROS
-clock that only moves with /clock) cannot stop them.  Every trip is an event on
-``driver_event`` (std_msgs/String, JSON ``{"event", "stamp_ns", ...}``, recorded in the
-bag); a trip in the middle of a run (commands came again after it) also ends the node
-with status 4, so such a run fails loudly instead of mixing the safe ramp into its
-samples.
+:class:`piezo_openloop.core.driver.SafeDriver`, one per channel.  Watchdog: when no
+command arrives for ``watchdog_timeout_s`` of wall time, the driver ramps every channel
+to ``limits.safe_voltage`` at the slew limit, publishing the ramp with stamps that
+continue the sample grid, and then holds (the defined safe state).  The watchdog's
+timers run on the steady (monotonic) clock, so ``use_sim_time`` (a ROS clock that only
+moves with /clock) cannot stop them.  Every trip is an event on ``driver_event``
+(std_msgs/String, JSON ``{"event", "stamp_ns", ...}``, recorded in the bag); a trip in
+the middle of a run (commands came again after it) also ends the node with status 4, so
+such a run fails loudly instead of mixing the safe ramp into its samples.
 In a real set-up this node writes to the DAQ; here it feeds the plant simulator.
 """
 
