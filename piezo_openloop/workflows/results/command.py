@@ -54,9 +54,8 @@ def out_of_sample_section() -> str:
     in-sample beside out-of-sample (:mod:`piezo_openloop.workflows.studies.out_of_sample`)."""
     from piezo_openloop.workflows.studies import out_of_sample
 
-    text = "## Out of sample: trajectories and records not used for identification\n\n"
-    text += "`python -m piezo_openloop.workflows.studies.out_of_sample`\n\n"
-    return text + out_of_sample.render(out_of_sample.compute(quick=False))
+    heading, _, body = out_of_sample.render(out_of_sample.compute(quick=False)).partition("\n")
+    return f"{heading}\n\n`python -m piezo_openloop.workflows.studies.out_of_sample`\n{body}"
 
 
 def generate(out: str | Path, quick: bool = False) -> Path:
