@@ -1,4 +1,4 @@
-"""piezo-openloop: the user command (INTERFACES.md "CLI contract").
+"""piezo-openloop: the user command (docs/interfaces.md "CLI contract").
 
 Exit status 0 on success; on bad input a one-line error naming the file, field or
 parameter at fault and exit status 2, never a traceback for a user error.

@@ -2,7 +2,7 @@
 
 - :mod:`.scenario`: what kind of run this is (step, periodic, sweep, hold), its steps
   and reversals, which compensator stages ran.
-- :mod:`.figures`: the MODELS.md s.6 figures of one run (through ``core.metrics`` only).
+- :mod:`.figures`: the docs/models.md s.6 figures of one run (through ``core.metrics`` only).
 - :mod:`.report`: terminal table, JSON document, PNG plots.
 - :mod:`.cli`: ``register(parser)`` and ``handler(args) -> int`` for the CLI.
 

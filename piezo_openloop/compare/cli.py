@@ -1,6 +1,6 @@
 """``piezo-openloop compare RUN [RUN ...] --baseline RUN [--json FILE] [--plots DIR]``.
 
-The MODELS.md s.6 figures of each run beside the baseline's (INTERFACES.md CLI contract):
+The docs/models.md s.6 figures of each run beside the baseline's (docs/interfaces.md CLI contract):
 a table on the terminal, optionally a JSON document and PNG plots.  RUN is a bag folder
 or a lab CSV; several RUNs (e.g. the ZV and ZVD shaped runs against the unshaped
 baseline) are compared with the same baseline.

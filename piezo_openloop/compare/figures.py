@@ -1,4 +1,4 @@
-"""The MODELS.md s.6 figures of one run, per scenario kind and per branch.
+"""The docs/models.md s.6 figures of one run, per scenario kind and per branch.
 
 Every figure is computed with :mod:`piezo_openloop.core.metrics` (the one definition of
 each); this module only picks the samples each figure is taken over:
@@ -42,7 +42,7 @@ class FigureOptions:
         skip_s: s ignored at the start of the record for the error figures of periodic,
             sweep and hold runs (e.g. the ringing of an initial jump to the offset).
         stroke_m: m, the stroke for "% of stroke"; default the reference's peak-to-peak.
-        band: settling band, a fraction of the step (MODELS.md s.6: 0.02).
+        band: settling band, a fraction of the step (docs/models.md s.6: 0.02).
         creep_t0_s: s after a step where creep drift starts (y(t0 after the step)).
         step_window_s: s after a step over which overshoot and settling are taken (the
             final value is the mean of its last 5 %), so that creep over a long hold does

@@ -1,6 +1,6 @@
 """What kind of run this is, and where its steps and reversals are.
 
-The kind decides which MODELS.md s.6 figures make sense for a run:
+The kind decides which docs/models.md s.6 figures make sense for a run:
 
 - ``step``: step and staircase references (overshoot, settling, creep over each hold);
 - ``periodic``: triangle, sine, single-frequency multisine (a sine about its offset) and

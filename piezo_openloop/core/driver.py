@@ -12,7 +12,7 @@ Per sample, in this order (each clamping reason has its own counter):
    limit, then "safe"), never holds -- ``rejected_count`` (``watchdog_count`` counts the
    trip).
 2. *Range*: clip the target to [v_min, v_max] -- ``range_count``.
-3. *Frequency/amplitude guard* (optional, MODELS.md s.5: benders broke at 120 um and
+3. *Frequency/amplitude guard* (optional, docs/models.md s.5: benders broke at 120 um and
    150 Hz): a swing detector on the clipped command.  A swing is a reversal of at least
    2 * max_amplitude_v (peak to peak) from the last extreme; a sine of amplitude A > max
    amplitude gives one swing per half period.  Two swings closer than

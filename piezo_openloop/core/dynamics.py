@@ -1,4 +1,4 @@
-"""Second-order model of the fast dynamics and its identification (MODELS.md s.4).
+"""Second-order model of the fast dynamics and its identification (docs/models.md s.4).
 
 G(s) = K wn^2 / (s^2 + 2 zeta wn s + wn^2); wn in rad/s, zeta dimensionless, K the static
 gain in output unit per input unit (m/m after hysteresis and creep compensation).

@@ -16,7 +16,7 @@ Non-finite reference or measurement: the sample is rejected (state untouched, th
 previous output repeated, ``rejected_count`` incremented).
 
 :class:`SlowingIntegralController` is the calibration-hold loop of the bimorph creep
-controller (MODELS.md s.3): integral action whose time constant grows with the time
+controller (docs/models.md s.3): integral action whose time constant grows with the time
 since the step.
 
 These controllers take two inputs (reference, measurement), so they are not

@@ -1,4 +1,4 @@
-"""Performance metrics, defined once and used everywhere (MODELS.md s.6).
+"""Performance metrics, defined once and used everywhere (docs/models.md s.6).
 
 Array in, numbers out; SI units (m, V, s).  Every function takes plain 1-D arrays.
 """
@@ -25,7 +25,7 @@ def _same_length(a: np.ndarray, b: np.ndarray, na: str, nb: str) -> None:
 
 
 def fit_percent(y: ArrayLike, y_hat: ArrayLike) -> float:
-    """Fit % = 100 (1 - ||y - y_hat|| / ||y - mean(y)||) (MODELS.md s.6, NRMSE fit).
+    """Fit % = 100 (1 - ||y - y_hat|| / ||y - mean(y)||) (docs/models.md s.6, NRMSE fit).
 
     100 is a perfect model, 0 is no better than the mean, negative is worse.
     """
@@ -132,7 +132,7 @@ def overshoot_percent(
     final: float | None = None,
     final_fraction: float = 0.05,
 ) -> float:
-    """Overshoot % = 100 (peak - final) / (final - initial) (MODELS.md s.6).
+    """Overshoot % = 100 (peak - final) / (final - initial) (docs/models.md s.6).
 
     ``t`` in s; the step is at ``t_step``.  ``initial`` defaults to the mean of y before the
     step (or y[0]), ``final`` to the mean of the last ``final_fraction`` of the samples
@@ -195,7 +195,7 @@ def creep_drift(
     t_end: float | None = None,
     window: float = 0.0,
 ) -> float:
-    """Creep drift = y(t_end) - y(t_step + t0) (MODELS.md s.6), units of y.
+    """Creep drift = y(t_end) - y(t_step + t0) (docs/models.md s.6), units of y.
 
     ``t_end`` defaults to the last sample (end of the hold).  Values are linearly
     interpolated in t; with ``window`` > 0 (s) each is the mean over a window of that
@@ -293,7 +293,7 @@ SATURATION_TOLERANCE_V = 1e-6  # a sample within this of a driver limit sits at 
 def saturation_shares(
     voltage: ArrayLike, v_min: float, v_max: float, tol: float = SATURATION_TOLERANCE_V
 ) -> dict[str, float]:
-    """Share (0..1) of the drive samples at each driver limit (INTERFACES.md "Driver").
+    """Share (0..1) of the drive samples at each driver limit (docs/interfaces.md "Driver").
 
     ``voltage``: drive voltage after the driver (V); ``v_min``/``v_max``: its range limits
     (V).  Returns {"v_min": share at or below v_min + tol, "v_max": share at or above

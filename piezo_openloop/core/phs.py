@@ -1,6 +1,6 @@
 """The thesis's port-Hamiltonian (PHS) hysteron model: parameters and linear matrices.
 
-Thesis eq. 2.5 with the dead-zone conductances of eq. 2.6 (seed ``001_*``, MODELS.md
+Thesis eq. 2.5 with the dead-zone conductances of eq. 2.6 (seed ``001_*``, docs/models.md
 s.5).  State ``x = [Q_1 .. Q_n, q, p]`` (hysteron charges C, displacement m, momentum
 kg m/s), the ordering of thesis Proposition 2.2.1:
 

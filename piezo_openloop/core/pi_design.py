@@ -1,6 +1,6 @@
 """Closed-loop PI baseline of the thesis: pole placement, global stability.
 
-All functions follow MODELS.md s.5 and chapter 3 of the thesis (seed ``001_*``).  The
+All functions follow docs/models.md s.5 and chapter 3 of the thesis (seed ``001_*``).  The
 plant they are designed on, the PHS model's reduced transfer function (eq. 3.9,
 :func:`~piezo_openloop.core.phs.reduce_phs_model`) and linearised state space (eq. 3.29,
 :func:`~piezo_openloop.core.phs.linearised_phs_state_space`), is

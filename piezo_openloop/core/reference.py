@@ -114,7 +114,7 @@ def sample_count(scenario: Mapping[str, Any], sample_rate_hz: float) -> int:
 
 
 def sample_times(n: int, sample_rate_hz: float, t_start: float = 0.0) -> np.ndarray:
-    """t_k = t_start + k / fs (s), k = 0..n-1: the stamps of INTERFACES.md."""
+    """t_k = t_start + k / fs (s), k = 0..n-1: the stamps of docs/interfaces.md."""
     return t_start + np.arange(n, dtype=float) / float(sample_rate_hz)
 
 

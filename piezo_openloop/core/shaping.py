@@ -1,4 +1,4 @@
-"""Input shapers for a lightly damped mode (MODELS.md s.4; bimorph paper s.4, cantilever
+"""Input shapers for a lightly damped mode (docs/models.md s.4; bimorph paper s.4, cantilever
 paper s.V).
 
 Each shaper design is one short pure function of the mode (natural frequency ``wn`` in
@@ -41,7 +41,7 @@ def damped_half_period(wn: float, zeta: float) -> float:
 def n_impulse_shaper(n: int, wn: float, zeta: float) -> Shaper:
     """n impulses at t_i = (i-1) Td/2, A_i = C(n-1, i-1) M^(i-1) / (1 + M)^(n-1).
 
-    MODELS.md s.4 (cantilever paper s.V, eqs. (12)-(15)): n = 2 is ZV, 3 ZVD, 4 ZVDD.
+    docs/models.md s.4 (cantilever paper s.V, eqs. (12)-(15)): n = 2 is ZV, 3 ZVD, 4 ZVDD.
     """
     if not (isinstance(n, (int, np.integer)) and n >= 2):
         raise ValueError(f"n: number of impulses must be an integer >= 2, got {n}")
@@ -73,7 +73,7 @@ def residual_vibration(
     w: float | Sequence[float] | np.ndarray,
     zeta: float,
 ) -> np.ndarray:
-    """Residual vibration ratio V(w) of a shaper on a mode (w rad/s, zeta) (MODELS.md s.4).
+    """Residual vibration ratio V(w) of a shaper on a mode (w rad/s, zeta) (docs/models.md s.4).
 
     V = exp(-zeta w t_n) |sum_i A_i exp(zeta w t_i) exp(j wd t_i)|, wd = w sqrt(1 - zeta^2):
     the vibration left after the last impulse relative to an unshaped unit impulse.
@@ -170,7 +170,7 @@ class InputShaper(StreamingBlock):
 
     When every impulse time is a multiple of ``sample_period`` the taps are the impulses
     themselves.  Otherwise the design mode (``wn`` rad/s, ``zeta``) must be given and the
-    shaper is re-designed in discrete time (option (ii) of MODELS.md s.4), because a
+    shaper is re-designed in discrete time (option (ii) of docs/models.md s.4), because a
     fractional delay cannot be exact: the DAC holds each sample for Ts, so the plant can
     only ever see a staircase on the sample grid, and a linear-interpolation delay only
     matches e^{-s t_i} to first order.  What has to be exact is the cancellation of the

@@ -8,7 +8,7 @@
   fitted by least squares and a way to write it back into the model YAML;
 - :mod:`.workflow`: :func:`diagnose` (fit on part of the record, judge on the held-out
   part with an information criterion, repeat while a candidate earns its place);
-- :mod:`.report`: the JSON report (INTERFACES.md "Diagnose report") and the plots;
+- :mod:`.report`: the JSON report (docs/interfaces.md "Diagnose report") and the plots;
 - :mod:`.cli`: ``register(parser)`` / ``handler(args)`` of the ``diagnose`` command.
 
 No ROS import here.

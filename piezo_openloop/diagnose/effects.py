@@ -251,7 +251,7 @@ def _dead_zone_from_kinks(f: Callable[[np.ndarray], np.ndarray], kinks: np.ndarr
 # ----------------------------------------------------------------------------- catalogue
 class Creep(Effect):
     """Slow drift after steps: a log-uniform band of Kelvin-Voigt elements added to the
-    creep model (MODELS.md s.3: the log law d0 (1 + lam log10(t / t0)) of the bimorph
+    creep model (docs/models.md s.3: the log law d0 (1 + lam log10(t / t0)) of the bimorph
     paper is a relaxation spectrum uniform in log tau; in the cantilever paper's form
     y_c = (a + Gcr)[u], u the static model output about rest, m).
 
@@ -420,7 +420,7 @@ def _spectral_peaks(rec: Record, x: np.ndarray, f_lo: float, count: int = 4) -> 
 
 class Vibration(Effect):
     """Lightly damped mode: the second-order stage wn^2 / (s^2 + 2 zeta wn s + wn^2)
-    (MODELS.md s.4) added, or re-fitted when the model has one.  Written into the
+    (docs/models.md s.4) added, or re-fitted when the model has one.  Written into the
     ``shaper`` section (the input shaper is designed for it)."""
 
     local = True  # judged within event units (Record.centred)
@@ -491,7 +491,7 @@ class Vibration(Effect):
 class RateDependence(Effect):
     """Lag that grows with the input rate, no resonance: a first-order stage
     G(z) = (1 - p) / (1 - p z^-1), p = exp(-2 pi fc Ts), after the static model: the
-    rate-dependent PI y = G[P[x]] of the bimorph paper (MODELS.md s.2).  Written as the
+    rate-dependent PI y = G[P[x]] of the bimorph paper (docs/models.md s.2).  Written as the
     ``hysteresis`` section of type ``rate_dependent_pi`` (whose inverse the hysteresis
     stage runs) when the model's hysteresis is a plain PI."""
 
@@ -550,7 +550,7 @@ class RateDependence(Effect):
 
 class HysteresisAsymmetry(LinearEffect):
     """Rising and falling branches differ: a dead-zone output map S (Kuhnen's modified
-    PI, Kuhnen 2003; MODELS.md s.2 "Asymmetric loops") on the static model output,
+    PI, Kuhnen 2003; docs/models.md s.2 "Asymmetric loops") on the static model output,
     S(s) = s + sum_j w_j d_{h_j}(s) with h_j at 1/4, 1/2, 3/4 of each side's range.
     Written as a ``modified_pi`` ``hysteresis`` section (its inverse is analytic)."""
 
@@ -694,7 +694,7 @@ def _pi_plus(pi: Mapping[str, Any], thresholds, weights, x0: float) -> dict[str,
 
 class Hysteresis(Effect):
     """The loop shape differs from the model's (or the model has no loop): play
-    operators dP added to the model's PI part, P -> P + dP (MODELS.md s.2), thresholds
+    operators dP added to the model's PI part, P -> P + dP (docs/models.md s.2), thresholds
     r_j = j/5 of the voltage excursion, j = 0..4 (j = 0 the linear operator), weights
     by Gauss-Newton (exact linear least squares for a plain PI; through the dead-zone
     map of a modified PI, y = S[(P + dP)[x]], Kuhnen 2003).  Explains a hysteresis of

@@ -1,10 +1,10 @@
 """Forward prediction of a model YAML: drive voltage (V) -> displacement (m).
 
-The model is what ``piezo-openloop identify`` writes (MODELS.md s.1-s.4): ``hysteresis``
+The model is what ``piezo-openloop identify`` writes (docs/models.md s.1-s.4): ``hysteresis``
 (forward PI model V -> m) or, without it, the straight line ``static_gain_m_per_v``;
 ``creep`` (the linear creep model y = (a + Gcr) u of the hysteresis-compensated system,
 cantilever paper eq. (7) form); ``shaper`` (``wn`` rad/s and ``zeta`` of the lightly
-damped mode, MODELS.md s.4, unit static gain).  The prediction chains them in that order,
+damped mode, docs/models.md s.4, unit static gain).  The prediction chains them in that order,
 exactly as identification fitted them (each part for the system to its right).  The
 creep and mode stages act on deviations from their first input sample (the record
 starts at rest), so both are linear maps of their input.
@@ -49,7 +49,7 @@ def second_order_zoh(wn: float, zeta: float, sample_period: float):
 def second_order_response(x: np.ndarray, wn: float, zeta: float, sample_period: float):
     """x filtered by wn^2 / (s^2 + 2 zeta wn s + wn^2) (ZOH), about x[0] (units of x).
 
-    MODELS.md s.4 with unit gain; ``wn`` rad/s, ``sample_period`` s.  Sample k is the
+    docs/models.md s.4 with unit gain; ``wn`` rad/s, ``sample_period`` s.  Sample k is the
     response at the end of the hold of x[k] (the timing convention of the recorded runs:
     the measurement of a sample closes its hold interval), i.e. the ZOH model advanced
     by one sample: its numerator without the leading zero.

@@ -1,4 +1,4 @@
-"""The diagnose report (INTERFACES.md "Diagnose report"), the augmented model file, plots.
+"""The diagnose report (docs/interfaces.md "Diagnose report"), the augmented model file, plots.
 
 JSON: ``effects`` (most important first, [] when nothing is missing: name, score =
 fraction of the held-out residual power the effect explains, where, parameters,

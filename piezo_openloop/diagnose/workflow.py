@@ -122,7 +122,7 @@ class DiagnoseOptions:
         least this fraction of the stroke (peak to
         peak of the measured displacement): re-identification error of a part the
         model has is not a missing effect.  0.5 % is a third of the PI model class's
-        published accuracy (about +-1.5 % of stroke, MODELS.md s.2).
+        published accuracy (about +-1.5 % of stroke, docs/models.md s.2).
     noise_multiple: every named effect removes at least this many sensor noise floors
         (:func:`.residual.noise_floor`) of held-out RMS.
     """

@@ -1,7 +1,7 @@
 """Offline identification of the compensator models (core of ``piezo-openloop identify``).
 
 - :func:`identify_model` fits hysteresis, creep and dynamics models from measured runs
-  in chain order (MODELS.md s.1) and returns an :class:`IdentifiedModel`;
+  in chain order (docs/models.md s.1) and returns an :class:`IdentifiedModel`;
 - :func:`write_model` / :func:`read_model` store it as a ROS 2 params file;
 - :class:`IdentificationError` (a ValueError) names the run and what is missing.
 

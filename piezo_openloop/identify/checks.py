@@ -15,7 +15,7 @@ Classification of an unlabelled run (:func:`classify_run`), from the voltage alo
   informs both); a short hold below 1 kHz informs nothing;
 - otherwise a slow periodic excitation with at least one reversal
   (:func:`count_reversals`, reversals of at least 5 % of the voltage range) whose mean
-  time between reversals is at least 1 s (0.5 Hz or slower, MODELS.md s.2 uses 0.1 Hz):
+  time between reversals is at least 1 s (0.5 Hz or slower, docs/models.md s.2 uses 0.1 Hz):
   ``hysteresis``;
 - anything else informs nothing and must be labelled.
 """
@@ -33,8 +33,8 @@ from piezo_openloop.io.run_data import RunData
 PARTS: tuple[str, ...] = ("hysteresis", "creep", "dynamics")
 
 #: lowest sample rate (Hz) each part can be identified from: hysteresis loops need tens
-#: of samples per branch, the log creep model resolves t0 = 0.05 s (MODELS.md s.3), and
-#: the oscillation of MODELS.md s.4 lives in the first 50 ms (kHz modes).
+#: of samples per branch, the log creep model resolves t0 = 0.05 s (docs/models.md s.3), and
+#: the oscillation of docs/models.md s.4 lives in the first 50 ms (kHz modes).
 MIN_SAMPLE_RATE_HZ: dict[str, float] = {"hysteresis": 10.0, "creep": 20.0, "dynamics": 1000.0}
 MIN_SAMPLES = 100  # any run
 MIN_SAMPLES_PER_PERIOD = 8  # dynamics: samples per damped oscillation period

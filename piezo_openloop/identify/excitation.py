@@ -1,6 +1,6 @@
 """Identification from any informative record (no ROS import).
 
-MODELS.md s.3 and s.4 ask for one step from rest; a lab records step trains,
+docs/models.md s.3 and s.4 ask for one step from rest; a lab records step trains,
 staircases, sweeps, PRBS or multisines, starting anywhere.
 
 - Dynamics (:func:`fit_mode`): the second-order mode G(s) = K wn^2 / (s^2 + 2 zeta wn s

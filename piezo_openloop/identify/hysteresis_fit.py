@@ -1,6 +1,6 @@
 """Hysteresis fits over several records, each from its own rest state (no ROS import).
 
-MODELS.md s.2: the PI weights solve one linear least-squares problem in the operator
+docs/models.md s.2: the PI weights solve one linear least-squares problem in the operator
 outputs.  :func:`~piezo_openloop.core.hysteresis.identify_pi` and
 :func:`~piezo_openloop.core.hysteresis.identify_modified_pi` take one record, whose play
 states carry from the first sample to the last.  Separate identification runs (the
@@ -97,7 +97,7 @@ def simulate_records(model, records: Sequence[Record]) -> list[np.ndarray]:
 
 
 def records_fit_percent(model, records: Sequence[Record]) -> float:
-    """fit % (MODELS.md s.6) of ``model`` over all records, each simulated from rest."""
+    """fit % (docs/models.md s.6) of ``model`` over all records, each simulated from rest."""
     y = np.concatenate([r[1] for r in records])
     return fit_percent(y, np.concatenate(simulate_records(model, records)))
 
@@ -304,7 +304,7 @@ def fit_rate_dependent_pi_records(
     rest: float | None = None,
     cache: dict | None = None,
 ) -> tuple[RateDependentPI, float]:
-    """Rate-dependent PI y = G[P[x]] (MODELS.md s.2 "Rate dependence") fitted jointly.
+    """Rate-dependent PI y = G[P[x]] (docs/models.md s.2 "Rate dependence") fitted jointly.
 
     G = :func:`lag_filter` (``delay`` samples, ``pole``) is fixed, so y is linear in the
     PI weights and offset: y = offset + sum_i W_i G[z_i - z_{i+1}] with G started at

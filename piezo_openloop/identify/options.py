@@ -58,7 +58,7 @@ class IdentifyOptions:
     shaper: input shaper design for the identified mode: zv, zvd, zvdd or ei.
     refine_passes: with both hysteresis and creep fitted, how many times to refit the
         hysteresis on the creep-compensated slow runs and then the creep again (0: the
-        plain one-pass order of MODELS.md s.1).  The slow runs still contain creep,
+        plain one-pass order of docs/models.md s.1).  The slow runs still contain creep,
         which a one-pass PI absorbs; one pass removes most of it.
     """
 

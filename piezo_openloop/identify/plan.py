@@ -7,10 +7,10 @@ lab's configuration (``limits.v_min`` .. ``limits.v_max``, V), at its sample rat
 - ``hysteresis.csv``: from rest at ``v_rest`` (0 V clipped into the range), triangles
   between v_min and 1/3, 2/3 and all of the range, then minor loops of decreasing size
   about mid-range and back to rest (reversals of several amplitudes: loops of the
-  shaped PI are identifiable, MODELS.md s.2); ramps at ``SWEEP_S`` per full range;
-- ``creep.csv``: rest for 1 s, a step to mid-range held ``CREEP_HOLD_S`` (MODELS.md s.3);
+  shaped PI are identifiable, docs/models.md s.2); ramps at ``SWEEP_S`` per full range;
+- ``creep.csv``: rest for 1 s, a step to mid-range held ``CREEP_HOLD_S`` (docs/models.md s.3);
 - ``dynamics.csv`` (only at 1 kHz or more): a staircase of ``STAIR_LEVELS`` levels over
-  20 .. 80 % of the range, ``STAIR_DWELL_S`` each (MODELS.md s.4, fitted on the whole
+  20 .. 80 % of the range, ``STAIR_DWELL_S`` each (docs/models.md s.4, fitted on the whole
   record).
 
 Each drive is a CSV ``time, voltage`` (s, V) with a ``# sample_rate_hz:`` line;

@@ -1,6 +1,6 @@
 """Predict a measured record with an identified hysteresis model (no ROS import).
 
-Out-of-sample check of MODELS.md s.6: the forward model (V -> m) is run over the
+Out-of-sample check of docs/models.md s.6: the forward model (V -> m) is run over the
 record's drive from its initial state and scored by fit % = 100 (1 - rms(y - y_model) /
 std(y)).  A displacement sensor read without a known zero (a capacitive sensor whose
 offset was removed per file, ``../shared/data/yan9a``) differs from the model by a
@@ -25,7 +25,7 @@ from piezo_openloop.io.run_data import RunData
 
 @dataclass(frozen=True)
 class Prediction:
-    """Model output ``y_model`` (m, sensor offset added), ``fit_pct`` (MODELS.md s.6),
+    """Model output ``y_model`` (m, sensor offset added), ``fit_pct`` (docs/models.md s.6),
     the estimated ``sensor_offset_m`` (0 when not estimated) and ``fit_raw_pct`` (the
     fit without the offset)."""
 

@@ -1,9 +1,9 @@
 """Held-out selection of the hysteresis model class and size (no ROS import).
 
-MODELS.md s.2 and s.6: the in-sample fit always improves with more parameters, so it
+docs/models.md s.2 and s.6: the in-sample fit always improves with more parameters, so it
 cannot choose between model classes or sizes.  Here every record is split in time: the
 first ``1 - holdout_fraction`` of its samples fit each candidate, the model is then run
-over the whole record from the record's start state and scored (fit %, MODELS.md s.6)
+over the whole record from the record's start state and scored (fit %, docs/models.md s.6)
 on the held-out tail only, which the fit never saw (the same sensor offset, so no
 offset is re-estimated).  The chosen candidate is the one with the fewest parameters
 whose held-out fit is within ``selection_tol_pct`` percentage points of the best; it is
@@ -198,7 +198,7 @@ def thresholds_for(
     virgin: Record,
     rest: float | None,
 ) -> np.ndarray:
-    """Thresholds (V) of ``n`` operators by ``opts.threshold_method`` (MODELS.md s.2)."""
+    """Thresholds (V) of ``n`` operators by ``opts.threshold_method`` (docs/models.md s.2)."""
     if opts.threshold_method == "partition":
         return partition_thresholds(virgin[0], virgin[1], n)
     reach = max(float(np.max(np.abs(x - (x[0] if rest is None else rest)))) for x, _ in records)

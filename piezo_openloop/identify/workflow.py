@@ -1,6 +1,6 @@
 """Offline identification of the compensator models from measured runs (no ROS import).
 
-MODELS.md s.1: each compensator is designed for the system to its right, so the parts
+docs/models.md s.1: each compensator is designed for the system to its right, so the parts
 are fitted in chain order from the actuator outwards:
 
 1. hysteresis (s.2): a PI (or modified PI) model voltage (V) -> displacement (m) from
@@ -98,7 +98,7 @@ class IdentifiedModel:
     """Identified compensator models.
 
     params: nested dict for a ROS 2 params file (see the module docstring).
-    fits: fit % (MODELS.md s.6) per identified part: hysteresis, creep, dynamics.
+    fits: fit % (docs/models.md s.6) per identified part: hysteresis, creep, dynamics.
     details: per-part figures for the report (runs used, operator errors, ...).
     """
 
@@ -619,7 +619,7 @@ def identify_log_creep_controller(
     degree: int = 2,
     fit_from_s: float = 0.2,
 ) -> tuple[dict[str, Any], float, dict[str, Any]]:
-    """Bimorph creep controller from closed-loop hold runs (MODELS.md s.3, eq. (17)).
+    """Bimorph creep controller from closed-loop hold runs (docs/models.md s.3, eq. (17)).
 
     Each run holds a displacement d (its ``reference``, m; else the median measured
     displacement) from its first sample on; its drive voltage (V) is mapped through the
@@ -858,7 +858,7 @@ def identify_model(
     options: IdentifyOptions | Mapping[str, Any] | None = None,
     progress: Any = None,
 ) -> IdentifiedModel:
-    """Identify the requested compensator models from measured runs (MODELS.md s.1-s.4).
+    """Identify the requested compensator models from measured runs (docs/models.md s.1-s.4).
 
     ``runs``: (part label or None, RunData) pairs; a label (hysteresis, creep, dynamics)
     says what the run is for, an unlabelled run is used for every requested part it can

@@ -6,7 +6,7 @@
   messages serialised with rosbags, header stamps and bag timestamps exact.
 - :func:`read_bag_run` (used by ``load_run``) and :func:`read_topic_series` read back.
 
-Topic layout (INTERFACES.md): ``<namespace>/<signal>`` for the signals in
+Topic layout (docs/interfaces.md): ``<namespace>/<signal>`` for the signals in
 :data:`~piezo_openloop.io.run_data.SIGNALS`, plus ``<namespace>/run_info``; the default
 namespace is ``/piezo``.  Every connection carries its message definition and RIHS01
 hash, so Foxglove and ``ros2 bag info`` can read the mcap files.  Bags are rosbag2
@@ -308,7 +308,7 @@ def write_run_bag(
     """Write an offline run to a new bag, one message per sample and recorded signal.
 
     Each sample becomes a JointState (``name=[run.channel]``, value in ``position`` or
-    ``effort`` per INTERFACES.md) or a Temperature, serialised with rosbags; header stamp
+    ``effort`` per docs/interfaces.md) or a Temperature, serialised with rosbags; header stamp
     and bag timestamp both equal ``run.stamp_ns[k]``.  NaN samples (missing) are not
     written.  RunInfo (see :func:`run_info_for`) is written first, at ``run.t0_ns``.
     ``run`` may be one RunData per channel (same time grid): each message then holds
@@ -529,7 +529,7 @@ def read_topic_series(
 ) -> tuple[np.ndarray, np.ndarray]:
     """(header stamps int64 ns, values float64) of one topic, in bag order (unsorted).
 
-    ``field`` defaults to the INTERFACES.md field for known signal topics, else
+    ``field`` defaults to the docs/interfaces.md field for known signal topics, else
     ``position`` (JointState) / ``temperature`` (Temperature); ``channel`` defaults to
     the first JointState name.
     """

@@ -1,4 +1,4 @@
-"""Lab CSV files (INTERFACES.md "Lab data: CSV") and the feedforward CSVs.
+"""Lab CSV files (docs/interfaces.md "Lab data: CSV") and the feedforward CSVs.
 
 Format: a header row, comma separated, lines starting with ``#`` are comments and may
 carry ``# key: value`` metadata (``sample_rate_hz``, ``channel``, ``t0_ns`` are read).

@@ -112,7 +112,7 @@ class BoucWenHysteresis(StreamingBlock):
 class StaticPrandtlIshlinskii(StreamingBlock):
     """Static (modified) Prandtl-Ishlinskii model: play operators, then dead-zone map.
 
-    MODELS.md s.2: ``z_i(k) = max(x - r_i, min(x + r_i, z_i(k-1)))``,
+    docs/models.md s.2: ``z_i(k) = max(x - r_i, min(x + r_i, z_i(k-1)))``,
     ``p = offset + sum_i w_i z_i``; then Kuhnen's (2003) one-sided dead-zone superposition
     ``y = sum_j ws_j dz_j(p)`` with ``dz_j(p) = max(p - d_j, 0)`` for ``d_j > 0``,
     ``min(p - d_j, 0)`` for ``d_j < 0`` and ``p`` for ``d_j = 0``, which makes the loop

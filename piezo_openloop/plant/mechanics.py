@@ -7,7 +7,7 @@ if the mechanics were infinitely fast; output: the tip displacement ``y`` (m):
 
 which for one mode is the mass-spring-damper of the thesis eq. (2.2)
 (``M y'' + b y' + k y = F``, ``wn^2 = k / M``, ``2 zeta wn = b / M``) and the
-second-order model of MODELS.md s.4.  Each mode is discretised exactly with the
+second-order model of docs/models.md s.4.  Each mode is discretised exactly with the
 shape hold of :mod:`.discretise` (matrix exponential) and run as a second-order
 direct-form-II-transposed section, the recursion ``scipy.signal.lfilter`` uses, so
 ``process`` (lfilter) and ``step`` (the same recursion in plain floats) agree.

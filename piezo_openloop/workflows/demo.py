@@ -9,7 +9,7 @@ recorded to bags, compared side by side, with plots.
    with progress lines;
 2. every scenario runs twice through the seven-node graph: all stages bypassed
    (V = y_r / k_static), and the full chain with the identified model;
-3. the headline figures of MODELS.md s.6 are tabulated and plotted.
+3. the headline figures of docs/models.md s.6 are tabulated and plotted.
 """
 
 from __future__ import annotations

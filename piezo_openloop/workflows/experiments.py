@@ -15,7 +15,7 @@ reference divided by the bypass gain:
 - dynamics: a 30 V step sampled at ``dynamics_rate_hz`` for the lightly damped mode.
 
 :func:`closed_loop_hold_runs` are the calibration runs of the bimorph creep controller
-(MODELS.md s.3): a slowing integral loop
+(docs/models.md s.3): a slowing integral loop
 (:class:`~piezo_openloop.core.feedback.SlowingIntegralController`) holds the simulated
 displacement at 6, 12, ..., 120 um and the drive voltage is recorded.
 :func:`compensated_run` runs the identified chain on any scenario.  SI units.
@@ -99,7 +99,7 @@ def compensated_run(
     driver_limits: Mapping[str, float] | None = None,
     plant: Mapping[str, Any] | None = None,
 ) -> RunData:
-    """``scenario`` through the chain with the identified model (MODELS.md s.1).
+    """``scenario`` through the chain with the identified model (docs/models.md s.1).
 
     ``model_params``: an identified model's params (``hysteresis``, ``creep``,
     ``shaper``, ``static_gain_m_per_v``); ``stages``: which of shaper, creep,
@@ -298,7 +298,7 @@ def hold_controller(
 
     Within the bimorph amplifier's -30..150 V.  A per-sample PID (:func:`hold_pid`) holds
     the displacement as closely but chatters on the sensor noise, which ratchets the
-    Bouc-Wen plant (MODELS.md s.3 needs a hold voltage a smooth law can replay).
+    Bouc-Wen plant (docs/models.md s.3 needs a hold voltage a smooth law can replay).
     """
     return SlowingIntegralController(
         1.0 / float(sample_rate_hz), plant_gain_m_per_v, 0.1, 0.02, -30.0, 150.0
@@ -314,7 +314,7 @@ def closed_loop_hold_runs(
     config: str = "default",
     controller: Callable[[float], Any] | None = None,
 ) -> list[RunData]:
-    """Closed-loop hold experiments of the bimorph creep controller (MODELS.md s.3).
+    """Closed-loop hold experiments of the bimorph creep controller (docs/models.md s.3).
 
     For each target d (m) the plant starts at rest, the reference steps to d at t = 0
     and the hold loop (``controller(sample_rate_hz)``, default :func:`hold_controller`;

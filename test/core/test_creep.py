@@ -1,4 +1,4 @@
-"""Creep (MODELS.md s.3): log model, streaming kernels, identification, compensators."""
+"""Creep (docs/models.md s.3): log model, streaming kernels, identification, compensators."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""SecondOrderModel and identify_second_order (MODELS.md s.4)."""
+"""SecondOrderModel and identify_second_order (docs/models.md s.4)."""
 
 from __future__ import annotations
 

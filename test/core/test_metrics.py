@@ -1,4 +1,4 @@
-"""Metrics of MODELS.md s.6, each against a hand-computed value."""
+"""Metrics of docs/models.md s.6, each against a hand-computed value."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Thesis chapter 3 numbers reproduced from the MODELS.md s.5 parameter table alone."""
+"""Thesis chapter 3 numbers reproduced from the docs/models.md s.5 parameter table alone."""
 
 from __future__ import annotations
 
@@ -162,7 +162,7 @@ def test_global_stability_rejects_unstable_loop():
 
 
 def test_full_linear_loop_is_lightly_damped():
-    # MODELS.md s.5 note: with the hysterons in the 4th-order model the design-1 loop has
+    # docs/models.md s.5 note: with the hysterons in the 4th-order model the design-1 loop has
     # a lightly damped complex pair (the thesis's overshoot on the real plant).
     A, B = linearised_phs_state_space(P)
     eig = np.linalg.eigvals(pi_augmented_matrix(A, B, *THESIS_DESIGN1_GAINS))

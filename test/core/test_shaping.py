@@ -1,4 +1,4 @@
-"""Input shapers (MODELS.md s.4) and the exact discrete-time InputShaper."""
+"""Input shapers (docs/models.md s.4) and the exact discrete-time InputShaper."""
 
 from __future__ import annotations
 

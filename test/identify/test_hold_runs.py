@@ -1,4 +1,4 @@
-"""The bimorph creep controller's calibration holds (MODELS.md s.3) on the preset."""
+"""The bimorph creep controller's calibration holds (docs/models.md s.3) on the preset."""
 
 from __future__ import annotations
 

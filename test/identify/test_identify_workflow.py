@@ -30,7 +30,7 @@ from piezo_openloop.params.files import load_params
 
 
 def compensator_chain(params: dict, fs: float, shaper: bool = True) -> Series:
-    """shaper -> creep compensator -> hysteresis inverse at ``fs`` (MODELS.md s.1)."""
+    """shaper -> creep compensator -> hysteresis inverse at ``fs`` (docs/models.md s.1)."""
     ts = 1.0 / fs
     blocks = []
     if shaper:

@@ -1,4 +1,4 @@
-"""The thesis's actuator models (MODELS.md s.5): reduced PHS model, linearised matrices,
+"""The thesis's actuator models (docs/models.md s.5): reduced PHS model, linearised matrices,
 and the discretised plant against the ODEs integrated directly."""
 
 from __future__ import annotations

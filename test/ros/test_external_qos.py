@@ -31,29 +31,31 @@ def node_cmd(name: str, ns: str, *params: str, files: tuple[Path, ...] = ()) -> 
 
 
 def qos_profile(kind: str):
+    """The publisher QoS of a lab's node: rclpy's sensor-data profile, or the default
+    policies (reliable, volatile, keep last).  The default's history is deepened from 10
+    to 1000 so that on a loaded machine a slow subscriber loses nothing to the history
+    (depth does not enter QoS compatibility, which is what is tested here)."""
     from rclpy.qos import QoSProfile, qos_profile_sensor_data
 
-    return qos_profile_sensor_data if kind == "sensor_data" else QoSProfile(depth=10)
+    return qos_profile_sensor_data if kind == "sensor_data" else QoSProfile(depth=1000)
 
 
 def publish_samples(node, pub, field: str, values, channel: str = "tip") -> None:
-    """One JointState per sample, stamped T0 + k ms, at a modest pace.  A reliable
-    publisher waits for the acknowledgements every few samples, so that its 10-deep
-    history never overwrites a sample a subscriber on a loaded machine has not taken."""
+    """One JointState per sample, stamped T0 + k ms, at a modest pace; a reliable
+    publisher then waits until every subscriber acknowledged them."""
     from rclpy.duration import Duration
     from rclpy.qos import ReliabilityPolicy
     from sensor_msgs.msg import JointState
 
-    reliable = pub.qos_profile.reliability == ReliabilityPolicy.RELIABLE
     msg = JointState()
     msg.name = [channel]
     for k, v in enumerate(values):
         set_stamp(msg.header.stamp, T0 + k * PERIOD_NS)
         setattr(msg, field, [float(v)])
         pub.publish(msg)
-        if reliable and k % 5 == 4:
-            pub.wait_for_all_acked(Duration(seconds=30.0))
         time.sleep(0.002)
+    if pub.qos_profile.reliability == ReliabilityPolicy.RELIABLE:
+        pub.wait_for_all_acked(Duration(seconds=60.0))
 
 
 @pytest.mark.parametrize(

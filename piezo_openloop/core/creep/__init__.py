@@ -1,4 +1,5 @@
-"""Creep: logarithmic model, streaming kernels, identification, compensators (MODELS.md s.3)."""
+"""Creep: logarithmic model, streaming kernels, identification, compensators
+(docs/models.md s.3)."""
 
 from piezo_openloop.core.creep.compensators import (
     LinearCreepCompensator,

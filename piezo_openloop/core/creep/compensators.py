@@ -1,4 +1,4 @@
-"""Creep compensators that need no inversion (MODELS.md s.3), streaming blocks m -> m.
+"""Creep compensators that need no inversion (docs/models.md s.3), streaming blocks m -> m.
 
 They sit between the input shaper and the hysteresis inverse: input the (shaped)
 reference y_r in m, output the modified reference y_r' in m for the hysteresis inverse.

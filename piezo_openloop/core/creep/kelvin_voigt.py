@@ -5,7 +5,7 @@
 a is the instantaneous (static) part, each element is discretised exactly for an input
 held over the sample period (ZOH): x_i(k+1) = p_i x_i(k) + (1 - p_i) u(k),
 p_i = exp(-Ts / tau_i), and y(k) = a u(k) + sum_i w_i x_i(k), so the sampled step response
-is a + sum_i w_i (1 - exp(-k Ts / tau_i)) exactly and Gcr is strictly proper (MODELS.md
+is a + sum_i w_i (1 - exp(-k Ts / tau_i)) exactly and Gcr is strictly proper (docs/models.md
 s.3: "the same structure as a linear creep model"; cantilever paper s.IV).
 
 The same bank with log-uniform tau_i and weights fitted by nonnegative least squares
@@ -62,7 +62,7 @@ def log_creep_kelvin_voigt_fit(
 ) -> tuple[float, np.ndarray, np.ndarray]:
     """Fit ``a + sum c_i (1 - exp(-t/tau_i))`` to ``1 + lam log10(t / t0)`` on [t0, t_fit].
 
-    The bounded creep element of the simulated plant (MODELS.md s.3, bimorph paper eq.
+    The bounded creep element of the simulated plant (docs/models.md s.3, bimorph paper eq.
     (12): ``d(t) = d0 (1 + lam log10(t / t0))``): ``n_elements`` time constants ``tau_i``
     log-spread from ``tau_min_s`` to ``tau_max_s`` (s), ``a, c_i >= 0`` by
     :func:`fit_bank_weights` on 600 log-spaced times.  Beyond ``tau_max_s`` creep stops

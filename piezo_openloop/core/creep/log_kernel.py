@@ -1,4 +1,4 @@
-"""Streaming logarithmic creep kernel (MODELS.md s.3, bimorph paper eq. (12)).
+"""Streaming logarithmic creep kernel (docs/models.md s.3, bimorph paper eq. (12)).
 
 The operator L maps an input v to
 
@@ -16,7 +16,7 @@ nonnegative least squares to log10(1 + s / t_d), s = age - t_d >= 0.  This shift
 smooth with a completely monotone slope, so a positive sum of exponentials fits it well:
 the default bank (16 elements over 0.05..5000 s) stays within 0.1 % of the creep over
 0.05..2000 s (:func:`kernel_approximation_error`).  For ages in [0, t_d) the output is
-exactly the t0 value (0), as MODELS.md asks.
+exactly the t0 value (0), as docs/models.md asks.
 """
 
 from __future__ import annotations

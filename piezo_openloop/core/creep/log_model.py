@@ -1,4 +1,4 @@
-"""Logarithmic creep model (MODELS.md s.3; bimorph paper eq. (12)).
+"""Logarithmic creep model (docs/models.md s.3; bimorph paper eq. (12)).
 
 After a step at t = 0 the displacement is
 
@@ -80,7 +80,7 @@ def fit_log_form(
 ) -> tuple[float, float, float]:
     """Least-squares fit of y = c (1 + k log10((t - t_step)/t0)) over t - t_step >= t0.
 
-    Returns (c, k, fit %), fit % of MODELS.md s.6 (unweighted) over the samples used.
+    Returns (c, k, fit %), fit % of docs/models.md s.6 (unweighted) over the samples used.
     Linear in (c, c k), so solved directly.  ``weighting`` "uniform" weights every sample
     alike (most weight on the late, dense part of a long hold); "log_time" weights each
     sample by dt/(t - t_step), i.e. every decade of hold time alike, which balances the

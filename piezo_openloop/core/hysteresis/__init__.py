@@ -1,4 +1,4 @@
-"""Hysteresis models and compensators (MODELS.md s.2): PI, modified PI, shaped PI,
+"""Hysteresis models and compensators (docs/models.md s.2): PI, modified PI, shaped PI,
 rate-dependent PI.
 
 Forward models map drive voltage x (V) to displacement y (m); their ``inverse()`` blocks

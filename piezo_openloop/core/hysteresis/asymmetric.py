@@ -1,6 +1,6 @@
 """Asymmetric hysteresis: Kuhnen's modified Prandtl-Ishlinskii model (Kuhnen 2003).
 
-MODELS.md s.2 "Asymmetric loops"::
+docs/models.md s.2 "Asymmetric loops"::
 
     y = offset + S[ P[x] ],   S[v] = sum_j s_j d_{h_j}(v)
 
@@ -324,7 +324,7 @@ def identify_modified_pi(
 
 
 def branch_errors(x: ArrayLike, err: ArrayLike) -> dict[str, float]:
-    """Error range on rising and on falling motion of the input (MODELS.md s.6).
+    """Error range on rising and on falling motion of the input (docs/models.md s.6).
 
     Sample k is rising if x[k] > x[k-1], falling if x[k] < x[k-1]; a sample with no change
     keeps the direction of the previous one (the first takes that of the first move).

@@ -1,7 +1,7 @@
 """Which object a node uses: model from parameters, and the hysteresis compensator.
 
 The model YAML always holds the *forward* model (what identification produces, x in V ->
-y in m).  The ``hysteresis_inverse`` stage of the chain (MODELS.md s.1) runs
+y in m).  The ``hysteresis_inverse`` stage of the chain (docs/models.md s.1) runs
 :class:`HysteresisCompensator`, which maps desired displacement (m) to voltage (V) with
 the model's analytic inverse.
 """

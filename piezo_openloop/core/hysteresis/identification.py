@@ -1,6 +1,6 @@
 """Identification of Prandtl-Ishlinskii models from a measured (x, y) record.
 
-MODELS.md s.2 and s.6; bimorph paper section 2 (threshold partition, Fig. 6).
+docs/models.md s.2 and s.6; bimorph paper section 2 (threshold partition, Fig. 6).
 
 Constraint handling: the least-squares problem is reparametrised in the cumulative
 weights W_i = w_0 + ... + w_i (w_0 = W_0, w_i = W_i - W_{i-1}), so "every W_i >= eps"
@@ -64,7 +64,7 @@ def extract_loading_curve(x: ArrayLike, y: ArrayLike) -> tuple[np.ndarray, np.nd
 def partition_thresholds(
     x_loading: ArrayLike, y_loading: ArrayLike, n: int, poly_degree: int = 3
 ) -> np.ndarray:
-    """Threshold partition of the bimorph paper (MODELS.md s.2 steps 1-4).
+    """Threshold partition of the bimorph paper (docs/models.md s.2 steps 1-4).
 
     1. fit a polynomial p(x) of ``poly_degree`` to the initial loading curve;
     2. slope p'(x_k) at each sample (negative slopes clipped to 0) and running sum S;
@@ -114,7 +114,7 @@ def identify_pi(
     Parameters
     ----------
     x, y : input (e.g. V) and output (e.g. m) records, same length, identified at a rate
-        slow enough that creep and dynamics do not distort the loop (MODELS.md s.2).
+        slow enough that creep and dynamics do not distort the loop (docs/models.md s.2).
     thresholds : 0 = r_0 < r_1 < ... (unit of x).
     offset : fit a constant output offset (unit of y).
     min_slope : lower bound on every W_i (unit y/x); default 1e-3 * ptp(y)/ptp(x), which

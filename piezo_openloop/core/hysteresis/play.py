@@ -1,6 +1,6 @@
 """Play (backlash) and one-sided dead-zone operators, array in / array out.
 
-Play operator with threshold r >= 0 (MODELS.md s.2, bimorph paper eq. (1)):
+Play operator with threshold r >= 0 (docs/models.md s.2, bimorph paper eq. (1)):
 
     z_r(k) = max( x(k) - r , min( x(k) + r , z_r(k-1) ) ),   z_r(-1) = z0
 
@@ -82,7 +82,7 @@ def play_operator_matrix(
 def play_operator(x: ArrayLike, r: float, z0: float = 0.0) -> np.ndarray:
     """Play (backlash) operator z_r[x] with threshold ``r`` and initial state ``z0``.
 
-    MODELS.md s.2: z(k) = max(x(k) - r, min(x(k) + r, z(k-1))), z(-1) = z0.
+    docs/models.md s.2: z(k) = max(x(k) - r, min(x(k) + r, z(k-1))), z(-1) = z0.
     Units: z has the unit of x (e.g. V); r >= 0 in the same unit.
     """
     if not np.isfinite(r) or r < 0:

@@ -1,6 +1,6 @@
 """Prandtl-Ishlinskii (PI) hysteresis model and its analytic inverse.
 
-MODELS.md s.2 (bimorph paper eqs. (1)-(3), (6), (10), (11); Kuhnen & Janocha 2001)::
+docs/models.md s.2 (bimorph paper eqs. (1)-(3), (6), (10), (11); Kuhnen & Janocha 2001)::
 
     y(k) = offset + sum_i w_i z_{r_i}(k),   0 = r_0 < r_1 < ... < r_n,  z_{r_0} = x
 
@@ -158,7 +158,7 @@ class PrandtlIshlinskii(StreamingBlock):
         """Output along the initial loading curve from the zero state, unit of y.
 
         offset + phi(x) with phi(x) = sum_{r_i <= |x|} w_i (|x| - r_i) sign(x)
-        (MODELS.md s.2); the output the model gives when its input moves monotonically
+        (docs/models.md s.2); the output the model gives when its input moves monotonically
         from 0 to x starting at the demagnetised state.
         """
         xs = np.asarray(x, dtype=float)

@@ -1,6 +1,6 @@
 """Rate-dependent PI model: static PI in series with a linear discrete model (bimorph paper).
 
-MODELS.md s.2 "Rate dependence" (bimorph paper section 2.3, Table 2)::
+docs/models.md s.2 "Rate dependence" (bimorph paper section 2.3, Table 2)::
 
     y = G[ P[x] ],     G(z) = B(z^-1) / A(z^-1) at sample period Ts
 

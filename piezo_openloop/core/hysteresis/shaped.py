@@ -7,7 +7,7 @@
 with z_r the play operators of :mod:`.play` and each G_i a nondecreasing piecewise-linear
 function (knots k_i0 < ... < k_iK, segment slopes s_ij >= 0, G_i(k_i0) = 0; the first
 and last segments extend linearly beyond the knots).  With every G_i linear this is the
-PI model (MODELS.md s.2).  With nonlinear G_i it is the Preisach model written over play
+PI model (docs/models.md s.2).  With nonlinear G_i it is the Preisach model written over play
 operators (Krejci: a relay (alpha, beta) is up iff z_r > s with r = (alpha - beta)/2,
 s = (alpha + beta)/2), so it keeps the wiping-out property but not Masing's rule: the
 branches after a reversal no longer all have the shape of the doubled loading curve, and

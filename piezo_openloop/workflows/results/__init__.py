@@ -7,7 +7,7 @@ runs offline (:func:`piezo_openloop.graph.simulate.simulate_run`) against the sa
 with another noise seed.  Plant structure (Bouc-Wen hysteresis + output quadratic +
 Kelvin-Voigt creep bank + modal mechanics behind a band-limited amplifier) differs from
 the compensator models (modified PI + 6-element linear creep / log creep controller +
-second-order mode), so no figure is an inverse crime.  Metrics: MODELS.md s.6
+second-order mode), so no figure is an inverse crime.  Metrics: docs/models.md s.6
 (:mod:`piezo_openloop.core.metrics`).  Units: um and % in the report, SI inside.
 
 The package: :mod:`.figures` computes the numbers, :mod:`.report` renders them into the

@@ -2,7 +2,7 @@
 
 Each function runs the papers' experiments on a simulated preset and returns plain data
 (numbers, tuples, dicts and the identification report text) for
-:func:`piezo_openloop.workflows.results.report.render_markdown`.  Metrics: MODELS.md
+:func:`piezo_openloop.workflows.results.report.render_markdown`.  Metrics: docs/models.md
 s.6 (:mod:`piezo_openloop.core.metrics`); SI inside, um and % in the returned figures
 where the keys say so.
 """
@@ -84,7 +84,7 @@ def _step_figures(run, t_step: float) -> tuple[float, float]:
 
 
 def bimorph_results(quick: bool = False) -> dict[str, Any]:
-    """Figures on the bimorph preset (MODELS.md s.2-4, bimorph paper)."""
+    """Figures on the bimorph preset (docs/models.md s.2-4, bimorph paper)."""
     hold = 200.0 if quick else 1200.0
     runs = identification_runs(preset="bimorph", creep_hold_s=hold)
     model = identify_model(runs, options=BIMORPH_OPTIONS)
@@ -216,7 +216,7 @@ def _shaping_diagnosis(p: Mapping[str, Any], scen: Mapping[str, Any], fs: float)
 
 
 def cantilever_results(quick: bool = False) -> dict[str, Any]:
-    """Figures on the cantilever preset (MODELS.md s.2-4, cantilever paper)."""
+    """Figures on the cantilever preset (docs/models.md s.2-4, cantilever paper)."""
     hold = 120.0 if quick else 600.0
     runs = identification_runs(
         preset="cantilever", creep_hold_s=hold, hysteresis_peaks_v=(40.0,),

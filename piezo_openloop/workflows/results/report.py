@@ -113,7 +113,7 @@ def render_markdown(b: Mapping[str, Any], c: Mapping[str, Any], thesis: str = ""
             f"{loops['log_fit_pid']:.1f} %) | {cr['log_pid_holds']:+.3f} | "
             "(comparison) |",
             "",
-            "The calibration holds (MODELS.md s.3: the displacement held at 6, 12, ..., "
+            "The calibration holds (docs/models.md s.3: the displacement held at 6, 12, ..., "
             "120 um, the drive recorded, 100 Hz) use an integral loop whose time constant "
             "grows with the time since the step, max(20 ms, t / 10) "
             "(`SlowingIntegralController`): creep slows as 1/t, so the loop may too.  A "

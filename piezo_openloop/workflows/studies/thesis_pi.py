@@ -15,7 +15,7 @@ Plants: the thesis presets ``thesis_phs`` (port-Hamiltonian, two hysterons) and
 The PI loops are closed sample by sample (:func:`piezo_openloop.graph.closed_loop.simulate_pi_run`:
 generator -> PI -> driver -> plant, the measurement of sample k-1 used at sample k, as
 in a sampled loop).  Cases (thesis s.4.2): steps of 30/70/110 um, sines 0..110 um at 1,
-50, 100 Hz and 0..15 um at 150 Hz.  Figures (MODELS.md s.6, core.metrics): overshoot %,
+50, 100 Hz and 0..15 um at 150 Hz.  Figures (docs/models.md s.6, core.metrics): overshoot %,
 2 % settling time, final error, tracking error (max |y - r|, rms, % of the stroke) and
 fit % of y to r.  Sines are scored after the first period.
 """
