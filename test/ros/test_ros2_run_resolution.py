@@ -13,19 +13,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from piezo_openloop import registry
 from piezo_openloop.graph.procs import start_process, stop_process, wait_until
 
 REPO = Path(__file__).resolve().parents[2]
-EXECUTABLES = [
-    "reference_generator",
-    "input_shaper",
-    "creep_compensator",
-    "hysteresis_inverse",
-    "actuator_driver",
-    "plant_simulator",
-    "recorder",
-    "piezo-openloop",
-]
+EXECUTABLES = [*registry.executables(), "piezo-openloop"]  # every node + the CLI
 IGNORE = shutil.ignore_patterns(
     ".venv",
     ".git",
