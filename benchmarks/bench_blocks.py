@@ -31,37 +31,14 @@ from pathlib import Path
 
 import numpy as np
 from bench_graph import write_model  # benchmarks/ is the script's folder
-from rosbags.rosbag2 import Reader
+from common import receive_times
 
 from piezo_openloop.core.block import Series
 from piezo_openloop.graph.chain import BUILDERS, build_plant
 from piezo_openloop.graph.launcher import GraphError, run_graph
 from piezo_openloop.graph.runconfig import resolve_run
 from piezo_openloop.io import SIGNALS
-from piezo_openloop.io.blocks import decode_block
-from piezo_openloop.io.runinfo import typestore
 from piezo_openloop.registry import STAGES
-
-
-def receive_times(bag: Path) -> dict[str, dict[int, int]]:
-    """topic basename -> {sample stamp ns: recorder receive time ns of its message}."""
-    store = typestore()
-    out: dict[str, dict[int, int]] = {}
-    with Reader(bag) as reader:
-        for conn in reader.connections:
-            base = conn.topic.rpartition("/")[2]
-            if base not in SIGNALS:
-                continue
-            series = out.setdefault(base, {})
-            for _, t_ns, raw in reader.messages(connections=[conn]):
-                if conn.msgtype == "trajectory_msgs/msg/JointTrajectory":
-                    stamps = decode_block(raw)[0].tolist()
-                else:
-                    msg = store.deserialize_cdr(raw, conn.msgtype)
-                    stamps = [msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec]
-                for s in stamps:
-                    series.setdefault(int(s), t_ns)
-    return out
 
 
 def graph_run(tmp: Path, name: str, fs: float, n: int, pacing: str, b: int) -> Path:

@@ -24,14 +24,13 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-from rosbags.rosbag2 import Reader
+from common import receive_times  # benchmarks/ is the script's folder
 
 from piezo_openloop.core.creep import KelvinVoigtCreep, LinearCreepCompensator
 from piezo_openloop.core.hysteresis import HysteresisCompensator, PrandtlIshlinskii
 from piezo_openloop.graph.launcher import GraphError, run_graph
 from piezo_openloop.graph.runconfig import resolve_run
 from piezo_openloop.io import SIGNALS
-from piezo_openloop.io.runinfo import typestore
 from piezo_openloop.params.files import dump_params
 from piezo_openloop.registry import STAGES
 
@@ -53,23 +52,6 @@ def write_model(path: Path, fs: float) -> Path:
         path,
     )
     return path
-
-
-def receive_times(bag: Path) -> dict[str, dict[int, int]]:
-    """topic basename -> {header stamp ns: recorder receive time ns}."""
-    store = typestore()
-    out: dict[str, dict[int, int]] = {}
-    with Reader(bag) as reader:
-        for conn in reader.connections:
-            base = conn.topic.rpartition("/")[2]
-            if base not in TOPICS:
-                continue
-            series = out.setdefault(base, {})
-            for _, t_ns, raw in reader.messages(connections=[conn]):
-                msg = store.deserialize_cdr(raw, conn.msgtype)
-                stamp = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
-                series.setdefault(stamp, t_ns)
-    return out
 
 
 def graph_run(tmp: Path, name: str, fs: float, n: int, pacing: str, single: bool) -> Path:
