@@ -30,40 +30,19 @@ import time
 from pathlib import Path
 
 import numpy as np
-from bench_graph import write_model  # benchmarks/ is the script's folder
+from bench_graph import graph_run, write_model  # benchmarks/ is the script's folder
 from common import receive_times
 
 from piezo_openloop.core.block import Series
 from piezo_openloop.graph.chain import BUILDERS, build_plant
-from piezo_openloop.graph.launcher import GraphError, run_graph
+from piezo_openloop.graph.launcher import GraphError
 from piezo_openloop.graph.runconfig import resolve_run
 from piezo_openloop.io import SIGNALS
 from piezo_openloop.registry import STAGES
 
 
-def graph_run(tmp: Path, name: str, fs: float, n: int, pacing: str, b: int) -> Path:
-    model = write_model(tmp / f"{name}_model.yaml", fs)
-    overrides = {s: {"model_file": str(model)} for s in STAGES}
-    overrides["*"] = {"sample_rate_hz": fs, "samples_per_message": b}
-    overrides["reference_generator"] = {
-        "pacing": pacing,
-        "window": 50 if b == 1 else 10 * b,
-        "scenario": {
-            "type": "sine",
-            "amplitude_m": 60e-6,
-            "frequency_hz": 1.0,
-            "start_time_s": 0.0,
-            "duration_s": n / fs,
-        },
-    }
-    run = resolve_run("default", None, overrides)
-    bag = tmp / name
-    run_graph(run, bag, scenario_name=name)
-    return bag
-
-
 def lockstep_rate(tmp: Path, n: int, b: int) -> float:
-    bag = graph_run(tmp, f"lockstep_b{b}", 1000.0, n, "lockstep", b)
+    bag = graph_run(tmp, f"lockstep_b{b}", 1000.0, n, "lockstep", b=b)
     disp = receive_times(bag)["displacement"]
     t = np.array(sorted(disp.values()), dtype=np.int64)
     first_block = t[t > t[0]][0] if b > 1 else t[0]  # the span of n - b samples
@@ -73,7 +52,7 @@ def lockstep_rate(tmp: Path, n: int, b: int) -> float:
 def realtime(tmp: Path, fs: float, duration: float, b: int) -> None:
     n = round(fs * duration)
     try:
-        bag = graph_run(tmp, f"realtime_b{b}", fs, n, "realtime", b)
+        bag = graph_run(tmp, f"realtime_b{b}", fs, n, "realtime", b=b)
     except GraphError as exc:
         print(f"  realtime {fs:g} Hz x {duration:g} s, B={b}: failed ({exc})")
         return

@@ -54,13 +54,17 @@ def write_model(path: Path, fs: float) -> Path:
     return path
 
 
-def graph_run(tmp: Path, name: str, fs: float, n: int, pacing: str, single: bool) -> Path:
+def graph_run(
+    tmp: Path, name: str, fs: float, n: int, pacing: str, single: bool = False, b: int = 1
+) -> Path:
+    """A 60 um 1 Hz sine of ``n`` samples at ``fs`` through the graph, ``b`` samples per
+    message (lockstep window 50 samples, or 10 messages for b > 1); returns the bag."""
     model = write_model(tmp / f"{name}_model.yaml", fs)
     overrides = {s: {"model_file": str(model)} for s in STAGES}
-    overrides["*"] = {"sample_rate_hz": fs}
+    overrides["*"] = {"sample_rate_hz": fs, "samples_per_message": b}
     overrides["reference_generator"] = {
         "pacing": pacing,
-        "window": 50,
+        "window": 50 if b == 1 else 10 * b,
         "scenario": {
             "type": "sine",
             "amplitude_m": 60e-6,
