@@ -88,11 +88,15 @@ def test_generate_links_the_thesis_plots_under_results(tmp_path, monkeypatch):
     monkeypatch.setattr(command, "thesis_section", lambda p: seen.append(p) or "## thesis\n")
     monkeypatch.setattr(command, "out_of_sample_section", lambda: "## out of sample\n")
     monkeypatch.setattr(command, "diagnosis_section", lambda progress: "## diagnosis\n")
+    robustness = {"bimorph": {"f_hz": 500.0, "zeta": 0.025, "step_um": 30.0, "rows": []}}
+    monkeypatch.setattr(command, "shaper_robustness_figures", lambda: robustness)
     path = command.generate(tmp_path / "docs" / "results.md")
     assert seen == [tmp_path / "docs" / "results.md"]
     text = path.read_text()
     assert text.rstrip().endswith("## thesis")
     assert text.index("## out of sample") < text.index("## diagnosis") < text.index("## thesis")
+    assert text.index("## Shaper robustness") < text.index("## out of sample")
+    assert "bimorph: mode 500.0 Hz, zeta 0.025, 30 um step." in text
     seen.clear()
     command.generate(tmp_path / "q.md", quick=True)
     assert seen == []  # --quick leaves the ~100 s study out

@@ -55,6 +55,9 @@ IDENTIFY_OPTIONS: dict[str, dict[str, object]] = {
 UNDERSHOOT_V: dict[str, float] = {"bimorph": 15.0}
 #: the bimorph amplifier's own output floor, for runs that drive below 0 V (V)
 NEGATIVE_DRIVE = {"v_min": -30.0, "v_max": 100.0}
+#: a driver floor of 0 V (the ceiling stays the configuration's): what a unipolar amplifier
+#: allows, for the runs that show what the negative drive buys (V)
+ZERO_FLOOR_DRIVE = {"v_min": 0.0}
 #: the cantilever amplifier's +-150 V, for its bipolar sines (V)
 BIPOLAR_DRIVE = {"v_min": -150.0, "v_max": 150.0}
 HYSTERESIS_SCENARIOS = ("triangle", "sine", "bipolar_sine")

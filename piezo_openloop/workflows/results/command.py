@@ -12,6 +12,7 @@ from pathlib import Path
 
 from piezo_openloop.workflows.results.figures import bimorph_results, cantilever_results
 from piezo_openloop.workflows.results.report import render_markdown
+from piezo_openloop.workflows.studies import shaper_robustness
 
 PLOTS_DIR = "results"  # the thesis study's plots, beside the report (docs/results/)
 
@@ -49,6 +50,12 @@ def diagnosis_section(progress) -> str:
     return text
 
 
+def shaper_robustness_figures() -> dict:
+    """Residual vibration of ZV/ZVD with the mode detuned, both presets
+    (:mod:`piezo_openloop.workflows.studies.shaper_robustness`, a few seconds)."""
+    return shaper_robustness.compute()
+
+
 def out_of_sample_section() -> str:
     """Compensation judged on trajectories, records and a plant not used to identify it,
     in-sample beside out-of-sample (:mod:`piezo_openloop.workflows.studies.out_of_sample`)."""
@@ -75,6 +82,8 @@ def generate(out: str | Path, quick: bool = False) -> Path:
     bimorph = bimorph_results(quick)
     progress("cantilever experiments")
     cantilever = cantilever_results(quick)
+    progress("shaper robustness study")
+    robustness = shaper_robustness_figures()
     studies = thesis = ""
     if not quick:
         progress("out-of-sample study")
@@ -84,7 +93,7 @@ def generate(out: str | Path, quick: bool = False) -> Path:
         progress("thesis PI study")
         thesis = thesis_section(path)
     # the studies before the thesis section, which closes the report
-    text = render_markdown(bimorph, cantilever, studies + thesis)
+    text = render_markdown(bimorph, cantilever, studies + thesis, robustness)
     path.write_text(text, encoding="utf-8")
     progress(f"wrote {path}")
     return path

@@ -21,6 +21,7 @@ from piezo_openloop.workflows.experiments import (
     BIPOLAR_DRIVE,
     IDENTIFY_OPTIONS,
     NEGATIVE_DRIVE,
+    ZERO_FLOOR_DRIVE,
     bipolar_sine,
     closed_loop_hold_runs,
     compensated_run,
@@ -99,7 +100,11 @@ def bimorph_results(quick: bool = False) -> dict[str, Any]:
             p, triangle(peak), seed=2100 + i, stages=("creep", "hysteresis"),
             driver_limits=NEGATIVE_DRIVE,
         )  # fmt: skip
-        comp0 = compensated_run(p, triangle(peak), seed=2100 + i, stages=("creep", "hysteresis"))
+        # the driver floor forced to 0 V: the default configuration's floor is -30 V
+        comp0 = compensated_run(
+            p, triangle(peak), seed=2100 + i, stages=("creep", "hysteresis"),
+            driver_limits=ZERO_FLOOR_DRIVE,
+        )  # fmt: skip
         hyst[f"{(30, 60, 90)[i]} V"] = {
             "stroke_um": 1e6 * peak,
             "baseline": branch_errors_pct(base, peak),

@@ -17,18 +17,26 @@ from piezo_openloop.workflows.results.figures import (
     STEP_DRIVE,
 )
 from piezo_openloop.workflows.studies.hysteresis_range import render as render_range_study
+from piezo_openloop.workflows.studies.shaper_robustness import render as render_robustness
 
 
 def _rng(pair: tuple[float, float]) -> str:
     return f"{pair[0]:+.2f} .. {pair[1]:+.2f}"
 
 
-def render_markdown(b: Mapping[str, Any], c: Mapping[str, Any], thesis: str = "") -> str:
+def render_markdown(
+    b: Mapping[str, Any],
+    c: Mapping[str, Any],
+    thesis: str = "",
+    robustness: Mapping[str, Any] | None = None,
+) -> str:
     """docs/results.md from the figures of :func:`~.figures.bimorph_results` (``b``) and
     :func:`~.figures.cantilever_results` (``c``).
 
     ``thesis``: the thesis PI study section (:func:`~.command.thesis_section`), appended
-    as is.
+    as is.  ``robustness``: the shaper robustness study
+    (:func:`piezo_openloop.workflows.studies.shaper_robustness.compute`), a section after
+    the cantilever's.
     """
     ok = lambda cond: "met" if cond else "**missed**"  # noqa: E731
     lines = [
@@ -231,6 +239,8 @@ def render_markdown(b: Mapping[str, Any], c: Mapping[str, Any], thesis: str = ""
         lines.append(f"| resonance peak dB, {name} | > 20 / < 2 / removed | | {db:.2f} |")
     tgt = c["resonance_db"].get("3 impulses (zvd)", np.inf) < 2.0
     lines += ["", f"Resonance peak below 2 dB with 3 impulses: {ok(tgt)}.", ""]
+    if robustness:
+        lines += [*render_robustness(robustness), ""]
     if thesis:
         lines += [thesis.rstrip(), ""]
     return "\n".join(lines)
