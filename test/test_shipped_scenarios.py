@@ -83,3 +83,24 @@ def test_the_zero_floor_drive_means_a_zero_floor():
     assert float(np.min(free.drive_voltage)) < -1.0  # the compensator asks for < 0 V
     assert float(np.min(floor.drive_voltage)) == 0.0  # ... and gets 0 V
     assert float(np.max(floor.drive_voltage)) == pytest.approx(np.max(free.drive_voltage))
+
+
+def test_simulate_and_compare_warn_when_the_drive_sits_at_the_floor(tmp_path, capsys):
+    """triangle_60v with a 0 V floor: the issue's case (the compensated triangle worse
+    than the baseline, the drive at 0 V for part of the run); shortened to one period."""
+    from piezo_openloop.cli.main import main
+
+    sim = ["simulate", "--scenario", "triangle_60v"]
+    short = ["--set", "reference_generator:scenario.duration_s=10.0"]
+    floor = ["--set", "actuator_driver:limits.v_min=0.0"]
+    comp, base = tmp_path / "comp", tmp_path / "base"  # bags: they keep the configuration
+    assert main([*sim, *short, *floor, "--out", str(comp)]) == 0
+    out = capsys.readouterr()
+    assert "warning: drive saturated" in out.err and "v_min = 0 V" in out.err
+    bypass = ["--bypass", ",".join(STAGES)]
+    assert main([*sim, *short, *floor, *bypass, "--out", str(base)]) == 0
+    capsys.readouterr()
+    assert main(["compare", str(comp), "--baseline", str(base)]) == 0
+    out = capsys.readouterr()
+    assert f"{comp}: at driver limits" in out.out
+    assert f"{comp}: warning: drive saturated" in out.err

@@ -153,6 +153,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         write_run_bag(out, channels, storage=args.storage, samples_per_message=per_message)
     names = ", ".join(c.channel for c in channels)
     print(f"{out}: {data.time.size} samples at {data.sample_rate_hz:g} Hz, channels {names}")
+    if data.voltage is not None and data.voltage.size:
+        _report_saturation(data.voltage, run["actuator_driver"])
     return 0
 
 
