@@ -144,7 +144,7 @@ def render_markdown(
         "Paper: ZV 2.9 %, ZVD 0.6 % of the unshaped overshoot. Target: ZVD <= 0.6 %, and",
         "<= 5 % with the natural frequency off by 10 %.  (Here the shaper is detuned from",
         "the identified mode; robustness measured as residual vibration with the plant's",
-        "mode detuned: the section \"Shaper robustness\" below.)",
+        'mode detuned: the section "Shaper robustness" below.)',
         "",
         "| shaper | overshoot % | % of unshaped | settling ms | target |",
         "|---|---|---|---|---|",
