@@ -7,18 +7,18 @@ import numpy as np
 import pytest
 
 from piezo_openloop.cli.main import main as cli
-from piezo_openloop.graph.launcher import run_graph
-from piezo_openloop.graph.runconfig import resolve_run
 from piezo_openloop.io import load_run, read_drive_csv, write_reference_csv
 from piezo_openloop.params.resources import config_dir
 
 pytestmark = pytest.mark.ros
 
 
-def test_feedforward_equals_the_graph_drive(tmp_path, ros_env):
+def test_feedforward_equals_the_graph_drive(tmp_path, staircase_graph):
+    """The default configuration's staircase through the graph (conftest.staircase_graph)."""
     model = config_dir() / "models" / "bimorph.yaml"
-    run = resolve_run("default", "staircase", {"reference_generator": {"pacing": "lockstep"}})
-    graph = load_run(run_graph(run, tmp_path / "bag").bag).drop_missing(("reference",))
+    run, result = staircase_graph
+    assert run["hysteresis_inverse"]["model_file"].endswith("/config/models/bimorph.yaml")
+    graph = load_run(result.bag).drop_missing(("reference",))
     ref_csv, drive_csv = tmp_path / "ref.csv", tmp_path / "drive.csv"
     write_reference_csv(ref_csv, graph.time, graph.reference, sample_rate_hz=1000.0)
     assert (

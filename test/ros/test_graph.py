@@ -2,7 +2,8 @@
 
 - a run through the graph and the offline chain of the same configuration agree sample
   for sample (same stamps, values equal to 1e-12);
-- no sample lost or reordered on any topic (realtime 20 s at 250 Hz; lockstep 50 000);
+- no sample lost or reordered on any topic (lockstep at 1, 10 and 100 samples per
+  message, 50 000 samples at 100; realtime at 250 Hz);
 - bypassing every stage gives the open-loop baseline;
 - the bag opens with rosbags' reader and holds the run-information record.
 """
@@ -59,12 +60,39 @@ def _run(tmp_path: Path, scenario: str, overrides: dict, **kw):
     return run, result
 
 
+def _assert_complete(bag: Path, n: int, fs: float, per_message: int = 1):
+    """Every topic has the n samples of the run, in order, on the sample grid; after them
+    only the driver's watchdog ramp (drive, displacement, temperature) may follow.
+    Temperature has one sample per message (``per_message`` B): that of its first sample."""
+    grid = None
+    for name in SIGNALS:
+        stamps, _ = read_topic_series(bag, f"/piezo/{name}")
+        b = per_message if name == "temperature" else 1
+        m = -(-n // b)
+        d = np.diff(stamps)
+        assert np.all(d > 0), f"{name}: samples out of order"
+        assert np.all(d == round(b * 1e9 / fs)), f"{name}: a gap in the sample grid"
+        ramp = name in ("drive_voltage", "displacement", "temperature")
+        assert m <= stamps.size <= (m + 10 if ramp else m), f"{name}: {stamps.size} of {m}"
+        grid = stamps[:n] if grid is None else grid
+        np.testing.assert_array_equal(stamps[:m], grid[::b], err_msg=name)
+
+
 @pytest.mark.parametrize("single_process", [False, True], ids=["processes", "one_process"])
 def test_graph_and_offline_chain_agree_sample_for_sample(
-    tmp_path, ros_env, model_file, single_process
+    tmp_path, ros_env, request, single_process
 ):
-    overrides = _with_models(model_file, {"reference_generator": {"pacing": "lockstep"}})
-    run, result = _run(tmp_path, "staircase", overrides, single_process=single_process)
+    """The default configuration (every stage on, the bimorph models), staircase, lockstep
+    pacing, one sample per message: the bag holds every sample on every topic, in order,
+    and equals the offline chain.  Every node its own process: the run shared with
+    test_bag_opens_with_rosbags... and the feedforward test (conftest.staircase_graph)."""
+    if single_process:
+        overrides = {"reference_generator": {"pacing": "lockstep"}}
+        run, result = _run(tmp_path, "staircase", overrides, single_process=True)
+    else:
+        run, result = request.getfixturevalue("staircase_graph")
+    # lockstep on the simulator: no samples lost or reordered, none missing at the end
+    _assert_complete(result.bag, 4100, 1000.0)
     # The driver's watchdog ramp to the safe state after the run adds drive samples
     # past the last reference stamp: the run proper is where the reference exists.
     graph = load_run(result.bag).drop_missing(("reference",))
@@ -80,25 +108,45 @@ def test_graph_and_offline_chain_agree_sample_for_sample(
     assert not np.allclose(graph.creep_compensated_reference, graph.shaped_reference)
 
 
-@pytest.mark.parametrize("per_message", [10, 100])
-def test_graph_in_blocks_agrees_with_the_offline_chain(tmp_path, ros_env, model_file, per_message):
+#: (samples per message, scenario, samples, lockstep window): the staircase of steps up
+#: and down at B = 10; 50 000 samples (a 50 s triangle) at B = 100 with ten messages in
+#: flight, the long lossless lockstep run
+BLOCK_RUNS = {
+    "10": (10, "staircase", 4100, 50),
+    "100-50000": (
+        100,
+        {"type": "triangle", "amplitude_m": 100e-6, "frequency_hz": 0.1, "duration_s": 50.0},
+        50000,
+        1000,
+    ),
+}
+
+
+@pytest.mark.parametrize("case", list(BLOCK_RUNS))
+def test_graph_in_blocks_agrees_with_the_offline_chain(tmp_path, ros_env, model_file, case):
     """samples_per_message B: B samples per JointTrajectory on every chain topic, each
-    stage's process() on the block; the same samples as the offline chain."""
+    stage's process() on the block; the same samples as the offline chain, none lost or
+    reordered (also over 50 000 samples in lockstep)."""
     from rosbags.rosbag2 import Reader
 
+    per_message, scenario, n, window = BLOCK_RUNS[case]
+    gen = {"pacing": "lockstep", "window": window}
+    if isinstance(scenario, dict):
+        gen["scenario"], scenario = scenario, "default"
     overrides = _with_models(
         model_file,
         {
             "*": {"samples_per_message": per_message},
-            "reference_generator": {"pacing": "lockstep"},
+            "reference_generator": gen,
             # wall-clock watchdog: no mid-run ramp on a loaded machine (see test_channels_graph)
             "actuator_driver": {"watchdog_timeout_s": 20.0},
         },
     )
-    run, result = _run(tmp_path, "staircase", overrides)
+    run, result = _run(tmp_path, scenario, overrides)
+    _assert_complete(result.bag, n, 1000.0, per_message)
     graph = load_run(result.bag).drop_missing(("reference",))
     offline = simulate_run(run, t0_ns=graph.t0_ns)
-    assert graph.time.size == offline.time.size == 4100
+    assert graph.time.size == offline.time.size == n
     np.testing.assert_array_equal(graph.time, offline.time)
     for name in SIGNALS:
         if name != "temperature":
@@ -106,31 +154,22 @@ def test_graph_in_blocks_agrees_with_the_offline_chain(tmp_path, ros_env, model_
                 getattr(graph, name), getattr(offline, name), rtol=1e-12, atol=1e-18, err_msg=name
             )
     # one temperature per message: that of its first sample, held over the message
-    first = np.repeat(np.arange(0, 4100, per_message), per_message)[:4100]
+    first = np.repeat(np.arange(0, n, per_message), per_message)[:n]
     np.testing.assert_allclose(graph.temperature, offline.temperature[first], rtol=1e-12)
     assert not np.allclose(graph.creep_compensated_reference, graph.shaped_reference)
     with Reader(result.bag) as reader:
         ref = reader.topics["/piezo/reference"]
         assert ref.msgtype == "trajectory_msgs/msg/JointTrajectory"
-        assert ref.msgcount == -(-4100 // per_message)
+        assert ref.msgcount == -(-n // per_message)
 
 
-def _assert_complete(bag: Path, n: int, fs: float):
-    """Every topic has the n samples of the run, in order, on the sample grid; after them
-    only the driver's watchdog ramp (drive, displacement, temperature) may follow."""
-    grid = None
-    for name in SIGNALS:
-        stamps, _ = read_topic_series(bag, f"/piezo/{name}")
-        d = np.diff(stamps)
-        assert np.all(d > 0), f"{name}: samples out of order"
-        assert np.all(d == round(1e9 / fs)), f"{name}: a gap in the sample grid"
-        ramp = name in ("drive_voltage", "displacement", "temperature")
-        assert n <= stamps.size <= (n + 10 if ramp else n), f"{name}: {stamps.size} of {n}"
-        grid = stamps[:n] if grid is None else grid
-        np.testing.assert_array_equal(stamps[:n], grid, err_msg=name)
-
-
-def test_realtime_250hz_20s_loses_nothing(tmp_path, ros_env, model_file):
+def test_realtime_250hz_loses_nothing(tmp_path, ros_env, model_file):
+    """Realtime pacing (the generator on a timer, nothing waits for the chain): 1500
+    samples at 250 Hz, every one on every topic in order.  What can lose a sample here is
+    the start (subscriptions that match after the first samples: transient local) and the
+    end (samples in flight when the nodes stop: flushed), both in any run length; the
+    10 000-sample history is never near full in real time at 250 Hz (a run of 20 s had
+    5000 samples, also far below it)."""
     overrides = {
         "*": {"sample_rate_hz": 250.0},
         "reference_generator": {
@@ -139,7 +178,7 @@ def test_realtime_250hz_20s_loses_nothing(tmp_path, ros_env, model_file):
                 "type": "sine",
                 "amplitude_m": 60e-6,
                 "frequency_hz": 1.0,
-                "duration_s": 20.0,
+                "duration_s": 6.0,
             },
         },
     }
@@ -147,33 +186,17 @@ def test_realtime_250hz_20s_loses_nothing(tmp_path, ros_env, model_file):
     # a mode the 250 Hz grid can represent (inline parameters override the model file)
     overrides["input_shaper"]["shaper"] = {"wn": 2 * math.pi * 40.0}
     _, result = _run(tmp_path, "default", overrides)
-    _assert_complete(result.bag, 5000, 250.0)
-
-
-@pytest.mark.slow
-def test_lockstep_50000_samples_loses_nothing(tmp_path, ros_env, model_file):
-    overrides = {
-        "reference_generator": {
-            "pacing": "lockstep",
-            "window": 50,
-            "scenario": {
-                "type": "triangle",
-                "amplitude_m": 100e-6,
-                "frequency_hz": 0.1,
-                "duration_s": 50.0,
-            },
-        },
-    }
-    _, result = _run(tmp_path, "default", _with_models(model_file, overrides))
-    _assert_complete(result.bag, 50000, 1000.0)
+    _assert_complete(result.bag, 1500, 250.0)
 
 
 def test_bypassing_every_stage_is_the_open_loop_baseline(tmp_path, ros_env):
     off = {"enabled": False}
     overrides = {s: off for s in STAGES}
-    overrides["reference_generator"] = {"pacing": "lockstep"}
+    # the default 60 um step, 0.5 s of it: the stages pass every sample through
+    overrides["reference_generator"] = {"pacing": "lockstep", "scenario": {"duration_s": 0.5}}
     run, result = _run(tmp_path, "default", overrides)
     data = load_run(result.bag)
+    assert data.time.size == 500
     k = run["hysteresis_inverse"]["static_gain_m_per_v"]
     np.testing.assert_array_equal(data.shaped_reference, data.reference)
     np.testing.assert_array_equal(data.creep_compensated_reference, data.reference)
@@ -183,18 +206,19 @@ def test_bypassing_every_stage_is_the_open_loop_baseline(tmp_path, ros_env):
     assert info["stage_enabled"] == [False, False, False]
 
 
-def test_bag_opens_with_rosbags_and_says_how_it_was_made(tmp_path, ros_env, model_file):
+def test_bag_opens_with_rosbags_and_says_how_it_was_made(staircase_graph):
+    """A sqlite3 bag (the shared run of conftest.staircase_graph)."""
     from rosbags.rosbag2 import Reader
 
-    overrides = _with_models(model_file, {"reference_generator": {"pacing": "lockstep"}})
-    _, result = _run(tmp_path, "default", overrides, storage="sqlite3")
+    _, result = staircase_graph
+    assert [p.suffix for p in result.bag.iterdir() if p.suffix != ".yaml"] == [".db3"]
     with Reader(result.bag) as reader:
         topics = set(reader.topics)
         assert "/piezo/run_info" in topics and "/piezo/displacement" in topics
         assert reader.topics["/piezo/run_info"].msgcount == 1
     info = load_run(result.bag).run_info
     assert info["package_version"]
-    assert info["scenario"] == "default"
+    assert info["scenario"] == "staircase"
     assert "/**/plant_simulator" in info["config_yaml"]
     assert info["sample_rate_hz"] == 1000.0
 
