@@ -24,6 +24,7 @@ from types import TracebackType
 from typing import Any
 
 import numpy as np
+import yaml
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
@@ -420,25 +421,73 @@ def _unreadable(path: Path, exc: BaseException) -> RunDataError:
 
 
 def _open_reader(path: Path) -> Reader:
-    """Open a bag directory, or its single storage file when metadata.yaml is missing
-    and the file is complete (an mcap without its summary, as a killed recorder leaves
-    it, is refused with the advice to reindex it)."""
-    target = path
-    if path.is_dir() and not (path / "metadata.yaml").exists():
-        files = sorted(path.glob("*.mcap")) + sorted(path.glob("*.db3"))
-        if len(files) != 1:
-            raise RunDataError(f"{path}: not a rosbag2 directory (no metadata.yaml)")
-        target = files[0]
-    if target.suffix == ".mcap" and not _mcap_complete(target):
+    """Open a bag directory, or a bare storage file (``.mcap``/``.db3``) given as such.
+
+    A directory with a storage file but no readable metadata.yaml (missing, not YAML, not
+    a rosbag2 bagfile information, or naming files that are not there), as a killed
+    recorder leaves it, is refused with the advice to reindex it; so is an mcap without
+    its summary (the closing magic)."""
+    if path.is_dir():
+        check_bag_folder(path)
+    elif path.suffix == ".mcap" and not _mcap_complete(path):
         raise RunDataError(
             f"{path}: the bag was not finalized (its recorder was killed?); " + _reindex_hint(path)
         )
     try:
-        reader = Reader(target)
+        reader = Reader(path)
         reader.open()
     except Exception as exc:
         raise _unreadable(path, exc) from None
     return reader
+
+
+def storage_files(folder: Path) -> list[Path]:
+    """The rosbag2 storage files (``*.mcap``, ``*.db3``) directly in ``folder``."""
+    return sorted(folder.glob("*.mcap")) + sorted(folder.glob("*.db3"))
+
+
+def check_bag_folder(path: Path) -> None:
+    """RunDataError unless ``path`` is a finalized bag folder: a metadata.yaml that
+    rosbag2 can use, naming storage files that exist, each mcap complete.  A folder with
+    storage files but no such metadata gets the advice to run ``piezo-openloop reindex``;
+    one without either is not a bag."""
+    files = storage_files(path)
+    problem = _metadata_problem(path)
+    if problem is None:
+        named = [path / name for name in _metadata_files(path)]
+        incomplete = [f for f in named if f.suffix == ".mcap" and not _mcap_complete(f)]
+        if not incomplete:
+            return
+        problem = f"{incomplete[0].name} has no summary (not finalized)"
+    elif not files:
+        raise RunDataError(f"{path}: not a rosbag2 directory ({problem}, no .mcap or .db3 file)")
+    raise RunDataError(
+        f"{path}: the bag was not finalized ({problem}; its recorder was killed?); "
+        + _reindex_hint(path)
+    )
+
+
+def _metadata_problem(path: Path) -> str | None:
+    """Why ``path``/metadata.yaml is no usable rosbag2 metadata (None: it is)."""
+    meta = path / "metadata.yaml"
+    if not meta.is_file():
+        return "no metadata.yaml"
+    try:
+        doc = yaml.safe_load(meta.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, yaml.YAMLError):
+        return "metadata.yaml is not readable YAML"
+    info = doc.get("rosbag2_bagfile_information") if isinstance(doc, dict) else None
+    if not isinstance(info, dict) or not isinstance(info.get("relative_file_paths"), list):
+        return "metadata.yaml is not rosbag2 bagfile information"
+    missing = [n for n in info["relative_file_paths"] if not (path / str(n)).is_file()]
+    if missing or not info["relative_file_paths"]:
+        return f"metadata.yaml names {missing[0] if missing else 'no'} storage file"
+    return None
+
+
+def _metadata_files(path: Path) -> list[str]:
+    doc = yaml.safe_load((path / "metadata.yaml").read_text(encoding="utf-8"))
+    return [str(n) for n in doc["rosbag2_bagfile_information"]["relative_file_paths"]]
 
 
 def _mcap_complete(path: Path) -> bool:

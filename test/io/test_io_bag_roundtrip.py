@@ -69,7 +69,10 @@ def test_storage_is_detected_and_bare_file_readable(tmp_path):
     run = make_run(n=50)
     write_run_bag(tmp_path / "a", run, storage="sqlite3")
     (tmp_path / "a" / "metadata.yaml").unlink()  # as after a crash before close
-    assert load_run(tmp_path / "a").identical_to(run)
+    # the folder is no finalized bag: refused with the way out (test/faults: every command)
+    with pytest.raises(RunDataError, match=r"no metadata\.yaml.*piezo-openloop reindex"):
+        load_run(tmp_path / "a")
+    # the storage file named as such is read
     assert load_run(next((tmp_path / "a").glob("*.db3"))).identical_to(run)
 
 
