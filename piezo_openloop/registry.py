@@ -32,6 +32,9 @@ OPEN_LOOP = "open_loop"
 CLOSED_LOOP = "closed_loop"
 GRAPHS = (OPEN_LOOP, CLOSED_LOOP)
 BOTH = (OPEN_LOOP, CLOSED_LOOP)
+#: the actuator driver's event topic (watchdog trips; docs/interfaces.md)
+DRIVER_EVENT = "driver_event"
+EVENT_MSGTYPE = "std_msgs/msg/String"
 
 
 @dataclass(frozen=True)
@@ -55,6 +58,9 @@ class NodeInfo:
     description: str
     model_prefixes: tuple[str, ...] = ()
     check: Callable[[Mapping[str, Any]], None] | None = None
+    #: event topics it publishes besides its signals (std_msgs/String, JSON; few
+    #: messages, none lost: the recorder records them, :func:`event_topics`)
+    events: tuple[str, ...] = ()
 
     @property
     def is_stage(self) -> bool:
@@ -139,6 +145,7 @@ NODE_TABLE: tuple[NodeInfo, ...] = (
         stop_rank=4,
         description="voltage, slew-rate and frequency limits, watchdog to the safe state (V -> V)",
         check=schema.check_driver_limits,
+        events=(DRIVER_EVENT,),
     ),
     NodeInfo(
         name="plant_simulator",
@@ -203,6 +210,12 @@ def stop_order(names: tuple[str, ...] | list[str]) -> list[str]:
     return sorted(names, key=lambda name: NODES[name].stop_rank)
 
 
+def event_topics() -> dict[str, str]:
+    """Event topic (relative name) -> message type, of every node that publishes events
+    (:attr:`NodeInfo.events`); the recorder records them all beside the signals."""
+    return {topic: EVENT_MSGTYPE for n in NODE_TABLE for topic in n.events}
+
+
 def executables() -> dict[str, str]:
     """Executable name -> ``module:function`` (the console scripts of setup.py)."""
     return {n.name: n.entry_point for n in NODE_TABLE}
@@ -229,12 +242,15 @@ def validate(name: str, params: Mapping[str, Any]) -> dict[str, Any]:
 
 __all__ = [
     "CLOSED_LOOP",
+    "DRIVER_EVENT",
+    "EVENT_MSGTYPE",
     "GRAPHS",
     "NODES",
     "NODE_TABLE",
     "OPEN_LOOP",
     "STAGES",
     "NodeInfo",
+    "event_topics",
     "executables",
     "graph_nodes",
     "node",

@@ -101,6 +101,15 @@ def test_recorder_records_every_signal_by_default():
     assert tuple(topics.default) == SIGNALS == registry.NODES["recorder"].subscribes
 
 
+def test_event_topics_are_the_registry_s_and_no_signals():
+    """The driver's events are listed where it is (published, not a signal); the recorder
+    records every registry event topic (test/ros: the topic is in every bag)."""
+    assert registry.NODES["actuator_driver"].events == ("driver_event",)
+    assert registry.event_topics() == {"driver_event": "std_msgs/msg/String"}
+    assert not set(registry.event_topics()) & set(SIGNALS)
+    assert all(not n.events for n in registry.NODE_TABLE if n.name != "actuator_driver")
+
+
 def test_unknown_node_is_named():
     with pytest.raises(ValueError, match="unknown node 'shaper'.*input_shaper"):
         registry.validate("shaper", {})

@@ -36,6 +36,7 @@ from piezo_openloop.nodes.blocks import (
     subscribe_samples,
 )
 from piezo_openloop.nodes.common import EVENT_QOS, SAMPLE_QOS, PiezoNode, run_node
+from piezo_openloop.registry import DRIVER_EVENT
 
 
 class ActuatorDriver(PiezoNode):
@@ -52,7 +53,7 @@ class ActuatorDriver(PiezoNode):
         self.ramp_timer = None
         b = p["samples_per_message"]
         self.pub = SamplePublisher(self, "drive_voltage", b, SAMPLE_QOS)
-        self.event_pub = self.create_publisher(String, "driver_event", EVENT_QOS)
+        self.event_pub = self.create_publisher(String, DRIVER_EVENT, EVENT_QOS)
         self.tripped_at: int | None = None  # stamp of the last watchdog trip
         self.mid_run_trips: list[int] = []  # trips after which commands came again
         self.sub = subscribe_samples(self, "voltage_command", b, self.on_command, SAMPLE_QOS)

@@ -23,14 +23,12 @@ from piezo_openloop.io.blocks import decode_block
 from piezo_openloop.nodes.blocks import message_type
 from piezo_openloop.nodes.common import EVENT_QOS, NodeLoop, PiezoNode, run_node, stamp_ns
 from piezo_openloop.params.files import ParamsError, parse_params
-from piezo_openloop.registry import STAGES
+from piezo_openloop.registry import EVENT_MSGTYPE, STAGES, event_topics
 from piezo_openloop.signals import (
     JOINT_STATE_MSGTYPE,
     JOINT_TRAJECTORY_MSGTYPE,
     TEMPERATURE_MSGTYPE,
 )
-
-STRING_MSGTYPE = "std_msgs/msg/String"
 
 
 def default_bag_path() -> str:
@@ -49,15 +47,15 @@ class Recorder(PiezoNode):
         for rel in p["topics"]:
             full = self.resolve_topic_name(rel)
             topics[full] = TEMPERATURE_MSGTYPE if rel == "temperature" else sample_msgtype
-        events = self.resolve_topic_name("driver_event")
-        topics[events] = STRING_MSGTYPE  # the driver's events (watchdog trips)
+        for rel, msgtype in event_topics().items():  # the nodes' events (watchdog trips)
+            topics[self.resolve_topic_name(rel)] = msgtype
         self.bag = BagRecorder(self.bag_path, storage=p["storage"], topics=topics).open()
         self.received = 0
         self.run_info_written = False
         self.subs = []
         for full, msgtype in topics.items():
             writer = self._writer_for(full, full.endswith("/reference"))
-            if msgtype == STRING_MSGTYPE:
+            if msgtype == EVENT_MSGTYPE:
                 self.subs.append(
                     self.create_subscription(String, full, writer, EVENT_QOS, raw=True)
                 )

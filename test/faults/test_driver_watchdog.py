@@ -114,3 +114,29 @@ def test_a_mid_run_trip_is_an_event_and_fails_the_node(probe, tmp_path):
     assert "the watchdog tripped during the run" in log.read_text()
     trip = next(e for e in events if e["event"] == "watchdog")
     assert trip["stamp_ns"] == 10**9 + 9 * round(1e9 / FS)  # after the 10th command
+
+
+def test_only_lockstep_runs_on_the_simulated_plant_wait_longer_before_the_ramp():
+    """`run` raises the driver's watchdog to the generator's completion_timeout_s only in
+    lockstep pacing with the simulated plant (the graph sets the pace there); realtime
+    pacing, a run without the simulator (a lab's plant), a watchdog already longer, and a
+    watchdog switched off (0, warned about) keep the configured value."""
+    from piezo_openloop.graph.launcher import relax_lockstep_watchdog
+    from piezo_openloop.graph.runconfig import resolve_run
+
+    def watchdog(pacing, drop_plant=False, **driver):
+        over = {"reference_generator": {"pacing": pacing}, "actuator_driver": driver}
+        run = resolve_run("default", "default", over)
+        if drop_plant:
+            del run["plant_simulator"]
+        relax_lockstep_watchdog(run)
+        return run["actuator_driver"]["watchdog_timeout_s"]
+
+    configured = resolve_run()["actuator_driver"]["watchdog_timeout_s"]
+    completion = resolve_run()["reference_generator"]["completion_timeout_s"]
+    assert 0 < configured < completion
+    assert watchdog("lockstep") == completion
+    assert watchdog("realtime") == configured
+    assert watchdog("lockstep", drop_plant=True) == configured
+    assert watchdog("lockstep", watchdog_timeout_s=60.0) == 60.0
+    assert watchdog("lockstep", watchdog_timeout_s=0.0) == 0.0

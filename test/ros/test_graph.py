@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 from piezo_openloop.core.creep import KelvinVoigtCreep, LinearCreepCompensator
 from piezo_openloop.core.hysteresis import HysteresisCompensator, PrandtlIshlinskii
@@ -23,7 +24,7 @@ from piezo_openloop.graph.runconfig import resolve_run
 from piezo_openloop.graph.simulate import simulate_run
 from piezo_openloop.io import SIGNALS, load_run, read_topic_series
 from piezo_openloop.params.files import dump_params
-from piezo_openloop.registry import STAGES
+from piezo_openloop.registry import STAGES, event_topics
 
 pytestmark = pytest.mark.ros
 
@@ -185,8 +186,12 @@ def test_realtime_250hz_loses_nothing(tmp_path, ros_env, model_file):
     overrides = _with_models(model_file, overrides)
     # a mode the 250 Hz grid can represent (inline parameters override the model file)
     overrides["input_shaper"]["shaper"] = {"wn": 2 * math.pi * 40.0}
-    _, result = _run(tmp_path, "default", overrides)
+    run, result = _run(tmp_path, "default", overrides)
     _assert_complete(result.bag, 1500, 250.0)
+    # realtime pacing keeps the configured watchdog (only lockstep on the simulator waits)
+    snapshot = yaml.safe_load(load_run(result.bag).run_info["config_yaml"])
+    driver = snapshot["/**/actuator_driver"]["ros__parameters"]
+    assert driver["watchdog_timeout_s"] == run["actuator_driver"]["watchdog_timeout_s"] == 1.0
 
 
 def test_bypassing_every_stage_is_the_open_loop_baseline(tmp_path, ros_env):
@@ -215,12 +220,24 @@ def test_bag_opens_with_rosbags_and_says_how_it_was_made(staircase_graph):
     with Reader(result.bag) as reader:
         topics = set(reader.topics)
         assert "/piezo/run_info" in topics and "/piezo/displacement" in topics
+        # the nodes' event topics, from the registry (no trip in this run: none recorded)
+        for rel, msgtype in event_topics().items():
+            assert reader.topics[f"/piezo/{rel}"].msgtype == msgtype
+            assert reader.topics[f"/piezo/{rel}"].msgcount == 0
         assert reader.topics["/piezo/run_info"].msgcount == 1
     info = load_run(result.bag).run_info
     assert info["package_version"]
     assert info["scenario"] == "staircase"
     assert "/**/plant_simulator" in info["config_yaml"]
     assert info["sample_rate_hz"] == 1000.0
+    # lockstep on the simulated plant: the snapshot shows the driver's watchdog raised to
+    # the generator's completion timeout (docs/interfaces.md), hence no ramp after the run
+    snapshot = yaml.safe_load(info["config_yaml"])
+    driver = snapshot["/**/actuator_driver"]["ros__parameters"]
+    generator = snapshot["/**/reference_generator"]["ros__parameters"]
+    assert driver["watchdog_timeout_s"] == generator["completion_timeout_s"] == 20.0
+    stamps, _ = read_topic_series(result.bag, "/piezo/drive_voltage")
+    assert stamps.size == 4100
 
 
 def test_closed_loop_pi_graph_agrees_with_the_offline_loop(tmp_path, ros_env):
