@@ -32,7 +32,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-import scipy.linalg
 
 # Thesis eqs. 3.14-3.16: design 1 on the reduced PHS model, design 2 on the
 # step-identified model 16.78 / (s^2 + 2555 s + 9.539e6) (m/V).
@@ -156,6 +155,8 @@ def global_stability_bound(
     Acl = pi_augmented_matrix(A, B, Kp, Ki)
     if np.max(np.linalg.eigvals(Acl).real) >= 0.0:
         raise ValueError(f"Kp={Kp!r}, Ki={Ki!r}: the linearised closed loop is not Hurwitz")
+    import scipy.linalg  # here: params.schema imports this module, every process does
+
     P = scipy.linalg.solve_continuous_lyapunov(Acl.T, -np.eye(Acl.shape[0]))
     P = 0.5 * (P + P.T)
     n = Acl.shape[0] - 3
