@@ -48,6 +48,11 @@ def model_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return path
 
 
+#: the staircase scenario (20, 60, 100, 40 um) at 0.5 s per level: steps up and down
+STAIRCASE = {"dwell_s": 0.5, "duration_s": 2.1}
+N_STAIRCASE = 2100
+
+
 def _with_models(model_file: Path, overrides: dict) -> dict:
     out = dict(overrides)
     for stage in STAGES:
@@ -88,17 +93,19 @@ def test_graph_and_offline_chain_agree_sample_for_sample(
     and equals the offline chain.  Every node its own process: the run shared with
     test_bag_opens_with_rosbags... and the feedforward test (conftest.staircase_graph)."""
     if single_process:
-        overrides = {"reference_generator": {"pacing": "lockstep"}}
+        overrides = {"reference_generator": {"pacing": "lockstep", "scenario": STAIRCASE}}
         run, result = _run(tmp_path, "staircase", overrides, single_process=True)
     else:
         run, result = request.getfixturevalue("staircase_graph")
+    gen = run["reference_generator"]
+    assert (gen["scenario.dwell_s"], gen["scenario.duration_s"]) == (0.5, 2.1)
     # lockstep on the simulator: no samples lost or reordered, none missing at the end
-    _assert_complete(result.bag, 4100, 1000.0)
+    _assert_complete(result.bag, N_STAIRCASE, 1000.0)
     # The driver's watchdog ramp to the safe state after the run adds drive samples
     # past the last reference stamp: the run proper is where the reference exists.
     graph = load_run(result.bag).drop_missing(("reference",))
     offline = simulate_run(run, t0_ns=graph.t0_ns)
-    assert graph.time.size == offline.time.size == 4100
+    assert graph.time.size == offline.time.size == N_STAIRCASE
     np.testing.assert_array_equal(graph.time, offline.time)
     for name in SIGNALS:
         g, o = getattr(graph, name), getattr(offline, name)
@@ -109,13 +116,14 @@ def test_graph_and_offline_chain_agree_sample_for_sample(
     assert not np.allclose(graph.creep_compensated_reference, graph.shaped_reference)
 
 
-#: (samples per message, scenario, samples, lockstep window): the staircase of steps up
-#: and down at B = 10; 50 000 samples (a 50 s triangle) at B = 100 with ten messages in
-#: flight, the long lossless lockstep run
+#: (samples per message, scenario file, its overrides, samples, lockstep window): the
+#: staircase of steps up and down at B = 10; 50 000 samples (a 50 s triangle) at B = 100
+#: with ten messages in flight, the long lossless lockstep run
 BLOCK_RUNS = {
-    "10": (10, "staircase", 4100, 50),
+    "10": (10, "staircase", STAIRCASE, N_STAIRCASE, 50),
     "100-50000": (
         100,
+        "default",
         {"type": "triangle", "amplitude_m": 100e-6, "frequency_hz": 0.1, "duration_s": 50.0},
         50000,
         1000,
@@ -130,10 +138,8 @@ def test_graph_in_blocks_agrees_with_the_offline_chain(tmp_path, ros_env, model_
     reordered (also over 50 000 samples in lockstep)."""
     from rosbags.rosbag2 import Reader
 
-    per_message, scenario, n, window = BLOCK_RUNS[case]
-    gen = {"pacing": "lockstep", "window": window}
-    if isinstance(scenario, dict):
-        gen["scenario"], scenario = scenario, "default"
+    per_message, scenario_file, scenario, n, window = BLOCK_RUNS[case]
+    gen = {"pacing": "lockstep", "window": window, "scenario": scenario}
     overrides = _with_models(
         model_file,
         {
@@ -143,7 +149,7 @@ def test_graph_in_blocks_agrees_with_the_offline_chain(tmp_path, ros_env, model_
             "actuator_driver": {"watchdog_timeout_s": 20.0},
         },
     )
-    run, result = _run(tmp_path, scenario, overrides)
+    run, result = _run(tmp_path, scenario_file, overrides)
     _assert_complete(result.bag, n, 1000.0, per_message)
     graph = load_run(result.bag).drop_missing(("reference",))
     offline = simulate_run(run, t0_ns=graph.t0_ns)
@@ -195,11 +201,14 @@ def test_realtime_250hz_loses_nothing(tmp_path, ros_env, model_file):
 
 
 def test_bypassing_every_stage_is_the_open_loop_baseline(tmp_path, ros_env):
+    """Every node in one process (what this asserts, each bypassed stage's pass-through
+    and the run-information record, does not depend on the process layout; one process
+    costs half the start-up of seven)."""
     off = {"enabled": False}
     overrides = {s: off for s in STAGES}
     # the default 60 um step, 0.5 s of it: the stages pass every sample through
     overrides["reference_generator"] = {"pacing": "lockstep", "scenario": {"duration_s": 0.5}}
-    run, result = _run(tmp_path, "default", overrides)
+    run, result = _run(tmp_path, "default", overrides, single_process=True)
     data = load_run(result.bag)
     assert data.time.size == 500
     k = run["hysteresis_inverse"]["static_gain_m_per_v"]
@@ -237,7 +246,7 @@ def test_bag_opens_with_rosbags_and_says_how_it_was_made(staircase_graph):
     generator = snapshot["/**/reference_generator"]["ros__parameters"]
     assert driver["watchdog_timeout_s"] == generator["completion_timeout_s"] == 20.0
     stamps, _ = read_topic_series(result.bag, "/piezo/drive_voltage")
-    assert stamps.size == 4100
+    assert stamps.size == N_STAIRCASE
 
 
 def test_closed_loop_pi_graph_agrees_with_the_offline_loop(tmp_path, ros_env):
