@@ -251,7 +251,8 @@ def test_bag_opens_with_rosbags_and_says_how_it_was_made(staircase_graph):
 
 def test_closed_loop_pi_graph_agrees_with_the_offline_loop(tmp_path, ros_env):
     """config/closed_loop_pi.yaml: pi_controller in place of the three stages."""
-    scenario = {"type": "step", "amplitude_m": 70e-6, "start_time_s": 0.01, "duration_s": 0.1}
+    # 500 samples at 10 kHz: the loop is within 1 um of the step from 0.025 s on
+    scenario = {"type": "step", "amplitude_m": 70e-6, "start_time_s": 0.01, "duration_s": 0.05}
     run = resolve_run("closed_loop_pi", None, {"reference_generator": {"scenario": scenario}})
     assert "pi_controller" in run and "input_shaper" not in run
     result = run_graph(run, tmp_path / "bag")
