@@ -1,10 +1,18 @@
 """Test-session fixtures.  Every test that touches DDS depends on ``ros_env``: loopback
 discovery and a ROS_DOMAIN_ID private to this test session, for this process and every
-child process it starts (they inherit os.environ)."""
+child process it starts (they inherit os.environ).  BLAS runs one thread (below)."""
 
 from __future__ import annotations
 
 import os
+
+# One BLAS thread for the tests and every process they start (they inherit os.environ),
+# set before numpy is first imported: on a loaded machine with two cores, OpenBLAS's
+# worker threads spin waiting for a core, and the least-squares fits of identify took
+# 4.5 times the CPU time (28 s against 6 s for test_preset_targets' model, 3x the wall
+# time).  A value the caller set is kept.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 from collections.abc import Iterator
 
 import pytest
