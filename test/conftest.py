@@ -5,19 +5,19 @@ child process it starts (they inherit os.environ).  BLAS runs one thread (below)
 from __future__ import annotations
 
 import os
-
-# One BLAS thread for the tests and every process they start (they inherit os.environ),
-# set before numpy is first imported: on a loaded machine with two cores, OpenBLAS's
-# worker threads spin waiting for a core, and the least-squares fits of identify took
-# 4.5 times the CPU time (28 s against 6 s for test_preset_targets' model, 3x the wall
-# time).  A value the caller set is kept.
-for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")
 from collections.abc import Iterator
 
 import pytest
 
 from piezo_openloop.graph.rosenv import LEASED_ENV, apply_to_environ, reserve_domain_id
+
+# One BLAS thread for the tests and every process they start (they inherit os.environ),
+# set before numpy is first imported (nothing above imports it): on a loaded machine with
+# two cores, OpenBLAS's worker threads spin waiting for a core, and the least-squares
+# fits of identify took 4.5 times the CPU time (28 s against 6 s for test_preset_targets'
+# model, 3 times the wall time).  A value the caller set is kept.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
 
 @pytest.fixture(scope="session")
