@@ -23,7 +23,7 @@ when the chain has no such stage).  Parameters are ROS-2-parameter-safe dicts (S
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -73,6 +73,9 @@ class Record:
     fast_time_constant_s: float = 0.0
     units: np.ndarray | None = None
     local: bool = False
+    nuisance: np.ndarray | None = None
+    project: bool = False
+    _bases: dict = field(default_factory=dict, repr=False, compare=False)
 
     @property
     def duration(self) -> float:
@@ -81,11 +84,32 @@ class Record:
     def centred(self, a: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray:
         """a[mask] (mask: the training samples by default), with the mean of each event
         unit removed when the fit is ``local`` and the record has units (see
-        :func:`centre_units`); else a[mask] as is."""
+        :func:`centre_units`), and, when ``project`` is set and the record has a
+        ``nuisance`` basis (n x k: what a refit of the static model can draw, see
+        :func:`.workflow.static_refit_basis`), with its least-squares projection on that
+        basis (over the same samples) removed; else a[mask] as is."""
         mask = self.train if mask is None else mask
-        if not self.local or self.units is None:
-            return a[mask]
-        return centre_units(a[mask], self.units[mask])
+        out = a[mask]
+        labels = self.units[mask] if self.local and self.units is not None else None
+        if labels is not None:
+            out = centre_units(out, labels)
+        if self.project and self.nuisance is not None:
+            q = self._basis(mask, labels)
+            out = out - q @ (q.T @ out)
+        return out
+
+    def _basis(self, mask: np.ndarray, labels: np.ndarray | None) -> np.ndarray:
+        """Orthonormal basis of the nuisance columns over ``mask`` (cached)."""
+        key = (id(self.nuisance), labels is not None, np.packbits(mask).tobytes())
+        q = self._bases.get(key)
+        if q is None:
+            b = self.nuisance[mask]
+            if labels is not None:
+                b = centre_units(b, labels)
+            u, s, _ = np.linalg.svd(b, full_matrices=False)
+            q = u[:, s > 1e-9 * s.max()] if s.size and s.max() > 0 else u[:, :0]
+            self._bases[key] = q
+        return q
 
 
 def centre_units(a: np.ndarray, labels: np.ndarray) -> np.ndarray:
@@ -153,6 +177,9 @@ class Effect:
     summary = ""
     local = False  # a time-dependent effect: judged within event units (Record.centred)
     fit_local = False  # and fitted there too
+    # a time- or rate-dependent effect: with a nuisance basis (reference records given),
+    # fitted and judged beyond what a refit of the static model draws (Record.centred)
+    beyond_static = False
 
     def available(self, rec: Record) -> str | None:
         """None if this record can show the effect, else the reason it cannot."""
@@ -267,6 +294,7 @@ class Creep(Effect):
     """
 
     local = True  # judged within event units (Record.centred)
+    beyond_static = True
     name = "creep"
     stage = "creep"
     summary = "drift that follows log time since the last step"
@@ -424,6 +452,7 @@ class Vibration(Effect):
     ``shaper`` section (the input shaper is designed for it)."""
 
     local = True  # judged within event units (Record.centred)
+    beyond_static = True
     name = "vibration"
     stage = "vibration"
     summary = "ringing: a lightly damped mode"
@@ -496,6 +525,7 @@ class RateDependence(Effect):
     stage runs) when the model's hysteresis is a plain PI."""
 
     local = True  # judged within event units (Record.centred)
+    beyond_static = True
     name = "rate_dependence"
     stage = "rate_dependence"
     summary = "loop or lag growing with input rate"
@@ -786,6 +816,7 @@ class ThermalDrift(LinearEffect):
     written under ``diagnosed.thermal_drift`` (reference_c degC, gain_per_k 1/K,
     offset_m_per_k m/K)."""
 
+    beyond_static = True
     name = "thermal_drift"
     stage = "thermal_drift"
     summary = "follows the temperature channel"
@@ -816,6 +847,7 @@ class TimeDelay(Effect):
     reference: written under ``diagnosed.time_delay`` (delay_s)."""
 
     local = True  # judged within event units (Record.centred)
+    beyond_static = True
     name = "time_delay"
     stage = "time_delay"
     summary = "the measurement lags the model"

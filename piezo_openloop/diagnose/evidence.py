@@ -64,6 +64,12 @@ def _result(test: str, stat: float, z: float, present: bool | None = None) -> di
     }
 
 
+def correlation_signature(test: str, r: np.ndarray, x: np.ndarray) -> dict[str, Any]:
+    """Correlation test of residual r against regressor x (same samples): see _z."""
+    c, z = _z(np.asarray(r, dtype=float), np.asarray(x, dtype=float))
+    return _result(test, c, z)
+
+
 def creep_signature(t: np.ndarray, v: np.ndarray, r: np.ndarray) -> dict[str, Any]:
     steps = find_steps(v)
     if steps.size == 0:
@@ -152,4 +158,4 @@ def signature(
     return _result("correlation with its contribution", c, z)
 
 
-__all__ = ["CATCH_ALL", "signature"]
+__all__ = ["CATCH_ALL", "correlation_signature", "signature"]

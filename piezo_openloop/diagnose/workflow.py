@@ -58,7 +58,7 @@ from piezo_openloop.diagnose.effects import (
     fastest_creep_time_constant,
 )
 from piezo_openloop.diagnose.events import validation_masks, where_windows
-from piezo_openloop.diagnose.evidence import CATCH_ALL, signature
+from piezo_openloop.diagnose.evidence import CATCH_ALL, correlation_signature, signature
 from piezo_openloop.diagnose.predictor import ModelPredictor
 from piezo_openloop.diagnose.residual import (
     correlation_time,
@@ -76,6 +76,12 @@ PAIR_WIDTH = 3  # candidates paired by the one-effect look-ahead
 # RMS (as a fraction of stroke) that it also removes on the reference records: the
 # model's own error varies from record to record (a factor 1.5 in RMS, 2.25 in power)
 MODEL_ERROR_MULTIPLE = 1.5
+# signatures tested beyond the static refit when the record has a nuisance basis
+PROJECTED_SIGNATURES = {
+    "rate_dependence": "lag against the input rate, beyond a static refit",
+    "time_delay": "lag against the input rate, beyond a static refit",
+    "thermal_drift": "correlation with the temperature term, beyond a static refit",
+}
 # the compensator stage that reads each model section diagnose writes
 STAGE_OF_SECTION = {
     "hysteresis": "hysteresis_inverse",
@@ -337,7 +343,9 @@ def _judge(cand: Candidate, y, y_cur, y_new, train, hold, p, rec: Record | None 
     on the residuals with each event unit's mean removed, per set."""
     r_b, r_a = y - y_cur, y - y_new
     valid = train | hold
-    if rec is not None and rec.local and rec.units is not None:
+    if rec is not None and (
+        (rec.local and rec.units is not None) or (rec.project and rec.nuisance is not None)
+    ):
         cb, ca = np.zeros_like(r_b), np.zeros_like(r_a)
         for m in (train, hold):
             cb[m], ca[m] = rec.centred(r_b, m), rec.centred(r_a, m)
@@ -394,11 +402,18 @@ def _rank(tried: list[Candidate]) -> None:
     fitted = [c for c in tried if c.params is not None and np.isfinite(c.holdout_rms)]
     if not fitted:
         return
-    n_ref = min(fitted, key=lambda c: c.holdout_rms).n_eff_holdout
+    n_ref = min(fitted, key=_ratio).n_eff_holdout
     for c in fitted:
         if c.holdout_rms_before > 0 and c.holdout_rms > 0:
             ratio = (c.holdout_rms / c.holdout_rms_before) ** 2
             c.criterion_rank = float(n_ref * np.log(ratio) + c.n_params * np.log(n_ref))
+
+
+def _ratio(c: Candidate) -> float:
+    """Held-out MSE after over before (each candidate on the residual it is judged on)."""
+    if not c.holdout_rms_before > 0:
+        return float("inf")
+    return float((c.holdout_rms / c.holdout_rms_before) ** 2)
 
 
 def _catch_all_prediction(tried: list[Candidate], y_cur: np.ndarray) -> np.ndarray:
@@ -415,6 +430,7 @@ def _evidence(
     fs: float,
     y_catch: np.ndarray,
     catch_criterion: float,
+    valid: np.ndarray,
 ) -> None:
     """The signature test of a candidate (in place), on the residual that the best
     catch-all refit leaves (``y_catch``): a signature counts only where a function of
@@ -423,10 +439,21 @@ def _evidence(
     if cand.params is None:
         return
     change = cand._y - y_cur  # type: ignore[attr-defined]
-    r = rec.y - (y_cur if cand.name in CATCH_ALL else y_catch)
-    cand.evidence = signature(
-        cand.name, rec.t, rec.v, r, y_cur, change, rec.temperature, cand.params, fs
-    )
+    if cand.name in PROJECTED_SIGNATURES and rec.nuisance is not None:
+        # beyond the static refit: the residual and the signature's regressor both
+        # projected off the nuisance basis, over the valid samples
+        proj = dataclasses.replace(rec, local=False, project=True)
+        x = change if cand.name == "thermal_drift" else -np.gradient(y_cur)
+        cand.evidence = correlation_signature(
+            PROJECTED_SIGNATURES[cand.name],
+            proj.centred(rec.y - y_cur, valid),
+            proj.centred(x, valid),
+        )
+    else:
+        r = rec.y - (y_cur if cand.name in CATCH_ALL else y_catch)
+        cand.evidence = signature(
+            cand.name, rec.t, rec.v, r, y_cur, change, rec.temperature, cand.params, fs
+        )
     specific = cand.name in ("creep", "vibration", "thermal_drift", "rate_dependence",
                              "time_delay")  # fmt: skip
     if cand.earns_place and specific and not cand.evidence["present"]:
@@ -482,6 +509,8 @@ def diagnose(
     train &= valid
     hold &= valid
     rec = Record(t, v, y, temp, ts, predictor, train, units=units)
+    if references:
+        rec = dataclasses.replace(rec, nuisance=static_refit_basis(rec))
     stroke = float(np.ptp(y[valid]))
     accepted: dict[str, dict[str, Any]] = {}
     order: list[str] = []
@@ -507,7 +536,7 @@ def diagnose(
         crit = min([c.criterion_rank for c in tried if c.name in CATCH_ALL], default=np.inf)
         for cand in tried:
             _gate(cand, cand.name, predictor, tried, opts, stroke, floor, allowance is not None)
-            _evidence(cand, rec, y_cur, fs, y_catch, crit)
+            _evidence(cand, rec, y_cur, fs, y_catch, crit, train | hold)
             _allow(cand, allowance, stroke)
         iterations.append(tried)
         good = [c for c in tried if c.earns_place]
@@ -541,7 +570,7 @@ def diagnose(
         pool = physical or good
         # rank on one effective sample size (the best-fitting candidate's), so that
         # candidates compare by held-out error and parameter count alone
-        ref = min(pool, key=lambda c: c.holdout_rms)
+        ref = min(pool, key=_ratio)
         n_ref = ref.n_eff_holdout
         for c in pool:
             ratio = (c.holdout_rms / c.holdout_rms_before) ** 2
@@ -612,6 +641,42 @@ def diagnose(
     )
 
 
+STATIC_REFIT_PLAYS = 5  # play operators of the static refit basis (r = j / 5 of the span)
+STATIC_REFIT_DEAD_ZONES = (0.25, 0.5, 0.75)  # dead zones at these fractions of the output
+
+
+def static_refit_basis(rec: Record) -> np.ndarray:
+    """What a refit of the nominal static (hysteresis) model can draw, n x k (m).
+
+    The model's own error on a record it was not fitted to is, for a rate-independent
+    static model, mostly its loop shape: the sensitivities of the prediction to a
+    correction of that static map span it.  Columns, each through the rest of the
+    nominal chain (creep, mode): an offset, a gain (the static output u), play
+    operators P_r[x] of the static stage's input x at r = j / STATIC_REFIT_PLAYS of its
+    excursion (j = 0 the input itself; docs/models.md s.2) and one-sided dead zones of u
+    at STATIC_REFIT_DEAD_ZONES of its range (Kuhnen 2003).  The time- and
+    rate-dependent effects (``beyond_static``) are fitted and judged on what is
+    orthogonal to these columns (:meth:`.effects.Record.centred`).
+    """
+    from piezo_openloop.core.hysteresis.play import play_operator_matrix
+
+    aug = AugmentedModel(rec, {})
+    inputs, _ = aug.stage_inputs()
+    x = inputs["hysteresis"]
+    u = inputs["hysteresis_asymmetry"]
+    tail = aug.tail("hysteresis")
+    zero = tail(np.zeros_like(x))
+    span = float(np.max(np.abs(x - x[0])))
+    phis = [u]
+    if span > 0:
+        r = [span * j / STATIC_REFIT_PLAYS for j in range(STATIC_REFIT_PLAYS)]
+        phis += list(play_operator_matrix(x, r, float(x[0])))
+    lo, width = float(np.min(u)), float(np.ptp(u))
+    phis += [np.maximum(u - (lo + f * width), 0.0) for f in STATIC_REFIT_DEAD_ZONES]
+    cols = [np.ones_like(x)] + [tail(phi) - zero for phi in phis]
+    return np.column_stack(cols)
+
+
 def _sel(x: np.ndarray | None, mask: np.ndarray) -> np.ndarray | None:
     return None if x is None else x[mask]
 
@@ -642,10 +707,12 @@ def _candidates(
             tried.append(Candidate(name, None, note=reason))
             continue
         tail = aug.tail(name)
-        rec_e = dataclasses.replace(rec, local=eff.local)
+        project = bool(eff.beyond_static and rec.nuisance is not None)
+        rec_e = dataclasses.replace(rec, local=eff.local, project=project)
+        rec_f = dataclasses.replace(rec, local=eff.fit_local, project=project)
         try:
             with np.errstate(all="ignore"):
-                params = eff.fit(inputs[name], tail, rec_e if eff.fit_local else rec)
+                params = eff.fit(inputs[name], tail, rec_f)
                 y_new = tail(eff.apply(inputs[name], params, rec)) if params else None
         except (ValueError, np.linalg.LinAlgError, FloatingPointError) as exc:
             tried.append(Candidate(name, None, note=f"fit failed: {exc}"))
@@ -655,7 +722,9 @@ def _candidates(
             continue
         cand = Candidate(name, params)
         _judge(cand, rec.y, y_cur, y_new, rec.train, hold, eff.n_params(params), rec_e)
-        cand.local = bool(rec_e.local and rec_e.units is not None)
+        # judged on a shape (within event units, or beyond the static refit): its size
+        # is its contribution (_gate)
+        cand.local = bool((rec_e.local and rec_e.units is not None) or project)
         cand.size_rms = rms(y_new - y_cur, hold)
         cand._y = y_new  # type: ignore[attr-defined]
         tried.append(cand)
@@ -733,7 +802,7 @@ def _gate(
         return
     mse_b, mse_a = cand.holdout_rms_before**2, cand.holdout_rms**2
     removed = float(np.sqrt(max(mse_b - mse_a, 0.0)))
-    if cand.local:  # judged on the shape within event units: its size is its contribution
+    if cand.local:  # judged on a shape (event units, static refit): its size is its contribution
         removed = max(removed, cand.size_rms)
     if removed < opts.noise_multiple * floor:
         cand.earns_place = False
@@ -785,7 +854,13 @@ def _refit(rec: Record, accepted: dict[str, dict[str, Any]], y: np.ndarray) -> n
         try:
             with np.errstate(all="ignore"):
                 params = eff.fit(
-                    inputs[name], aug.tail(name), dataclasses.replace(rec, local=eff.fit_local)
+                    inputs[name],
+                    aug.tail(name),
+                    dataclasses.replace(
+                        rec,
+                        local=eff.fit_local,
+                        project=bool(eff.beyond_static and rec.nuisance is not None),
+                    ),
                 )
         except (ValueError, np.linalg.LinAlgError, FloatingPointError):
             continue
