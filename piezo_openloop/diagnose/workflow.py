@@ -95,7 +95,10 @@ NOT_COMPENSABLE = {
     "time_delay": "a feedforward chain cannot undo a delay without preview of the reference",
     "saturation": "the chain cannot drive beyond the amplifier's limits",
     "hysteresis": "the corrected loading curve is not monotone (or its initial state not "
-    "admissible), so the inverse stage cannot run it",
+    "admissible), so the inverse stage cannot run it: the play weights are fitted to the "
+    "levels the record visits (a staircase: a few points), and between them the correction "
+    "is not determined; a monotone PI re-identified from it made the compensation worse "
+    "(bimorph staircase: tracking RMS 2.8 -> 21 um), so it is not written",
     "rate_dependence": "the inverse runs a rate-dependent model only over a plain PI",
     "hysteresis_asymmetry": "the corrected dead-zone map is not monotone, so it has no inverse",
     "creep": "the model's creep section is not a Kelvin-Voigt linear creep",
@@ -368,8 +371,8 @@ def model_error_allowance(
 
     For each reference run: the nominal model's held-out residual RMS, and the held-out
     RMS each catch-all refit (:data:`.evidence.CATCH_ALL`) removes there, both as a
-    fraction of that run's stroke.  Returns {"records", "holdout_rms_fraction",
-    "removed_fraction": {name: largest fraction over the records}}.
+    fraction of that run's stroke.  Returns {"records", "holdout_rms_fraction", "removed_fraction":
+    {name: largest fraction over the records}}.
     """
     removed: dict[str, float] = {name: 0.0 for name in CATCH_ALL}
     rows = []
@@ -381,6 +384,7 @@ def model_error_allowance(
         train, hold, _, units = validation_masks(v, opts.n_blocks)
         valid = v_ok & y_ok
         rec = Record(t, v, y, temp, predictor.sample_period, predictor, train & valid, units=units)
+        rec = dataclasses.replace(rec, nuisance=static_refit_basis(rec))
         stroke = float(np.ptp(y[valid]))
         y0 = AugmentedModel(rec, {}).predict()
         names = [n for n in CATCH_ALL if n in opts.effects]
@@ -465,10 +469,16 @@ def _evidence(
 
 
 def _allow(cand: Candidate, allowance: dict[str, Any] | None, stroke: float) -> None:
-    """Catch-all gate against the model's own error (in place)."""
-    if allowance is None or cand.name not in CATCH_ALL or cand.params is None:
+    """Catch-all gate against the model's own error (in place): a catch-all must remove
+    more than ``MODEL_ERROR_MULTIPLE`` x the held-out RMS (fraction of stroke) it
+    removes on the reference records; that test is its evidence.  (The time- and
+    rate-dependent effects are judged beyond the static refit instead: their removal on
+    the slow reference records says little about a faster measured run.)"""
+    if allowance is None or cand.params is None:
         return
     limit = MODEL_ERROR_MULTIPLE * float(allowance["removed_fraction"].get(cand.name, 0.0))
+    if cand.name not in CATCH_ALL:
+        return
     cand.evidence = {
         "test": "removes more than on the reference records",
         "statistic": cand.removed_rms / stroke if stroke > 0 else 0.0,
@@ -641,7 +651,9 @@ def diagnose(
     )
 
 
-STATIC_REFIT_PLAYS = 5  # play operators of the static refit basis (r = j / 5 of the span)
+# play thresholds of the static refit basis, fractions of the input's excursion: a narrow
+# play draws the branch shape just after a reversal, a wide one the loop's width
+STATIC_REFIT_PLAYS = (0.0, 0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.7)
 STATIC_REFIT_DEAD_ZONES = (0.25, 0.5, 0.75)  # dead zones at these fractions of the output
 
 
@@ -652,8 +664,8 @@ def static_refit_basis(rec: Record) -> np.ndarray:
     static model, mostly its loop shape: the sensitivities of the prediction to a
     correction of that static map span it.  Columns, each through the rest of the
     nominal chain (creep, mode): an offset, a gain (the static output u), play
-    operators P_r[x] of the static stage's input x at r = j / STATIC_REFIT_PLAYS of its
-    excursion (j = 0 the input itself; docs/models.md s.2) and one-sided dead zones of u
+    operators P_r[x] of the static stage's input x at r = STATIC_REFIT_PLAYS of its
+    excursion (r = 0 the input itself; docs/models.md s.2) and one-sided dead zones of u
     at STATIC_REFIT_DEAD_ZONES of its range (Kuhnen 2003).  The time- and
     rate-dependent effects (``beyond_static``) are fitted and judged on what is
     orthogonal to these columns (:meth:`.effects.Record.centred`).
@@ -669,7 +681,7 @@ def static_refit_basis(rec: Record) -> np.ndarray:
     span = float(np.max(np.abs(x - x[0])))
     phis = [u]
     if span > 0:
-        r = [span * j / STATIC_REFIT_PLAYS for j in range(STATIC_REFIT_PLAYS)]
+        r = [span * f for f in STATIC_REFIT_PLAYS]
         phis += list(play_operator_matrix(x, r, float(x[0])))
     lo, width = float(np.min(u)), float(np.ptp(u))
     phis += [np.maximum(u - (lo + f * width), 0.0) for f in STATIC_REFIT_DEAD_ZONES]

@@ -174,13 +174,28 @@ def test_creep_and_static_gain_are_both_named_and_both_compensated(nominal, tmp_
     assert after < 0.5 * before, (before, after)
 
 
+BW_STAIRS = {**STAIRS, "levels_m": [25e-6, 70e-6, 45e-6, 110e-6, 15e-6, 60e-6]}
+
+
 @pytest.fixture(scope="module")
 def bimorph_staircase():
+    """The bimorph preset's paper experiments, made cheap without changing what they
+    identify: the hysteresis triangles (0.1 Hz) decimated from 1 kHz to 200 Hz, the creep
+    hold 61 s instead of 300 s (the measured staircase lasts 15 s), the mode's 10 kHz
+    step as is; and the measured 200 Hz staircase."""
     from piezo_openloop.workflows import experiments
 
-    stairs = {**STAIRS, "levels_m": [25e-6, 70e-6, 45e-6, 110e-6, 15e-6, 60e-6]}
-    run = experiments.open_loop_run(stairs, preset="bimorph", seed=6061, sample_rate_hz=200.0)
-    return experiments.identification_runs(preset="bimorph"), run
+    def decimated(run, k):
+        out = run.select(slice(None, None, k))
+        out.sample_rate_hz = run.sample_rate_hz / k
+        return out
+
+    runs = [
+        (part, run if part == "dynamics" else decimated(run, 5))
+        for part, run in experiments.identification_runs(preset="bimorph", creep_hold_s=61.0)
+    ]
+    run = experiments.open_loop_run(BW_STAIRS, preset="bimorph", seed=6061, sample_rate_hz=200.0)
+    return runs, run
 
 
 def test_bouc_wen_plant_against_a_modified_pi_model_shows_the_hysteresis_shape(
@@ -190,28 +205,51 @@ def test_bouc_wen_plant_against_a_modified_pi_model_shows_the_hysteresis_shape(
     own paper experiments: what is left is mostly that model class's loop-shape error
     (Masing's rule; about 1 % of stroke), named as a hysteresis-family effect, not a
     gain.  A further small lag (the plant's 1 kHz amplifier, which the model lacks) may
-    follow: it must then be small (< 0.5 % of stroke held-out RMS left)."""
+    follow: it must then be small (< 0.5 % of stroke held-out RMS left).  The correction
+    goes to the ``hysteresis`` section only when the inverse stage can run it, and then
+    the compensation rerun tracks the staircase better; else (P + dP not monotone: the
+    staircase's few levels leave it undetermined between them) the report says why it
+    is not compensable."""
+    from piezo_openloop.core.hysteresis import HysteresisCompensator
+    from piezo_openloop.workflows import experiments
+
     runs, run = bimorph_staircase
     options = {"hysteresis_model": "modified_pi", "creep_elements": 6}
-    d = diagnose(run, identify_model(runs, options=options).params)
+    nominal = identify_model(runs, options=options).params
+    d = diagnose(run, nominal)
     assert d.names and d.names[0] in {"hysteresis", "hysteresis_asymmetry"}, d.names
     assert "static_gain" not in d.names, d.names
     stroke = float(np.ptp(d.measured))
     assert d.holdout_rms_before < 0.02 * stroke
     assert d.holdout_rms_after < 0.005 * stroke
-    assert d.effects[0]["written_to"] in ("hysteresis", "diagnosed.hysteresis")
+    first = d.effects[0]
+    if first["written_to"] != "hysteresis":
+        assert first["written_to"] == f"diagnosed.{first['name']}"
+        assert first["compensated_by"].startswith("not compensable: the corrected")
+        return
+    assert first["compensated_by"] == "hysteresis_inverse"
+    HysteresisCompensator.from_params(d.model_out["hysteresis"])  # the stage can run it
+
+    def tracking(model):
+        r = experiments.compensated_run(model, BW_STAIRS, seed=6062, sample_rate_hz=200.0)
+        return float(np.sqrt(np.mean((r.displacement - r.reference) ** 2)))
+
+    before, after = tracking(nominal), tracking(d.model_out)
+    assert after < before, (before, after)
 
 
 def test_bouc_wen_plant_against_its_shaped_pi_model_leaves_only_a_small_correction(
     bimorph_staircase,
 ):
-    """The same run against the preset's own model (shaped PI, which follows the
-    Bouc-Wen branch shapes): the held-out residual is below 1.5 % of stroke before any
-    correction; whatever is still named is small (a gain within 3 %) and lowers it."""
-    from piezo_openloop.workflows import experiments
+    """The same run against the preset's own model (the shipped config/models/bimorph.yaml,
+    which ``make models`` identifies from the same paper experiments: shaped PI, which
+    follows the Bouc-Wen branch shapes): the held-out residual is below 1.5 % of stroke
+    before any correction; whatever is still named is small (a gain within 3 %) and
+    lowers it."""
+    from piezo_openloop.params.resources import config_dir
 
-    runs, run = bimorph_staircase
-    d = diagnose(run, identify_model(runs, options=experiments.IDENTIFY_OPTIONS["bimorph"]).params)
+    _, run = bimorph_staircase
+    d = diagnose(run, load_params(config_dir() / "models" / "bimorph.yaml"))
     stroke = float(np.ptp(d.measured))
     assert d.holdout_rms_before < 0.015 * stroke
     assert not {"hysteresis", "hysteresis_asymmetry"} & set(d.names), d.names
