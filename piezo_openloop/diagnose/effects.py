@@ -899,12 +899,23 @@ class Saturation(Effect):
             ("v_max", np.linspace(0.5, 0.995, 24)),
             ("v_min", np.linspace(0.005, 0.5, 24)),
         ):
-            best = (base, p[key])
-            for q in np.quantile(x, qs):
-                trial = {**p, key: float(q)}
-                e = _sse(tail(self.apply(x, trial, rec)), rec)
-                if e < best[0]:
-                    best = (e, float(q))
+            levels = np.quantile(x, qs)
+            costs = [_sse(tail(self.apply(x, {**p, key: float(q)}, rec)), rec) for q in levels]
+            i = int(np.argmin(costs))
+            if not costs[i] < base:
+                continue
+            # refined between the neighbouring quantiles (the grid is coarse in volts)
+            a, b = levels[max(i - 1, 0)], levels[min(i + 1, levels.size - 1)]
+            best = (costs[i], float(levels[i]))
+            if b > a:
+                sol = optimize.minimize_scalar(
+                    lambda q, key=key: _sse(tail(self.apply(x, {**p, key: float(q)}, rec)), rec),
+                    bounds=(float(a), float(b)),
+                    method="bounded",
+                    options={"xatol": 1e-3 * (hi - lo)},
+                )
+                if sol.fun < best[0]:
+                    best = (float(sol.fun), float(sol.x))
             p[key] = best[1]
             base = best[0]
         if self.n_params(p) == 0:

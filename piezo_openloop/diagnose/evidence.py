@@ -18,6 +18,8 @@ spectral peak, the peak ratio >= ``PEAK_RATIO``):
 - ``thermal_drift``: correlation with the fitted temperature term (g y + o) dT;
 - ``rate_dependence``, ``time_delay``: correlation with the rate of the nominal
   prediction (a lag against the input rate);
+- ``saturation``: the measured output flat while the drive is beyond the fitted limit,
+  where the model says it moves (:func:`saturation_signature`);
 - others: correlation with the candidate's own contribution.
 """
 
@@ -124,6 +126,45 @@ def vibration_signature(
     return _result("spectral peak after edges", ratio, 0.0, ratio >= PEAK_RATIO)
 
 
+FLAT_RATIO = 0.5  # a clipped output moves at most this fraction of what the model says
+
+
+def saturation_signature(
+    v: np.ndarray, r: np.ndarray, y_hat: np.ndarray, params: dict[str, Any]
+) -> dict[str, Any]:
+    """Flat output while the drive is beyond a fitted limit: within each contiguous run of
+    samples with v >= v_max (or v <= v_min), the measured displacement y = y_hat + r
+    with its run mean removed, RMS over those samples, against the same RMS of the
+    model's prediction ``y_hat`` there.  A clipped drive leaves y constant (the clip
+    acts before the hysteresis, whatever its history), so the ratio is near the noise
+    over the predicted motion; a model error that a clip only happens to fit keeps y
+    moving with the prediction (ratio near 1).  Each fitted limit is tested on its own
+    (the lower of the two ratios); present when it is at most ``FLAT_RATIO``."""
+    y = np.asarray(y_hat, dtype=float) + np.asarray(r, dtype=float)
+    lo, hi = float(np.min(params["_range"])), float(np.max(params["_range"]))
+    masks = []
+    if float(params["v_max"]) < hi:
+        masks.append(v >= float(params["v_max"]))
+    if float(params["v_min"]) > lo:
+        masks.append(v <= float(params["v_min"]))
+    ratio = 1.0
+    for m in masks:  # each limit on its own: the flattest one is the evidence
+        meas, pred = [], []
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], m.astype(int), [0]])))
+        for a, b in zip(edges[::2], edges[1::2], strict=True):
+            if b - a < 3:
+                continue
+            meas.append(y[a:b] - y[a:b].mean())
+            pred.append(y_hat[a:b] - y_hat[a:b].mean())
+        if not meas:
+            continue
+        p = float(np.sqrt(np.mean(np.concatenate(pred) ** 2)))
+        q = float(np.sqrt(np.mean(np.concatenate(meas) ** 2)))
+        if p > 0:
+            ratio = min(ratio, q / p)
+    return _result("flat output beyond the drive limit", ratio, 0.0, ratio <= FLAT_RATIO)
+
+
 def signature(
     name: str,
     t: np.ndarray,
@@ -151,6 +192,8 @@ def signature(
     if name == "thermal_drift" and temperature is not None:
         c, z = _z(r, change)  # change = (g y + o) dT: the temperature-driven term
         return _result("correlation with the temperature term", c, z)
+    if name == "saturation" and params:
+        return saturation_signature(v, r, y_hat, params)
     if name in ("rate_dependence", "time_delay"):
         c, z = _z(r, -np.gradient(y_hat))
         return _result("lag against the input rate", c, z)

@@ -82,6 +82,9 @@ PROJECTED_SIGNATURES = {
     "time_delay": "lag against the input rate, beyond a static refit",
     "thermal_drift": "correlation with the temperature term, beyond a static refit",
 }
+# effects named only with their signature (no "beats every catch-all" route): a clip is
+# a change of the static map, which a catch-all's criterion cannot tell from one
+SIGNATURE_REQUIRED = ("saturation",)
 # the compensator stage that reads each model section diagnose writes
 STAGE_OF_SECTION = {
     "hysteresis": "hysteresis_inverse",
@@ -454,12 +457,16 @@ def _evidence(
             proj.centred(x, valid),
         )
     else:
-        r = rec.y - (y_cur if cand.name in CATCH_ALL else y_catch)
+        on_model = cand.name in CATCH_ALL or cand.name in SIGNATURE_REQUIRED
+        r = rec.y - (y_cur if on_model else y_catch)
         cand.evidence = signature(
             cand.name, rec.t, rec.v, r, y_cur, change, rec.temperature, cand.params, fs
         )
     specific = cand.name in ("creep", "vibration", "thermal_drift", "rate_dependence",
                              "time_delay")  # fmt: skip
+    if cand.earns_place and cand.name in SIGNATURE_REQUIRED and not cand.evidence["present"]:
+        cand.earns_place = False
+        cand.note = f"no signature in the residual ({cand.evidence['test']})"
     if cand.earns_place and specific and not cand.evidence["present"]:
         if cand.criterion_rank < catch_criterion:
             cand.evidence["beats_catch_all"] = True  # no refit of the path does as well
