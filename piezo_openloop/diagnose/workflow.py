@@ -30,7 +30,13 @@
    ``references`` (calibration-like runs the model was not fitted to), a catch-all must
    remove more than ``MODEL_ERROR_MULTIPLE`` x what it removes there
    (:func:`model_error_allowance`, :func:`_allow`); one within that error is absorbed
-   as a nuisance (written, not named) when nothing else earns its place.
+   as a nuisance (in the prediction; neither named nor written to the model) when
+   nothing else earns its place.  With references, the time- and rate-dependent
+   effects (``beyond_static``) are fitted, judged and signature-tested beyond a refit
+   of the static model (:func:`static_refit_basis`, :meth:`.effects.Record.centred`):
+   the model's own error on a new signal is mostly such a refit, a lag, a drift after
+   steps or a temperature trend is not.  ``saturation`` is named only with its
+   signature (a flat measured output beyond the fitted drive limit).
 
 6. Practical significance (:func:`_gate`): a named effect removes at least the sensor
    noise floor of held-out RMS; a refinement of a part the model has (``hysteresis``,
@@ -109,9 +115,17 @@ NOT_COMPENSABLE = {
 }
 
 
+NUISANCE_SECTION = "none (within the model's own error: not written)"
+
+
 def compensation(name: str, written_to: str) -> str:
     """The stage that compensates effect ``name`` written to ``written_to``, or
     ``not compensable: <why>``."""
+    if written_to == NUISANCE_SECTION:
+        return (
+            "not compensable: within the model's own error on the reference records "
+            "(a refit to this record's path, not written to the model)"
+        )
     if written_to in STAGE_OF_SECTION:
         return STAGE_OF_SECTION[written_to]
     return f"not compensable: {NOT_COMPENSABLE.get(name, 'no stage reads it')}"
@@ -604,7 +618,11 @@ def diagnose(
     model_out = copy.deepcopy(dict(model))
     written: dict[str, str] = {}
     for name in STAGES:
-        if name in accepted:
+        if name in nuisance:
+            # the model's own error on this record, absorbed for the search: fitted to
+            # one record's path (a staircase's few levels), it is not a model change
+            written[name] = NUISANCE_SECTION
+        elif name in accepted:
             written[name] = CATALOGUE[name].write(model_out, _public(accepted[name]), rec)
 
     def entry(name: str) -> dict[str, Any]:

@@ -143,6 +143,17 @@ def render(figures: dict) -> str:
         c = figures["counts"][r]
         cells = [f"**{c[k]}**" if k == r else str(c[k]) for k in cols]
         lines.append(f"| {r} | " + " | ".join(cells) + f" | {figures['hit_rate'][r]:.0%} |")
+    lag = ("rate_dependence", "time_delay")
+    if all(r in figures["rows"] for r in lag):
+        got = {r: sum(figures["counts"][r][k] for k in lag) for r in lag}
+        lines += [
+            "",
+            "The two lag rows are one effect to first order in the lag: a lag of the voltage "
+            "before the hysteresis gives y = H[v(t - tau)] ~ y - tau dy/dt, as a delay of the "
+            "output does, and at 5..40 x the sensor noise the attenuation that would tell a "
+            "first-order lag from a delay, (omega tau)^2 / 2, is below the noise.  Either name "
+            f"first: rate_dependence row {got[lag[0]]}/{n}, time_delay row {got[lag[1]]}/{n}.",
+        ]
     sizes = {}
     for c in figures["cases"]:
         sizes.setdefault(c["row"], []).append(c)
