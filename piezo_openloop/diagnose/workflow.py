@@ -104,10 +104,9 @@ NOT_COMPENSABLE = {
     "time_delay": "a feedforward chain cannot undo a delay without preview of the reference",
     "saturation": "the chain cannot drive beyond the amplifier's limits",
     "hysteresis": "the corrected loading curve is not monotone (or its initial state not "
-    "admissible), so the inverse stage cannot run it: the play weights are fitted to the "
-    "levels the record visits (a staircase: a few points), and between them the correction "
-    "is not determined; a monotone PI re-identified from it made the compensation worse "
-    "(bimorph staircase: tracking RMS 2.8 -> 21 um), so it is not written",
+    "admissible), so the inverse stage cannot run it; its play weights are determined only "
+    "along the record's path (a staircase: its few levels), and a monotone PI re-identified "
+    "from it tracked worse (bimorph staircase: 2.8 -> 21 um RMS), so it is not written",
     "rate_dependence": "the inverse runs a rate-dependent model only over a plain PI",
     "hysteresis_asymmetry": "the corrected dead-zone map is not monotone, so it has no inverse",
     "creep": "the model's creep section is not a Kelvin-Voigt linear creep",

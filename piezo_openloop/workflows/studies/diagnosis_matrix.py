@@ -14,7 +14,8 @@ reference record, ``test.csv`` the measured run.
 
 Run: ``python -m piezo_openloop.workflows.studies.diagnosis_matrix [--cases N] [--seed S]
 [--real-data DIR]`` (progress on stderr, Markdown on stdout; DIR defaults to
-``../shared/data/yan9a`` beside the repository, skipped when absent).
+``../shared/data/yan9a`` beside the repository, skipped when absent;
+``--compensation N``: the compensation rerun on N creep and N vibration cases).
 """
 
 from __future__ import annotations
@@ -75,6 +76,58 @@ def compute(cases_per_row: int, seed: int, rows: tuple[str, ...] = ROWS, progres
         "hit_rate": hit,
         "cases": cases,
     }
+
+
+def compensation_case(row: str, seed: int, index: int, folder: str | Path) -> dict[str, Any]:
+    """The compensation rerun of one case: the measured run's reference (m) through the
+    chain (:func:`.foreign_plants.feedforward_drive`) with the nominal and with the
+    augmented model, on the case's noise-free plant.  Tracking RMS (fraction of the
+    reference's range) overall and within holds (each step unit's mean removed: the
+    drift and ringing a creep compensator or a shaper acts on, not the level error of
+    the static model)."""
+    from piezo_openloop.diagnose.effects import centre_units
+    from piezo_openloop.diagnose.events import event_units, find_steps
+    from piezo_openloop.diagnose.report import write_model_out
+    from piezo_openloop.params.files import dump_params
+    from piezo_openloop.workflows.studies.foreign_plants import feedforward_drive
+
+    rng = np.random.default_rng([seed, ROWS.index(row), index])
+    case = make_case(row, rng)
+    model = identify_nominal(case, identify_model)
+    d = diagnose(case.measured, model, references=case.references)
+    folder = Path(folder)
+    nominal = folder / f"{row}_{index}_nominal.yaml"
+    dump_params(model, nominal)
+    augmented = write_model_out(d, folder / f"{row}_{index}_augmented.yaml")
+    m = case.measured
+    ref = np.asarray(m.reference, dtype=float)
+    span = float(np.ptp(ref))
+    units = event_units(ref.size, find_steps(ref))
+    out: dict[str, Any] = {"row": row, "index": index, "names": list(d.names),
+                           "compensated_by": [e["compensated_by"] for e in d.effects]}  # fmt: skip
+    for key, f in (("nominal", nominal), ("augmented", augmented)):
+        v = feedforward_drive(str(f), ref, float(m.sample_rate_hz))
+        e = case.plant.noise_free(m.time, v, m.temperature) - ref
+        out[key] = float(np.sqrt(np.mean(e * e)) / span)
+        out[key + "_within_holds"] = float(np.sqrt(np.mean(centre_units(e, units) ** 2)) / span)
+    return out
+
+
+def render_compensation(rows: list[dict[str, Any]]) -> str:
+    lines = [
+        "Compensation rerun on foreign plants: tracking RMS in % of the "
+        "reference's range, nominal -> augmented model, overall and within holds.",
+        "",
+        "| case | named | overall | within holds |",
+        "|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['row']} {r['index']} | {', '.join(r['names']) or '-'} | "
+            f"{r['nominal'] * 100:.2f} -> {r['augmented'] * 100:.2f} | "
+            f"{r['nominal_within_holds'] * 100:.3f} -> {r['augmented_within_holds'] * 100:.3f} |"
+        )
+    return "\n".join(lines) + "\n"
 
 
 DEFAULT_REAL_DATA = Path(__file__).resolve().parents[3].parent / "shared" / "data" / "yan9a"
@@ -181,6 +234,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--cases", type=int, default=30, help="random cases per row")
     ap.add_argument("--seed", type=int, default=17)
     ap.add_argument("--real-data", default=str(DEFAULT_REAL_DATA), help="yan9a records folder")
+    ap.add_argument(
+        "--compensation", type=int, default=0, help="compensation rerun on N creep, N vibration"
+    )
     args = ap.parse_args(argv)
     figures = compute(args.cases, args.seed, progress=lambda s: print(s, file=sys.stderr))
     print(render(figures))
@@ -188,6 +244,16 @@ def main(argv: list[str] | None = None) -> int:
         print(render_real(real_data(args.real_data)))
     else:
         print(f"(real records not found in {args.real_data}: skipped)")
+    if args.compensation > 0:
+        import tempfile
+
+        with tempfile.TemporaryDirectory() as tmp:
+            rows = [
+                compensation_case(row, args.seed, i, tmp)
+                for row in ("creep", "vibration")
+                for i in range(args.compensation)
+            ]
+        print(render_compensation(rows))
     return 0
 
 
