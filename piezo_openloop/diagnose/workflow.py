@@ -30,7 +30,13 @@
    ``references`` (calibration-like runs the model was not fitted to), a catch-all must
    remove more than ``MODEL_ERROR_MULTIPLE`` x what it removes there
    (:func:`model_error_allowance`, :func:`_allow`); one within that error is absorbed
-   as a nuisance (written, not named) when nothing else earns its place.
+   as a nuisance (in the prediction; neither named nor written to the model) when
+   nothing else earns its place.  With references, the time- and rate-dependent
+   effects (``beyond_static``) are fitted, judged and signature-tested beyond a refit
+   of the static model (:func:`static_refit_basis`, :meth:`.effects.Record.centred`):
+   the model's own error on a new signal is mostly such a refit, a lag, a drift after
+   steps or a temperature trend is not.  ``saturation`` is named only with its
+   signature (a flat measured output beyond the fitted drive limit).
 
 6. Practical significance (:func:`_gate`): a named effect removes at least the sensor
    noise floor of held-out RMS; a refinement of a part the model has (``hysteresis``,
@@ -58,7 +64,7 @@ from piezo_openloop.diagnose.effects import (
     fastest_creep_time_constant,
 )
 from piezo_openloop.diagnose.events import validation_masks, where_windows
-from piezo_openloop.diagnose.evidence import CATCH_ALL, signature
+from piezo_openloop.diagnose.evidence import CATCH_ALL, correlation_signature, signature
 from piezo_openloop.diagnose.predictor import ModelPredictor
 from piezo_openloop.diagnose.residual import (
     correlation_time,
@@ -76,6 +82,15 @@ PAIR_WIDTH = 3  # candidates paired by the one-effect look-ahead
 # RMS (as a fraction of stroke) that it also removes on the reference records: the
 # model's own error varies from record to record (a factor 1.5 in RMS, 2.25 in power)
 MODEL_ERROR_MULTIPLE = 1.5
+# signatures tested beyond the static refit when the record has a nuisance basis
+PROJECTED_SIGNATURES = {
+    "rate_dependence": "lag against the input rate, beyond a static refit",
+    "time_delay": "lag against the input rate, beyond a static refit",
+    "thermal_drift": "correlation with the temperature term, beyond a static refit",
+}
+# effects named only with their signature (no "beats every catch-all" route): a clip is
+# a change of the static map, which a catch-all's criterion cannot tell from one
+SIGNATURE_REQUIRED = ("saturation",)
 # the compensator stage that reads each model section diagnose writes
 STAGE_OF_SECTION = {
     "hysteresis": "hysteresis_inverse",
@@ -89,7 +104,9 @@ NOT_COMPENSABLE = {
     "time_delay": "a feedforward chain cannot undo a delay without preview of the reference",
     "saturation": "the chain cannot drive beyond the amplifier's limits",
     "hysteresis": "the corrected loading curve is not monotone (or its initial state not "
-    "admissible), so the inverse stage cannot run it",
+    "admissible), so the inverse stage cannot run it; its play weights are determined only "
+    "along the record's path (a staircase: its few levels), and a monotone PI re-identified "
+    "from it tracked worse (bimorph staircase: 2.8 -> 21 um RMS), so it is not written",
     "rate_dependence": "the inverse runs a rate-dependent model only over a plain PI",
     "hysteresis_asymmetry": "the corrected dead-zone map is not monotone, so it has no inverse",
     "creep": "the model's creep section is not a Kelvin-Voigt linear creep",
@@ -97,9 +114,17 @@ NOT_COMPENSABLE = {
 }
 
 
+NUISANCE_SECTION = "none (within the model's own error: not written)"
+
+
 def compensation(name: str, written_to: str) -> str:
     """The stage that compensates effect ``name`` written to ``written_to``, or
     ``not compensable: <why>``."""
+    if written_to == NUISANCE_SECTION:
+        return (
+            "not compensable: within the model's own error on the reference records "
+            "(a refit to this record's path, not written to the model)"
+        )
     if written_to in STAGE_OF_SECTION:
         return STAGE_OF_SECTION[written_to]
     return f"not compensable: {NOT_COMPENSABLE.get(name, 'no stage reads it')}"
@@ -337,7 +362,9 @@ def _judge(cand: Candidate, y, y_cur, y_new, train, hold, p, rec: Record | None 
     on the residuals with each event unit's mean removed, per set."""
     r_b, r_a = y - y_cur, y - y_new
     valid = train | hold
-    if rec is not None and rec.local and rec.units is not None:
+    if rec is not None and (
+        (rec.local and rec.units is not None) or (rec.project and rec.nuisance is not None)
+    ):
         cb, ca = np.zeros_like(r_b), np.zeros_like(r_a)
         for m in (train, hold):
             cb[m], ca[m] = rec.centred(r_b, m), rec.centred(r_a, m)
@@ -360,8 +387,8 @@ def model_error_allowance(
 
     For each reference run: the nominal model's held-out residual RMS, and the held-out
     RMS each catch-all refit (:data:`.evidence.CATCH_ALL`) removes there, both as a
-    fraction of that run's stroke.  Returns {"records", "holdout_rms_fraction",
-    "removed_fraction": {name: largest fraction over the records}}.
+    fraction of that run's stroke.  Returns {"records", "holdout_rms_fraction", "removed_fraction":
+    {name: largest fraction over the records}}.
     """
     removed: dict[str, float] = {name: 0.0 for name in CATCH_ALL}
     rows = []
@@ -373,6 +400,7 @@ def model_error_allowance(
         train, hold, _, units = validation_masks(v, opts.n_blocks)
         valid = v_ok & y_ok
         rec = Record(t, v, y, temp, predictor.sample_period, predictor, train & valid, units=units)
+        rec = dataclasses.replace(rec, nuisance=static_refit_basis(rec))
         stroke = float(np.ptp(y[valid]))
         y0 = AugmentedModel(rec, {}).predict()
         names = [n for n in CATCH_ALL if n in opts.effects]
@@ -394,11 +422,18 @@ def _rank(tried: list[Candidate]) -> None:
     fitted = [c for c in tried if c.params is not None and np.isfinite(c.holdout_rms)]
     if not fitted:
         return
-    n_ref = min(fitted, key=lambda c: c.holdout_rms).n_eff_holdout
+    n_ref = min(fitted, key=_ratio).n_eff_holdout
     for c in fitted:
         if c.holdout_rms_before > 0 and c.holdout_rms > 0:
             ratio = (c.holdout_rms / c.holdout_rms_before) ** 2
             c.criterion_rank = float(n_ref * np.log(ratio) + c.n_params * np.log(n_ref))
+
+
+def _ratio(c: Candidate) -> float:
+    """Held-out MSE after over before (each candidate on the residual it is judged on)."""
+    if not c.holdout_rms_before > 0:
+        return float("inf")
+    return float((c.holdout_rms / c.holdout_rms_before) ** 2)
 
 
 def _catch_all_prediction(tried: list[Candidate], y_cur: np.ndarray) -> np.ndarray:
@@ -415,6 +450,7 @@ def _evidence(
     fs: float,
     y_catch: np.ndarray,
     catch_criterion: float,
+    valid: np.ndarray,
 ) -> None:
     """The signature test of a candidate (in place), on the residual that the best
     catch-all refit leaves (``y_catch``): a signature counts only where a function of
@@ -423,12 +459,27 @@ def _evidence(
     if cand.params is None:
         return
     change = cand._y - y_cur  # type: ignore[attr-defined]
-    r = rec.y - (y_cur if cand.name in CATCH_ALL else y_catch)
-    cand.evidence = signature(
-        cand.name, rec.t, rec.v, r, y_cur, change, rec.temperature, cand.params, fs
-    )
+    if cand.name in PROJECTED_SIGNATURES and rec.nuisance is not None:
+        # beyond the static refit: the residual and the signature's regressor both
+        # projected off the nuisance basis, over the valid samples
+        proj = dataclasses.replace(rec, local=False, project=True)
+        x = change if cand.name == "thermal_drift" else -np.gradient(y_cur)
+        cand.evidence = correlation_signature(
+            PROJECTED_SIGNATURES[cand.name],
+            proj.centred(rec.y - y_cur, valid),
+            proj.centred(x, valid),
+        )
+    else:
+        on_model = cand.name in CATCH_ALL or cand.name in SIGNATURE_REQUIRED
+        r = rec.y - (y_cur if on_model else y_catch)
+        cand.evidence = signature(
+            cand.name, rec.t, rec.v, r, y_cur, change, rec.temperature, cand.params, fs
+        )
     specific = cand.name in ("creep", "vibration", "thermal_drift", "rate_dependence",
                              "time_delay")  # fmt: skip
+    if cand.earns_place and cand.name in SIGNATURE_REQUIRED and not cand.evidence["present"]:
+        cand.earns_place = False
+        cand.note = f"no signature in the residual ({cand.evidence['test']})"
     if cand.earns_place and specific and not cand.evidence["present"]:
         if cand.criterion_rank < catch_criterion:
             cand.evidence["beats_catch_all"] = True  # no refit of the path does as well
@@ -438,10 +489,16 @@ def _evidence(
 
 
 def _allow(cand: Candidate, allowance: dict[str, Any] | None, stroke: float) -> None:
-    """Catch-all gate against the model's own error (in place)."""
-    if allowance is None or cand.name not in CATCH_ALL or cand.params is None:
+    """Catch-all gate against the model's own error (in place): a catch-all must remove
+    more than ``MODEL_ERROR_MULTIPLE`` x the held-out RMS (fraction of stroke) it
+    removes on the reference records; that test is its evidence.  (The time- and
+    rate-dependent effects are judged beyond the static refit instead: their removal on
+    the slow reference records says little about a faster measured run.)"""
+    if allowance is None or cand.params is None:
         return
     limit = MODEL_ERROR_MULTIPLE * float(allowance["removed_fraction"].get(cand.name, 0.0))
+    if cand.name not in CATCH_ALL:
+        return
     cand.evidence = {
         "test": "removes more than on the reference records",
         "statistic": cand.removed_rms / stroke if stroke > 0 else 0.0,
@@ -482,6 +539,8 @@ def diagnose(
     train &= valid
     hold &= valid
     rec = Record(t, v, y, temp, ts, predictor, train, units=units)
+    if references:
+        rec = dataclasses.replace(rec, nuisance=static_refit_basis(rec))
     stroke = float(np.ptp(y[valid]))
     accepted: dict[str, dict[str, Any]] = {}
     order: list[str] = []
@@ -507,7 +566,7 @@ def diagnose(
         crit = min([c.criterion_rank for c in tried if c.name in CATCH_ALL], default=np.inf)
         for cand in tried:
             _gate(cand, cand.name, predictor, tried, opts, stroke, floor, allowance is not None)
-            _evidence(cand, rec, y_cur, fs, y_catch, crit)
+            _evidence(cand, rec, y_cur, fs, y_catch, crit, train | hold)
             _allow(cand, allowance, stroke)
         iterations.append(tried)
         good = [c for c in tried if c.earns_place]
@@ -541,7 +600,7 @@ def diagnose(
         pool = physical or good
         # rank on one effective sample size (the best-fitting candidate's), so that
         # candidates compare by held-out error and parameter count alone
-        ref = min(pool, key=lambda c: c.holdout_rms)
+        ref = min(pool, key=_ratio)
         n_ref = ref.n_eff_holdout
         for c in pool:
             ratio = (c.holdout_rms / c.holdout_rms_before) ** 2
@@ -558,7 +617,11 @@ def diagnose(
     model_out = copy.deepcopy(dict(model))
     written: dict[str, str] = {}
     for name in STAGES:
-        if name in accepted:
+        if name in nuisance:
+            # the model's own error on this record, absorbed for the search: fitted to
+            # one record's path (a staircase's few levels), it is not a model change
+            written[name] = NUISANCE_SECTION
+        elif name in accepted:
             written[name] = CATALOGUE[name].write(model_out, _public(accepted[name]), rec)
 
     def entry(name: str) -> dict[str, Any]:
@@ -612,6 +675,44 @@ def diagnose(
     )
 
 
+# play thresholds of the static refit basis, fractions of the input's excursion: a narrow
+# play draws the branch shape just after a reversal, a wide one the loop's width
+STATIC_REFIT_PLAYS = (0.0, 0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.7)
+STATIC_REFIT_DEAD_ZONES = (0.25, 0.5, 0.75)  # dead zones at these fractions of the output
+
+
+def static_refit_basis(rec: Record) -> np.ndarray:
+    """What a refit of the nominal static (hysteresis) model can draw, n x k (m).
+
+    The model's own error on a record it was not fitted to is, for a rate-independent
+    static model, mostly its loop shape: the sensitivities of the prediction to a
+    correction of that static map span it.  Columns, each through the rest of the
+    nominal chain (creep, mode): an offset, a gain (the static output u), play
+    operators P_r[x] of the static stage's input x at r = STATIC_REFIT_PLAYS of its
+    excursion (r = 0 the input itself; docs/models.md s.2) and one-sided dead zones of u
+    at STATIC_REFIT_DEAD_ZONES of its range (Kuhnen 2003).  The time- and
+    rate-dependent effects (``beyond_static``) are fitted and judged on what is
+    orthogonal to these columns (:meth:`.effects.Record.centred`).
+    """
+    from piezo_openloop.core.hysteresis.play import play_operator_matrix
+
+    aug = AugmentedModel(rec, {})
+    inputs, _ = aug.stage_inputs()
+    x = inputs["hysteresis"]
+    u = inputs["hysteresis_asymmetry"]
+    tail = aug.tail("hysteresis")
+    zero = tail(np.zeros_like(x))
+    span = float(np.max(np.abs(x - x[0])))
+    phis = [u]
+    if span > 0:
+        r = [span * f for f in STATIC_REFIT_PLAYS]
+        phis += list(play_operator_matrix(x, r, float(x[0])))
+    lo, width = float(np.min(u)), float(np.ptp(u))
+    phis += [np.maximum(u - (lo + f * width), 0.0) for f in STATIC_REFIT_DEAD_ZONES]
+    cols = [np.ones_like(x)] + [tail(phi) - zero for phi in phis]
+    return np.column_stack(cols)
+
+
 def _sel(x: np.ndarray | None, mask: np.ndarray) -> np.ndarray | None:
     return None if x is None else x[mask]
 
@@ -642,10 +743,12 @@ def _candidates(
             tried.append(Candidate(name, None, note=reason))
             continue
         tail = aug.tail(name)
-        rec_e = dataclasses.replace(rec, local=eff.local)
+        project = bool(eff.beyond_static and rec.nuisance is not None)
+        rec_e = dataclasses.replace(rec, local=eff.local, project=project)
+        rec_f = dataclasses.replace(rec, local=eff.fit_local, project=project)
         try:
             with np.errstate(all="ignore"):
-                params = eff.fit(inputs[name], tail, rec_e if eff.fit_local else rec)
+                params = eff.fit(inputs[name], tail, rec_f)
                 y_new = tail(eff.apply(inputs[name], params, rec)) if params else None
         except (ValueError, np.linalg.LinAlgError, FloatingPointError) as exc:
             tried.append(Candidate(name, None, note=f"fit failed: {exc}"))
@@ -655,7 +758,9 @@ def _candidates(
             continue
         cand = Candidate(name, params)
         _judge(cand, rec.y, y_cur, y_new, rec.train, hold, eff.n_params(params), rec_e)
-        cand.local = bool(rec_e.local and rec_e.units is not None)
+        # judged on a shape (within event units, or beyond the static refit): its size
+        # is its contribution (_gate)
+        cand.local = bool((rec_e.local and rec_e.units is not None) or project)
         cand.size_rms = rms(y_new - y_cur, hold)
         cand._y = y_new  # type: ignore[attr-defined]
         tried.append(cand)
@@ -733,7 +838,7 @@ def _gate(
         return
     mse_b, mse_a = cand.holdout_rms_before**2, cand.holdout_rms**2
     removed = float(np.sqrt(max(mse_b - mse_a, 0.0)))
-    if cand.local:  # judged on the shape within event units: its size is its contribution
+    if cand.local:  # judged on a shape (event units, static refit): its size is its contribution
         removed = max(removed, cand.size_rms)
     if removed < opts.noise_multiple * floor:
         cand.earns_place = False
@@ -785,7 +890,13 @@ def _refit(rec: Record, accepted: dict[str, dict[str, Any]], y: np.ndarray) -> n
         try:
             with np.errstate(all="ignore"):
                 params = eff.fit(
-                    inputs[name], aug.tail(name), dataclasses.replace(rec, local=eff.fit_local)
+                    inputs[name],
+                    aug.tail(name),
+                    dataclasses.replace(
+                        rec,
+                        local=eff.fit_local,
+                        project=bool(eff.beyond_static and rec.nuisance is not None),
+                    ),
                 )
         except (ValueError, np.linalg.LinAlgError, FloatingPointError):
             continue
