@@ -177,3 +177,26 @@ def test_fit_follows_a_bouc_wen_loop_the_modified_pi_cannot():
 def test_fit_refuses_bad_knot_counts():
     with pytest.raises(ValueError, match="n_knots"):
         fit_shaped_pi_records(_bouc_wen_records()[:1], [0.0, 10.0], n_knots=1)
+
+
+def test_inverse_process_in_blocks_with_holds_and_nan_equals_step():
+    """The segment walk of the inverse: any split into blocks, held targets, a
+    non-finite target and an immediate reversal give step()'s values bit for bit, and
+    the forward model reproduces every target."""
+    m = _model(7)
+    y = m.process(_wander(seed=11))
+    y[500:520] = y[500]  # a hold
+    y[700] = np.nan
+    y[901] = y[900] - 1e-9  # a one-sample reversal
+    m.reset()
+    inv = m.inverse()
+    stepped = np.array([inv.step(v) for v in y])
+    for size in (1, 7, 100, len(y)):
+        inv.reset()
+        blocks = [inv.process(y[k : k + size]) for k in range(0, len(y), size)]
+        assert np.array_equal(np.concatenate(blocks), stepped, equal_nan=True)
+    assert math.isnan(stepped[700])
+    ok = np.isfinite(y)
+    m.reset()
+    np.testing.assert_allclose(m.process(stepped[ok]), y[ok], rtol=0, atol=1e-15)
+    assert np.all(np.diff(stepped[:500]) * np.diff(y[:500]) >= 0)  # monotone per branch

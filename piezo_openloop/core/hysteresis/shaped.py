@@ -213,11 +213,25 @@ class ShapedPrandtlIshlinskii(StreamingBlock):
 class ShapedPrandtlIshlinskiiInverse(StreamingBlock):
     """Exact inverse of :class:`ShapedPrandtlIshlinskii`: desired y -> x (e.g. m -> V).
 
-    Each sample moves x along the branch its target asks for (rising if the target is
-    above the current model output, falling if below) to the x where the model output
-    equals the target, and updates the play states as the forward model would.  A
-    non-finite target is passed through unchanged and leaves the state alone (the driver
-    downstream refuses it).  ``process`` runs ``step`` per sample.
+    The targets are followed branch by branch.  A branch starts where the target sequence
+    reverses (rising while each target is >= the previous one, falling while <=), from the
+    play states z0_i and input x0 of that instant; along it the model output is the fixed
+    piecewise-linear function of x
+
+        rising:  y(x) = offset + sum_i G_i(max(x - r_i, z0_i)),   x >= x0
+        falling: y(x) = offset + sum_i G_i(min(x + r_i, z0_i)),   x <= x0
+
+    (docs/models.md s.2; the play states are z_i = clamp(z0_i, x - r_i, x + r_i) on it).
+    Its segments (between operators starting to move and knots crossed) are walked
+    lazily: each segment is described once by its start x_a, the output y_a there, its
+    slope s_a and its end x_b, and a target t gives x = x_a + (t - y_a) / s_a on the first
+    segment whose x stays <= x_b (rising; >= x_b falling), clamped to x >= x_a (<= x_a).
+    Every x is thus a function of the branch and the target only, not of the samples
+    before it on the branch: a sample that stays on the current segment costs one
+    division, ``process`` (a lean loop over the same formula) equals ``step`` bit for bit,
+    and x is monotone along a branch.  A non-finite target is
+    passed through unchanged and leaves the state alone (the driver downstream refuses
+    it).
     """
 
     type_name = "shaped_pi_inverse"
@@ -236,100 +250,161 @@ class ShapedPrandtlIshlinskiiInverse(StreamingBlock):
 
     def reset(self) -> None:
         m = self.model
-        self._z = [float(v) for v in self.initial_state]
-        self._x = self._z[0]
-        # G_i(z_i) of the current state, so held operators cost one lookup per sample
-        self._gz = [m._shape(i, zi, m._segment(i, zi)) for i, zi in enumerate(self._z)]
-        self._y = m.offset + sum(self._gz)
+        z = [float(v) for v in self.initial_state]
+        self._x = z[0]
+        self._t_prev = m.offset + sum(m._shape(i, zi, m._segment(i, zi)) for i, zi in enumerate(z))
+        self._z0 = z  # play states at the start of the current branch
+        self._gz = [m._shape(i, zi, m._segment(i, zi)) for i, zi in enumerate(z)]
+        self._dir = 0  # +1 rising, -1 falling, 0 no branch yet
+        # current segment: start x_a, output y_a there, slope s_a, end x_b
+        self._seg = (self._x, self._t_prev, 1.0, self._x)
 
-    def _walk_up(self, target: float) -> float:
-        # Breakpoints are compared in x (knots shifted by r_i, activation at z_i + r_i),
-        # so x set to a breakpoint is on its far side, whatever the rounding of x - r_i.
-        m, z, gz = self.model, self._z, self._gz
+    # ------------------------------------------------------------------ state
+    @property
+    def _z(self) -> list[float]:
+        """Current play states: clamp(z0_i, x - r_i, x + r_i) on the current branch."""
+        x = self._x
+        return [
+            min(max(z0, x - ri), x + ri) for z0, ri in zip(self._z0, self.model._r, strict=True)
+        ]
+
+    @property
+    def state(self) -> np.ndarray:
+        """Current play states z_i (entry 0: the last output x), unit of x."""
+        return np.array(self._z)
+
+    # ------------------------------------------------------------------ branches
+    def _eval_up(self, x: float) -> tuple[float, float, float]:
+        """Rising branch at x: (y(x), right-hand slope, next breakpoint above x)."""
+        m, z0, gz = self.model, self._z0, self._gz
         r, kx, k, g, s, last = m._r, self._knots_up, m._k, m._g, m._s, m._last_segment
-        offset, n = m.offset, m._n
-        x = self._x
-        for _ in range(MAX_WALK):
-            y, slope, nxt = offset, 0.0, math.inf
-            for i in range(n):
-                start = z[i] + r[i]
-                if x >= start:  # moving with x: G_i(x - r_i), right-hand slope
-                    kxi = kx[i]
-                    j = bisect_right(kxi, x) - 1
-                    j = 0 if j < 0 else (last if j > last else j)
-                    sij = s[i][j]
-                    y += g[i][j] + sij * (x - r[i] - k[i][j])
-                    slope += sij
-                    if j < last and kxi[j + 1] < nxt:
-                        nxt = kxi[j + 1]
-                else:  # held until x reaches z_i + r_i
-                    y += gz[i]
-                    if start < nxt:
-                        nxt = start
-            x_new = x + (target - y) / slope
-            if x_new <= nxt:
-                return x_new
-            x = nxt
-        raise RuntimeError("shaped_pi inverse: no convergence")  # pragma: no cover
-
-    def _walk_down(self, target: float) -> float:
-        m, z, gz = self.model, self._z, self._gz
-        r, kx, k, g, s, last = m._r, self._knots_down, m._k, m._g, m._s, m._last_segment
-        offset, n = m.offset, m._n
-        x = self._x
-        for _ in range(MAX_WALK):
-            y, slope, nxt = offset, 0.0, -math.inf
-            for i in range(n):
-                start = z[i] - r[i]
-                if x <= start:  # moving with x: G_i(x + r_i), left-hand slope
-                    kxi = kx[i]
-                    j = bisect_left(kxi, x) - 1
-                    j = 0 if j < 0 else (last if j > last else j)
-                    sij = s[i][j]
-                    y += g[i][j] + sij * (x + r[i] - k[i][j])
-                    slope += sij
-                    if j > 0 and kxi[j] > nxt:
-                        nxt = kxi[j]
-                else:  # held until x falls to z_i - r_i
-                    y += gz[i]
-                    if start > nxt:
-                        nxt = start
-            x_new = x + (target - y) / slope
-            if x_new >= nxt:
-                return x_new
-            x = nxt
-        raise RuntimeError("shaped_pi inverse: no convergence")  # pragma: no cover
-
-    def step(self, u: float) -> float:
-        """One sample: desired output y (e.g. m) -> input x (e.g. V)."""
-        target = float(u)
-        if not math.isfinite(target):
-            return target
-        if target > self._y:
-            x = self._walk_up(target)
-        elif target < self._y:
-            x = self._walk_down(target)
-        else:
-            return self._x
-        m, z, gz = self.model, self._z, self._gz
-        r = m._r
+        y, slope, nxt = m.offset, 0.0, math.inf
         for i in range(m._n):
-            zi = z[i]
+            start = z0[i] + r[i]
+            if x >= start:  # moving with x: G_i(x - r_i)
+                kxi = kx[i]
+                j = bisect_right(kxi, x) - 1
+                j = 0 if j < 0 else (last if j > last else j)
+                sij = s[i][j]
+                y += g[i][j] + sij * (x - r[i] - k[i][j])
+                slope += sij
+                if j < last and kxi[j + 1] < nxt:
+                    nxt = kxi[j + 1]
+            else:  # held until x reaches z0_i + r_i
+                y += gz[i]
+                if start < nxt:
+                    nxt = start
+        return y, slope, nxt
+
+    def _eval_down(self, x: float) -> tuple[float, float, float]:
+        """Falling branch at x: (y(x), left-hand slope, next breakpoint below x)."""
+        m, z0, gz = self.model, self._z0, self._gz
+        r, kx, k, g, s, last = m._r, self._knots_down, m._k, m._g, m._s, m._last_segment
+        y, slope, nxt = m.offset, 0.0, -math.inf
+        for i in range(m._n):
+            start = z0[i] - r[i]
+            if x <= start:  # moving with x: G_i(x + r_i)
+                kxi = kx[i]
+                j = bisect_left(kxi, x) - 1
+                j = 0 if j < 0 else (last if j > last else j)
+                sij = s[i][j]
+                y += g[i][j] + sij * (x + r[i] - k[i][j])
+                slope += sij
+                if j > 0 and kxi[j] > nxt:
+                    nxt = kxi[j]
+            else:  # held until x falls to z0_i - r_i
+                y += gz[i]
+                if start > nxt:
+                    nxt = start
+        return y, slope, nxt
+
+    def _new_branch(self, up: bool) -> None:
+        """Start a branch at the current x: play states clamped to x, first segment."""
+        m = self.model
+        x, r, z0, gz = self._x, m._r, self._z0, self._gz
+        for i in range(m._n):
+            zi = z0[i]
             lo, hi = x - r[i], x + r[i]
             zn = lo if zi < lo else (hi if zi > hi else zi)
             if zn != zi:
-                z[i] = zn
+                z0[i] = zn
                 gz[i] = m._shape(i, zn, m._segment(i, zn))
-        self._x = x
-        self._y = m.offset + sum(gz)
+        self._dir = 1 if up else -1
+        ya, sa, xb = (self._eval_up if up else self._eval_down)(x)
+        self._seg = (x, ya, sa, xb)
+
+    def _walk(self, t: float) -> float:
+        """x for target t on the current branch: the first segment, from the current one
+        on, whose linear piece reaches t before its end (then the current segment)."""
+        xa, ya, sa, xb = self._seg
+        up = self._dir > 0
+        ev = self._eval_up if up else self._eval_down
+        for _ in range(MAX_WALK):
+            x = xa + (t - ya) / sa
+            if up:
+                if x <= xb:
+                    x = xa if x < xa else x
+                    break
+            elif x >= xb:
+                x = xa if x > xa else x
+                break
+            xa = xb
+            ya, sa, xb = ev(xa)
+        else:  # pragma: no cover
+            raise RuntimeError("shaped_pi inverse: no convergence")
+        self._seg = (xa, ya, sa, xb)
+        return x
+
+    # ------------------------------------------------------------------ streaming
+    def step(self, u: float) -> float:
+        """One sample: desired output y (e.g. m) -> input x (e.g. V)."""
+        t = float(u)
+        if not math.isfinite(t):
+            return t
+        d, tp = self._dir, self._t_prev
+        if (d > 0 and t >= tp) or (d < 0 and t <= tp):
+            pass
+        elif t > tp:
+            self._new_branch(True)
+        elif t < tp:
+            self._new_branch(False)
+        else:  # no branch yet and the target is the initial output
+            return self._x
+        self._t_prev = t
+        self._x = x = self._walk(t)
         return x
 
     def process(self, u: ArrayLike) -> np.ndarray:
-        """Per-sample :meth:`step` over a 1-D array."""
+        """:meth:`step` over a 1-D array: the same formula, with the targets that stay on
+        the current segment handled inline."""
         ys = np.asarray(u, dtype=float)
         if ys.ndim != 1:
             raise ValueError("input must be 1-D")
-        return np.array([self.step(v) for v in ys.tolist()])
+        out = ys.tolist()
+        step = self.step
+        d, tp = self._dir, self._t_prev
+        xa, ya, sa, xb = self._seg
+        xl = self._x
+        for k, t in enumerate(out):
+            if d > 0:
+                if t >= tp:  # rising, same branch
+                    x = xa + (t - ya) / sa
+                    if x <= xb:
+                        out[k] = xl = xa if x < xa else x
+                        tp = t
+                        continue
+            elif d < 0 and t <= tp:  # falling, same branch
+                x = xa + (t - ya) / sa
+                if x >= xb:
+                    out[k] = xl = xa if x > xa else x
+                    tp = t
+                    continue
+            self._t_prev, self._x = tp, xl
+            out[k] = step(t)  # a new segment or branch (or a non-finite target)
+            d, tp, xl = self._dir, self._t_prev, self._x
+            xa, ya, sa, xb = self._seg
+        self._t_prev, self._x = tp, xl
+        return np.array(out, dtype=float)
 
     def to_params(self) -> dict[str, Any]:
         return {"type": self.type_name, "model": self.model.to_params()}
