@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from piezo_openloop.core.block import StreamingBlock
+from piezo_openloop.core.block_lti import ChunkedStateSpace
 from piezo_openloop.core.creep.kelvin_voigt import KelvinVoigtCreep
 from piezo_openloop.core.creep.log_kernel import KERNEL_OPTIONS, LogCreepKernel, LogDecadesKernel
 from piezo_openloop.core.creep.log_model import fit_log_form
@@ -66,6 +67,7 @@ class LinearCreepCompensator(StreamingBlock):
         self._inv = 1.0 / den
         self._free = gcr.free_response  # type: ignore[attr-defined]
         self._advance = getattr(gcr, "advance", gcr.step)
+        self._chunked: ChunkedStateSpace | None = None  # built on the first process()
 
     @classmethod
     def from_model(cls, model: KelvinVoigtCreep | LogCreepKernel) -> LinearCreepCompensator:
@@ -79,6 +81,28 @@ class LinearCreepCompensator(StreamingBlock):
     def step(self, u: float) -> float:
         v = (float(u) - self._free()) * self._inv
         self._advance(v)
+        return v
+
+    def process(self, u: ArrayLike) -> np.ndarray:
+        """Batch of samples from the current state.  With a Kelvin-Voigt Gcr the loop is
+        the linear recursion x' = (P - c w^T / (a + D)) x + c u / (a + D),
+        v = (u - w^T x) / (a + D) (P = diag(p_i), c_i = 1 - p_i, w the weights) run over
+        blocks by :class:`~piezo_openloop.core.block_lti.ChunkedStateSpace` (equal to
+        ``step`` to rounding); other Gcr blocks run ``step`` per sample."""
+        x = np.asarray(u, dtype=float)
+        if x.ndim != 1:
+            raise ValueError(f"u: process() takes a 1-D array, got shape {x.shape}")
+        gcr = self.gcr
+        if not isinstance(gcr, KelvinVoigtCreep):
+            return super().process(x)
+        if x.size == 0:
+            return x.copy()
+        if self._chunked is None:
+            c, w, inv = gcr.input_gains, gcr.weights, self._inv
+            a = np.diag(gcr.poles) - inv * np.outer(c, w)
+            self._chunked = ChunkedStateSpace(a, inv * c, -inv * w, inv)
+        v, x_end = self._chunked.run(gcr._x, x)
+        gcr._x[:] = x_end
         return v
 
     def to_params(self) -> dict[str, Any]:

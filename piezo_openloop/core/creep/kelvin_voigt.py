@@ -24,6 +24,7 @@ import numpy as np
 from scipy import optimize, signal
 
 from piezo_openloop.core.block import StreamingBlock
+from piezo_openloop.core.block_lti import LFILTER_ABOVE, ChunkedStateSpace
 from piezo_openloop.core.metrics import fit_percent
 
 ArrayLike = Sequence[float] | np.ndarray
@@ -118,6 +119,7 @@ class KelvinVoigtCreep(StreamingBlock):
         self.input_gains = -np.expm1(-self.sample_period / tau)  # 1 - p, accurate
         self._x = np.zeros(w.size)
         self._tmp = np.zeros(w.size)
+        self._chunked: ChunkedStateSpace | None = None  # built on the first short process()
 
     @classmethod
     def log_law(
@@ -198,6 +200,15 @@ class KelvinVoigtCreep(StreamingBlock):
             raise ValueError(f"u: process() takes a 1-D array, got shape {x_in.shape}")
         if x_in.size == 0:
             return x_in.copy()
+        if x_in.size <= LFILTER_ABOVE:  # blocks: a few matrix products (core/block_lti.py)
+            if self._chunked is None:
+                a = np.diag(self.poles)
+                self._chunked = ChunkedStateSpace(
+                    a, self.input_gains, self.weights, self.static_gain
+                )
+            y, x_end = self._chunked.run(self._x, x_in)
+            self._x[:] = x_end
+            return y
         states = np.empty((self.weights.size, x_in.size))
         for i, (p, c) in enumerate(zip(self.poles, self.input_gains, strict=True)):
             # x_i(k) sequence: lfilter realises z = c u + p x, the same products as advance()
