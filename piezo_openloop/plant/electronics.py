@@ -14,6 +14,7 @@ import numpy as np
 from scipy.signal import lfilter
 
 from piezo_openloop.core.block import StreamingBlock
+from piezo_openloop.core.block_lti import LFILTER_ABOVE
 
 
 class Dac(StreamingBlock):
@@ -47,10 +48,12 @@ class Dac(StreamingBlock):
         return code * self.lsb
 
     def process(self, u: Sequence[float] | np.ndarray) -> np.ndarray:
-        x = np.clip(np.asarray(u, dtype=float), -self.range_v, self.range_v)
+        # np.minimum(np.maximum()) is np.clip without its wrapper's cost
+        x = np.minimum(np.maximum(np.asarray(u, dtype=float), -self.range_v), self.range_v)
         if not self.bits:
             return x
-        return np.clip(np.floor(x / self.lsb + 0.5), self._lo, self._hi) * self.lsb
+        code = np.minimum(np.maximum(np.floor(x / self.lsb + 0.5), self._lo), self._hi)
+        return code * self.lsb
 
 
 class Amplifier(StreamingBlock):
@@ -111,9 +114,17 @@ class Amplifier(StreamingBlock):
     def process(self, u: Sequence[float] | np.ndarray) -> np.ndarray:
         v = self.gain * np.asarray(u, dtype=float)
         if self.saturation_enabled:
-            v = np.clip(v, self.lo, self.hi)
+            v = np.minimum(np.maximum(v, self.lo), self.hi)
         if self.time_constant_s <= 0 or v.size == 0:
             return v
+        if v.size <= LFILTER_ABOVE:  # short blocks: step's recursion (lfilter's ~30 us)
+            out = v.tolist()
+            z, b0, e = self._z, self._b0, self._e
+            for k, vk in enumerate(out):
+                out[k] = y = z + b0 * vk
+                z = e * y
+            self._z = z
+            return np.array(out)
         y, zf = lfilter(self._b, self._a, v, zi=np.array([self._z]))
         self._z = float(zf[0])
         return y

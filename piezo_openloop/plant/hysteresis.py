@@ -95,18 +95,44 @@ class BoucWenHysteresis(StreamingBlock):
         return self.dv_gain * v - self.dh_gain * self.h
 
     def process(self, u: Sequence[float] | np.ndarray) -> np.ndarray:
+        """:meth:`step` per sample, with :func:`bouc_wen_update` written out inline (the
+        same operations in the same order: bit for bit the same values)."""
         x = np.asarray(u, dtype=float)
         if x.ndim != 1:
             raise ValueError(f"process() takes a 1-D array, got shape {x.shape}")
-        hs = np.empty_like(x)
+        hs = x.tolist()
         h, vp = self.h, self._v
-        a, beta, gamma, upd = self.a, self.beta, self.gamma, bouc_wen_update
-        for k, v in enumerate(x.tolist()):
-            h = upd(h, v - vp, a, beta, gamma)
+        a, beta, gamma = self.a, self.beta, self.gamma
+        c_pos, c_neg = beta + gamma, beta - gamma
+        log1p, expm1, inf = math.log1p, math.expm1, math.inf
+        for k, v in enumerate(hs):
+            dv = v - vp
             vp = v
-            hs[k] = h
+            if dv == 0.0:
+                hs[k] = h
+                continue
+            if dv > 0.0:
+                sigma, dist, eta = 1.0, dv, h
+            else:
+                sigma, dist, eta = -1.0, dv * -1.0, h * -1.0
+            if eta < 0.0:
+                c = c_neg
+                if c == 0.0:
+                    x0 = -eta / a
+                else:
+                    arg = -c * eta / a
+                    x0 = log1p(arg) / c if arg > -1.0 else inf
+                if x0 >= dist:
+                    f = dist if c == 0.0 else -expm1(-c * dist) / c
+                    hs[k] = h = sigma * (eta + (a - c * eta) * f)
+                    continue
+                eta = 0.0
+                dist = dist - x0
+            c = c_pos
+            f = dist if c == 0.0 else -expm1(-c * dist) / c
+            hs[k] = h = sigma * (eta + (a - c * eta) * f)
         self.h, self._v = h, vp
-        return self.dv_gain * x - self.dh_gain * hs
+        return self.dv_gain * x - self.dh_gain * np.array(hs)
 
 
 class StaticPrandtlIshlinskii(StreamingBlock):

@@ -22,6 +22,7 @@ import numpy as np
 from scipy.signal import lfilter, ss2tf
 
 from piezo_openloop.core.block import StreamingBlock
+from piezo_openloop.core.block_lti import LFILTER_ABOVE, ChunkedStateSpace
 from piezo_openloop.plant.discretise import shape_hold
 
 
@@ -93,6 +94,15 @@ class ModalMechanics(StreamingBlock):
             for fi, zi, gi in zip(f, z, g, strict=True)
         ]
         self._coef = [tuple(b.tolist()) + tuple(a[1:].tolist()) for b, a in self.sections]
+        # all modes as one state space over the DF-II-T states [z0, z1] of each section:
+        # z0' = -a1 z0 + z1 + (b1 - a1 b0) u, z1' = -a2 z0 + (b2 - a2 b0) u, y_i = z0 + b0 u
+        m = len(self._coef)
+        a_ss, b_ss, c_ss = np.zeros((2 * m, 2 * m)), np.zeros(2 * m), np.zeros(2 * m)
+        for i, (b0, b1, b2, a1, a2) in enumerate(self._coef):
+            a_ss[2 * i : 2 * i + 2, 2 * i : 2 * i + 2] = [[-a1, 1.0], [-a2, 0.0]]
+            b_ss[2 * i : 2 * i + 2] = [b1 - a1 * b0, b2 - a2 * b0]
+            c_ss[2 * i] = 1.0
+        self._chunked = ChunkedStateSpace(a_ss, b_ss, c_ss, sum(c[0] for c in self._coef))
         self.reset()
 
     def reset(self) -> None:
@@ -112,6 +122,10 @@ class ModalMechanics(StreamingBlock):
         x = np.asarray(u, dtype=float)
         if x.ndim != 1:
             raise ValueError(f"process() takes a 1-D array, got shape {x.shape}")
+        if x.size <= LFILTER_ABOVE:  # blocks: matrix products (core/block_lti.py)
+            y, zf = self._chunked.run(np.array(self._z, dtype=float).ravel(), x)
+            self._z = [[float(zf[2 * i]), float(zf[2 * i + 1])] for i in range(len(self._z))]
+            return y
         y = np.zeros_like(x)
         for (b, a), z in zip(self.sections, self._z, strict=True):
             yi, zf = lfilter(b, a, x, zi=np.asarray(z, dtype=float))

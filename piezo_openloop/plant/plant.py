@@ -253,7 +253,9 @@ class Plant(StreamingBlock):
         k0 = self._k
         temp = self.thermal.samples(k0, n_samples)
         dtemp = temp - self._tref
-        creep_scale = np.repeat(1.0 + self._kc * dtemp, n)
+        creep_scale = 1.0 + self._kc * dtemp
+        if n > 1:
+            creep_scale = np.repeat(creep_scale, n)
         dac = self.dac.process(x / self._amp_gain)
         v = self.amplifier.process(np.repeat(dac, n) if n > 1 else dac)
         if self.model == "phs":

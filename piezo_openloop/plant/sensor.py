@@ -59,7 +59,8 @@ class DisplacementSensor(StreamingBlock):
 
     def reset(self) -> None:
         self._rng = np.random.default_rng(self.seed)
-        self._noise: list[float] = []
+        self._noise: list[float] = []  # the current block of NOISE_BLOCK numbers (step)
+        self._noise_arr = np.empty(0)  # the same numbers as an array (process)
         self._pos = 0
         first = self._quantise(self.offset_m)
         self._line = [first] * self.delay_samples
@@ -69,16 +70,20 @@ class DisplacementSensor(StreamingBlock):
         r = self.resolution_m
         return r * math.floor(v / r + 0.5) if r > 0 else v
 
+    def _refill(self) -> None:
+        self._noise_arr = self._rng.standard_normal(NOISE_BLOCK)
+        self._noise = self._noise_arr.tolist()
+        self._pos = 0
+
     def _draw(self, n: int) -> np.ndarray:
         """Next ``n`` standard normal numbers from the block buffer."""
         out = np.empty(n)
         filled = 0
         while filled < n:
             if self._pos >= len(self._noise):
-                self._noise = self._rng.standard_normal(NOISE_BLOCK).tolist()
-                self._pos = 0
+                self._refill()
             take = min(n - filled, len(self._noise) - self._pos)
-            out[filled : filled + take] = self._noise[self._pos : self._pos + take]
+            out[filled : filled + take] = self._noise_arr[self._pos : self._pos + take]
             self._pos += take
             filled += take
         return out
@@ -87,8 +92,7 @@ class DisplacementSensor(StreamingBlock):
         v = float(u) + self.offset_m
         if self.noise_std_m > 0:
             if self._pos >= len(self._noise):
-                self._noise = self._rng.standard_normal(NOISE_BLOCK).tolist()
-                self._pos = 0
+                self._refill()
             v = v + self.noise_std_m * self._noise[self._pos]
             self._pos += 1
         v = self._quantise(v)
