@@ -52,12 +52,12 @@ class PlantSimulator(PiezoNode):
         drive = block.values["effort"]
         position = np.empty_like(drive)
         for i, plant in enumerate(self.plants):
-            # the first sample alone: the temperature message is that sample's
-            position[0, i] = plant.step(float(drive[0, i]))
-            if i == 0:
-                temperature = float(plant.temperature)
-            if len(drive) > 1:
-                position[1:, i] = plant.process(drive[1:, i])
+            if len(drive) == 1:
+                position[0, i] = plant.step(float(drive[0, i]))
+            else:
+                position[:, i] = plant.process(drive[:, i])
+            if i == 0:  # the temperature message is that of the block's first sample
+                temperature = plant.temperature_at(0)
         values = {"position": position}
         if self.velocity:
             previous = np.vstack([self.last_position, position[:-1]])

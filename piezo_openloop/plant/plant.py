@@ -202,6 +202,7 @@ class Plant(StreamingBlock):
         self.voltage = 0.0
         self.temperature = self.thermal.value
         self.time = 0.0
+        self._stepped_last = True
 
     def step(self, u: float) -> float:
         """One commanded actuator voltage (V) -> one measured displacement (m)."""
@@ -235,6 +236,7 @@ class Plant(StreamingBlock):
         self.temperature = temp
         self.time = k / self.sample_rate_hz
         self._k = k + 1
+        self._stepped_last = True
         return self.sensor.step(y) if self.sensor is not None else y
 
     def process(self, u: Sequence[float] | np.ndarray) -> np.ndarray:
@@ -278,12 +280,21 @@ class Plant(StreamingBlock):
             v = v[n - 1 :: n]
         y = self._gain * (1.0 + self._kg * dtemp) * y + self._koff * dtemp
         self._last_true, self._last_voltage, self._last_temperature = y, v, temp
+        self._stepped_last = False
         self.displacement = float(y[-1])
         self.voltage = float(v[-1])
         self.temperature = float(temp[-1])
         self.time = (k0 + n_samples - 1) / self.sample_rate_hz
         self._k = k0 + n_samples
         return self.sensor.process(y) if self.sensor is not None else y
+
+    def temperature_at(self, index: int) -> float:
+        """Actuator temperature (degC) of sample ``index`` of the last :meth:`process`
+        call (after a :meth:`step`: that sample's, ``index`` 0)."""
+        temps = getattr(self, "_last_temperature", None)
+        if self._stepped_last or temps is None:
+            return float(self.temperature)
+        return float(temps[index])
 
     def simulate(self, u: Sequence[float] | np.ndarray) -> dict[str, np.ndarray]:
         """Batch run that also returns the internal signals, one value per sample.
