@@ -1,21 +1,32 @@
 """Per-sample cost of the compensation chain's streaming blocks (CPython, one core).
 
-Run:  .venv/bin/python benchmarks/bench_chain.py
+Run:  .venv/bin/python benchmarks/bench_chain.py [--quick]
 
-Prints, for the PI inverse (hysteresis compensator) with 7 and 16 operators and the
-shaped PI inverse of the default bimorph model (config/models/bimorph.yaml), the
-per-sample cost of ``step()`` (median and p90 over repeated timing runs, in us) and the
-batch throughput of ``process()`` (samples/s; the shaped PI inverse's process runs step
-per sample, so it is timed on a shorter batch); then the same for the full chain
-input shaper (ZVD) -> creep compensator (linear form, 3 Kelvin-Voigt elements, and the
-log form) -> hysteresis inverse.  Target: full chain < 50 us/sample.
+1. Block mode (what the nodes run with ``samples_per_message`` B): the chain of the
+   default bimorph model (config/models/bimorph.yaml: ZVD shaper -> linear creep
+   compensator, 6 Kelvin-Voigt elements -> shaped PI inverse, 11 operators x 10 knots)
+   and of the 7-operator PI model of bench_graph.py, at 10 kHz, ``process()`` on blocks
+   of B = 1 (``step``), 10, 100 samples: us/sample per stage and for the chain, median
+   and p10..p90 over repeated runs, in CPU time and wall time, against the issue #16
+   target (<= 10 us/sample at B = 100), with the load average.
+2. Per block type, the per-sample cost of ``step()`` (median and p90 over repeated
+   timing runs, in us) and the batch throughput of ``process()`` (samples/s), for the PI
+   inverse with 7 and 16 operators, the bimorph shaped PI inverse, the shaper and the
+   creep compensators; then the same for the chain shaper -> creep compensator (linear,
+   3 elements, or log form) -> hysteresis inverse.  Target: full chain < 50 us/sample.
 """
 
 from __future__ import annotations
 
+import argparse
+import math
+import os
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
+from bench_graph import write_model  # benchmarks/ is the script's folder
 
 from piezo_openloop.core.block import Series, StreamingBlock
 from piezo_openloop.core.creep import (
@@ -25,14 +36,71 @@ from piezo_openloop.core.creep import (
 )
 from piezo_openloop.core.hysteresis import HysteresisCompensator, PrandtlIshlinskii
 from piezo_openloop.core.shaping import InputShaper, zvd_shaper
+from piezo_openloop.graph.chain import BUILDERS
+from piezo_openloop.graph.runconfig import resolve_run
 from piezo_openloop.params.files import load_params
 from piezo_openloop.params.resources import config_dir
+from piezo_openloop.registry import STAGES
 
 SAMPLE_PERIOD = 1e-4  # s (10 kHz)
 RUNS = 60
 SAMPLES_PER_RUN = 2000
 BATCH_SAMPLES = 1_000_000
 SHAPED_BATCH_SAMPLES = 100_000
+TARGET_US = 10.0  # issue #16: compensator chain per sample, block mode
+
+
+def chain_stages(model: Path, fs: float) -> list[StreamingBlock]:
+    """The three stages as the nodes build them (graph/chain.py) for ``model``."""
+    run = resolve_run("default", None, {"*": {"sample_rate_hz": fs}})
+    return [BUILDERS[s]({**run[s], "model_file": str(model)}) for s in STAGES]
+
+
+def block_mode(label: str, model: Path, n: int, repeats: int) -> None:
+    """us/sample of each stage and of the chain, process() per block of B."""
+    fs = 1.0 / SAMPLE_PERIOD
+    t = np.arange(n) / fs
+    y = 60e-6 * (0.5 + 0.5 * np.sin(2 * math.pi * 5.0 * t)) + 1e-6 * np.sin(2 * math.pi * 97 * t)
+    stages = chain_stages(model, fs)
+    inputs = [y]
+    for st in stages:  # each stage timed on its real input
+        st.reset()
+        inputs.append(st.process(inputs[-1]))
+    print(f"\n{label}: {n} samples at {fs:g} Hz, {repeats} repeats, load {os.getloadavg()[0]:.1f}")
+    print(f"  {'B':>4} {'stage':<22} {'cpu median':>11} {'p10..p90':>16} {'wall median':>12}")
+    for b in (1, 10, 100):
+        total_cpu = np.zeros(repeats)
+        total_wall = np.zeros(repeats)
+        for st, u in zip(stages, inputs, strict=False):
+            cpu, wall = [], []
+            for _ in range(repeats):
+                st.reset()
+                values = u.tolist()
+                c0, w0 = time.process_time(), time.perf_counter()
+                if b == 1:
+                    step = st.step
+                    for v in values:
+                        step(v)
+                else:
+                    for k in range(0, n, b):
+                        st.process(u[k : k + b])
+                cpu.append((time.process_time() - c0) / n * 1e6)
+                wall.append((time.perf_counter() - w0) / n * 1e6)
+            total_cpu += cpu
+            total_wall += wall
+            name = type(getattr(st, "inverse_block", st)).__name__
+            p10, p90 = np.percentile(cpu, [10, 90])
+            print(
+                f"  {b:>4} {name[:22]:<22} {np.median(cpu):8.2f} us {p10:6.2f}..{p90:6.2f} us "
+                f"{np.median(wall):9.2f} us"
+            )
+        p10, p90 = np.percentile(total_cpu, [10, 90])
+        med = float(np.median(total_cpu))
+        verdict = f"{TARGET_US / med:.1f}x under the {TARGET_US:g} us target" if b > 1 else ""
+        print(
+            f"  {b:>4} {'chain':<22} {med:8.2f} us {p10:6.2f}..{p90:6.2f} us "
+            f"{np.median(total_wall):9.2f} us  {verdict}"
+        )
 
 
 def reference(n: int) -> np.ndarray:
@@ -71,9 +139,13 @@ def time_process(block: StreamingBlock, u: np.ndarray) -> float:
     return u.size / best
 
 
+def bimorph_model() -> Path:
+    return config_dir() / "models" / "bimorph.yaml"
+
+
 def shaped_pi() -> HysteresisCompensator:
     """The shaped PI of the default bimorph model (identified, ``make models``)."""
-    tree = load_params(config_dir() / "models" / "bimorph.yaml")["hysteresis"]
+    tree = load_params(bimorph_model())["hysteresis"]
     return HysteresisCompensator.from_params(tree)
 
 
@@ -102,6 +174,17 @@ def row(label: str, block: StreamingBlock, u: np.ndarray) -> float:
 
 
 def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="block mode only, fewer repeats")
+    args = parser.parse_args()
+    n, repeats = (20_000, 3) if args.quick else (50_000, 7)
+    block_mode("bimorph model (config/models/bimorph.yaml)", bimorph_model(), n, repeats)
+    with tempfile.TemporaryDirectory() as d:
+        pi7 = write_model(Path(d) / "pi7.yaml", 1.0 / SAMPLE_PERIOD)
+        block_mode("7-operator PI model (bench_graph.py)", pi7, n, repeats)
+    if args.quick:
+        return
+    print()
     u = reference(BATCH_SAMPLES)
     print(
         f"CPython per-sample cost, {RUNS} runs x {SAMPLES_PER_RUN} samples; batch of "

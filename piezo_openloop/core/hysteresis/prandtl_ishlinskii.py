@@ -28,6 +28,9 @@ from piezo_openloop.core.hysteresis.play import _as_1d, play_operator_matrix
 
 ArrayLike = Sequence[float] | np.ndarray
 
+#: blocks longer than this go through the vectorised play scan; shorter ones step
+_SCAN_ABOVE = 256
+
 
 def _check_thresholds(thresholds: np.ndarray) -> None:
     if thresholds.size < 1:
@@ -139,6 +142,9 @@ class PrandtlIshlinskii(StreamingBlock):
         x = _as_1d(u, "u")
         if x.size == 0:
             return np.empty(0)
+        if x.size <= _SCAN_ABOVE:  # a short block: step's loop (the scan costs ~80 us)
+            step = self.step
+            return np.array([step(v) for v in x.tolist()])
         y = self.offset + self._w0 * x
         if self._n:
             z = play_operator_matrix(x, self._r, self._z)
