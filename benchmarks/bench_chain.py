@@ -18,9 +18,13 @@ Run:  .venv/bin/python benchmarks/bench_chain.py [--quick]
 
 from __future__ import annotations
 
+import os
+
+# one BLAS thread, as in the nodes (piezo_openloop/nodes/__init__.py): before numpy
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 import argparse
 import math
-import os
 import tempfile
 import time
 from pathlib import Path

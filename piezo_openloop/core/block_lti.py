@@ -24,7 +24,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-CHUNK = 128  # samples per matrix product: B = 100 fits one
+CHUNK = 64  # samples per matrix product (64 x 64: below OpenBLAS's threading threshold)
 #: inputs longer than this go through scipy.signal.lfilter where a block has that form
 #: (per sample it is cheaper on long records; ~30 us per call on short blocks)
 LFILTER_ABOVE = 4096

@@ -31,6 +31,11 @@ class PlantSimulator(PiezoNode):
         p = self.params
         self.channels = list(p["channels"])
         self.plants = [build_plant(p, i) for i in range(len(self.channels))]
+        for plant in self.plants:
+            # the first process() builds the block path's matrices: now, not on the
+            # first samples; reset() is the initial state (the same noise sequence)
+            plant.process(np.zeros(2))
+            plant.reset()
         self.fs = p["sample_rate_hz"]
         self.velocity = p["publish_velocity"]
         self.last_stamp = -1

@@ -253,10 +253,12 @@ class Plant(StreamingBlock):
             return x.copy()
         n = self.substeps
         k0 = self._k
+        fixed = self.thermal.constant_value()
         temp = self.thermal.samples(k0, n_samples)
-        dtemp = temp - self._tref
+        # a constant temperature stays a scalar: the same operations as step's
+        dtemp = temp - self._tref if fixed is None else fixed - self._tref
         creep_scale = 1.0 + self._kc * dtemp
-        if n > 1:
+        if n > 1 and fixed is None:
             creep_scale = np.repeat(creep_scale, n)
         dac = self.dac.process(x / self._amp_gain)
         v = self.amplifier.process(np.repeat(dac, n) if n > 1 else dac)

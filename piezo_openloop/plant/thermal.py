@@ -110,23 +110,29 @@ class ActuatorTemperature:
         self.value = ta
         return ta
 
-    def _at_fixed_point(self, amb: np.ndarray) -> bool:
-        """True if the lag is settled on a constant ambient: ``e T + (1 - e) T_amb == T``
-        exactly for every sample (the loop below would return T throughout)."""
-        if self.cfg["profile"] != "constant" or not amb.size:
-            return False
-        t, ta = self.value, float(amb[0])
-        return self.e * t + (1.0 - self.e) * ta == t
+    def constant_value(self) -> float | None:
+        """The temperature of every coming sample if it cannot change (disabled, or the
+        lag settled on a constant ambient: ``e T + (1 - e) T_amb == T`` exactly, so the
+        recursion returns T throughout), else None (degC)."""
+        if not self.enabled:
+            return self.reference_c
+        if self.cfg["profile"] != "constant":
+            return None
+        t, ta = self.value, float(self.cfg["ambient_c"])
+        if self.e == 0.0:
+            return ta
+        return t if self.e * t + (1.0 - self.e) * ta == t else None
 
     def samples(self, k0: int, n: int) -> np.ndarray:
         """Actuator temperature for samples ``k0 .. k0 + n - 1``; advances the state."""
-        if not self.enabled:
-            return np.full(n, self.reference_c)
+        fixed = self.constant_value()
+        if fixed is not None:
+            if n and self.enabled:
+                self.value = fixed
+            return np.full(n, fixed)
         amb = self.ambient((k0 + np.arange(n)) * self.ts)
         if self.e == 0.0:
             out = amb
-        elif self._at_fixed_point(amb):
-            out = np.full(n, self.value)
         else:
             out = np.empty(n)
             t, e = self.value, self.e
