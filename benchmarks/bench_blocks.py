@@ -14,8 +14,10 @@ compensator, 7-operator PI inverse, bimorph preset):
 3. latency of that realtime run: recorder receive time of the displacement message
    minus that of the reference message holding the same samples (transport through the
    five hops), and the worst sample's added latency (B - 1) / fs + transport;
-4. offline, one core: the compensator chain's process() per block of B (us/sample) and
-   the plant's process() per block of B at 10 kHz (times real time).
+4. offline, one core: the compensator chain's process() per block of B (us/sample; the
+   7-operator PI model of the graph runs and the default bimorph model,
+   config/models/bimorph.yaml) and the plant's process() per block of B at 10 kHz
+   (times real time), CPU time, medians of 3.
 
 The figures depend on the machine's load: they are printed with it.
 """
@@ -42,6 +44,7 @@ from piezo_openloop.graph.chain import BUILDERS, build_plant
 from piezo_openloop.graph.launcher import GraphError
 from piezo_openloop.graph.runconfig import resolve_run
 from piezo_openloop.io import SIGNALS
+from piezo_openloop.params.resources import config_dir
 from piezo_openloop.registry import STAGES
 
 
@@ -83,28 +86,41 @@ def realtime(tmp: Path, fs: float, duration: float, b: int) -> None:
             )
 
 
-def offline(fs: float, b: int, tmp: Path) -> None:
-    model = write_model(tmp / f"offline_{b}.yaml", fs)
+def offline(fs: float, b: int, tmp: Path, repeats: int = 3) -> None:
+    """Chain (7-operator PI model of the graph runs, and the default bimorph model) and
+    plant per block of B, one core: medians over ``repeats`` runs (CPU time)."""
     run = resolve_run("default", None, {"*": {"sample_rate_hz": fs}})
-    params = {s: {**run[s], "model_file": str(model)} for s in STAGES}
-    chain = Series([BUILDERS[s](params[s]) for s in STAGES])
-    n = 200_000 if b > 1 else 20_000
+    n = 100_000 if b > 1 else 20_000
     t = np.arange(n) / fs
     y = 60e-6 * (0.5 + 0.5 * np.sin(2 * math.pi * 5.0 * t))
-    t0 = time.perf_counter()
-    for k in range(0, n, b):
-        chain.process(y[k : k + b]) if b > 1 else chain.step(float(y[k]))
-    per_sample = (time.perf_counter() - t0) / n * 1e6
+    models = {
+        "7-operator PI": write_model(tmp / f"offline_{b}.yaml", fs),
+        "bimorph model": config_dir() / "models" / "bimorph.yaml",
+    }
+    figures = []
+    for label, model in models.items():
+        params = {s: {**run[s], "model_file": str(model)} for s in STAGES}
+        chain = Series([BUILDERS[s](params[s]) for s in STAGES])
+        cost = []
+        for _ in range(repeats):
+            chain.reset()
+            t0 = time.process_time()
+            for k in range(0, n, b):
+                chain.process(y[k : k + b]) if b > 1 else chain.step(float(y[k]))
+            cost.append((time.process_time() - t0) / n * 1e6)
+        figures.append(f"chain ({label}) {np.median(cost):.2f} us/sample")
     plant = build_plant(run["plant_simulator"])
     u = 30.0 + 22.5 * np.sin(2 * math.pi * 5.0 * t) + 15.0 * (np.floor(t / 0.5) % 2)
-    t0 = time.perf_counter()
-    for k in range(0, n, b):
-        plant.process(u[k : k + b]) if b > 1 else plant.step(float(u[k]))
-    factor = (n / fs) / (time.perf_counter() - t0)
-    print(
-        f"  offline B={b} at {fs:g} Hz: compensator chain {per_sample:.2f} us/sample, "
-        f"plant {factor:.1f}x real time"
-    )
+    plant.process(u[:2])  # as the node: the block path's matrices built before timing
+    factors = []
+    for _ in range(repeats):
+        plant.reset()
+        t0 = time.process_time()
+        for k in range(0, n, b):
+            plant.process(u[k : k + b]) if b > 1 else plant.step(float(u[k]))
+        factors.append((n / fs) / (time.process_time() - t0))
+    figures.append(f"plant {np.median(factors):.1f}x real time")
+    print(f"  offline B={b} at {fs:g} Hz (CPU time, median of {repeats}): " + ", ".join(figures))
 
 
 def main() -> None:

@@ -18,6 +18,7 @@ from .bag import (
     write_run_bag,
 )
 from .lab_csv import (
+    lab_csv_channels,
     read_drive_csv,
     read_lab_csv,
     read_reference_csv,
@@ -36,6 +37,7 @@ __all__ = [
     "RunData",
     "RunDataError",
     "RunInfo",
+    "lab_csv_channels",
     "load_run",
     "read_bag_run",
     "read_drive_csv",

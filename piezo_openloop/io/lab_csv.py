@@ -5,7 +5,10 @@ carry ``# key: value`` metadata (``sample_rate_hz``, ``channel``, ``t0_ns`` are 
 
 - lab run: ``time`` (s), ``voltage`` (V, what reached the actuator, i.e.
   ``RunData.drive_voltage``), ``displacement`` (m); optional ``reference`` (m),
-  ``temperature`` (degC).  One channel per file.
+  ``temperature`` (degC).  One channel per file, or several: ``voltage_<channel>`` and
+  ``displacement_<channel>`` per channel (optional ``reference_<channel>``,
+  ``temperature_<channel>``, else the shared ``reference`` / ``temperature``), one
+  channel read at a time (:func:`lab_csv_channels`, ``read_lab_csv(path, channel)``).
 - reference (feedforward input): ``time`` (s), ``reference`` (m).
 - drive (feedforward output): ``time`` (s), ``reference`` (m), ``voltage`` (V).
 
@@ -167,14 +170,91 @@ def _sample_rate(path: Path, metadata: Mapping[str, str], time: np.ndarray) -> f
     return rate if rate > 0 else estimate_sample_rate(time)
 
 
-def read_lab_csv(path: str | Path) -> RunData:
+def _header(path: Path) -> list[str]:
+    """The header row's column names (stripped, lower case), as read_csv_table reads it."""
+    try:
+        with path.open(encoding="utf-8-sig") as f:
+            for line in f:
+                stripped = line.strip()
+                if stripped and not stripped.startswith("#"):
+                    return [h.strip().lower() for h in line.split(",")]
+    except (OSError, UnicodeDecodeError) as exc:
+        reason = exc.strerror if isinstance(exc, OSError) else "not UTF-8 text"
+        raise RunDataError(f"{path}: cannot read CSV file ({reason})") from None
+    raise RunDataError(f"{path}: empty file (no header row)")
+
+
+def _channels_of(header: Sequence[str]) -> list[str]:
+    """Channel names of a multi-channel header (``voltage_<c>`` with ``displacement_<c>``,
+    in header order); [] when the file has the single-channel ``voltage`` and
+    ``displacement`` columns (those take precedence)."""
+    names = set(header)
+    if "voltage" in names and "displacement" in names:
+        return []
+    return [
+        h[len("voltage_") :]
+        for h in header
+        if h.startswith("voltage_") and len(h) > 8 and f"displacement_{h[8:]}" in names
+    ]
+
+
+def lab_csv_channels(path: str | Path) -> list[str]:
+    """The channels a lab CSV holds: its ``# channel:`` (default ``"actuator"``) for a
+    single-channel file, the ``<channel>`` names of its ``voltage_<channel>`` /
+    ``displacement_<channel>`` column pairs otherwise (lower case, header order)."""
+    path = Path(path)
+    channels = _channels_of(_header(path))
+    if channels:
+        return channels
+    return [read_lab_csv(path).channel]  # (reads the whole file: its '# channel:')
+
+
+def read_lab_csv(path: str | Path, channel: str | None = None) -> RunData:
     """Read a lab CSV into a RunData (``voltage`` -> ``drive_voltage``).
 
     Metadata comments used: ``sample_rate_hz`` (Hz, else estimated from ``time``),
-    ``channel`` (default ``"actuator"``), ``t0_ns`` (int, default 0).
+    ``channel`` (default ``"actuator"``), ``t0_ns`` (int, default 0).  A multi-channel
+    file (``voltage_<c>``, ``displacement_<c>`` column pairs) gives channel ``channel``
+    (matched case-insensitively; default the first pair's), its ``reference_<c>`` /
+    ``temperature_<c>`` or else the shared ``reference`` / ``temperature`` columns; a
+    ``channel`` it does not hold is an error naming the ones it does.  A single-channel
+    file holds its ``# channel:``; another ``channel`` is an error.
     """
     path = Path(path)
+    channels = _channels_of(_header(path))
+    if channels:
+        return _read_channel(path, channels, channel)
     columns, metadata = read_csv_table(path, LAB_REQUIRED, LAB_OPTIONAL)
+    own = metadata.get("channel", "") or DEFAULT_CHANNEL
+    if channel is not None and channel != own:
+        raise RunDataError(f"{path}: channel '{channel}' not in file (it holds '{own}')")
+    return _lab_run(path, columns, metadata, own)
+
+
+def _read_channel(path: Path, channels: list[str], channel: str | None) -> RunData:
+    name = channels[0] if channel is None else channel.strip().lower()
+    if name not in channels:
+        raise RunDataError(
+            f"{path}: channel '{channel}' not in file (it holds {', '.join(channels)})"
+        )
+    own = {c: f"{c}_{name}" for c in ("voltage", "displacement", *LAB_OPTIONAL)}
+    header = set(_header(path))
+    optional = [own[c] if own[c] in header else c for c in LAB_OPTIONAL]
+    columns, metadata = read_csv_table(
+        path, ("time", own["voltage"], own["displacement"]), optional
+    )
+    picked = {"time": columns["time"]}
+    picked["voltage"] = columns[own["voltage"]]
+    picked["displacement"] = columns[own["displacement"]]
+    for c, col in zip(LAB_OPTIONAL, optional, strict=True):
+        if col in columns:
+            picked[c] = columns[col]
+    return _lab_run(path, picked, metadata, name)
+
+
+def _lab_run(
+    path: Path, columns: Mapping[str, np.ndarray], metadata: Mapping[str, str], channel: str
+) -> RunData:
     t0_ns = 0
     if "t0_ns" in metadata:
         try:
@@ -190,7 +270,7 @@ def read_lab_csv(path: str | Path) -> RunData:
             drive_voltage=columns["voltage"],
             displacement=columns["displacement"],
             temperature=columns.get("temperature"),
-            channel=metadata.get("channel", "") or DEFAULT_CHANNEL,
+            channel=channel,
             sample_rate_hz=_sample_rate(path, metadata, columns["time"]),
             source=str(path),
             t0_ns=t0_ns,

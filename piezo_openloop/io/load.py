@@ -24,8 +24,10 @@ def load_run(path: str | Path, channel: str | None = None) -> RunData:
 
     Args:
         path: rosbag2 directory (or its ``.mcap``/``.db3`` file), or a lab CSV file.
-        channel: JointState channel name to select; default the first name.  A CSV holds
-            one channel; a ``channel`` that differs from the CSV's is an error.
+        channel: JointState channel name to select; default the first name.  A
+            single-channel CSV holds one channel (a ``channel`` that differs from it is
+            an error); a multi-channel CSV (``voltage_<c>``, ``displacement_<c>``
+            columns) gives the channel asked for, default its first.
 
     Raises:
         RunDataError: the path is missing, of unknown kind, or its content is malformed.
@@ -35,7 +37,4 @@ def load_run(path: str | Path, channel: str | None = None) -> RunData:
         raise RunDataError(f"{path}: no such file or directory")
     if is_bag_path(path):
         return read_bag_run(path, channel=channel)
-    run = read_lab_csv(path)
-    if channel is not None and channel != run.channel:
-        raise RunDataError(f"{path}: channel '{channel}' not in file (it holds '{run.channel}')")
-    return run
+    return read_lab_csv(path, channel)

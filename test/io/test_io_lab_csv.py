@@ -8,6 +8,7 @@ import pytest
 from piezo_openloop.io import (
     RunData,
     RunDataError,
+    lab_csv_channels,
     load_run,
     read_drive_csv,
     read_lab_csv,
@@ -157,3 +158,28 @@ def test_csv_channel_selection(tmp_path):
     assert load_run(tmp_path / "a.csv", channel="stack1").channel == "stack1"
     with pytest.raises(RunDataError, match="channel 'other'"):
         load_run(tmp_path / "a.csv", channel="other")
+
+
+def test_multi_channel_csv_read_per_channel(tmp_path):
+    """time, voltage_<c>, displacement_<c> per channel; own or shared optional columns."""
+    path = tmp_path / "gripper.csv"
+    path.write_text(
+        "# sample_rate_hz: 1000.0\n"
+        "time,Voltage_A,displacement_a,voltage_b,displacement_b,reference_b,temperature\n"
+        "0.000,1.0,1e-6,2.0,3e-6,4e-6,22.0\n"
+        "0.001,1.5,2e-6,2.5,5e-6,6e-6,22.5\n"
+    )
+    assert lab_csv_channels(path) == ["a", "b"]
+    a = load_run(path)  # the first channel by default, as for bags
+    b = load_run(path, channel="B")
+    assert (a.channel, b.channel) == ("a", "b")
+    assert a.drive_voltage.tolist() == [1.0, 1.5] and b.drive_voltage.tolist() == [2.0, 2.5]
+    assert a.displacement.tolist() == [1e-6, 2e-6] and b.displacement.tolist() == [3e-6, 5e-6]
+    assert a.reference is None and b.reference.tolist() == [4e-6, 6e-6]
+    assert a.temperature.tolist() == b.temperature.tolist() == [22.0, 22.5]  # shared
+    assert a.sample_rate_hz == 1000.0
+    with pytest.raises(RunDataError, match=r"channel 'c' not in file \(it holds a, b\)"):
+        load_run(path, channel="c")
+    # a single-channel file keeps its columns and its '# channel:'
+    write_lab_csv(tmp_path / "one.csv", lab_run(n=5))
+    assert lab_csv_channels(tmp_path / "one.csv") == ["stack1"]
