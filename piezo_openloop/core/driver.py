@@ -319,18 +319,14 @@ class SafeDriver:
         x = np.asarray(v_command, dtype=float)
         if x.ndim != 1:
             raise ValueError(f"v_command must be a 1-D array, got shape {x.shape}")
-        out = np.empty_like(x)
         step = self.step
-        if t is None:
-            for k in range(x.size):
-                out[k] = step(x[k])
-        else:
-            tt = np.asarray(t, dtype=float)
-            if tt.shape != x.shape:
-                raise ValueError(f"t must have the shape of v_command {x.shape}, got {tt.shape}")
-            for k in range(x.size):
-                out[k] = step(x[k], tt[k])
-        return out
+        if t is None:  # Python floats: the same values as numpy scalars, faster to step
+            return np.array([step(v) for v in x.tolist()], dtype=float).reshape(x.shape)
+        tt = np.asarray(t, dtype=float)
+        if tt.shape != x.shape:
+            raise ValueError(f"t must have the shape of v_command {x.shape}, got {tt.shape}")
+        out = [step(v, tk) for v, tk in zip(x.tolist(), tt.tolist(), strict=True)]
+        return np.array(out, dtype=float).reshape(x.shape)
 
     def to_params(self) -> dict[str, Any]:
         return {"sample_period": self.sample_period, "limits": self.limits.to_params()}
