@@ -1,13 +1,14 @@
 """Blocks of samples per message (``samples_per_message`` B) over real DDS, on this machine.
 
-Run:  .venv/bin/python benchmarks/bench_blocks.py [--quick] [--blocks 1,100]
+Run:  .venv/bin/python benchmarks/bench_blocks.py [--quick] [--blocks 1,100] [--repeats 3]
 
 In one run, for each B (default 1 and 100), with all stages on (ZVD shaper, linear creep
 compensator, 7-operator PI inverse, bimorph preset):
 
 1. lockstep throughput of the seven-process graph: N samples over the span of the
    recorder's receive times of the displacement messages (start-up excluded); window
-   50 samples for B = 1 (as bench_graph.py), 10 B for B > 1;
+   50 samples for B = 1 (as bench_graph.py), 10 B for B > 1; ``--repeats`` runs per B
+   (median, min, max) and the ratio of the medians to B = 1;
 2. realtime at ``--rate`` (default 10 kHz) for ``--duration`` s (default 60): samples
    lost on every topic (B = 1 only with ``--realtime-b1``: it is known to lose samples
    above 2 kHz, and the failing run takes minutes);
@@ -132,9 +133,11 @@ def main() -> None:
     ap.add_argument("--realtime-b1", action="store_true", help="also run realtime at B=1")
     ap.add_argument("--skip-realtime", action="store_true")
     ap.add_argument("--skip-lockstep", action="store_true")
+    ap.add_argument("--repeats", type=int, default=3, help="lockstep runs per B")
     args = ap.parse_args()
     duration = 10.0 if args.quick else args.duration
     print(f"load average before: {os.getloadavg()[0]:.2f} (2 cores)")
+    lockstep: dict[int, list[float]] = {}
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
         for b in (int(x) for x in args.blocks.split(",")):
@@ -142,11 +145,32 @@ def main() -> None:
             offline(args.rate, b, tmp)
             n = (5000 if args.quick else 20000) if b == 1 else (50_000 if args.quick else 300_000)
             if not args.skip_lockstep:
-                rate = lockstep_rate(tmp, n, b)
-                print(f"  lockstep, seven processes: {rate:8.0f} samples/s ({n} samples)")
+                rates = []
+                for r in range(args.repeats):
+                    (tmp / f"r{r}").mkdir(exist_ok=True)
+                    rates.append(lockstep_rate(tmp / f"r{r}", n, b))
+                    print(
+                        f"  lockstep, seven processes: {rates[-1]:8.0f} samples/s ({n} "
+                        f"samples, load {os.getloadavg()[0]:.1f})"
+                    )
+                lockstep[b] = rates
+                if len(rates) > 1:
+                    print(
+                        f"  lockstep B={b}: median {np.median(rates):.0f}, "
+                        f"min {min(rates):.0f}, max {max(rates):.0f} samples/s"
+                    )
             print(f"  load average now: {os.getloadavg()[0]:.2f}")
             if not args.skip_realtime and (b > 1 or args.realtime_b1):
                 realtime(tmp, args.rate, duration, b)
+    if 1 in lockstep and len(lockstep) > 1:
+        base = float(np.median(lockstep[1]))
+        for b, rates in lockstep.items():
+            if b != 1:
+                target = " (target 30 000 at B = 100)" if b == 100 else ""
+                print(
+                    f"lockstep B={b} / B=1: {np.median(rates) / base:.0f}x "
+                    f"({np.median(rates):.0f} / {base:.0f} samples/s, medians){target}"
+                )
     print(f"load average after: {os.getloadavg()[0]:.2f}")
 
 

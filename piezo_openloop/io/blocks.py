@@ -55,6 +55,11 @@ class BlockLayout:
     values: dict[str, np.ndarray]
     durations: np.ndarray
     count_words: np.ndarray
+    # When the points repeat with a period of k = 1 or 2 points (alignment padding
+    # alternates with the offset mod 8): (k, byte index of point 0, length of k points,
+    # then per point q < k: {field: value offset}, duration offset, count-word
+    # offsets), so that the points are strided views of the message (no gathers).
+    periodic: tuple | None = None
 
     @property
     def size(self) -> int:
@@ -116,6 +121,12 @@ def block_layout(
         buf.align(4)
         durations.append(buf.reserve(8))
     span = np.arange(8 * n)
+    periodic = _periodic(
+        {f: np.asarray(v) for f, v in starts.items()},
+        np.asarray(durations),
+        np.asarray([w for w, _ in count_words[1:]]).reshape(n_points, len(_POINT_ORDER)),
+        len(buf.data),
+    )
     layout = BlockLayout(
         names=names,
         fields=fields,
@@ -124,9 +135,62 @@ def block_layout(
         values={f: np.asarray(s)[:, None] + span for f, s in starts.items()},
         durations=np.asarray(durations)[:, None] + np.arange(8),
         count_words=np.asarray(count_words, dtype=np.int64),
+        periodic=periodic,
     )
     _check_against_rosbags(layout, frame_id)
     return layout
+
+
+def _periodic(
+    starts: dict[str, np.ndarray], durations: np.ndarray, counts: np.ndarray, size: int
+) -> tuple | None:
+    """The points' common byte layout with a period of 1 or 2 points, if the message
+    ends with the last point (see ``BlockLayout.periodic``); else None."""
+    n_points = len(counts)
+    for k in (1, 2):
+        if n_points % k or n_points < 2 * k:
+            continue
+        p0 = int(counts[0, 0])
+        unit = int(counts[k, 0] - p0)
+        if p0 + unit * (n_points // k) != size:
+            continue
+        columns = [durations, *counts.T, *starts.values()]
+        if any(np.any(np.diff(c[q::k]) != unit) for c in columns for q in range(k)):
+            continue
+        per_point = tuple(
+            (
+                {f: int(v[q]) - p0 for f, v in starts.items()},
+                int(durations[q]) - p0,
+                tuple(int(c) - p0 for c in counts[q]),
+            )
+            for q in range(k)
+        )
+        return (k, p0, unit, per_point)
+    return None
+
+
+def _units(buf: np.ndarray, layout: BlockLayout) -> np.ndarray:
+    """(n_points / k, length of k points) view of a periodic layout's points."""
+    k, p0, unit, _ = layout.periodic  # type: ignore[misc]
+    return buf[p0 : p0 + unit * (layout.n_points // k)].reshape(-1, unit)
+
+
+def _gather(units: np.ndarray, layout: BlockLayout, offset_of, width: int) -> np.ndarray:
+    """(n_points, width) bytes at each point's ``offset_of(q)`` (q: point in the period)."""
+    k, per_point = layout.periodic[0], layout.periodic[3]  # type: ignore[index]
+    out = np.empty((layout.n_points, width), dtype=np.uint8)
+    for q in range(k):
+        at = offset_of(per_point[q])
+        out[q::k] = units[:, at : at + width]
+    return out
+
+
+def _scatter(units: np.ndarray, layout: BlockLayout, offset_of, data: np.ndarray) -> None:
+    k, per_point = layout.periodic[0], layout.periodic[3]  # type: ignore[index]
+    width = data.shape[1]
+    for q in range(k):
+        at = offset_of(per_point[q])
+        units[:, at : at + width] = data[q::k]
 
 
 def _check_against_rosbags(layout: BlockLayout, frame_id: str) -> None:
@@ -180,11 +244,22 @@ def encode_block(
     dur = np.empty((b, 2), dtype="<u4")
     dur[:, 0] = (rel // NS_PER_S).astype("<i4").view("<u4")
     dur[:, 1] = rel % NS_PER_S
-    out[layout.durations] = dur.view(np.uint8).reshape(b, 8)
     n = len(layout.names)
+    raw_values = {
+        f: np.ascontiguousarray(np.asarray(values[f], dtype="<f8").reshape(b, n))
+        .view(np.uint8)
+        .reshape(b, 8 * n)
+        for f in layout.values
+    }
+    if layout.periodic is not None:
+        units = _units(out, layout)
+        _scatter(units, layout, lambda pp: pp[1], dur.view(np.uint8).reshape(b, 8))
+        for f, v in raw_values.items():
+            _scatter(units, layout, lambda pp, f=f: pp[0][f], v)
+        return out.tobytes()
+    out[layout.durations] = dur.view(np.uint8).reshape(b, 8)
     for f, idx in layout.values.items():
-        v = np.asarray(values[f], dtype="<f8").reshape(b, n)
-        out[idx] = np.ascontiguousarray(v).view(np.uint8).reshape(b, 8 * n)
+        out[idx] = raw_values[f]
     return out.tobytes()
 
 
@@ -244,6 +319,17 @@ def decode_block(raw: bytes | memoryview) -> tuple[np.ndarray, list[str], dict[s
 
 
 def _counts_match(buf: np.ndarray, layout: BlockLayout) -> bool:
+    if layout.periodic is not None:
+        at = int(layout.count_words[0, 0])
+        if buf[at : at + 4].view("<u4")[0] != layout.n_points:
+            return False
+        units = _units(buf, layout)
+        want = layout.count_words[1 : 1 + len(_POINT_ORDER), 1]
+        for q in range(len(_POINT_ORDER)):
+            got = _gather(units, layout, lambda pp, q=q: pp[2][q], 4).view("<u4").reshape(-1)
+            if not (got == want[q]).all():
+                return False
+        return True
     idx = layout.count_words[:, 0][:, None] + np.arange(4)
     got = buf[idx].copy().view("<u4").reshape(-1)
     return bool(np.array_equal(got, layout.count_words[:, 1]))
@@ -253,10 +339,18 @@ def _unpack(
     buf: np.ndarray, layout: BlockLayout, t0: int
 ) -> tuple[np.ndarray, list[str], dict[str, np.ndarray]]:
     b, n = layout.n_points, len(layout.names)
-    dur = buf[layout.durations].copy().view("<u4").reshape(b, 2)
+    if layout.periodic is not None:
+        units = _units(buf, layout)
+        dur = _gather(units, layout, lambda pp: pp[1], 8).view("<u4").reshape(b, 2)
+        values = {
+            f: _gather(units, layout, lambda pp, f=f: pp[0][f], 8 * n).view("<f8").reshape(b, n)
+            for f in layout.values
+        }
+    else:
+        dur = buf[layout.durations].copy().view("<u4").reshape(b, 2)
+        values = {f: buf[idx].copy().view("<f8").reshape(b, n) for f, idx in layout.values.items()}
     sec = dur[:, 0].view("<i4").astype(np.int64)
     stamps = t0 + sec * NS_PER_S + dur[:, 1].astype(np.int64)
-    values = {f: buf[idx].copy().view("<f8").reshape(b, n) for f, idx in layout.values.items()}
     return stamps, list(layout.names), values
 
 

@@ -113,3 +113,26 @@ def test_bag_readers_unpack_the_block_form(tmp_path, run, b):
 def _bag(path, run, b):
     write_run_bag(path, run, samples_per_message=b)
     return path
+
+
+@pytest.mark.parametrize("fields", [("position",), ("effort",), ("position", "velocity")])
+@pytest.mark.parametrize("n_points", [1, 2, 3, 10, 101])
+@pytest.mark.parametrize("names", [("tip",), ("a", "b", "c")])
+def test_every_layout_round_trips_and_matches_rosbags(fields, n_points, names):
+    """Periodic (strided) and gathered layouts alike: encode -> rosbags decode and
+    decode_block give back the stamps and values exactly."""
+    from piezo_openloop.io.cdr import deserialize_cdr
+
+    rng = np.random.default_rng(n_points)
+    stamps = 1_700_000_000_000_000_000 + np.cumsum(rng.integers(1, 10**9, n_points))
+    values = {f: rng.normal(size=(n_points, len(names))) for f in fields}
+    raw = encode_block(stamps, names, values)
+    got_stamps, got_names, got = decode_block(raw)
+    assert np.array_equal(got_stamps, stamps) and got_names == list(names)
+    assert set(got) == set(fields)
+    for f in fields:
+        assert np.array_equal(got[f], values[f])
+    msg = deserialize_cdr(raw, "trajectory_msgs/msg/JointTrajectory")
+    first = {"position": "positions", "velocity": "velocities", "effort": "effort"}
+    for f in fields:
+        assert np.array_equal(np.vstack([getattr(p, first[f]) for p in msg.points]), values[f])
