@@ -45,6 +45,7 @@ from piezo_openloop.graph.chain import BUILDERS, build_plant
 from piezo_openloop.graph.launcher import GraphError
 from piezo_openloop.graph.runconfig import resolve_run
 from piezo_openloop.io import SIGNALS
+from piezo_openloop.nodes.common import EXECUTOR_ENV
 from piezo_openloop.params.resources import config_dir
 from piezo_openloop.registry import STAGES
 
@@ -124,25 +125,16 @@ def offline(fs: float, b: int, tmp: Path, repeats: int = 3) -> None:
     print(f"  offline B={b} at {fs:g} Hz (CPU time, median of {repeats}): " + ", ".join(figures))
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--quick", action="store_true", help="short runs (10 s, fewer samples)")
-    ap.add_argument("--blocks", default="1,100", help="samples_per_message values")
-    ap.add_argument("--rate", type=float, default=10000.0, help="realtime rate (Hz)")
-    ap.add_argument("--duration", type=float, default=60.0, help="realtime run length (s)")
-    ap.add_argument("--realtime-b1", action="store_true", help="also run realtime at B=1")
-    ap.add_argument("--skip-realtime", action="store_true")
-    ap.add_argument("--skip-lockstep", action="store_true")
-    ap.add_argument("--repeats", type=int, default=3, help="lockstep runs per B")
-    args = ap.parse_args()
-    duration = 10.0 if args.quick else args.duration
-    print(f"load average before: {os.getloadavg()[0]:.2f} (2 cores)")
+def run_all(args: argparse.Namespace, duration: float, with_offline: bool) -> None:
+    """Every B of ``args.blocks``: offline (``with_offline``), lockstep, realtime, with
+    the executor set in the environment."""
     lockstep: dict[int, list[float]] = {}
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
         for b in (int(x) for x in args.blocks.split(",")):
             print(f"samples_per_message B={b}:")
-            offline(args.rate, b, tmp)
+            if with_offline:
+                offline(args.rate, b, tmp)
             n = (5000 if args.quick else 20000) if b == 1 else (50_000 if args.quick else 300_000)
             if not args.skip_lockstep:
                 rates = []
@@ -171,6 +163,31 @@ def main() -> None:
                     f"lockstep B={b} / B=1: {np.median(rates) / base:.0f}x "
                     f"({np.median(rates):.0f} / {base:.0f} samples/s, medians){target}"
                 )
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true", help="short runs (10 s, fewer samples)")
+    ap.add_argument("--blocks", default="1,100", help="samples_per_message values")
+    ap.add_argument("--rate", type=float, default=10000.0, help="realtime rate (Hz)")
+    ap.add_argument("--duration", type=float, default=60.0, help="realtime run length (s)")
+    ap.add_argument("--realtime-b1", action="store_true", help="also run realtime at B=1")
+    ap.add_argument("--skip-realtime", action="store_true")
+    ap.add_argument("--skip-lockstep", action="store_true")
+    ap.add_argument("--repeats", type=int, default=3, help="lockstep runs per B")
+    ap.add_argument(
+        "--executor",
+        default="single",
+        help="node executors to run, comma separated: single (rclpy's standard) and/or "
+        "events (rclpy.experimental.EventsExecutor); sets PIEZO_OPENLOOP_EXECUTOR",
+    )
+    args = ap.parse_args()
+    duration = 10.0 if args.quick else args.duration
+    print(f"load average before: {os.getloadavg()[0]:.2f} (2 cores)")
+    for i, executor in enumerate(args.executor.split(",")):
+        os.environ[EXECUTOR_ENV] = executor
+        print(f"executor: {executor} ({EXECUTOR_ENV})")
+        run_all(args, duration, with_offline=i == 0)
     print(f"load average after: {os.getloadavg()[0]:.2f}")
 
 

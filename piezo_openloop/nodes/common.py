@@ -228,14 +228,40 @@ def flush_publishers(node: Node, timeout: Duration = FLUSH_TIMEOUT) -> bool:
     return ok
 
 
+#: Environment variable choosing the executor of every node process: "single" (the
+#: default, rclpy's SingleThreadedExecutor) or "events" (rclpy.experimental's
+#: EventsExecutor, in C++: about a tenth of the executor's CPU per message; see
+#: benchmarks/bench_blocks.py --executor).
+EXECUTOR_ENV = "PIEZO_OPENLOOP_EXECUTOR"
+EXECUTORS = ("single", "events")
+
+
+def make_executor():
+    """The executor :data:`EXECUTOR_ENV` names (ValueError for another name; "events"
+    where rclpy has no EventsExecutor falls back to the standard one)."""
+    choice = os.environ.get(EXECUTOR_ENV, "").strip().lower() or "single"
+    if choice not in EXECUTORS:
+        raise ValueError(f"{EXECUTOR_ENV}={choice!r}: expected one of {', '.join(EXECUTORS)}")
+    if choice == "events":
+        try:
+            from rclpy.experimental import EventsExecutor
+        except ImportError:  # an rclpy without it
+            rclpy.logging.get_logger("piezo").warning(
+                f"{EXECUTOR_ENV}=events: this rclpy has no EventsExecutor, using the standard one"
+            )
+        else:
+            return EventsExecutor()
+    return SingleThreadedExecutor()
+
+
 class NodeLoop:
-    """The spin of the sample-stream nodes: one standard executor for subscriptions,
-    timers and services (public rclpy API only, the same on every distribution).  Each
-    subscription's messages are handled in arrival order, one at a time, on this
-    thread."""
+    """The spin of the sample-stream nodes: one executor for subscriptions, timers and
+    services (rclpy's standard SingleThreadedExecutor unless :data:`EXECUTOR_ENV` says
+    "events").  Each subscription's messages are handled in arrival order, one at a
+    time, on this thread."""
 
     def __init__(self, nodes: Sequence[Node]) -> None:
-        self.executor = SingleThreadedExecutor()
+        self.executor = make_executor()
         for node in nodes:
             self.executor.add_node(node)
 
