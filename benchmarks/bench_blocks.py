@@ -1,6 +1,7 @@
 """Blocks of samples per message (``samples_per_message`` B) over real DDS, on this machine.
 
 Run:  .venv/bin/python benchmarks/bench_blocks.py [--quick] [--blocks 1,100] [--repeats 3]
+          [--executor events,single]
 
 In one run, for each B (default 1 and 100), with all stages on (ZVD shaper, linear creep
 compensator, 7-operator PI inverse, bimorph preset):
@@ -177,9 +178,10 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3, help="lockstep runs per B")
     ap.add_argument(
         "--executor",
-        default="single",
-        help="node executors to run, comma separated: single (rclpy's standard) and/or "
-        "events (rclpy.experimental.EventsExecutor); sets PIEZO_OPENLOOP_EXECUTOR",
+        default="events",
+        help="node executors to run, comma separated: events (the default, "
+        "rclpy.experimental.EventsExecutor) and/or single (rclpy's standard "
+        "SingleThreadedExecutor); sets PIEZO_OPENLOOP_EXECUTOR",
     )
     args = ap.parse_args()
     duration = 10.0 if args.quick else args.duration

@@ -195,6 +195,20 @@ class PiezoNode(Node):
         """Exit status when stopped by a signal: 0, unless the node's work was cut short."""
         return 0
 
+    def create_timer(self, timer_period_sec: float, callback: Callable, *args, **kwargs):
+        """rclpy's create_timer; a :class:`StopNode` the callback raises is handed to
+        :class:`NodeLoop` (which raises it from ``spin_once``) instead of going through
+        the executor: the events executor would log it as a fatal error first."""
+
+        def deferring_stop(*cb_args):
+            try:
+                return callback(*cb_args)
+            except StopNode as stop:
+                PENDING_STOPS.append(stop)
+                return None
+
+        return super().create_timer(timer_period_sec, deferring_stop, *args, **kwargs)
+
 
 class StopFlag:
     """Set by SIGINT/SIGTERM/SIGHUP in place of rclpy's handler, so that a node can finish
@@ -228,37 +242,42 @@ def flush_publishers(node: Node, timeout: Duration = FLUSH_TIMEOUT) -> bool:
     return ok
 
 
-#: Environment variable choosing the executor of every node process: "single" (the
-#: default, rclpy's SingleThreadedExecutor) or "events" (rclpy.experimental's
-#: EventsExecutor, in C++: about a tenth of the executor's CPU per message; see
-#: benchmarks/bench_blocks.py --executor).
+#: Environment variable choosing the executor of every node process: "events" (the
+#: default: rclpy.experimental.EventsExecutor, in C++, where rclpy has it; Jazzy and
+#: Kilted do) or "single" (rclpy's standard SingleThreadedExecutor, pure Python).  The
+#: events executor takes ~40 % less CPU per message over the whole graph and doubles
+#: the lockstep rate on this 2-core machine (benchmarks/bench_blocks.py --executor
+#: single,events); the test suite passes with either.
 EXECUTOR_ENV = "PIEZO_OPENLOOP_EXECUTOR"
-EXECUTORS = ("single", "events")
+EXECUTORS = ("events", "single")
 
 
 def make_executor():
     """The executor :data:`EXECUTOR_ENV` names (ValueError for another name; "events"
     where rclpy has no EventsExecutor falls back to the standard one)."""
-    choice = os.environ.get(EXECUTOR_ENV, "").strip().lower() or "single"
+    choice = os.environ.get(EXECUTOR_ENV, "").strip().lower() or "events"
     if choice not in EXECUTORS:
         raise ValueError(f"{EXECUTOR_ENV}={choice!r}: expected one of {', '.join(EXECUTORS)}")
     if choice == "events":
         try:
             from rclpy.experimental import EventsExecutor
-        except ImportError:  # an rclpy without it
-            rclpy.logging.get_logger("piezo").warning(
-                f"{EXECUTOR_ENV}=events: this rclpy has no EventsExecutor, using the standard one"
-            )
+        except ImportError:  # an rclpy without it (before Jazzy's 7.1 backport)
+            if os.environ.get(EXECUTOR_ENV):
+                rclpy.logging.get_logger("piezo").warning(
+                    f"{EXECUTOR_ENV}=events: this rclpy has no EventsExecutor, using the "
+                    "standard one"
+                )
         else:
             return EventsExecutor()
     return SingleThreadedExecutor()
 
 
 class NodeLoop:
-    """The spin of the sample-stream nodes: one executor for subscriptions, timers and
-    services (rclpy's standard SingleThreadedExecutor unless :data:`EXECUTOR_ENV` says
-    "events").  Each subscription's messages are handled in arrival order, one at a
-    time, on this thread."""
+    """The spin of the sample-stream nodes: one single-threaded executor for
+    subscriptions, timers and services (:func:`make_executor`: rclpy's EventsExecutor,
+    or its standard SingleThreadedExecutor with ``PIEZO_OPENLOOP_EXECUTOR=single``).
+    Each subscription's messages are handled in arrival order, one at a time, on this
+    thread."""
 
     def __init__(self, nodes: Sequence[Node]) -> None:
         self.executor = make_executor()
@@ -266,8 +285,12 @@ class NodeLoop:
             self.executor.add_node(node)
 
     def spin_once(self, timeout_sec: float) -> None:
-        """Handle one ready callback, waiting up to ``timeout_sec`` for one."""
-        self.executor.spin_once(timeout_sec=timeout_sec)
+        """Handle one ready callback, waiting up to ``timeout_sec`` for one; raises the
+        :class:`StopNode` a timer callback raised (:meth:`PiezoNode.create_timer`)."""
+        if not PENDING_STOPS:
+            self.executor.spin_once(timeout_sec=timeout_sec)
+        if PENDING_STOPS:
+            raise PENDING_STOPS.pop(0)
 
 
 def run_nodes(factories: Sequence[Callable[[], Node]], args: list[str] | None = None) -> int:
@@ -325,6 +348,10 @@ def run_nodes(factories: Sequence[Callable[[], Node]], args: list[str] | None = 
 def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     """One node in its own process: :func:`run_nodes` with one factory."""
     return run_nodes([factory], args)
+
+
+#: StopNode exceptions raised by timer callbacks, for NodeLoop.spin_once to raise
+PENDING_STOPS: list[StopNode] = []
 
 
 class StopNode(Exception):
