@@ -202,6 +202,7 @@ class Plant(StreamingBlock):
         self.voltage = 0.0
         self.temperature = self.thermal.value
         self.time = 0.0
+        self._stepped_last = True
 
     def step(self, u: float) -> float:
         """One commanded actuator voltage (V) -> one measured displacement (m)."""
@@ -235,6 +236,7 @@ class Plant(StreamingBlock):
         self.temperature = temp
         self.time = k / self.sample_rate_hz
         self._k = k + 1
+        self._stepped_last = True
         return self.sensor.step(y) if self.sensor is not None else y
 
     def process(self, u: Sequence[float] | np.ndarray) -> np.ndarray:
@@ -251,9 +253,13 @@ class Plant(StreamingBlock):
             return x.copy()
         n = self.substeps
         k0 = self._k
+        fixed = self.thermal.constant_value()
         temp = self.thermal.samples(k0, n_samples)
-        dtemp = temp - self._tref
-        creep_scale = np.repeat(1.0 + self._kc * dtemp, n)
+        # a constant temperature stays a scalar: the same operations as step's
+        dtemp = temp - self._tref if fixed is None else fixed - self._tref
+        creep_scale = 1.0 + self._kc * dtemp
+        if n > 1 and fixed is None:
+            creep_scale = np.repeat(creep_scale, n)
         dac = self.dac.process(x / self._amp_gain)
         v = self.amplifier.process(np.repeat(dac, n) if n > 1 else dac)
         if self.model == "phs":
@@ -276,12 +282,21 @@ class Plant(StreamingBlock):
             v = v[n - 1 :: n]
         y = self._gain * (1.0 + self._kg * dtemp) * y + self._koff * dtemp
         self._last_true, self._last_voltage, self._last_temperature = y, v, temp
+        self._stepped_last = False
         self.displacement = float(y[-1])
         self.voltage = float(v[-1])
         self.temperature = float(temp[-1])
         self.time = (k0 + n_samples - 1) / self.sample_rate_hz
         self._k = k0 + n_samples
         return self.sensor.process(y) if self.sensor is not None else y
+
+    def temperature_at(self, index: int) -> float:
+        """Actuator temperature (degC) of sample ``index`` of the last :meth:`process`
+        call (after a :meth:`step`: that sample's, ``index`` 0)."""
+        temps = getattr(self, "_last_temperature", None)
+        if self._stepped_last or temps is None:
+            return float(self.temperature)
+        return float(temps[index])
 
     def simulate(self, u: Sequence[float] | np.ndarray) -> dict[str, np.ndarray]:
         """Batch run that also returns the internal signals, one value per sample.
