@@ -8,7 +8,7 @@ from dataclasses import asdict, dataclass, fields
 from typing import Any
 
 THRESHOLD_METHODS = ("partition", "uniform")
-HYSTERESIS_MODELS = ("pi", "modified_pi", "shaped_pi", "rate_dependent_pi", "auto")
+HYSTERESIS_MODELS = ("pi", "modified_pi", "shaped_pi", "rate_dependent_pi", "bouc_wen", "auto")
 RECORD_STARTS = ("auto", "first_sample", "rest")
 CREEP_FORMS = ("linear", "log", "auto")
 SHAPER_TYPES = ("zv", "zvd", "zvdd", "ei")
@@ -28,7 +28,9 @@ class IdentifyOptions:
         asymmetric loops) or "shaped_pi" (every operator through its own nondecreasing
         piecewise-linear shape: rising and falling branches shaped independently,
         :class:`~piezo_openloop.core.hysteresis.ShapedPrandtlIshlinskii`),
-        "rate_dependent_pi" (a PI in series with a unit-gain lag, fitted jointly) or
+        "rate_dependent_pi" (a PI in series with a unit-gain lag, fitted jointly),
+        "bouc_wen" (a Duhem-class model without return-point memory:
+        :class:`~piezo_openloop.core.hysteresis.bouc_wen.BoucWenHysteresis`) or
         "auto" (class and size chosen on held-out data:
         :mod:`piezo_openloop.identify.selection`).  With "auto" or "rate_dependent_pi"
         the size (and lag) is chosen on held-out data, not by the Fig. 6 rule.

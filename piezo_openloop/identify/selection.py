@@ -13,6 +13,10 @@ Candidates (:func:`candidates`):
 
 - ``pi``, ``modified_pi``, ``shaped_pi`` with n operators (thresholds by the option
   ``threshold_method``);
+- ``bouc_wen``: one Duhem-class model (8 parameters,
+  :mod:`piezo_openloop.identify.bouc_wen_fit`), for actuators whose loops drift from
+  rest to a periodic loop and whose valleys depend on the peak before them, which no
+  PI / Preisach model represents (return-point memory);
 - ``rate_dependent_pi``: the same PI in series with a unit-gain lag G(z) = z^-d (1 - p) /
   (1 - p z^-1) (:func:`~piezo_openloop.identify.hysteresis_fit.lag_filter`), d in
   0..``max_delay_samples`` samples, p = exp(-1 / m) for a time constant of m in
@@ -46,6 +50,7 @@ import numpy as np
 
 from piezo_openloop.core.hysteresis import partition_thresholds, uniform_thresholds
 from piezo_openloop.core.metrics import fit_percent
+from piezo_openloop.identify.bouc_wen_fit import fit_bouc_wen_records
 from piezo_openloop.identify.hysteresis_fit import (
     fit_modified_pi_records,
     fit_pi_records,
@@ -146,9 +151,13 @@ class Candidate:
             return n + 1 + 2 * int(opts.n_dead_zones)
         if self.model == "rate_dependent_pi":
             return n + 1 + int(self.delay > 0) + int(self.pole > 0)
+        if self.model == "bouc_wen":
+            return 8  # b, g and the 6 output-map coefficients
         return n + 1
 
     def label(self) -> str:
+        if self.model == "bouc_wen":
+            return "bouc_wen"
         out = f"{self.model} n={self.n_operators}"
         if self.model == "rate_dependent_pi":
             out += f" delay={self.delay} pole={self.pole:.3g}"
@@ -175,8 +184,14 @@ def candidates(
             classes = [
                 c for c in STATIC_CLASSES if c != "shaped_pi" or evidence["several_amplitudes"]
             ]
+            classes.append("bouc_wen")  # rate independent too: not for a lagged loop
+    elif wanted == "auto":
+        classes.insert(len(STATIC_CLASSES), "bouc_wen")
     out: list[Candidate] = []
     for cls in classes:
+        if cls == "bouc_wen":
+            out.append(Candidate(cls, 1))
+            continue
         if cls != "rate_dependent_pi":
             out += [Candidate(cls, n) for n in sizes]
             continue
@@ -216,6 +231,8 @@ def fit_candidate(
 ) -> tuple[Any, float]:
     """Fit one candidate to ``records`` (each from its start state); (model, fit %).
     ``cache``: see :func:`~piezo_openloop.identify.hysteresis_fit.fit_rate_dependent_pi_records`."""
+    if cand.model == "bouc_wen":
+        return fit_bouc_wen_records(records, rest)
     r = thresholds_for(records, cand.n_operators, opts, virgin, rest)
     if cand.model == "modified_pi":
         return fit_modified_pi_records(records, r, n_dead_zones=opts.n_dead_zones, rest=rest)

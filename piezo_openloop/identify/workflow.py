@@ -137,12 +137,18 @@ def _part_summary(part: str, params: Mapping[str, Any], d: Mapping[str, Any]) ->
     out: list[str] = []
     if part == "hysteresis":
         h = params["hysteresis"]
-        pi = h.get("pi", h)
-        n_ops = len(pi["thresholds"])
-        line = f"model {h['type']}, {n_ops} operators"
-        if h["type"] == "shaped_pi":
-            line += f" x {len(h['knots']) // n_ops} knots"
-        out.append(line)
+        if h["type"] == "bouc_wen":
+            out.append(
+                f"model bouc_wen, b {h['b_per_v']:.4g} /V, g {h['g_per_v']:.4g} /V, "
+                "quadratic output map"
+            )
+        else:
+            pi = h.get("pi", h)
+            n_ops = len(pi["thresholds"])
+            line = f"model {h['type']}, {n_ops} operators"
+            if h["type"] == "shaped_pi":
+                line += f" x {len(h['knots']) // n_ops} knots"
+            out.append(line)
         if d.get("operator_errors"):
             errs = ", ".join(f"{n}: {e * 1e6:.3g}" for n, e in d["operator_errors"].items())
             out.append(f"mean |error| (um) per operator count: {errs}")
@@ -411,7 +417,7 @@ def identify_hysteresis(
     table: list[dict[str, Any]] = []
     errors: dict[int, float] = {}
     lag: dict[str, float] = {}
-    if fixed is not None or opts.hysteresis_model in ("auto", "rate_dependent_pi"):
+    if fixed is not None or opts.hysteresis_model in ("auto", "rate_dependent_pi", "bouc_wen"):
         try:
             if fixed is not None:
                 cand = fixed

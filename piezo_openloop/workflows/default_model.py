@@ -7,7 +7,9 @@
 The identification experiments of the papers are simulated offline on the plant preset
 (:func:`piezo_openloop.workflows.experiments.identification_runs`, their own noise seed), the
 compensator models are identified from them (:func:`piezo_openloop.identify.identify_model`)
-and written as a ROS 2 params file, with the identification report as its header.  So a
+and written as a ROS 2 params file, with the identification report as its header.
+The hysteresis model class and size are chosen on held-out data
+(``hysteresis_model: auto``, :mod:`piezo_openloop.identify.selection`), not forced.  So a
 plain ``piezo-openloop run`` compensates the simulated actuator with models identified
 from measurements of it, not with the plant's own parameters.
 """
@@ -21,6 +23,9 @@ from piezo_openloop.identify import identify_model, write_model
 from piezo_openloop.params.resources import config_dir
 from piezo_openloop.workflows.experiments import IDENTIFY_OPTIONS, identification_runs
 
+#: the shipped models: the preset's options with the class chosen on held-out data
+SELECTION = {"hysteresis_model": "auto"}
+
 
 def identify_preset(preset: str, progress=None):
     """The compensator models identified from the simulated experiments on ``preset``;
@@ -28,11 +33,12 @@ def identify_preset(preset: str, progress=None):
     if progress is not None:
         progress("simulating the identification experiments ...")
     runs = identification_runs(preset=preset)
-    return identify_model(runs, options=IDENTIFY_OPTIONS.get(preset), progress=progress)
+    options = {**IDENTIFY_OPTIONS.get(preset, {}), **SELECTION}
+    return identify_model(runs, options=options, progress=progress)
 
 
-def regenerate(preset: str, out: Path) -> str:
-    model = identify_preset(preset)
+def regenerate(preset: str, out: Path, progress=None) -> str:
+    model = identify_preset(preset, progress)
     write_model(model, out)
     report = model.report()
     header = [
@@ -54,7 +60,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     out = args.out or config_dir() / "models" / f"{args.preset}.yaml"
     out.parent.mkdir(parents=True, exist_ok=True)
-    print(regenerate(args.preset, out))
+    print(regenerate(args.preset, out, progress=lambda s: print(s, flush=True)))
     print(f"written to {out}")
     return 0
 

@@ -19,6 +19,7 @@ from piezo_openloop.core.hysteresis.asymmetric import (
     ModifiedPrandtlIshlinskii,
     ModifiedPrandtlIshlinskiiInverse,
 )
+from piezo_openloop.core.hysteresis.bouc_wen import BoucWenHysteresis, BoucWenHysteresisInverse
 from piezo_openloop.core.hysteresis.prandtl_ishlinskii import PrandtlIshlinskii
 from piezo_openloop.core.hysteresis.rate_dependent import RateDependentPI, RateDependentPIInverse
 from piezo_openloop.core.hysteresis.shaped import (
@@ -27,13 +28,18 @@ from piezo_openloop.core.hysteresis.shaped import (
 )
 
 HysteresisModel = (
-    PrandtlIshlinskii | ModifiedPrandtlIshlinskii | ShapedPrandtlIshlinskii | RateDependentPI
+    PrandtlIshlinskii
+    | ModifiedPrandtlIshlinskii
+    | ShapedPrandtlIshlinskii
+    | RateDependentPI
+    | BoucWenHysteresis
 )
 FORWARD_MODELS = (
     PrandtlIshlinskii,
     ModifiedPrandtlIshlinskii,
     ShapedPrandtlIshlinskii,
     RateDependentPI,
+    BoucWenHysteresis,
 )
 
 _TYPES: dict[str, Any] = {
@@ -46,6 +52,8 @@ _TYPES: dict[str, Any] = {
         RateDependentPIInverse,
         ShapedPrandtlIshlinskii,
         ShapedPrandtlIshlinskiiInverse,
+        BoucWenHysteresis,
+        BoucWenHysteresisInverse,
     )
 }
 
@@ -53,9 +61,9 @@ _TYPES: dict[str, Any] = {
 def hysteresis_from_params(params: Mapping[str, Any]) -> StreamingBlock:
     """Build the model named by ``params['type']``.
 
-    Types: "pi", "modified_pi", "shaped_pi", "rate_dependent_pi" (forward models) and
-    "modified_pi_inverse", "shaped_pi_inverse", "rate_dependent_pi_inverse" (an inverse
-    of type "pi" is "pi").
+    Types: "pi", "modified_pi", "shaped_pi", "rate_dependent_pi", "bouc_wen" (forward
+    models) and "modified_pi_inverse", "shaped_pi_inverse", "rate_dependent_pi_inverse",
+    "bouc_wen_inverse" (an inverse of type "pi" is "pi").
     """
     if not isinstance(params, Mapping):
         raise ValueError(f"hysteresis params must be a mapping, got {type(params).__name__}")
@@ -68,8 +76,8 @@ def hysteresis_from_params(params: Mapping[str, Any]) -> StreamingBlock:
 class HysteresisCompensator(StreamingBlock):
     """Hysteresis-inverse stage: desired displacement y_d (m) -> voltage (V).
 
-    ``model`` is a forward model (V -> m: PI, modified PI, shaped PI or rate-dependent
-    PI); the
+    ``model`` is a forward model (V -> m: PI, modified PI, shaped PI, rate-dependent
+    PI or Bouc-Wen); the
     compensator runs ``model.inverse()`` (created when constructed, from the model's
     current state).  ``to_params``/``from_params`` carry the forward model's parameters,
     so the same YAML section serves identification, simulation and compensation.
@@ -79,7 +87,8 @@ class HysteresisCompensator(StreamingBlock):
         if not isinstance(model, FORWARD_MODELS):
             raise ValueError(
                 "model must be a forward hysteresis model (PrandtlIshlinskii, "
-                "ModifiedPrandtlIshlinskii, ShapedPrandtlIshlinskii or RateDependentPI), "
+                "ModifiedPrandtlIshlinskii, ShapedPrandtlIshlinskii, RateDependentPI or "
+                "BoucWenHysteresis), "
                 f"got {type(model).__name__}"
             )
         self.model = model
@@ -121,7 +130,8 @@ def scale_hysteresis(tree: Mapping[str, Any], factor: float) -> dict[str, Any]:
     A deep copy of ``tree`` with: ``pi``: weights and offset scaled; ``modified_pi``: the
     dead-zone weights and the offset (y = offset + S[P[x]] with S linear in its weights);
     ``shaped_pi``: the segment slopes and the offset; ``rate_dependent_pi`` (y = G[P[x]],
-    G linear): its static ``pi`` part scaled as above.
+    G linear): its static ``pi`` part scaled as above; ``bouc_wen``: the output-map
+    coefficients.
     """
     k = float(factor)
     out = copy.deepcopy(dict(tree))
@@ -135,6 +145,9 @@ def scale_hysteresis(tree: Mapping[str, Any], factor: float) -> dict[str, Any]:
         out["dead_zone"]["weights"] = [float(w) * k for w in out["dead_zone"]["weights"]]
     elif kind == "shaped_pi":
         out["slopes"] = [float(w) * k for w in out["slopes"]]
+    elif kind == "bouc_wen":
+        out["coefficients"] = [float(w) * k for w in out["coefficients"]]
+        return out
     else:
         raise ValueError(f"hysteresis: cannot rescale a model of type {kind!r}")
     out["offset"] = float(out.get("offset", 0.0)) * k

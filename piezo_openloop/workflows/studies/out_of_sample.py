@@ -5,16 +5,29 @@ The default configuration (the shipped ``config/models/bimorph.yaml``, driver at
 preset amplifier's -30..150 V) runs offline (:func:`piezo_openloop.graph.simulate.
 simulate_run`) on:
 
-- in sample: the 0.1 Hz triangle of 80 um (``triangle_60v``, the shape and range of
-  the identification triangles);
-- out of sample: a 100 um triangle, two periods of a 60 um triangle, a 1 Hz triangle,
-  minor loops (a piecewise-linear 20 -> 80 -> 40 -> 70 -> 30 um) and, with
-  ``quick=False``, a 0.05 Hz triangle of 40 um.
+- in sample: the 0.1 Hz triangle of 80 um (``triangle_60v``: the shape, rate and range
+  of the identification triangles, two periods);
+- out of sample (none of these is an identification record; the identification runs are
+  :func:`piezo_openloop.workflows.experiments.identification_runs`: one period of
+  0 -> 30/60/90 V -> 0 and of 0 -> 30/60/90 V -> -15 V -> 0 at 0.1 Hz, a 30 V step held
+  300 s, a 30 V step at 10 kHz): a 100 um triangle, three periods of a 60 um triangle,
+  a 1 Hz triangle, minor loops (a piecewise-linear 20 -> 80 -> 40 -> 70 -> 30 um) and,
+  with ``quick=False``, a 0.05 Hz triangle of 40 um; creep on holds of 60 s after a 45
+  um step from rest and after a 20 -> 70 um step; step overshoot on a step train of 10,
+  40, 25, 60 um (0.3 s per level, 10 kHz).
 
-Figures per run: error range per branch (% of stroke, whole trajectory) and the
-share of drive samples at a driver limit.  With the measured records of
-``../shared/data/yan9a`` present beside the repository, the real-data fit in sample
-(``model.csv``) and out of sample (``test.csv``) too.
+Scoring convention (the same for every row, in and out of sample): the tracking error
+e = y - y_r per branch of the reference (rising: y_r increased into the sample), in %
+of the reference stroke ptp(y_r), over the whole run from rest (t = 0: the first rise
+included, every period), the shaped chain scored against the unshaped reference.  The
+papers score a periodic triangle per branch the same way; scoring from rest is the
+stricter of the two (on this plant the first cycle from rest differs from the periodic
+loop, :mod:`piezo_openloop.core.hysteresis.bouc_wen`).  Creep: y(end) - y(t_step +
+0.05 s) (um, docs/models.md s.6, 20 ms means); overshoot: per step of the train, 100
+(peak - final) / (final - initial) with initial and final the means over the last 20 %
+of the levels before and after.  Also the share of drive samples at a driver limit.
+With the measured records of ``../shared/data/yan9a`` present beside the repository,
+the real-data fit in sample (``model.csv``) and out of sample (``test.csv``) too.
 
 ``results`` (``make results``) appends ``render(compute(quick=False))`` to docs/results.md;
 ``python -m piezo_openloop.workflows.studies.out_of_sample``
@@ -34,6 +47,15 @@ from piezo_openloop.graph.simulate import simulate_run
 from piezo_openloop.registry import STAGES
 
 OFF = {s: {"enabled": False} for s in STAGES}
+#: targets out of sample (issue 14)
+TRIANGLE_TARGET_PCT = 1.0
+CREEP_TARGET_UM = 0.1
+OVERSHOOT_TARGET_PCT = 2.0
+#: step train: levels (um), seconds per level, sample rate (Hz) that resolves the mode
+STEP_TRAIN_UM = (10.0, 40.0, 25.0, 60.0)
+STEP_DWELL_S = 0.3
+STEP_RATE_HZ = 10000.0
+CREEP_HOLD_S = 60.0
 
 
 def _triangle(amp_um: float, f_hz: float, periods: float, offset_um: float = 0.0) -> dict:
@@ -50,10 +72,10 @@ def _triangle(amp_um: float, f_hz: float, periods: float, offset_um: float = 0.0
 def trajectories(quick: bool) -> list[tuple[str, str, Any]]:
     """(name, "in sample" | "out of sample", scenario name or mapping)."""
     out: list[tuple[str, str, Any]] = [
-        ("triangle 80 um 0.1 Hz", "in sample", "triangle_60v"),
+        ("triangle 80 um 0.1 Hz, 2 periods", "in sample", "triangle_60v"),
         ("triangle 100 um 0.1 Hz", "out of sample", _triangle(100.0, 0.1, 1.0)),
-        ("triangle 60 um, 2 periods", "out of sample", _triangle(60.0, 0.1, 2.0)),
-        ("triangle 60 um 1 Hz", "out of sample", _triangle(60.0, 1.0, 3.0)),
+        ("triangle 60 um, 3 periods", "out of sample", _triangle(60.0, 0.1, 3.0)),
+        ("triangle 60 um 1 Hz, 3 periods", "out of sample", _triangle(60.0, 1.0, 3.0)),
         (
             "minor loops 20-80-40-70-30 um",
             "out of sample",
@@ -71,13 +93,85 @@ def trajectories(quick: bool) -> list[tuple[str, str, Any]]:
     return out
 
 
-def _score(data, skip_s: float) -> dict[str, float]:
-    keep = data.time >= skip_s
-    ref, y = data.reference[keep], data.displacement[keep]
-    stroke = float(np.ptp(data.reference))
+def creep_holds() -> list[tuple[str, dict[str, Any], float]]:
+    """(name, scenario, step time s): holds of a size / from a level not identified on."""
+    hold = CREEP_HOLD_S
+    return [
+        (
+            "45 um step from rest",
+            {
+                "type": "piecewise_linear",
+                "levels_m": [0.0, 0.0, 45e-6, 45e-6],
+                "times_s": [0.0, 1.0, 1.001, 1.0 + hold],
+                "start_time_s": 0.0,
+                "duration_s": 1.0 + hold,
+            },
+            1.0,
+        ),
+        (
+            "20 -> 70 um step (20 um held 10 s)",
+            {
+                "type": "piecewise_linear",
+                "levels_m": [0.0, 20e-6, 20e-6, 70e-6, 70e-6],
+                "times_s": [0.0, 0.001, 10.0, 10.001, 10.0 + hold],
+                "start_time_s": 0.0,
+                "duration_s": 10.0 + hold,
+            },
+            10.0,
+        ),
+    ]
+
+
+def step_train() -> dict[str, Any]:
+    """The step train (a staircase from rest, levels :data:`STEP_TRAIN_UM`)."""
+    return {
+        "type": "staircase",
+        "levels_m": [v * 1e-6 for v in STEP_TRAIN_UM],
+        "dwell_s": STEP_DWELL_S,
+        "start_time_s": 0.1,
+        "duration_s": 0.1 + STEP_DWELL_S * len(STEP_TRAIN_UM),
+    }
+
+
+def _score(data) -> dict[str, float]:
+    ref, y = data.reference, data.displacement
+    stroke = float(np.ptp(ref))
     br = metrics.branch_error_ranges(ref, y - ref)
     out = {f"{k}_{i}": 100.0 * v[j] / stroke for k, v in br.items() for j, i in enumerate("lh")}
     out["worst_pct"] = max(abs(v) for v in out.values() if np.isfinite(v))
+    return out
+
+
+def _runs(named, over):
+    run = resolve_run("default", named, over)
+    base = resolve_run("default", named, {**over, **OFF})
+    return run, simulate_run(run), simulate_run(base)
+
+
+def _at_limits(run, data) -> float:
+    lim = run["actuator_driver"]
+    sat = metrics.saturation_shares(data.voltage, lim["limits.v_min"], lim["limits.v_max"])
+    return 100.0 * (sat["v_min"] + sat["v_max"])
+
+
+def _mean(t, y, lo, hi) -> float:
+    sel = (t >= lo) & (t < hi)
+    return float(np.mean(y[sel]))
+
+
+def step_overshoots(data, scenario: dict[str, Any]) -> list[float]:
+    """Overshoot (%) of every step of a staircase run (the convention above)."""
+    t, y = data.time, data.displacement
+    t0, dwell = float(scenario["start_time_s"]), float(scenario["dwell_s"])
+    out = []
+    for j in range(len(scenario["levels_m"])):
+        ts = t0 + j * dwell
+        before = _mean(t, y, ts - 0.2 * dwell, ts) if j else _mean(t, y, 0.0, ts)
+        final = _mean(t, y, ts + 0.8 * dwell, ts + dwell)
+        sel = (t >= ts) & (t < ts + dwell)
+        seg = y[sel]
+        peak = float(np.max(seg) if final > before else np.min(seg))
+        out.append(100.0 * (peak - final) / (final - before))
     return out
 
 
@@ -87,22 +181,41 @@ def compute(quick: bool = True) -> dict[str, Any]:
     for name, kind, scenario in trajectories(quick):
         named = scenario if isinstance(scenario, str) else None
         over = {} if named else {"reference_generator": {"scenario": scenario}}
-        run = resolve_run("default", named, over)
-        base = resolve_run("default", named, {**over, **OFF})
-        comp, bl = simulate_run(run), simulate_run(base)
-        skip = 0.0  # the whole trajectory, the first rise from rest included
-        lim = run["actuator_driver"]
-        sat = metrics.saturation_shares(comp.voltage, lim["limits.v_min"], lim["limits.v_max"])
+        run, comp, bl = _runs(named, over)
         rows.append(
             {
                 "name": name,
                 "kind": kind,
-                "compensated": _score(comp, skip),
-                "baseline": _score(bl, skip),
-                "at_limits_pct": 100.0 * (sat["v_min"] + sat["v_max"]),
+                "compensated": _score(comp),
+                "baseline": _score(bl),
+                "at_limits_pct": _at_limits(run, comp),
             }
         )
-    return {"rows": rows, "real_data": _real_data()}
+    creep = []
+    for name, scenario, t_step in creep_holds():
+        run, comp, bl = _runs(None, {"reference_generator": {"scenario": scenario}})
+        drift = [
+            1e6 * metrics.creep_drift(d.time, d.displacement, t_step, 0.05, window=0.02)
+            for d in (comp, bl)
+        ]
+        creep.append(
+            {
+                "name": name,
+                "compensated_um": drift[0],
+                "baseline_um": drift[1],
+                "at_limits_pct": _at_limits(run, comp),
+            }
+        )
+    scen = step_train()
+    over = {"reference_generator": {"scenario": scen}, "*": {"sample_rate_hz": STEP_RATE_HZ}}
+    run, comp, bl = _runs(None, over)
+    steps = {
+        "levels_um": list(STEP_TRAIN_UM),
+        "compensated_pct": step_overshoots(comp, scen),
+        "baseline_pct": step_overshoots(bl, scen),
+        "at_limits_pct": _at_limits(run, comp),
+    }
+    return {"rows": rows, "creep": creep, "steps": steps, "real_data": _real_data()}
 
 
 def _real_data() -> dict[str, float] | None:
@@ -125,26 +238,69 @@ def _real_data() -> dict[str, float] | None:
     }
 
 
+def _met(ok: bool) -> str:
+    return "met" if ok else "not met"
+
+
 def render(figures: dict[str, Any]) -> str:
     """The Markdown section."""
     lines = [
         "## Out of sample",
         "",
-        "Default configuration (shipped model, driver -30..150 V), offline. Error range per "
-        "branch in % of stroke (rising low/high, falling low/high), compensated beside the "
-        "baseline (all stages bypassed); target out of sample: +-1 % per branch.",
+        "Default configuration (shipped model, driver -30..150 V), offline.  Error y - y_r "
+        "per branch of the reference in % of its stroke (rising low/high, falling "
+        "low/high), over the whole run from rest (every period, the first rise included; "
+        "the shaped chain against the unshaped reference), compensated beside the baseline "
+        "(all stages bypassed); target out of sample: +-1 % per branch.  No scoring "
+        "trajectory is an identification record (the study's docstring lists both).",
         "",
-        "| trajectory | sample | rising (%) | falling (%) | worst (%) | baseline worst (%) "
-        "| at driver limits (%) |",
-        "|---|---|---|---|---|---|---|",
+        "| trajectory | sample | rising (%) | falling (%) | worst (%) | target | "
+        "baseline worst (%) | at driver limits (%) |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for r in figures["rows"]:
         c = r["compensated"]
+        ok = c["worst_pct"] <= TRIANGLE_TARGET_PCT
         lines.append(
             f"| {r['name']} | {r['kind']} | {c['rising_l']:+.2f} .. {c['rising_h']:+.2f} | "
             f"{c['falling_l']:+.2f} .. {c['falling_h']:+.2f} | {c['worst_pct']:.2f} | "
-            f"{r['baseline']['worst_pct']:.2f} | {r['at_limits_pct']:.3g} |"
+            f"{_met(ok)} | {r['baseline']['worst_pct']:.2f} | {r['at_limits_pct']:.3g} |"
         )
+    if figures.get("creep"):
+        lines += [
+            "",
+            f"Creep out of sample: drift over a {CREEP_HOLD_S:g} s hold, y(end) - "
+            f"y(t_step + 0.05 s) (um); target |drift| <= {CREEP_TARGET_UM:g} um.",
+            "",
+            "| hold | compensated (um) | target | baseline (um) | at driver limits (%) |",
+            "|---|---|---|---|---|",
+        ]
+        for c in figures["creep"]:
+            ok = abs(c["compensated_um"]) <= CREEP_TARGET_UM
+            lines.append(
+                f"| {c['name']} | {c['compensated_um']:+.3f} | {_met(ok)} | "
+                f"{c['baseline_um']:+.3f} | {c['at_limits_pct']:.3g} |"
+            )
+    s = figures.get("steps")
+    if s:
+        worst = max(s["compensated_pct"])
+        lines += [
+            "",
+            f"Step train out of sample ({', '.join(f'{v:g}' for v in s['levels_um'])} um, "
+            f"{STEP_DWELL_S:g} s per level, {STEP_RATE_HZ:g} Hz, default driver slew limit): "
+            f"overshoot per step (%); target <= {OVERSHOOT_TARGET_PCT:g} %.",
+            "",
+            "| | "
+            + " | ".join(f"step to {v:g} um" for v in s["levels_um"])
+            + " | worst | target |",
+            "|---|" + "---|" * (len(s["levels_um"]) + 2),
+            "| compensated | "
+            + " | ".join(f"{v:.2f}" for v in s["compensated_pct"])
+            + f" | {worst:.2f} | {_met(worst <= OVERSHOOT_TARGET_PCT)} |",
+            "| baseline | "
+            + " | ".join(f"{v:.2f}" for v in s["baseline_pct"])
+            + f" | {max(s['baseline_pct']):.2f} | |",
+        ]
     real = figures.get("real_data")
     if real:
         lines += [
