@@ -461,6 +461,24 @@ def linear_static_gain(x: np.ndarray, y: np.ndarray) -> float:
 # ---------------------------------------------------------------------------- creep
 CREEP_T0_S = 0.05  # bimorph paper t0: the hysteresis model is the displacement t0 after a step
 CREEP_FIT_RATE_HZ = 20.0  # the creep fit runs on the hold subsampled to about this rate
+CREEP_ROWS_PER_DECADE = 50  # the creep fit's cost: this many samples per decade of time
+
+
+def _boxcar(y: np.ndarray, width: int) -> np.ndarray:
+    """Centred moving mean of ``width`` (even) samples, the ends left as they are.
+
+    Anti-aliasing before the creep fit takes every m-th sample: a lightly damped mode
+    still ringing after the step (e.g. near the Nyquist frequency of a 1 kHz record)
+    aliases into a slow offset when sampled every m-th sample, and the fit then takes
+    it for fast creep; an even window cancels an oscillation at the Nyquist frequency.
+    """
+    if width < 2 or y.size <= width:
+        return y
+    out = y.copy()
+    mean = np.convolve(y, np.ones(width) / width, mode="valid")  # window [i, i + width)
+    h = width // 2
+    out[h : h + mean.size] = mean
+    return out
 
 
 def identify_creep(
@@ -547,15 +565,18 @@ def identify_creep_form(
     # least squares costs one filter pass per element and iteration over the record
     m = max(1, int(float(run.sample_rate_hz) // CREEP_FIT_RATE_HZ))
     sub = np.arange(k % m, t.size, m)
+    y_fit = _boxcar(y_rel, 2 * ((m + 1) // 2))
     try:
         if opts.creep_form == "linear":
             model, fit = identify_linear_creep(
                 t[sub],
                 u_rel[sub],
-                y_rel[sub],
+                y_fit[sub],
                 n_elements=int(opts.creep_elements),
                 fit_from=step.t_step + max(opts.creep_skip_s, 1.5 * m * ts),
                 fit_offset=False,
+                min_time_constant=max(opts.creep_skip_s, 1.5 * m * ts),
+                rows_per_decade=CREEP_ROWS_PER_DECADE,
             )
             g = float(model.step_response(t_norm))
             model = KelvinVoigtCreep(

@@ -48,7 +48,7 @@ def advance(x_prev: float, w_prev: float, x: float, b: float, g: float, max_step
     dx = x - x_prev
     if dx == 0.0:
         return w_prev
-    n = 1 if abs(dx) <= max_step else int(math.ceil(abs(dx) / max_step))
+    n = 1 if abs(dx) <= max_step else math.ceil(abs(dx) / max_step)
     h = dx / n
     s = 1.0 if h > 0 else -1.0
     w = w_prev
