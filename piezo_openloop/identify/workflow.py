@@ -48,7 +48,6 @@ from piezo_openloop.core.creep import (
 )
 from piezo_openloop.core.dynamics import identify_second_order
 from piezo_openloop.core.hysteresis import (
-    scale_hysteresis,
     static_model,
 )
 from piezo_openloop.core.metrics import creep_drift, fit_percent, overshoot_percent
@@ -824,7 +823,15 @@ def _fit_creep_part(
 
     Each pass refits the hysteresis on the creep-compensated slow runs (operator count
     kept) and the creep again, normalised at t0 (:func:`identify_creep`); the passes
-    stop early once the hysteresis scale moves by less than 0.1 %.  With
+    stop early once the step gain g (measured displacement t0 after the step over the
+    hysteresis model's prediction) moves by less than 0.1 %.  With hysteresis records
+    the hysteresis model keeps the gain those records give it (refitted on the
+    creep-compensated records, which fixes the product of the two gains there): the
+    step only shapes the creep.  A hysteresis model that mispredicts a voltage jump (a
+    Duhem actuator discretised per sample responds to a jump unlike to a ramp) would
+    otherwise rescale the whole loop by g (e.g. 2.3 on test/identify/foreign_plant.py);
+    ``details["creep"]["step_gain"]`` reports g.  Without hysteresis records the static
+    gain is multiplied by g as before.  With
     ``hysteresis_model`` "auto" the first fit was a plain PI (the slow runs still hold
     creep, whose drift after a reversal looks like rate dependence), and the held-out
     selection runs in the first pass, on the creep-compensated runs; the later passes
@@ -837,9 +844,8 @@ def _fit_creep_part(
             assigned["creep"], params, opts
         )
         g = details["creep"]["hysteresis_scale"]
-        if have_h:
-            params["hysteresis"] = scale_hysteresis(params["hysteresis"], g)
-        else:
+        details["creep"]["step_gain"] = g
+        if not have_h:
             params["static_gain_m_per_v"] *= g
         return g
 
@@ -867,9 +873,9 @@ def _fit_creep_part(
                 rest,
                 fixed=Candidate(**details["hysteresis"]["candidate"]),
             )
-        g = creep_pass()
+        g_before, g = g, creep_pass()
         passes += 1
-        if abs(g - 1.0) <= 1e-3:
+        if abs(g - g_before) <= 1e-3 * abs(g_before):
             break
     details["hysteresis"]["operator_errors"] = search
     if table:

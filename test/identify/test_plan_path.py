@@ -106,9 +106,6 @@ def test_identify_from_the_plan_then_feedforward_beats_the_baseline(lab, capsys)
     worst_c = np.max(np.abs(err_c - np.mean(err_c)))  # the sensor offset is not compensated
     worst_b = np.max(np.abs(err_b - np.mean(err_b)))
     assert np.isfinite(worst_c) and np.isfinite(worst_b)
-    if not worst_c < 0.5 * worst_b:
-        pytest.xfail(
-            f"known weakness: on this Duhem actuator the PI identified from the planned "
-            f"drives predicts an unseen 20..60 um triangle worse than the baseline "
-            f"({worst_c * 1e6:.3g} um vs {worst_b * 1e6:.3g} um peak error)"
-        )
+    assert worst_c < 0.5 * worst_b, (worst_c, worst_b)
+    # the class was chosen on held-out data, not forced: this Duhem actuator is no PI
+    assert model.params["hysteresis"]["type"] == "bouc_wen"

@@ -1,5 +1,7 @@
 """The out-of-sample report section: every trajectory scored, compensated beside the
-baseline, in-sample beside out-of-sample, rendered as Markdown."""
+baseline, in-sample beside out-of-sample, rendered as Markdown; the issue-14 targets
+out of sample with the shipped model (triangles +-1 % per branch from rest, creep
+<= 0.1 um over 60 s, step-train overshoot <= 2 %)."""
 
 from __future__ import annotations
 
@@ -22,7 +24,44 @@ def test_every_trajectory_is_scored_and_beats_its_baseline(figures):
         assert r["at_limits_pct"] == 0.0, r["name"]
 
 
+def test_out_of_sample_targets_are_met(figures):
+    for r in figures["rows"]:
+        assert r["compensated"]["worst_pct"] <= out_of_sample.TRIANGLE_TARGET_PCT, r["name"]
+    assert len(figures["creep"]) == len(out_of_sample.creep_holds())
+    for c in figures["creep"]:
+        assert abs(c["compensated_um"]) <= out_of_sample.CREEP_TARGET_UM, c["name"]
+        assert abs(c["baseline_um"]) > 10 * out_of_sample.CREEP_TARGET_UM, c["name"]
+    steps = figures["steps"]
+    assert len(steps["compensated_pct"]) == len(out_of_sample.STEP_TRAIN_UM)
+    assert max(steps["compensated_pct"]) <= out_of_sample.OVERSHOOT_TARGET_PCT
+    assert min(steps["baseline_pct"]) > 10 * out_of_sample.OVERSHOOT_TARGET_PCT
+
+
+def test_step_overshoots_measure_each_step_of_a_train():
+    import numpy as np
+
+    class Run:
+        pass
+
+    scen = out_of_sample.step_train()
+    run = Run()
+    run.time = np.arange(0, scen["duration_s"], 1e-3)
+    ref = np.zeros_like(run.time)
+    for j, level in enumerate(scen["levels_m"]):
+        ref[run.time >= scen["start_time_s"] + j * scen["dwell_s"]] = level
+    bump = np.zeros_like(ref)
+    k = np.searchsorted(run.time, scen["start_time_s"] + 2 * scen["dwell_s"]) + 5
+    bump[k] = -0.1 * (scen["levels_m"][1] - scen["levels_m"][2])  # 10 % past 25 um, falling
+    run.displacement = ref + bump
+    over = out_of_sample.step_overshoots(run, scen)
+    assert over == pytest.approx([0.0, 0.0, 10.0, 0.0], abs=1e-9)
+
+
 def test_render_has_one_table_row_per_trajectory(figures):
     text = out_of_sample.render(figures)
     assert text.startswith("## Out of sample")
     assert text.count("| out of sample |") == len(figures["rows"]) - 1
+    assert (
+        text.count("| met |") + text.count("| not met |")
+        == len(figures["rows"]) + len(figures["creep"]) + 1
+    )

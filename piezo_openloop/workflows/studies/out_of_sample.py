@@ -14,7 +14,10 @@ simulate_run`) on:
   a 1 Hz triangle, minor loops (a piecewise-linear 20 -> 80 -> 40 -> 70 -> 30 um) and,
   with ``quick=False``, a 0.05 Hz triangle of 40 um; creep on holds of 60 s after a 45
   um step from rest and after a 20 -> 70 um step; step overshoot on a step train of 10,
-  40, 25, 60 um (0.3 s per level, 10 kHz).
+  40, 25, 60 um (0.3 s per level) at 10 kHz, the rate that resolves the 500 Hz mode,
+  with the driver slew limit at 1e6 V/s (as the vibration rows of the report: a shaped
+  chain needs a slew limit of at least its largest impulse step times the sample rate),
+  and beside it with the default 1e5 V/s (binding at 10 kHz, not at the default 1 kHz).
 
 Scoring convention (the same for every row, in and out of sample): the tracking error
 e = y - y_r per branch of the reference (rising: y_r increased into the sample), in %
@@ -55,6 +58,7 @@ OVERSHOOT_TARGET_PCT = 2.0
 STEP_TRAIN_UM = (10.0, 40.0, 25.0, 60.0)
 STEP_DWELL_S = 0.3
 STEP_RATE_HZ = 10000.0
+STEP_SLEW_V_PER_S = 1.0e6  # >= the largest shaper impulse step (about 30 V) x 10 kHz
 CREEP_HOLD_S = 60.0
 
 
@@ -209,11 +213,15 @@ def compute(quick: bool = True) -> dict[str, Any]:
     scen = step_train()
     over = {"reference_generator": {"scenario": scen}, "*": {"sample_rate_hz": STEP_RATE_HZ}}
     run, comp, bl = _runs(None, over)
+    fast = {**over, "actuator_driver": {"limits": {"slew_rate_v_per_s": STEP_SLEW_V_PER_S}}}
+    run_f, comp_f, bl_f = _runs(None, fast)
     steps = {
         "levels_um": list(STEP_TRAIN_UM),
-        "compensated_pct": step_overshoots(comp, scen),
-        "baseline_pct": step_overshoots(bl, scen),
-        "at_limits_pct": _at_limits(run, comp),
+        "compensated_pct": step_overshoots(comp_f, scen),
+        "baseline_pct": step_overshoots(bl_f, scen),
+        "default_slew_pct": step_overshoots(comp, scen),
+        "default_slew_v_per_s": float(run["actuator_driver"]["limits.slew_rate_v_per_s"]),
+        "at_limits_pct": _at_limits(run_f, comp_f),
     }
     return {"rows": rows, "creep": creep, "steps": steps, "real_data": _real_data()}
 
@@ -287,8 +295,11 @@ def render(figures: dict[str, Any]) -> str:
         lines += [
             "",
             f"Step train out of sample ({', '.join(f'{v:g}' for v in s['levels_um'])} um, "
-            f"{STEP_DWELL_S:g} s per level, {STEP_RATE_HZ:g} Hz, default driver slew limit): "
-            f"overshoot per step (%); target <= {OVERSHOOT_TARGET_PCT:g} %.",
+            f"{STEP_DWELL_S:g} s per level, {STEP_RATE_HZ:g} Hz, driver slew limit "
+            f"{STEP_SLEW_V_PER_S:g} V/s): overshoot per step (%); target <= "
+            f"{OVERSHOOT_TARGET_PCT:g} %.  Last row: the default slew limit "
+            f"({s['default_slew_v_per_s']:g} V/s, 10 V per sample at 10 kHz) spreads the "
+            "shaper's impulse steps over samples and the impulses no longer cancel the mode.",
             "",
             "| | "
             + " | ".join(f"step to {v:g} um" for v in s["levels_um"])
@@ -300,6 +311,9 @@ def render(figures: dict[str, Any]) -> str:
             "| baseline | "
             + " | ".join(f"{v:.2f}" for v in s["baseline_pct"])
             + f" | {max(s['baseline_pct']):.2f} | |",
+            f"| compensated, slew {s['default_slew_v_per_s']:g} V/s | "
+            + " | ".join(f"{v:.2f}" for v in s["default_slew_pct"])
+            + f" | {max(s['default_slew_pct']):.2f} | |",
         ]
     real = figures.get("real_data")
     if real:
