@@ -459,8 +459,7 @@ def linear_static_gain(x: np.ndarray, y: np.ndarray) -> float:
 
 # ---------------------------------------------------------------------------- creep
 CREEP_T0_S = 0.05  # bimorph paper t0: the hysteresis model is the displacement t0 after a step
-CREEP_FIT_RATE_HZ = 20.0  # the creep fit runs on the hold subsampled to about this rate
-CREEP_ROWS_PER_DECADE = 50  # the creep fit's cost: this many samples per decade of time
+CREEP_FIT_RATE_HZ = 50.0  # the creep fit runs on the hold subsampled to about this rate
 
 
 def _boxcar(y: np.ndarray, width: int) -> np.ndarray:
@@ -575,7 +574,6 @@ def identify_creep_form(
                 fit_from=step.t_step + max(opts.creep_skip_s, 1.5 * m * ts),
                 fit_offset=False,
                 min_time_constant=max(opts.creep_skip_s, 1.5 * m * ts),
-                rows_per_decade=CREEP_ROWS_PER_DECADE,
             )
             g = float(model.step_response(t_norm))
             model = KelvinVoigtCreep(

@@ -3,6 +3,8 @@ and held-out selection choosing it only when the data needs it."""
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -17,7 +19,7 @@ from piezo_openloop.identify.workflow import _virgin_curve
 
 def _ramps(points, per_volt=4):
     out = [np.array([points[0]], float)]
-    for a, b in zip(points[:-1], points[1:], strict=True):
+    for a, b in itertools.pairwise(points):
         n = max(1, int(abs(b - a) * per_volt))
         out.append(a + (b - a) * np.arange(1, n + 1) / n)
     return np.concatenate(out)

@@ -236,7 +236,6 @@ def identify_linear_creep(
     fit_from: float | None = None,
     fit_offset: bool = True,
     min_time_constant: float | None = None,
-    rows_per_decade: int | None = None,
 ) -> tuple[KelvinVoigtCreep, float]:
     """Fit y = (a + Gcr) u with Gcr = sum_{i<=n} w_i/(tau_i s + 1); returns (model, fit %).
 
@@ -250,11 +249,7 @@ def identify_linear_creep(
     fitted samples.  ``min_time_constant`` (s, default one sample): the shortest tau_i
     allowed; an element much faster than the first fitted sample after the step is
     settled there and indistinguishable from the direct term a (so a and its weight
-    are not determined).  ``rows_per_decade``: the cost on samples spread evenly in
-    log(t - fit_from + t_first) (that many per decade of time after ``fit_from``; None:
-    every sample), so that every decade of the hold weighs the same: creep follows a
-    log law, and a uniform cost is dominated by the long tail and leaves the first
-    decades (the drift measured from t0 after a step) barely determined.
+    are not determined).
     """
     t = np.asarray(t, dtype=float)
     u = np.asarray(u, dtype=float)
@@ -268,14 +263,6 @@ def identify_linear_creep(
     if ts <= 0 or np.max(np.abs(dt - ts)) > 1e-6 * ts + 1e-12:
         raise ValueError("t: samples must be uniformly spaced")
     sel = np.ones(t.size, bool) if fit_from is None else t >= fit_from
-    if rows_per_decade is not None and np.count_nonzero(sel) > 1:
-        idx = np.flatnonzero(sel)
-        age = t[idx] - t[idx[0]] + ts  # > 0: one sample at the first fitted one
-        decades = float(np.log10(age[-1] / age[0]))
-        grid = np.geomspace(age[0], age[-1], max(2, int(rows_per_decade * decades) + 1))
-        pick = np.unique(np.clip(np.searchsorted(age, grid), 0, idx.size - 1))
-        sel = np.zeros(t.size, bool)
-        sel[idx[pick]] = True
     if np.count_nonzero(sel) < n_elements + 3:
         raise ValueError(f"fit_from: too few samples after fit_from = {fit_from}")
 
