@@ -137,13 +137,31 @@ def step_train() -> dict[str, Any]:
     }
 
 
-def _score(data) -> dict[str, float]:
+def _worst(ref: np.ndarray, err: np.ndarray, stroke: float) -> float:
+    br = metrics.branch_error_ranges(ref, err)
+    return max(abs(100.0 * v / stroke) for lo_hi in br.values() for v in lo_hi if np.isfinite(v))
+
+
+def _score(data, period_s: float | None = None) -> dict[str, float]:
+    """Branch error ranges (% of stroke) over the whole run; with ``period_s`` (s) also
+    the worst in the first period and in the later ones (the periodic loop)."""
     ref, y = data.reference, data.displacement
     stroke = float(np.ptp(ref))
     br = metrics.branch_error_ranges(ref, y - ref)
     out = {f"{k}_{i}": 100.0 * v[j] / stroke for k, v in br.items() for j, i in enumerate("lh")}
     out["worst_pct"] = max(abs(v) for v in out.values() if np.isfinite(v))
+    if period_s is not None and data.time[-1] > 1.5 * period_s:
+        first = data.time < period_s
+        out["first_period_pct"] = _worst(ref[first], (y - ref)[first], stroke)
+        out["later_periods_pct"] = _worst(ref[~first], (y - ref)[~first], stroke)
     return out
+
+
+def _period(run) -> float | None:
+    ref = run["reference_generator"]
+    if ref["scenario.type"] != "triangle":
+        return None
+    return 1.0 / float(ref["scenario.frequency_hz"])
 
 
 def _runs(named, over):
@@ -190,7 +208,7 @@ def compute(quick: bool = True) -> dict[str, Any]:
             {
                 "name": name,
                 "kind": kind,
-                "compensated": _score(comp),
+                "compensated": _score(comp, _period(run)),
                 "baseline": _score(bl),
                 "at_limits_pct": _at_limits(run, comp),
             }
@@ -263,16 +281,22 @@ def render(figures: dict[str, Any]) -> str:
         "trajectory is an identification record (the study's docstring lists both).",
         "",
         "| trajectory | sample | rising (%) | falling (%) | worst (%) | target | "
-        "baseline worst (%) | at driver limits (%) |",
-        "|---|---|---|---|---|---|---|---|",
+        "worst period 1 / later (%) | baseline worst (%) | at driver limits (%) |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in figures["rows"]:
         c = r["compensated"]
         ok = c["worst_pct"] <= TRIANGLE_TARGET_PCT
+        per = (
+            f"{c['first_period_pct']:.2f} / {c['later_periods_pct']:.2f}"
+            if "first_period_pct" in c
+            else ""
+        )
         lines.append(
             f"| {r['name']} | {r['kind']} | {c['rising_l']:+.2f} .. {c['rising_h']:+.2f} | "
             f"{c['falling_l']:+.2f} .. {c['falling_h']:+.2f} | {c['worst_pct']:.2f} | "
-            f"{_met(ok)} | {r['baseline']['worst_pct']:.2f} | {r['at_limits_pct']:.3g} |"
+            f"{_met(ok)} | {per} | {r['baseline']['worst_pct']:.2f} | "
+            f"{r['at_limits_pct']:.3g} |"
         )
     if figures.get("creep"):
         lines += [
