@@ -543,10 +543,12 @@ def identify_creep_form(
     Normalisation: the slow runs only fix the product of hysteresis and creep gains, so
     the split is fixed as in the bimorph paper, whose hysteresis model is the
     displacement ``t0`` = 0.05 s after a step (d0): the creep model is divided by its
-    step response at t0, and ``details["hysteresis_scale"]`` is the factor the caller
-    multiplies the hysteresis model by
-    (:func:`~piezo_openloop.core.hysteresis.scale_hysteresis`) so that the product is
-    unchanged.  The fitted model is then y = (a + Gcr) u with unit gain at t0.
+    step response at t0, and ``details["hysteresis_scale"]`` is that response g (the
+    measured step at t0 over the static model's prediction of it).  Without hysteresis
+    records the caller multiplies the static gain by g; with them the hysteresis keeps
+    the gain its records give it (:func:`_fit_creep_part`).  The fitted model is then
+    y = (a + Gcr) u with unit gain at t0.  The displacement is smoothed by a centred
+    mean over the subsampling step before the fit (:func:`_boxcar`).
     """
     checked = [_creep_window(name, run, opts.min_hold_s) for name, run in named_runs]
     name, run, t, x, y, step = max(checked, key=lambda c: c[5].hold_s)
