@@ -48,7 +48,6 @@ from piezo_openloop.core.creep import (
 )
 from piezo_openloop.core.dynamics import identify_second_order
 from piezo_openloop.core.hysteresis import (
-    scale_hysteresis,
     static_model,
 )
 from piezo_openloop.core.metrics import creep_drift, fit_percent, overshoot_percent
@@ -137,12 +136,18 @@ def _part_summary(part: str, params: Mapping[str, Any], d: Mapping[str, Any]) ->
     out: list[str] = []
     if part == "hysteresis":
         h = params["hysteresis"]
-        pi = h.get("pi", h)
-        n_ops = len(pi["thresholds"])
-        line = f"model {h['type']}, {n_ops} operators"
-        if h["type"] == "shaped_pi":
-            line += f" x {len(h['knots']) // n_ops} knots"
-        out.append(line)
+        if h["type"] == "bouc_wen":
+            out.append(
+                f"model bouc_wen, b {h['b_per_v']:.4g} /V, g {h['g_per_v']:.4g} /V, "
+                "quadratic output map"
+            )
+        else:
+            pi = h.get("pi", h)
+            n_ops = len(pi["thresholds"])
+            line = f"model {h['type']}, {n_ops} operators"
+            if h["type"] == "shaped_pi":
+                line += f" x {len(h['knots']) // n_ops} knots"
+            out.append(line)
         if d.get("operator_errors"):
             errs = ", ".join(f"{n}: {e * 1e6:.3g}" for n, e in d["operator_errors"].items())
             out.append(f"mean |error| (um) per operator count: {errs}")
@@ -411,7 +416,7 @@ def identify_hysteresis(
     table: list[dict[str, Any]] = []
     errors: dict[int, float] = {}
     lag: dict[str, float] = {}
-    if fixed is not None or opts.hysteresis_model in ("auto", "rate_dependent_pi"):
+    if fixed is not None or opts.hysteresis_model in ("auto", "rate_dependent_pi", "bouc_wen"):
         try:
             if fixed is not None:
                 cand = fixed
@@ -454,7 +459,24 @@ def linear_static_gain(x: np.ndarray, y: np.ndarray) -> float:
 
 # ---------------------------------------------------------------------------- creep
 CREEP_T0_S = 0.05  # bimorph paper t0: the hysteresis model is the displacement t0 after a step
-CREEP_FIT_RATE_HZ = 20.0  # the creep fit runs on the hold subsampled to about this rate
+CREEP_FIT_RATE_HZ = 50.0  # the creep fit runs on the hold subsampled to about this rate
+
+
+def _boxcar(y: np.ndarray, width: int) -> np.ndarray:
+    """Centred moving mean of ``width`` (even) samples, the ends left as they are.
+
+    Anti-aliasing before the creep fit takes every m-th sample: a lightly damped mode
+    still ringing after the step (e.g. near the Nyquist frequency of a 1 kHz record)
+    aliases into a slow offset when sampled every m-th sample, and the fit then takes
+    it for fast creep; an even window cancels an oscillation at the Nyquist frequency.
+    """
+    if width < 2 or y.size <= width:
+        return y
+    out = y.copy()
+    mean = np.convolve(y, np.ones(width) / width, mode="valid")  # window [i, i + width)
+    h = width // 2
+    out[h : h + mean.size] = mean
+    return out
 
 
 def identify_creep(
@@ -521,10 +543,12 @@ def identify_creep_form(
     Normalisation: the slow runs only fix the product of hysteresis and creep gains, so
     the split is fixed as in the bimorph paper, whose hysteresis model is the
     displacement ``t0`` = 0.05 s after a step (d0): the creep model is divided by its
-    step response at t0, and ``details["hysteresis_scale"]`` is the factor the caller
-    multiplies the hysteresis model by
-    (:func:`~piezo_openloop.core.hysteresis.scale_hysteresis`) so that the product is
-    unchanged.  The fitted model is then y = (a + Gcr) u with unit gain at t0.
+    step response at t0, and ``details["hysteresis_scale"]`` is that response g (the
+    measured step at t0 over the static model's prediction of it).  Without hysteresis
+    records the caller multiplies the static gain by g; with them the hysteresis keeps
+    the gain its records give it (:func:`_fit_creep_part`).  The fitted model is then
+    y = (a + Gcr) u with unit gain at t0.  The displacement is smoothed by a centred
+    mean over the subsampling step before the fit (:func:`_boxcar`).
     """
     checked = [_creep_window(name, run, opts.min_hold_s) for name, run in named_runs]
     name, run, t, x, y, step = max(checked, key=lambda c: c[5].hold_s)
@@ -541,15 +565,17 @@ def identify_creep_form(
     # least squares costs one filter pass per element and iteration over the record
     m = max(1, int(float(run.sample_rate_hz) // CREEP_FIT_RATE_HZ))
     sub = np.arange(k % m, t.size, m)
+    y_fit = _boxcar(y_rel, 2 * ((m + 1) // 2))
     try:
         if opts.creep_form == "linear":
             model, fit = identify_linear_creep(
                 t[sub],
                 u_rel[sub],
-                y_rel[sub],
+                y_fit[sub],
                 n_elements=int(opts.creep_elements),
                 fit_from=step.t_step + max(opts.creep_skip_s, 1.5 * m * ts),
                 fit_offset=False,
+                min_time_constant=max(opts.creep_skip_s, 1.5 * m * ts),
             )
             g = float(model.step_response(t_norm))
             model = KelvinVoigtCreep(
@@ -797,7 +823,15 @@ def _fit_creep_part(
 
     Each pass refits the hysteresis on the creep-compensated slow runs (operator count
     kept) and the creep again, normalised at t0 (:func:`identify_creep`); the passes
-    stop early once the hysteresis scale moves by less than 0.1 %.  With
+    stop early once the step gain g (measured displacement t0 after the step over the
+    hysteresis model's prediction) moves by less than 0.1 %.  With hysteresis records
+    the hysteresis model keeps the gain those records give it (refitted on the
+    creep-compensated records, which fixes the product of the two gains there): the
+    step only shapes the creep.  A hysteresis model that mispredicts a voltage jump (a
+    Duhem actuator discretised per sample responds to a jump unlike to a ramp) would
+    otherwise rescale the whole loop by g (e.g. 2.3 on test/identify/foreign_plant.py);
+    ``details["creep"]["step_gain"]`` reports g.  Without hysteresis records the static
+    gain is multiplied by g as before.  With
     ``hysteresis_model`` "auto" the first fit was a plain PI (the slow runs still hold
     creep, whose drift after a reversal looks like rate dependence), and the held-out
     selection runs in the first pass, on the creep-compensated runs; the later passes
@@ -810,9 +844,8 @@ def _fit_creep_part(
             assigned["creep"], params, opts
         )
         g = details["creep"]["hysteresis_scale"]
-        if have_h:
-            params["hysteresis"] = scale_hysteresis(params["hysteresis"], g)
-        else:
+        details["creep"]["step_gain"] = g
+        if not have_h:
             params["static_gain_m_per_v"] *= g
         return g
 
@@ -840,9 +873,9 @@ def _fit_creep_part(
                 rest,
                 fixed=Candidate(**details["hysteresis"]["candidate"]),
             )
-        g = creep_pass()
+        g_before, g = g, creep_pass()
         passes += 1
-        if abs(g - 1.0) <= 1e-3:
+        if abs(g - g_before) <= 1e-3 * abs(g_before):
             break
     details["hysteresis"]["operator_errors"] = search
     if table:

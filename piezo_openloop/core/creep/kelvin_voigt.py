@@ -246,6 +246,7 @@ def identify_linear_creep(
     sample_period: float | None = None,
     fit_from: float | None = None,
     fit_offset: bool = True,
+    min_time_constant: float | None = None,
 ) -> tuple[KelvinVoigtCreep, float]:
     """Fit y = (a + Gcr) u with Gcr = sum_{i<=n} w_i/(tau_i s + 1); returns (model, fit %).
 
@@ -256,7 +257,10 @@ def identify_linear_creep(
     third of the record.  ``fit_from`` (s) restricts the cost to t >= fit_from (the drift
     part of a step response, skipping the fast transient; cantilever paper s.IV).  The
     model is returned at ``sample_period`` (default: the record's).  fit % over the
-    fitted samples.
+    fitted samples.  ``min_time_constant`` (s, default one sample): the shortest tau_i
+    allowed; an element much faster than the first fitted sample after the step is
+    settled there and indistinguishable from the direct term a (so a and its weight
+    are not determined).
     """
     t = np.asarray(t, dtype=float)
     u = np.asarray(u, dtype=float)
@@ -294,8 +298,9 @@ def identify_linear_creep(
         return (solve(log_tau)[1] - y[sel]) / y_scale
 
     span = t[-1] - t[0]
-    lo, hi = np.log(ts), np.log(10 * span)
-    p0 = np.linspace(np.log(3 * ts), np.log(span / 3), n_elements + 2)[1:-1]
+    tau_lo = ts if min_time_constant is None else max(ts, float(min_time_constant))
+    lo, hi = np.log(tau_lo), np.log(10 * span)
+    p0 = np.linspace(np.log(3 * tau_lo), np.log(span / 3), n_elements + 2)[1:-1]
     sol = optimize.least_squares(residual, p0, bounds=(lo, hi))
     order = np.argsort(sol.x)
     log_tau = sol.x[order]
