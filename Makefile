@@ -68,6 +68,7 @@ bench: $(STAMP)
 
 models: $(STAMP)
 	$(PY) -m piezo_openloop.workflows.default_model --preset bimorph
+	$(PY) -m piezo_openloop.workflows.default_model --preset bimorph --hysteresis-model shaped_pi
 
 results: $(STAMP)
 	$(VENV)/bin/piezo-openloop results --out docs/results.md

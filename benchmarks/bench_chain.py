@@ -4,14 +4,14 @@ Run:  .venv/bin/python benchmarks/bench_chain.py [--quick]
 
 1. Block mode (what the nodes run with ``samples_per_message`` B): the chain of the
    default bimorph model (config/models/bimorph.yaml: ZVD shaper -> linear creep
-   compensator, 6 Kelvin-Voigt elements -> shaped PI inverse, 11 operators x 10 knots)
+   compensator -> the hysteresis inverse of the class chosen on held-out data)
    and of the 7-operator PI model of bench_graph.py, at 10 kHz, ``process()`` on blocks
    of B = 1 (``step``), 10, 100 samples: us/sample per stage and for the chain, median
    and p10..p90 over repeated runs, in CPU time and wall time, against the issue #16
    target (<= 10 us/sample at B = 100), with the load average.
 2. Per block type, the per-sample cost of ``step()`` (median and p90 over repeated
    timing runs, in us) and the batch throughput of ``process()`` (samples/s), for the PI
-   inverse with 7 and 16 operators, the bimorph shaped PI inverse, the shaper and the
+   inverse with 7 and 16 operators, the bimorph model's hysteresis inverse, the shaper and the
    creep compensators; then the same for the chain shaper -> creep compensator (linear,
    3 elements, or log form) -> hysteresis inverse.  Target: full chain < 50 us/sample.
 """
@@ -147,8 +147,9 @@ def bimorph_model() -> Path:
     return config_dir() / "models" / "bimorph.yaml"
 
 
-def shaped_pi() -> HysteresisCompensator:
-    """The shaped PI of the default bimorph model (identified, ``make models``)."""
+def bimorph_inverse() -> HysteresisCompensator:
+    """The hysteresis inverse of the default bimorph model (identified, ``make models``;
+    its class is chosen on held-out data)."""
     tree = load_params(bimorph_model())["hysteresis"]
     return HysteresisCompensator.from_params(tree)
 
@@ -198,8 +199,8 @@ def main() -> None:
     for n in (7, 16):
         row(f"PI inverse, {n} operators", HysteresisCompensator(pi_model(n)), u)
     u_shaped = u[:SHAPED_BATCH_SAMPLES]
-    n_shaped = len(shaped_pi().model.thresholds)
-    row(f"shaped PI inverse, {n_shaped} operators (bimorph model)", shaped_pi(), u_shaped)
+    kind = load_params(bimorph_model())["hysteresis"].get("type", "pi")
+    row(f"{kind} inverse (bimorph model)", bimorph_inverse(), u_shaped)
     row("InputShaper (ZVD, 3 impulses)", shaper(), u)
     row("LinearCreepCompensator (3 elements)", linear_creep(), u)
     row("LogCreepCompensator (16-element log kernel)", log_creep(), u)
@@ -209,8 +210,8 @@ def main() -> None:
             p90 = row(f"shaper -> {creep_name} -> PI inverse ({n})", chain, u)
             verdict = "meets" if p90 < 50.0 else "MISSES"
             print(f"{'':<52} {verdict} the 50 us/sample target (p90)")
-        chain = Series([shaper(), make_creep(), shaped_pi()])
-        p90 = row(f"shaper -> {creep_name} -> shaped PI inverse", chain, u_shaped)
+        chain = Series([shaper(), make_creep(), bimorph_inverse()])
+        p90 = row(f"shaper -> {creep_name} -> bimorph {kind} inverse", chain, u_shaped)
         verdict = "meets" if p90 < 50.0 else "MISSES"
         print(f"{'':<52} {verdict} the 50 us/sample target (p90)")
 

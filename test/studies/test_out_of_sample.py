@@ -24,6 +24,16 @@ def test_every_trajectory_is_scored_and_beats_its_baseline(figures):
         assert r["at_limits_pct"] == 0.0, r["name"]
 
 
+def test_a_class_without_the_plants_structure_is_scored_beside(figures):
+    """The shipped class (auto) is the plant's own bouc_wen; the forced shaped_pi model of
+    the same records is scored too, and still beats the baseline by far."""
+    for r in figures["rows"]:
+        other = r["other_class_worst_pct"]
+        assert other is not None, r["name"]
+        assert other < 0.35 * r["baseline"]["worst_pct"], r["name"]
+    assert "shaped_pi worst" in out_of_sample.render(figures)
+
+
 def test_out_of_sample_targets_are_met(figures):
     for r in figures["rows"]:
         assert r["compensated"]["worst_pct"] <= out_of_sample.TRIANGLE_TARGET_PCT, r["name"]

@@ -45,8 +45,10 @@ from typing import Any
 import numpy as np
 
 from piezo_openloop.core import metrics
+from piezo_openloop.errors import ParamsError
 from piezo_openloop.graph.runconfig import resolve_run
 from piezo_openloop.graph.simulate import simulate_run
+from piezo_openloop.params.resources import resolve_file
 from piezo_openloop.registry import STAGES
 
 OFF = {s: {"enabled": False} for s in STAGES}
@@ -164,6 +166,26 @@ def _period(run) -> float | None:
     return 1.0 / float(ref["scenario.frequency_hz"])
 
 
+#: the same identification records with the hysteresis class forced to shaped_pi
+#: (``make models``): a structure the Bouc-Wen plant does not have, scored beside the
+#: shipped model, whose class (chosen on held-out data) is the plant's own
+OTHER_CLASS_MODEL = "package://piezo_openloop/config/models/bimorph_shaped_pi.yaml"
+OTHER_CLASS = {
+    s: {"model_file": OTHER_CLASS_MODEL}
+    for s in ("input_shaper", "creep_compensator", "hysteresis_inverse")
+}
+
+
+def _other_class_worst(named, over, period) -> float | None:
+    """Worst per-branch error (%) with the shaped_pi model file, or None without it."""
+    try:
+        resolve_file(OTHER_CLASS_MODEL)
+    except ParamsError:  # the file is optional (make models writes it)
+        return None
+    data = simulate_run(resolve_run("default", named, {**over, **OTHER_CLASS}))
+    return _score(data, period)["worst_pct"]
+
+
 def _runs(named, over):
     run = resolve_run("default", named, over)
     base = resolve_run("default", named, {**over, **OFF})
@@ -209,6 +231,7 @@ def compute(quick: bool = True) -> dict[str, Any]:
                 "name": name,
                 "kind": kind,
                 "compensated": _score(comp, _period(run)),
+                "other_class_worst_pct": _other_class_worst(named, over, _period(run)),
                 "baseline": _score(bl),
                 "at_limits_pct": _at_limits(run, comp),
             }
@@ -280,9 +303,17 @@ def render(figures: dict[str, Any]) -> str:
         "(all stages bypassed); target out of sample: +-1 % per branch.  No scoring "
         "trajectory is an identification record (the study's docstring lists both).",
         "",
+        "The shipped model's hysteresis class is chosen on held-out data "
+        "(`hysteresis_model=auto`): here `bouc_wen`, the simulated plant's own structure. "
+        "So the column *shaped_pi worst* scores the same chain with the class forced to "
+        "`shaped_pi` (`config/models/bimorph_shaped_pi.yaml`, the same identification "
+        "records): a structure the plant does not have, the fairer figure for an actuator "
+        "of unknown structure.",
+        "",
         "| trajectory | sample | rising (%) | falling (%) | worst (%) | target | "
-        "worst period 1 / later (%) | baseline worst (%) | at driver limits (%) |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "worst period 1 / later (%) | shaped_pi worst (%) | baseline worst (%) | "
+        "at driver limits (%) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in figures["rows"]:
         c = r["compensated"]
@@ -292,10 +323,12 @@ def render(figures: dict[str, Any]) -> str:
             if "first_period_pct" in c
             else ""
         )
+        other = r.get("other_class_worst_pct")
+        other_s = "" if other is None else f"{other:.2f}"
         lines.append(
             f"| {r['name']} | {r['kind']} | {c['rising_l']:+.2f} .. {c['rising_h']:+.2f} | "
             f"{c['falling_l']:+.2f} .. {c['falling_h']:+.2f} | {c['worst_pct']:.2f} | "
-            f"{_met(ok)} | {per} | {r['baseline']['worst_pct']:.2f} | "
+            f"{_met(ok)} | {per} | {other_s} | {r['baseline']['worst_pct']:.2f} | "
             f"{r['at_limits_pct']:.3g} |"
         )
     if figures.get("creep"):
