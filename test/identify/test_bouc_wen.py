@@ -69,6 +69,24 @@ def test_inverse_reproduces_the_targets_through_the_forward_model():
     assert comp.step(float(y_d[0])) == pytest.approx(v[0])
 
 
+def test_inverse_of_jumps_and_of_targets_out_of_reach():
+    """Jumps larger than one substep take the bracketed root search: still exact through
+    the forward model; a target beyond the range gives the range end, as the model's
+    closest reachable output."""
+    comp = HysteresisCompensator.from_params(MODEL.to_params())
+    y_d = np.repeat([0.0, 30e-6, 10e-6, 80e-6, 5e-6, 60e-6], 50)
+    v = comp.process(y_d)
+    assert np.max(np.abs(np.diff(v))) > 10 * MODEL.max_step_v  # the search path ran
+    fwd = hysteresis_from_params(MODEL.to_params())
+    np.testing.assert_allclose(fwd.process(v), y_d, atol=1e-12)
+    comp.reset()
+    np.testing.assert_array_equal([comp.step(float(y)) for y in y_d], v)
+    comp.reset()
+    lo, hi = MODEL.x_range
+    assert comp.step(1.0) == hi  # 1 m: far beyond the stroke
+    assert comp.step(-1.0) == lo
+
+
 def test_scaling_scales_the_output():
     doubled = hysteresis_from_params(scale_hysteresis(MODEL.to_params(), 2.0))
     x = _ramps([0, 50, 20])

@@ -24,7 +24,8 @@ equal substeps, each an explicit Euler step of the equation above (rate independ
 output depends on the sequence of x values only).  The inverse
 (:class:`BoucWenHysteresisInverse`) solves the same discrete step for x: within one
 substep w is linear in dx for a given direction, so y is quadratic in dx and the root is
-closed form; larger jumps fall back to bisection.  Identification:
+closed form; larger jumps fall back to Brent's method on a bracket grown from the
+current x.  Identification:
 :func:`piezo_openloop.identify.bouc_wen_fit.fit_bouc_wen_records` (b, g by a search, the
 c_i by least squares).
 """
@@ -36,6 +37,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
+from scipy.optimize import brentq
 
 from piezo_openloop.core.block import StreamingBlock
 
@@ -237,19 +239,34 @@ class BoucWenHysteresisInverse(StreamingBlock):
         return None if best is None else xp + best
 
     def _bisect(self, target: float) -> float:
-        lo, hi = self.model.x_range
-        f_lo, f_hi = self._y(lo) - target, self._y(hi) - target
-        if f_lo >= 0:
-            return lo
-        if f_hi <= 0:
-            return hi
-        for _ in range(60):
-            mid = 0.5 * (lo + hi)
-            if self._y(mid) - target < 0:
-                lo = mid
-            else:
-                hi = mid
-        return 0.5 * (lo + hi)
+        """The x in ``x_range`` whose step gives ``target`` (y increases with x): a
+        bracket grown from the current x in steps doubling from ``max_step_v`` (cheap:
+        each trial substeps only from the current x), then Brent's method on it."""
+        lo_lim, hi_lim = self.model.x_range
+        xp = min(max(self._x, lo_lim), hi_lim)
+        f0 = self._y(xp) - target
+        if f0 == 0.0:
+            return xp
+        step = self.model.max_step_v
+        if f0 < 0.0:  # the target lies above: grow the bracket upwards
+            lo = xp
+            while True:
+                hi = min(xp + step, hi_lim)
+                if self._y(hi) - target >= 0.0:
+                    break
+                if hi >= hi_lim:
+                    return hi_lim
+                lo, step = hi, 2.0 * step
+        else:
+            hi = xp
+            while True:
+                lo = max(xp - step, lo_lim)
+                if self._y(lo) - target <= 0.0:
+                    break
+                if lo <= lo_lim:
+                    return lo_lim
+                hi, step = lo, 2.0 * step
+        return float(brentq(lambda x: self._y(x) - target, lo, hi, xtol=1e-14, rtol=1e-15))
 
     def step(self, u: float) -> float:
         target = float(u)
