@@ -241,7 +241,7 @@ def test_bouc_wen_plant_against_a_modified_pi_model_shows_the_hysteresis_shape(
 def test_bouc_wen_plant_against_its_shaped_pi_model_leaves_only_a_small_correction(
     bimorph_staircase,
 ):
-    """The same run against the preset's own model (the shipped config/models/bimorph.yaml,
+    """The same run against the preset's shaped-PI model (config/models/bimorph_shaped_pi.yaml,
     which ``make models`` identifies from the same paper experiments: shaped PI, which
     follows the Bouc-Wen branch shapes): the held-out residual is below 1.5 % of stroke
     before any correction; whatever is still named is small (a gain within 3 %) and
@@ -249,7 +249,7 @@ def test_bouc_wen_plant_against_its_shaped_pi_model_leaves_only_a_small_correcti
     from piezo_openloop.params.resources import config_dir
 
     _, run = bimorph_staircase
-    d = diagnose(run, load_params(config_dir() / "models" / "bimorph.yaml"))
+    d = diagnose(run, load_params(config_dir() / "models" / "bimorph_shaped_pi.yaml"))
     stroke = float(np.ptp(d.measured))
     assert d.holdout_rms_before < 0.015 * stroke
     assert not {"hysteresis", "hysteresis_asymmetry"} & set(d.names), d.names
