@@ -198,11 +198,13 @@ class PiezoNode(Node):
     def create_timer(self, timer_period_sec: float, callback: Callable, *args, **kwargs):
         """rclpy's create_timer; a :class:`StopNode` the callback raises is handed to
         :class:`NodeLoop` (which raises it from ``spin_once``) instead of going through
-        the executor: the events executor would log it as a fatal error first."""
+        the executor: the events executor would log it as a fatal error first.  The
+        wrapper takes no argument: rclpy from Kilted on passes a ``TimerInfo`` to a
+        callback whose signature accepts one, which the node callbacks do not."""
 
-        def deferring_stop(*cb_args):
+        def deferring_stop():
             try:
-                return callback(*cb_args)
+                return callback()
             except StopNode as stop:
                 PENDING_STOPS.append(stop)
                 return None
