@@ -29,6 +29,11 @@ from piezo_openloop.nodes.common import SAMPLE_QOS, PiezoNode, StopNode, run_nod
 from piezo_openloop.params.schema import subtree
 from piezo_openloop.signals import SIGNALS
 
+#: how rmw names a publisher's node before the node's name has been discovered
+UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"
+#: how long a refusal waits for an unknown foreign node's name (s)
+NAME_WAIT_S = 3.0
+
 
 class ReferenceGenerator(PiezoNode):
     def __init__(self, node_name: str = "reference_generator") -> None:
@@ -91,8 +96,14 @@ class ReferenceGenerator(PiezoNode):
     def refuse_foreign(self, what: str) -> None:
         """StopNode(3), naming them, when a run topic has a publisher this graph did not
         start.  Checked before the first sample and every second of the run (discovery of
-        another process can take seconds)."""
+        another process can take seconds).  A publisher's node name arrives after its
+        endpoint (DDS discovery sends it separately): while a name is still unknown the
+        refusal waits for it, up to :data:`NAME_WAIT_S`, so that the message can name it."""
         foreign = self.foreign_publishers()
+        deadline = time.monotonic() + NAME_WAIT_S
+        while foreign and UNKNOWN_NODE in " ".join(foreign) and time.monotonic() < deadline:
+            time.sleep(0.1)  # rmw's discovery thread updates the graph cache meanwhile
+            foreign = self.foreign_publishers()
         if foreign:
             self.get_logger().error(
                 f"{what}: the run's topics have publishers this graph did not start "
