@@ -89,6 +89,19 @@ def realtime(tmp: Path, fs: float, duration: float, b: int) -> None:
             )
 
 
+def block_cpu_times(block, u: np.ndarray, b: int, repeats: int) -> list[float]:
+    """CPU seconds of one pass of ``block`` over ``u`` in blocks of ``b`` samples
+    (``step`` per sample for b = 1), from reset, ``repeats`` times."""
+    times = []
+    for _ in range(repeats):
+        block.reset()
+        t0 = time.process_time()
+        for k in range(0, u.size, b):
+            block.process(u[k : k + b]) if b > 1 else block.step(float(u[k]))
+        times.append(time.process_time() - t0)
+    return times
+
+
 def offline(fs: float, b: int, tmp: Path, repeats: int = 3) -> None:
     """Chain (7-operator PI model of the graph runs, and the default bimorph model) and
     plant per block of B, one core: medians over ``repeats`` runs (CPU time)."""
@@ -104,24 +117,12 @@ def offline(fs: float, b: int, tmp: Path, repeats: int = 3) -> None:
     for label, model in models.items():
         params = {s: {**run[s], "model_file": str(model)} for s in STAGES}
         chain = Series([BUILDERS[s](params[s]) for s in STAGES])
-        cost = []
-        for _ in range(repeats):
-            chain.reset()
-            t0 = time.process_time()
-            for k in range(0, n, b):
-                chain.process(y[k : k + b]) if b > 1 else chain.step(float(y[k]))
-            cost.append((time.process_time() - t0) / n * 1e6)
+        cost = [c / n * 1e6 for c in block_cpu_times(chain, y[:n], b, repeats)]
         figures.append(f"chain ({label}) {np.median(cost):.2f} us/sample")
     plant = build_plant(run["plant_simulator"])
     u = 30.0 + 22.5 * np.sin(2 * math.pi * 5.0 * t) + 15.0 * (np.floor(t / 0.5) % 2)
     plant.process(u[:2])  # as the node: the block path's matrices built before timing
-    factors = []
-    for _ in range(repeats):
-        plant.reset()
-        t0 = time.process_time()
-        for k in range(0, n, b):
-            plant.process(u[k : k + b]) if b > 1 else plant.step(float(u[k]))
-        factors.append((n / fs) / (time.process_time() - t0))
+    factors = [(n / fs) / c for c in block_cpu_times(plant, u[:n], b, repeats)]
     figures.append(f"plant {np.median(factors):.1f}x real time")
     print(f"  offline B={b} at {fs:g} Hz (CPU time, median of {repeats}): " + ", ".join(figures))
 

@@ -547,6 +547,16 @@ def diagnose(
     nuisance: list[str] = []
     contributions: dict[str, np.ndarray] = {}
     scores: dict[str, Candidate] = {}
+
+    def accept(c: Candidate, names: list[str], y_prev: np.ndarray) -> np.ndarray:
+        """Take candidate ``c`` into the model (its name appended to ``names``: named
+        effects or nuisance refits); the prediction with it."""
+        accepted[c.name] = c.params  # type: ignore[assignment]
+        names.append(c.name)
+        contributions[c.name] = c._y - y_prev  # type: ignore[attr-defined]
+        scores[c.name] = c
+        return c._y  # type: ignore[attr-defined]
+
     y_before = AugmentedModel(rec, {}).predict()
     # the sensor noise from the residual's second differences: the prediction takes the
     # drive's own curvature out (a fast drive would inflate an estimate from y alone)
@@ -574,23 +584,14 @@ def diagnose(
             # the model's own error: absorb it (not named) and look again on top of it
             within = [c for c in tried if c.within_model_error]
             if within:
-                c = min(within, key=lambda c: c.holdout_rms)
-                accepted[c.name] = c.params  # type: ignore[assignment]
-                nuisance.append(c.name)
-                contributions[c.name] = c._y - y_cur  # type: ignore[attr-defined]
-                scores[c.name] = c
-                y_cur = c._y  # type: ignore[attr-defined]
+                y_cur = accept(min(within, key=lambda c: c.holdout_rms), nuisance, y_cur)
                 continue
         pair = None
         if not good:  # two effects at once may hide each other: look one ahead
             pair = _best_pair(rec, accepted, tried, y_cur, hold, opts, predictor, stroke, floor)
         if pair is not None:
             for c in pair[1]:
-                accepted[c.name] = c.params  # type: ignore[assignment]
-                order.append(c.name)
-                contributions[c.name] = c._y - y_cur  # type: ignore[attr-defined]
-                scores[c.name] = c
-                y_cur = c._y  # type: ignore[attr-defined]
+                y_cur = accept(c, order, y_cur)
             continue
         if not good:
             break
@@ -605,12 +606,7 @@ def diagnose(
         for c in pool:
             ratio = (c.holdout_rms / c.holdout_rms_before) ** 2
             c.criterion_rank = float(n_ref * np.log(ratio) + c.n_params * np.log(n_ref))
-        best = min(pool, key=lambda c: c.criterion_rank)
-        accepted[best.name] = best.params  # type: ignore[assignment]
-        order.append(best.name)
-        contributions[best.name] = best._y - y_cur  # type: ignore[attr-defined]
-        scores[best.name] = best
-        y_cur = best._y  # type: ignore[attr-defined]
+        y_cur = accept(min(pool, key=lambda c: c.criterion_rank), order, y_cur)
     if len(accepted) > 1:
         y_cur = _refit(rec, accepted, y)
     y_after = AugmentedModel(rec, accepted).predict()

@@ -131,15 +131,19 @@ def fit_pi_records(
         [np.vstack([_cumulative_columns(x, r, rest), np.ones(x.size)]) for x, _ in recs]
     )
     rhs = np.concatenate([y for _, y in recs])
-    p = _solve(cols, rhs, lower)
-    x0 = _start(recs[0][0], rest)
-    model = PrandtlIshlinskii(
+    model = _pi_from_cumulative(r, _solve(cols, rhs, lower), _start(recs[0][0], rest))
+    return model, records_fit_percent(model, recs)
+
+
+def _pi_from_cumulative(r: np.ndarray, p: np.ndarray, x0: float) -> PrandtlIshlinskii:
+    """The PI of a cumulative-column solution ``p`` (cumulative weights, then the
+    offset), its operators at rest at ``x0`` (V)."""
+    return PrandtlIshlinskii(
         r,
         np.diff(p[: r.size], prepend=0.0),
         offset=float(p[r.size]),
         initial_state=np.full(r.size, x0),
     )
-    return model, records_fit_percent(model, recs)
 
 
 def fit_modified_pi_records(
@@ -334,14 +338,7 @@ def fit_rate_dependent_pi_records(
         ]
     )
     rhs = np.concatenate([y for _, y in recs])
-    p = _solve(cols, rhs, lower)
-    x0 = _start(recs[0][0], rest)
-    pi = PrandtlIshlinskii(
-        r,
-        np.diff(p[: r.size], prepend=0.0),
-        offset=float(p[r.size]),
-        initial_state=np.full(r.size, x0),
-    )
+    pi = _pi_from_cumulative(r, _solve(cols, rhs, lower), _start(recs[0][0], rest))
     linear = DiscreteTransferFunction(b, a, float(sample_period))
     model = RateDependentPI(pi, linear, settled=True)
     return model, records_fit_percent(model, recs)
