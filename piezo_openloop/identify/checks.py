@@ -143,6 +143,12 @@ def _pinned_fraction(y: np.ndarray) -> float:
 
 def check_not_saturated(name: str, label: str, y: np.ndarray, limit: float) -> None:
     """Raise if more than ``limit`` of the samples of ``y`` sit flat at an extreme."""
+    if y.size > 1 and float(np.ptp(y)) == 0.0:
+        raise IdentificationError(
+            f"{name}: {label} is exactly constant ({y[0]:.6g}) over all {y.size} samples: "
+            "a sensor at a rail or a noise-free record with nothing to fit (no creep, no "
+            "motion); record a run in which it moves"
+        )
     frac = _pinned_fraction(y)
     if frac > limit:
         raise IdentificationError(

@@ -86,6 +86,11 @@ def test_saturated_voltage():
 def test_saturated_displacement_in_a_step():
     v = step_voltage(30.0, 100.0, 20.0, 1.0)
     y = np.where(v > 0, 40e-6, 0.0)  # flat at the rail: no creep at all
+    with pytest.raises(IdentificationError, match=r"hold\.csv: displacement is exactly constant"):
+        identify_model([("creep", _run(v, y, 20.0, "hold.csv"))], parts=["creep"])
+    on = np.flatnonzero(v > 0)  # creeps up to the sensor's rail, then flat for 70 %
+    y = np.zeros_like(v)
+    y[on] = np.minimum(38e-6 + 2e-6 * np.arange(on.size) / (0.3 * on.size), 40e-6)
     with pytest.raises(IdentificationError, match=r"hold\.csv: displacement is saturated"):
         identify_model([("creep", _run(v, y, 20.0, "hold.csv"))], parts=["creep"])
 
