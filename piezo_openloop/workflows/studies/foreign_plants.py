@@ -7,8 +7,10 @@ voltage v in V, displacement y in m)::
     v -> [amplifier lag] -> [clip] -> H -> [bend] -> [gain] -> [creep] -> [modes]
       -> [thermal] -> sensor lag -> [delay] -> quantiser + noise
 
-- H: a **Preisach** model (a triangle of relays (alpha >= beta) over 0..v_max with a
-  random smooth density and a reversible part; Mayergoyz 1991) or a rate-independent
+- H: a **Preisach** model (relays (alpha >= beta) over 0..v_max with a random smooth
+  density and a reversible part; Mayergoyz 1991), either on a coarse 14-level grid
+  (``preisach``: a stepped loading curve, a hard case) or at 800 random points of the
+  triangle (``preisach_smooth``: a smooth one), or a rate-independent
   **Duhem** model (Coleman-Hodgdon: dy = a |dx| (f(x) - y) + b dx, x = v / v_max, f a
   bent anhysteretic curve);
 - creep: step-response kernel convolved with the increments of H's output, either the
@@ -53,6 +55,12 @@ ROWS = (
     "saturation",
 )
 EFFECT_MULTIPLE = (5.0, 40.0)  # effect RMS / sensor noise, log-uniform
+# the coarse Preisach kind: relays on a 14-level grid, so its loading curve has steps of
+# about 5 % of stroke (a hard case: a real piezo has no such steps); the smooth kind:
+# relays at random points of the Preisach triangle, steps of about 0.1 % of stroke
+PREISACH_KINDS = ("preisach", "preisach_smooth")
+PREISACH_GRID_LEVELS = 14
+PREISACH_SMOOTH_RELAYS = 800
 
 
 # ----------------------------------------------------------------------------- blocks
@@ -110,7 +118,7 @@ def creep_kernel(t: np.ndarray, law: str, t0: float, alpha: float) -> np.ndarray
 class ForeignPlant:
     """One randomized foreign actuator (see the module docstring); SI units."""
 
-    kind: str  # "preisach" | "duhem"
+    kind: str  # "preisach" (coarse relay grid) | "preisach_smooth" | "duhem"
     gain_m: float  # displacement at full-range loading (m)
     hyst: dict[str, Any]
     sensor_cutoff_hz: float
@@ -125,13 +133,18 @@ class ForeignPlant:
 
     @classmethod
     def random(cls, rng: np.random.Generator) -> ForeignPlant:
-        kind = "preisach" if rng.random() < 0.5 else "duhem"
-        if kind == "preisach":
-            n = 14
-            lv = np.linspace(0, V_MAX, n + 1)
-            aa, bb = np.meshgrid(lv, lv, indexing="ij")
-            sel = aa > bb
-            alpha, beta = aa[sel], bb[sel]
+        u = rng.random()
+        kind = "preisach" if u < 1 / 3 else ("preisach_smooth" if u < 2 / 3 else "duhem")
+        if kind in PREISACH_KINDS:
+            if kind == "preisach":  # relays on a coarse grid: a stepped loading curve
+                lv = np.linspace(0, V_MAX, PREISACH_GRID_LEVELS + 1)
+                aa, bb = np.meshgrid(lv, lv, indexing="ij")
+                sel = aa > bb
+                alpha, beta = aa[sel], bb[sel]
+            else:  # relays at random points of the triangle: a smooth loading curve
+                sub = np.random.default_rng(rng.integers(2**63))
+                ab = np.sort(sub.uniform(0.0, V_MAX, (PREISACH_SMOOTH_RELAYS, 2)), axis=1)
+                alpha, beta = ab[:, 1], ab[:, 0]
             width = rng.uniform(0.15, 0.5) * V_MAX
             centre = rng.uniform(0.2, 0.8) * V_MAX
             spread = rng.uniform(0.3, 0.8) * V_MAX
@@ -164,7 +177,7 @@ class ForeignPlant:
     def hysteresis(self, v: np.ndarray) -> np.ndarray:
         x = np.clip(v, 0.0, None) / V_MAX  # the relays live on 0..V_MAX
         h = self.hyst
-        if self.kind == "preisach":
+        if self.kind in PREISACH_KINDS:
             y = preisach_output(x * V_MAX, h["alpha"], h["beta"], h["mu"])
             y = y + h["reversible"] * (x + h["bend"] * x * x) / (1 + h["bend"])
         else:
