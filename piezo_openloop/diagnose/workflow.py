@@ -64,7 +64,13 @@ from piezo_openloop.diagnose.effects import (
     fastest_creep_time_constant,
 )
 from piezo_openloop.diagnose.events import validation_masks, where_windows
-from piezo_openloop.diagnose.evidence import CATCH_ALL, correlation_signature, signature
+from piezo_openloop.diagnose.evidence import (
+    CATCH_ALL,
+    FLAT_RATIO,
+    correlation_signature,
+    saturation_signature,
+    signature,
+)
 from piezo_openloop.diagnose.predictor import ModelPredictor
 from piezo_openloop.diagnose.residual import (
     correlation_time,
@@ -475,6 +481,8 @@ def _evidence(
         cand.evidence = signature(
             cand.name, rec.t, rec.v, r, y_cur, change, rec.temperature, cand.params, fs
         )
+    if cand.name == "saturation" and cand.evidence.get("present"):
+        cand.evidence = {**cand.evidence, **_approach_flatness(rec.v, r, y_cur, cand.params)}
     specific = cand.name in ("creep", "vibration", "thermal_drift", "rate_dependence",
                              "time_delay")  # fmt: skip
     if cand.earns_place and cand.name in SIGNATURE_REQUIRED and not cand.evidence["present"]:
@@ -488,6 +496,40 @@ def _evidence(
             cand.note = f"no signature in the residual ({cand.evidence['test']})"
 
 
+def _approach_flatness(
+    v: np.ndarray, r: np.ndarray, y_hat: np.ndarray, params: Mapping[str, Any]
+) -> dict[str, Any]:
+    """The saturation signature on the approach side only (evidence entries).
+
+    A clip holds the actuator's input constant from the moment the drive crosses the
+    limit, so the output is flat on the way to the drive's extremum as well as after it;
+    a hysteresis of another family also flattens the output just after a reversal (its
+    branch starts with the small reversible slope), which a clip then fits.  So each
+    contiguous run beyond a fitted limit is cut at the drive's extremum within it and
+    only its approach (the samples before the extremum: the drive still moving towards
+    the limit's side) is tested (:func:`.evidence.saturation_signature`).  A run with no
+    approach (a step beyond the limit) keeps the whole-run test.  Returns
+    {"approach_ratio", "present"}.
+    """
+    lo, hi = float(np.min(params["_range"])), float(np.max(params["_range"]))
+    ratios = []
+    for key, side in (("v_max", 1.0), ("v_min", -1.0)):
+        limit = float(params[key])
+        if (side > 0 and not limit < hi) or (side < 0 and not limit > lo):
+            continue
+        beyond = side * (v - limit) >= 0
+        keep = np.zeros_like(beyond)
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], beyond.astype(int), [0]])))
+        for a, b in zip(edges[::2], edges[1::2], strict=True):
+            peak = a + int(np.argmax(side * v[a:b]))
+            keep[a : (peak + 1 if peak - a >= 3 else b)] = True
+        one = {**params, "v_min": lo, "v_max": hi, key: limit}
+        v_cut = np.where(keep, v, limit - side * (hi - lo))  # outside: not beyond
+        ratios.append(float(saturation_signature(v_cut, r, y_hat, one)["statistic"]))
+    ratio = min(ratios, default=1.0)
+    return {"approach_ratio": ratio, "present": bool(ratio <= FLAT_RATIO)}
+
+
 def _allow(cand: Candidate, allowance: dict[str, Any] | None, stroke: float) -> None:
     """Catch-all gate against the model's own error (in place): a catch-all must remove
     more than ``MODEL_ERROR_MULTIPLE`` x the held-out RMS (fraction of stroke) it
@@ -499,19 +541,24 @@ def _allow(cand: Candidate, allowance: dict[str, Any] | None, stroke: float) -> 
     limit = MODEL_ERROR_MULTIPLE * float(allowance["removed_fraction"].get(cand.name, 0.0))
     if cand.name not in CATCH_ALL:
         return
+    own = float(allowance.get("holdout_rms_fraction", 0.0))
+    before = cand.holdout_rms_before / stroke if stroke > 0 else 0.0
     cand.evidence = {
         "test": "removes more than on the reference records",
         "statistic": cand.removed_rms / stroke if stroke > 0 else 0.0,
         "z": 0.0,
-        "present": bool(cand.removed_rms > limit * stroke),
+        "present": bool(cand.removed_rms > limit * stroke and before > own),
         "limit_fraction_of_stroke": limit,
+        "residual_fraction_of_stroke": before,
+        "model_error_fraction_of_stroke": own,
     }
     if cand.earns_place and not cand.evidence["present"]:
         cand.earns_place = False
         cand.within_model_error = True
         cand.note = (
-            f"within the model's own error: removes {cand.removed_rms:.3g} m held-out RMS, "
-            f"the reference records allow {limit * stroke:.3g} m"
+            f"within the model's own error: removes {cand.removed_rms:.3g} m held-out RMS "
+            f"(the reference records allow {limit * stroke:.3g} m) of a residual "
+            f"{before:.3g} x stroke (the references leave {own:.3g})"
         )
 
 
@@ -588,7 +635,9 @@ def diagnose(
                 continue
         pair = None
         if not good:  # two effects at once may hide each other: look one ahead
-            pair = _best_pair(rec, accepted, tried, y_cur, hold, opts, predictor, stroke, floor)
+            pair = _best_pair(
+                rec, accepted, tried, y_cur, hold, opts, predictor, stroke, floor, allowance
+            )
         if pair is not None:
             for c in pair[1]:
                 y_cur = accept(c, order, y_cur)
@@ -773,6 +822,7 @@ def _best_pair(
     predictor: ModelPredictor,
     stroke: float,
     floor: float,
+    allowance: dict[str, Any] | None = None,
 ) -> tuple[float, tuple[Candidate, Candidate]] | None:
     """Look one effect ahead: the best pair of effects, with its held-out criterion.
 
@@ -784,7 +834,7 @@ def _best_pair(
     own step.  Returns (criterion, pair) of the lowest held-out criterion, or None.
     """
     top = sorted(
-        (c for c in tried if c.params is not None and c.score > 0),
+        (c for c in tried if c.params is not None and c.score > 0 and _pairable(c)),
         key=lambda c: -c.score,
     )[:PAIR_WIDTH]
     best: tuple[float, tuple[Candidate, Candidate]] | None = None
@@ -793,8 +843,8 @@ def _best_pair(
         rec2 = _with_time_scale(rec, {**accepted, first.name: first.params})
         seconds = _candidates(rec2, {**accepted, first.name: first.params}, others, first._y, hold)  # type: ignore[attr-defined]
         for second in seconds:
-            if second.params is None:
-                continue
+            if second.params is None or second.name in SIGNATURE_REQUIRED:
+                continue  # (a second's signature is not tested: not one that needs it)
             joint = Candidate(second.name, second.params)
             _judge(
                 joint, rec.y, y_cur, second._y, rec.train, hold, first.n_params + second.n_params
@@ -802,6 +852,7 @@ def _best_pair(
             if not joint.earns_place:
                 continue
             _gate(second, second.name, predictor, seconds, opts, stroke, floor)
+            _allow(second, allowance, stroke)
             step1 = copy.copy(first)
             step1.earns_place = True
             _gate(step1, first.name, predictor, tried, opts, stroke, floor)
@@ -810,6 +861,15 @@ def _best_pair(
             if best is None or joint.criterion_holdout < best[0]:
                 best = (joint.criterion_holdout, (first, second))
     return best
+
+
+def _pairable(c: Candidate) -> bool:
+    """Whether a candidate may start a pair: not one within the model's own error on the
+    reference records (:func:`_allow`), and, for an effect named only with its signature
+    (``SIGNATURE_REQUIRED``), one whose signature is in the residual."""
+    if c.within_model_error or (c.evidence.get("present") is False and c.name in CATCH_ALL):
+        return False
+    return c.name not in SIGNATURE_REQUIRED or bool(c.evidence.get("present"))
 
 
 def _gate(
