@@ -41,6 +41,7 @@ def run_case(row: str, seed: int, index: int) -> dict[str, Any]:
     model = identify_nominal(case, identify_model)
     d = diagnose(case.measured, model, references=case.references)
     return {
+        **anchor_figures(case.references, case.measured, model),
         "row": row,
         "first": d.names[0] if d.names else "none",
         "names": list(d.names),
@@ -52,6 +53,76 @@ def run_case(row: str, seed: int, index: int) -> dict[str, Any]:
         "model_error_fraction": float(d.model_error.get("holdout_rms_fraction", 0.0)),
         "stroke_m": float(np.ptp(d.measured)),
     }
+
+
+def anchor_figures(references, measured, model: dict[str, Any]) -> dict[str, Any]:
+    """The reference anchor (:mod:`piezo_openloop.diagnose.anchor`) of one case: the
+    model's own error on each reference held out, nominal and anchored (fractions of
+    stroke, mean square over the references, as a RMS), whether leave-one-reference-out
+    chose a correction at all, and the measured run's error nominal and anchored (the
+    null row: the effect-free run; other rows include their effect)."""
+    from piezo_openloop.diagnose.anchor import AnchorRecord, anchored_model, fit_anchor
+    from piezo_openloop.diagnose.events import validation_masks
+    from piezo_openloop.diagnose.predictor import ModelPredictor
+
+    def record(run) -> AnchorRecord:
+        v, y = np.asarray(run.voltage, float), np.asarray(run.displacement, float)
+        train, hold, *_ = validation_masks(v, 8)
+        return AnchorRecord(v, y, np.isfinite(y) & np.isfinite(v), train, hold,
+                            1.0 / float(run.sample_rate_hz))  # fmt: skip
+
+    anchor = fit_anchor(model, [record(r) for r in references])
+    if anchor is None:
+        return {}
+    m = measured
+    y = np.asarray(m.displacement, float)
+
+    def error(tree: dict[str, Any]) -> float:
+        e = y - ModelPredictor(tree, 1.0 / float(m.sample_rate_hz)).predict(m.voltage)
+        return float(np.sqrt(np.nanmean(e * e)) / (np.nanmax(y) - np.nanmin(y)))
+
+    return {
+        "anchor_used": not anchor.is_zero,
+        "anchor_nominal_fraction": float(np.sqrt(np.mean(np.square(anchor.nominal_fraction)))),
+        "anchor_loro_fraction": float(np.sqrt(np.mean(np.square(anchor.anchored_fraction)))),
+        "measured_nominal_fraction": error(model),
+        "measured_anchored_fraction": error(anchored_model(model, anchor)),
+    }
+
+
+def render_anchor(figures: dict) -> list[str]:
+    """Markdown lines: does the reference anchor shrink the model's own error out of
+    sample?  Per plant kind, medians over every case (null row: the measured run too)."""
+    cases = [c for c in figures["cases"] if "anchor_used" in c]
+    if not cases:
+        return []
+    lines = [
+        "Reference anchor (a static-map correction fitted on the reference records, ridge "
+        "by leave-one-reference-out; `diagnose/anchor.py`): the model's own error, % of "
+        "stroke (median over the cases), each reference held out, nominal -> anchored; the "
+        "cases where leave-one-out chose a correction at all; the null row's measured run, "
+        "nominal -> anchored.  Not used by `diagnose` (it does not help out of sample).",
+        "",
+        "| plant kind | cases | held-out reference, nominal -> anchored | correction chosen | "
+        "null run, nominal -> anchored |",
+        "|---|---|---|---|---|",
+    ]
+
+    def pair(cs: list[dict], before: str, after: str) -> str:
+        if not cs:
+            return "-"
+        a = np.median([c[before] for c in cs]) * 100
+        b = np.median([c[after] for c in cs]) * 100
+        return f"{a:.2f} -> {b:.2f}"
+
+    for kind in sorted({c["plant"] for c in cases}):
+        cs = [c for c in cases if c["plant"] == kind]
+        null = [c for c in cs if c["row"] == "none"]
+        ref = pair(cs, "anchor_nominal_fraction", "anchor_loro_fraction")
+        run = pair(null, "measured_nominal_fraction", "measured_anchored_fraction")
+        used = sum(c["anchor_used"] for c in cs)
+        lines.append(f"| {kind} | {len(cs)} | {ref} | {used}/{len(cs)} | {run} |")
+    return lines
 
 
 def compute(cases_per_row: int, seed: int, rows: tuple[str, ...] = ROWS, progress=None) -> dict:
@@ -143,8 +214,10 @@ def real_data(folder: str | Path) -> dict[str, Any]:
     measured = load_run(folder / "test.csv")
     k = int(REAL_FIT_FRACTION * len(cal))
     model = identify_model([("hysteresis", cal.select(slice(0, k)))], ["hysteresis"]).params
-    d = diagnose(measured, model, references=[cal.select(slice(k, None))])
+    refs = [cal.select(slice(k, None))]
+    d = diagnose(measured, model, references=refs)
     return {
+        **anchor_figures(refs, measured, model),
         "folder": str(folder),
         "names": list(d.names),
         "validation": d.validation,
@@ -166,6 +239,16 @@ def render_real(real: dict) -> str:
         f"`{real['validation']}`; held-out RMS {real['holdout_rms_before_m'] * 1e6:.3f} -> "
         f"{real['holdout_rms_after_m'] * 1e6:.3f} um (stroke {real['stroke_m'] * 1e6:.1f} um); "
         f"named: {', '.join(real['names']) or 'none'}.",
+    ]
+    if "anchor_used" in real:
+        lines[-1] += (
+            "  Reference anchor (not used by diagnose): chosen on the reference's own blocks "
+            f"({real['anchor_nominal_fraction'] * 100:.2f} -> "
+            f"{real['anchor_loro_fraction'] * 100:.2f} % of stroke held out), on the measured "
+            f"run {real['measured_nominal_fraction'] * 100:.2f} -> "
+            f"{real['measured_anchored_fraction'] * 100:.2f} % of stroke."
+        )
+    lines += [
         "",
         "| effect | score | evidence | compensated by | first windows (s) |",
         "|---|---|---|---|---|",
@@ -186,8 +269,10 @@ def render(figures: dict) -> str:
     n = figures["cases_per_row"]
     lines = [
         f"Hidden effect (row) x first effect named (column), {n} random foreign-plant cases "
-        f"per row (seed {figures['seed']}; Preisach or Duhem hysteresis, log or fractional "
-        "creep, two modes, sensor lag + quantiser; effect RMS 5..40 x sensor noise).",
+        f"per row (seed {figures['seed']}; Preisach hysteresis on a coarse relay grid "
+        "(`preisach`, a stepped loading curve: a hard case) or a smooth one "
+        "(`preisach_smooth`), or Duhem hysteresis; log or fractional creep, two modes, "
+        "sensor lag + quantiser; effect RMS 5..40 x sensor noise).",
         "",
         "| hidden \\ named | " + " | ".join(cols) + " | hit rate |",
         "|---|" + "---|" * (len(cols) + 1),
@@ -207,26 +292,60 @@ def render(figures: dict) -> str:
             "first-order lag from a delay, (omega tau)^2 / 2, is below the noise.  Either name "
             f"first: rate_dependence row {got[lag[0]]}/{n}, time_delay row {got[lag[1]]}/{n}.",
         ]
-    sizes = {}
-    for c in figures["cases"]:
-        sizes.setdefault(c["row"], []).append(c)
-    lines += ["", "| hidden | effect RMS / noise (median) | model's own error, % of stroke "
-              "(median, reference records) | hit rate, effect >= own error | "
-              "hit rate, effect < own error |", "|---|---|---|---|---|"]  # fmt: skip
-    for r, cs in sizes.items():
+    lines += ["", *render_by(figures, "plant", "plant kind"), "", *render_detectability(figures)]
+    anchor = render_anchor(figures)
+    if anchor:
+        lines += ["", *anchor]
+    return "\n".join(lines) + "\n"
+
+
+def _hits(cases: list[dict], row: str) -> str:
+    """ "hits/cases" of ``row`` among ``cases`` (for the null: nothing named), or "-"."""
+    if not cases:
+        return "-"
+    return f"{sum(c['first'] == row for c in cases)}/{len(cases)}"
+
+
+def render_by(figures: dict, key: str, title: str) -> list[str]:
+    """Markdown lines: the hit rate of every row split by the cases' ``key`` (e.g. the
+    plant kind: the coarse Preisach relay grid, the smooth one, Duhem)."""
+    kinds = sorted({c[key] for c in figures["cases"]})
+    lines = [
+        f"Hit rate by {title} (hits/cases; `none`: nothing named):",
+        "",
+        "| hidden | " + " | ".join(kinds) + " |",
+        "|---|" + "---|" * len(kinds),
+    ]
+    for r in figures["rows"]:
+        cs = [c for c in figures["cases"] if c["row"] == r]
+        cells = [_hits([c for c in cs if c[key] == k], r) for k in kinds]
+        lines.append(f"| {r} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def render_detectability(figures: dict) -> list[str]:
+    """Markdown lines: per row, effect size against the sensor noise and against the
+    model's own error (the nominal model's held-out RMS on the reference records), and
+    the hit rate split by effect RMS >= / < that error."""
+    lines = [
+        "| hidden | effect RMS / noise (median) | model's own error, % of stroke "
+        "(median, reference records) | hit rate, effect >= own error | "
+        "hit rate, effect < own error |",
+        "|---|---|---|---|---|",
+    ]
+    for r in figures["rows"]:
+        cs = [c for c in figures["cases"] if c["row"] == r]
+        if not cs:
+            continue
         ratio = np.median([c["effect_rms_m"] / c["noise_m"] for c in cs])
         err = np.median([c["model_error_fraction"] for c in cs]) * 100
         big = [c for c in cs if c["effect_rms_m"] >= c["model_error_fraction"] * c["stroke_m"]]
         small = [c for c in cs if c not in big]
-
-        def rate(group: list[dict], row: str = r) -> str:
-            if row == "none" or not group:
-                return "-"
-            hits = sum(c["first"] == row for c in group)
-            return f"{hits}/{len(group)}"
-
-        lines.append(f"| {r} | {ratio:.1f} | {err:.2f} | {rate(big)} | {rate(small)} |")
-    return "\n".join(lines) + "\n"
+        if r == "none":
+            lines.append(f"| {r} | - | {err:.2f} | - | - |")
+            continue
+        lines.append(f"| {r} | {ratio:.1f} | {err:.2f} | {_hits(big, r)} | {_hits(small, r)} |")
+    return lines
 
 
 def main(argv: list[str] | None = None) -> int:
