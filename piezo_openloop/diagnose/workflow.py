@@ -56,6 +56,13 @@ from typing import Any
 
 import numpy as np
 
+from piezo_openloop.diagnose.anchor import (
+    AnchorRecord,
+    anchorable,
+    anchored_model,
+    fit_anchor,
+    leave_one_out,
+)
 from piezo_openloop.diagnose.effects import (
     CATALOGUE,
     EFFECT_NAMES,
@@ -156,6 +163,10 @@ class DiagnoseOptions:
         published accuracy (about +-1.5 % of stroke, docs/models.md s.2).
     noise_multiple: every named effect removes at least this many sensor noise floors
         (:func:`.residual.noise_floor`) of held-out RMS.
+    anchor: with two or more reference records, start from the model anchored on them
+        (:func:`reference_anchor`, :mod:`.anchor`) and measure the model's own error on
+        each reference with the model anchored on the others.  Off by default: on the
+        foreign plants it lowered the hit rates (docs/results.md).
     """
 
     n_blocks: int = 8
@@ -166,6 +177,7 @@ class DiagnoseOptions:
     effects: tuple[str, ...] = EFFECT_NAMES
     refine_tolerance: float = 0.005
     noise_multiple: float = 1.0
+    anchor: bool = False
 
     def __post_init__(self) -> None:
         for name, low in (("n_blocks", 2), ("n_windows", 1), ("max_effects", 0), ("lags", 1)):
@@ -176,6 +188,8 @@ class DiagnoseOptions:
             val = getattr(self, name)
             if isinstance(val, bool) or not (np.isfinite(val) and val >= 0):
                 raise ValueError(f"{name}: must be a number >= 0, got {val!r}")
+        if not isinstance(self.anchor, bool):
+            raise ValueError(f"anchor: must be true or false, got {self.anchor!r}")
         if not 0 < self.alpha < 1:
             raise ValueError(f"alpha: must be in (0, 1), got {self.alpha!r}")
         bad = [e for e in self.effects if e not in CATALOGUE]
@@ -386,23 +400,57 @@ def _judge(cand: Candidate, y, y_cur, y_new, train, hold, p, rec: Record | None 
     cand.earns_place = bool(cand.criterion_holdout < 0 and cand.criterion_train < 0 and ma < mb)
 
 
-def model_error_allowance(
+def reference_anchor(
     references: Sequence[RunData], model: Mapping[str, Any], opts: DiagnoseOptions
+) -> tuple[dict[str, Any], list[dict[str, Any]] | None, dict[str, Any]]:
+    """(the model anchored on all references, one model per reference anchored on the
+    others or None, the anchor's summary) (:mod:`.anchor`).
+
+    Only with two or more references: whether a correction transfers between records is
+    tested by leaving one record out, which one record cannot do (its own blocks share
+    its path).  The model itself when the model is not a plain PI or leave-one-out keeps
+    no correction."""
+    if len(references) < 2 or not anchorable(model):
+        return dict(model), None, {}
+    records = []
+    for ref in references:
+        _, v_raw, y_raw, _ = _signals(ref)
+        v, v_ok = _fill(v_raw)
+        y, y_ok = _fill(y_raw)
+        train, hold, *_ = validation_masks(v, opts.n_blocks)
+        records.append(
+            AnchorRecord(v, y, v_ok & y_ok, train, hold, 1.0 / float(ref.sample_rate_hz))
+        )
+    anchor = fit_anchor(model, records)
+    if anchor is None or anchor.is_zero:
+        return dict(model), None, anchor.summary() if anchor else {}
+    return anchored_model(model, anchor), leave_one_out(model, records, anchor), anchor.summary()
+
+
+def model_error_allowance(
+    references: Sequence[RunData],
+    model: Mapping[str, Any],
+    opts: DiagnoseOptions,
+    held_out_models: Sequence[Mapping[str, Any]] | None = None,
 ) -> dict[str, Any]:
     """The model's own error on calibration-like records it was not fitted to.
 
     For each reference run: the nominal model's held-out residual RMS, and the held-out
     RMS each catch-all refit (:data:`.evidence.CATCH_ALL`) removes there, both as a
-    fraction of that run's stroke.  Returns {"records", "holdout_rms_fraction", "removed_fraction":
-    {name: largest fraction over the records}}.
+    fraction of that run's stroke.  With ``held_out_models`` (one per reference: the
+    model anchored on the other references, :func:`reference_anchor`), that model is the
+    nominal of its reference: reference i is then to its model what the measured run is
+    to the model anchored on all of them.  Returns {"records", "holdout_rms_fraction",
+    "removed_fraction": {name: largest fraction over the records}}.
     """
     removed: dict[str, float] = {name: 0.0 for name in CATCH_ALL}
     rows = []
-    for ref in references:
+    for i, ref in enumerate(references):
         t, v_raw, y_raw, temp = _signals(ref)
         v, v_ok = _fill(v_raw)
         y, y_ok = _fill(y_raw)
-        predictor = ModelPredictor(model, 1.0 / float(ref.sample_rate_hz))
+        own = model if held_out_models is None else held_out_models[i]
+        predictor = ModelPredictor(own, 1.0 / float(ref.sample_rate_hz))
         train, hold, _, units = validation_masks(v, opts.n_blocks)
         valid = v_ok & y_ok
         rec = Record(t, v, y, temp, predictor.sample_period, predictor, train & valid, units=units)
@@ -579,8 +627,16 @@ def diagnose(
     y, y_ok = _fill(y_raw)
     ts = 1.0 / float(run.sample_rate_hz)
     fs = float(run.sample_rate_hz)
-    predictor = ModelPredictor(model, ts)
-    allowance = model_error_allowance(references, model, opts) if references else None
+    allowance = None
+    nominal = dict(model)
+    if references:
+        held_out, anchor = None, {}
+        if opts.anchor:
+            nominal, held_out, anchor = reference_anchor(references, model, opts)
+        allowance = model_error_allowance(references, model, opts, held_out)
+        if anchor:
+            allowance["anchor"] = anchor
+    predictor = ModelPredictor(nominal, ts)
     train, hold, scheme, units = validation_masks(v, opts.n_blocks)
     valid = v_ok & y_ok
     train &= valid

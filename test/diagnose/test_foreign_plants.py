@@ -1,21 +1,22 @@
 """``diagnose`` on plants it was not developed against (issue 17): the foreign family of
-``workflows/studies/foreign_plants.py`` (Preisach or Duhem hysteresis, log or fractional
-creep, two modes, a sensor with its own lag and quantiser) and a single voltage jump
-that rings a mode.
+``workflows/studies/foreign_plants.py`` (Preisach hysteresis on a coarse relay grid or a
+smooth one, or Duhem hysteresis; log or fractional creep, two modes, a sensor with its
+own lag and quantiser) and a single voltage jump that rings a mode.
 
 The full confusion matrix (30 random cases per row, seed 17) is the study
 ``python -m piezo_openloop.workflows.studies.diagnosis_matrix``: vibration 100 %, thermal
-drift 97 %, creep 87 %, none (nothing named) 73 %, saturation 53 %, a lag named first
-(rate_dependence or time_delay, one effect to first order) 40 % / 47 % on the two lag
-rows; static gain 23 %, asymmetry 20 % (below the model's own error, about 3 % of
-stroke, which the references measure).  Here a fixed sample of another seed (2026, the
-first 4 cases of the rows below) keeps the suite fast.  Asserted per row: the hits this
-sample shows, but at most the k that the 30-case rate p makes near certain
+drift 97 %, creep 83 %, none (nothing named) 80 %, saturation 57 %, a lag named first
+(rate_dependence or time_delay, one effect to first order) 60 % / 60 % on the two lag
+rows; static gain 13 %, asymmetry 13 % (mostly below the model's own error, about 3 %
+of stroke, which the references measure).  Here a fixed sample of another seed (2026,
+the first 4 cases of the rows below) keeps the suite fast.  Asserted per row: the hits
+this sample shows, but at most the k that the 30-case rate p makes near certain
 (P(X >= k) >= 0.9 for X ~ Binomial(4, p)): vibration 4 (p = 1.00), thermal drift 2
-(k = 3, the sample shows 2), creep 1 (k = 3, the sample's effects are small: median
-6.4 x the noise, it shows 1), none 1 (k = 2, it shows 1), a lag named on the time-delay
-row 1 (k = 1, it shows 4).  Rows with k = 0 (saturation, the rate-dependence row, gain,
-asymmetry) are not asserted: their figures are the study's, not hidden by a weak assert.
+(k = 3, the sample shows 2), creep 2 (k = 2, it shows 2), none 2 (k = 2, it shows 3),
+saturation 1 (k = 1, it shows 1), a lag named on the time-delay row 1 (k = 1, it shows
+3) and on the rate-dependence row 1 (k = 1, it shows 1).  Rows with k = 0 (gain,
+asymmetry; rate_dependence by its own name, p = 0.43) are not asserted: their figures
+are the study's, not hidden by a weak assert.
 """
 
 from __future__ import annotations
@@ -29,9 +30,9 @@ from piezo_openloop.workflows.studies import diagnosis_matrix
 from piezo_openloop.workflows.studies.foreign_plants import ROWS, first_order, mode_output
 
 SEED, CASES = 2026, 4  # not the study's seed
-ROWS_ASSERTED = {"none": 1, "creep": 1, "vibration": 4, "thermal_drift": 2}  # hits of 4
+ROWS_ASSERTED = {"none": 2, "creep": 2, "vibration": 4, "thermal_drift": 2, "saturation": 1}
 LAG = ("rate_dependence", "time_delay")
-LAG_ASSERTED = {"time_delay": 1}  # either lag name first
+LAG_ASSERTED = {"time_delay": 1, "rate_dependence": 1}  # either lag name first
 
 
 @pytest.fixture(scope="module")
@@ -129,3 +130,24 @@ def test_cli_takes_reference_runs_and_prints_the_evidence(tmp_path, capsys):
     assert rep["effects"] and rep["effects"][0]["name"] == "creep"
     assert rep["effects"][0]["compensated_by"] == "creep_compensator"
     assert "evidence: log-time trend in holds" in capsys.readouterr().out
+
+
+def test_the_compensation_rerun_shrinks_the_drift_within_holds(tmp_path):
+    """The gap shrinks where it matters: the augmented model drives the compensator
+    chain (``diagnosis_matrix.compensation_case``: the measured run's reference through
+    the chain, on the case's noise-free plant).  On the foreign creep cases of the
+    tests' seed, every case where ``diagnose`` names creep (written to the model's
+    ``creep`` section, read by the creep compensator) tracks with less drift within the
+    holds (each hold's mean removed: what a creep compensator acts on) than the nominal
+    model.  Measured: seed 2026, cases 0-3: creep named in 2 (0.086 -> 0.041 and
+    0.091 -> 0.026 % of the reference's range); seed 99, cases 0-5 (development):
+    named in 6 of 6, within-hold drift lower in 6 of 6 (median 0.12 -> 0.04 %)."""
+    named = []
+    for index in range(CASES):
+        out = diagnosis_matrix.compensation_case("creep", SEED, index, tmp_path)
+        if out["names"][:1] == ["creep"]:
+            assert "creep_compensator" in out["compensated_by"]
+            named.append(out)
+    assert len(named) >= 2, named
+    for out in named:
+        assert out["augmented_within_holds"] < out["nominal_within_holds"], out

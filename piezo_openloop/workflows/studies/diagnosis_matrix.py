@@ -13,9 +13,10 @@ yan9a/DiscreteBacklashOperator (MIT licence, ``shared/data/yan9a``): the nominal
 reference record, ``test.csv`` the measured run.
 
 Run: ``python -m piezo_openloop.workflows.studies.diagnosis_matrix [--cases N] [--seed S]
-[--real-data DIR]`` (progress on stderr, Markdown on stdout; DIR defaults to
+[--real-data DIR] [--anchor]`` (progress on stderr, Markdown on stdout; DIR defaults to
 ``../shared/data/yan9a`` beside the repository, skipped when absent;
-``--compensation N``: the compensation rerun on N creep and N vibration cases).
+``--compensation N``: the compensation rerun on N creep and N vibration cases;
+``--anchor``: diagnose with its ``anchor`` option, from the reference-anchored model).
 """
 
 from __future__ import annotations
@@ -34,12 +35,13 @@ from piezo_openloop.workflows.studies.foreign_plants import ROWS, identify_nomin
 COLUMNS = (*ROWS[1:], "hysteresis", "none")
 
 
-def run_case(row: str, seed: int, index: int) -> dict[str, Any]:
-    """One case: {row, first, names, plant, effect_rms_m, noise_m, holdout before/after}."""
+def run_case(row: str, seed: int, index: int, anchor: bool = False) -> dict[str, Any]:
+    """One case: {row, first, names, plant, effect_rms_m, noise_m, holdout before/after};
+    ``anchor``: diagnose's ``anchor`` option (start from the reference-anchored model)."""
     rng = np.random.default_rng([seed, ROWS.index(row), index])
     case = make_case(row, rng)
     model = identify_nominal(case, identify_model)
-    d = diagnose(case.measured, model, references=case.references)
+    d = diagnose(case.measured, model, {"anchor": bool(anchor)}, references=case.references)
     return {
         **anchor_figures(case.references, case.measured, model),
         "row": row,
@@ -125,14 +127,20 @@ def render_anchor(figures: dict) -> list[str]:
     return lines
 
 
-def compute(cases_per_row: int, seed: int, rows: tuple[str, ...] = ROWS, progress=None) -> dict:
+def compute(
+    cases_per_row: int,
+    seed: int,
+    rows: tuple[str, ...] = ROWS,
+    progress=None,
+    anchor: bool = False,
+) -> dict:
     """{"cases_per_row", "seed", "rows", "columns", "counts": {row: {column: n}},
-    "hit_rate": {row: fraction}, "cases": [run_case dicts]}."""
+    "hit_rate": {row: fraction}, "cases": [run_case dicts], "anchor"}."""
     counts = {r: dict.fromkeys(COLUMNS, 0) for r in rows}
     cases = []
     for row in rows:
         for i in range(int(cases_per_row)):
-            c = run_case(row, seed, i)
+            c = run_case(row, seed, i, anchor)
             counts[row][c["first"]] += 1
             cases.append(c)
             if progress:
@@ -146,6 +154,7 @@ def compute(cases_per_row: int, seed: int, rows: tuple[str, ...] = ROWS, progres
         "counts": counts,
         "hit_rate": hit,
         "cases": cases,
+        "anchor": bool(anchor),
     }
 
 
@@ -272,7 +281,12 @@ def render(figures: dict) -> str:
         f"per row (seed {figures['seed']}; Preisach hysteresis on a coarse relay grid "
         "(`preisach`, a stepped loading curve: a hard case) or a smooth one "
         "(`preisach_smooth`), or Duhem hysteresis; log or fractional creep, two modes, "
-        "sensor lag + quantiser; effect RMS 5..40 x sensor noise).",
+        "sensor lag + quantiser; effect RMS 5..40 x sensor noise"
+        + (
+            "; diagnose from the reference-anchored model, option `anchor`)."
+            if figures.get("anchor")
+            else ")."
+        ),
         "",
         "| hidden \\ named | " + " | ".join(cols) + " | hit rate |",
         "|---|" + "---|" * (len(cols) + 1),
@@ -356,8 +370,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--compensation", type=int, default=0, help="compensation rerun on N creep, N vibration"
     )
+    ap.add_argument(
+        "--anchor", action="store_true", help="diagnose from the reference-anchored model"
+    )
     args = ap.parse_args(argv)
-    figures = compute(args.cases, args.seed, progress=lambda s: print(s, file=sys.stderr))
+    figures = compute(
+        args.cases, args.seed, progress=lambda s: print(s, file=sys.stderr), anchor=args.anchor
+    )
     print(render(figures))
     if (Path(args.real_data) / "test.csv").is_file():
         print(render_real(real_data(args.real_data)))
