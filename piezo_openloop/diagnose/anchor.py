@@ -26,8 +26,11 @@ blocks); lambda = inf (no correction) is on the grid, so the anchor is used only
 lowers the out-of-sample error.  The model's own error is then the
 leave-one-reference-out error of the anchored predictor.
 
-The correction is the prediction's reference for the search; it is not written to the
-model (``diagnose`` writes the named effects into the nominal model).
+The correction is the prediction's reference for the search (``diagnose``'s ``anchor``
+option, off by default); it is not written to the model (``diagnose`` writes the named
+effects into the nominal model).  Measured on the foreign plants (the study
+``diagnosis_matrix --anchor``): the held-out error falls on smooth Preisach plants,
+hardly on Duhem ones, and the hit rates were not better.
 """
 
 from __future__ import annotations

@@ -103,7 +103,8 @@ def render_anchor(figures: dict) -> list[str]:
         "by leave-one-reference-out; `diagnose/anchor.py`): the model's own error, % of "
         "stroke (median over the cases), each reference held out, nominal -> anchored; the "
         "cases where leave-one-out chose a correction at all; the null row's measured run, "
-        "nominal -> anchored.  Not used by `diagnose` (it does not help out of sample).",
+        "nominal -> anchored.  `diagnose` starts from it only with its `anchor` option "
+        "(`--anchor`; off by default: with it on, the hit rates were not better).",
         "",
         "| plant kind | cases | held-out reference, nominal -> anchored | correction chosen | "
         "null run, nominal -> anchored |",
