@@ -28,15 +28,17 @@
    the best catch-all refit leaves; a physical effect without it earns its place only
    by beating every catch-all, and one that earns its place goes before them.  With
    ``references`` (calibration-like runs the model was not fitted to), a catch-all must
-   remove more than ``MODEL_ERROR_MULTIPLE`` x what it removes there
-   (:func:`model_error_allowance`, :func:`_allow`); one within that error is absorbed
+   remove more than ``MODEL_ERROR_MULTIPLE`` x what it removes there, from a residual
+   larger than the model's own error on them (:func:`model_error_allowance`,
+   :func:`_allow`: the null); one within that error is absorbed
    as a nuisance (in the prediction; neither named nor written to the model) when
    nothing else earns its place.  With references, the time- and rate-dependent
    effects (``beyond_static``) are fitted, judged and signature-tested beyond a refit
    of the static model (:func:`static_refit_basis`, :meth:`.effects.Record.centred`):
    the model's own error on a new signal is mostly such a refit, a lag, a drift after
    steps or a temperature trend is not.  ``saturation`` is named only with its
-   signature (a flat measured output beyond the fitted drive limit).
+   signature (a flat measured output beyond the fitted drive limit, on the approach to
+   the limit too: :func:`_approach_flatness`).
 
 6. Practical significance (:func:`_gate`): a named effect removes at least the sensor
    noise floor of held-out RMS; a refinement of a part the model has (``hysteresis``,
@@ -166,7 +168,8 @@ class DiagnoseOptions:
     anchor: with two or more reference records, start from the model anchored on them
         (:func:`reference_anchor`, :mod:`.anchor`) and measure the model's own error on
         each reference with the model anchored on the others.  Off by default: on the
-        foreign plants it lowered the hit rates (docs/results.md).
+        foreign plants it did not raise the hit rates (seed 17: static gain 4 -> 2,
+        null 24 -> 23, rate dependence 13 -> 17 of 30; ``diagnosis_matrix --anchor``).
     """
 
     n_blocks: int = 8
