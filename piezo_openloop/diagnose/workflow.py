@@ -28,15 +28,17 @@
    the best catch-all refit leaves; a physical effect without it earns its place only
    by beating every catch-all, and one that earns its place goes before them.  With
    ``references`` (calibration-like runs the model was not fitted to), a catch-all must
-   remove more than ``MODEL_ERROR_MULTIPLE`` x what it removes there
-   (:func:`model_error_allowance`, :func:`_allow`); one within that error is absorbed
+   remove more than ``MODEL_ERROR_MULTIPLE`` x what it removes there, from a residual
+   larger than the model's own error on them (:func:`model_error_allowance`,
+   :func:`_allow`: the null); one within that error is absorbed
    as a nuisance (in the prediction; neither named nor written to the model) when
    nothing else earns its place.  With references, the time- and rate-dependent
    effects (``beyond_static``) are fitted, judged and signature-tested beyond a refit
    of the static model (:func:`static_refit_basis`, :meth:`.effects.Record.centred`):
    the model's own error on a new signal is mostly such a refit, a lag, a drift after
    steps or a temperature trend is not.  ``saturation`` is named only with its
-   signature (a flat measured output beyond the fitted drive limit).
+   signature (a flat measured output beyond the fitted drive limit, on the approach to
+   the limit too: :func:`_approach_flatness`).
 
 6. Practical significance (:func:`_gate`): a named effect removes at least the sensor
    noise floor of held-out RMS; a refinement of a part the model has (``hysteresis``,
@@ -56,6 +58,13 @@ from typing import Any
 
 import numpy as np
 
+from piezo_openloop.diagnose.anchor import (
+    AnchorRecord,
+    anchorable,
+    anchored_model,
+    fit_anchor,
+    leave_one_out,
+)
 from piezo_openloop.diagnose.effects import (
     CATALOGUE,
     EFFECT_NAMES,
@@ -64,7 +73,13 @@ from piezo_openloop.diagnose.effects import (
     fastest_creep_time_constant,
 )
 from piezo_openloop.diagnose.events import validation_masks, where_windows
-from piezo_openloop.diagnose.evidence import CATCH_ALL, correlation_signature, signature
+from piezo_openloop.diagnose.evidence import (
+    CATCH_ALL,
+    FLAT_RATIO,
+    correlation_signature,
+    saturation_signature,
+    signature,
+)
 from piezo_openloop.diagnose.predictor import ModelPredictor
 from piezo_openloop.diagnose.residual import (
     correlation_time,
@@ -150,6 +165,11 @@ class DiagnoseOptions:
         published accuracy (about +-1.5 % of stroke, docs/models.md s.2).
     noise_multiple: every named effect removes at least this many sensor noise floors
         (:func:`.residual.noise_floor`) of held-out RMS.
+    anchor: with two or more reference records, start from the model anchored on them
+        (:func:`reference_anchor`, :mod:`.anchor`) and measure the model's own error on
+        each reference with the model anchored on the others.  Off by default: on the
+        foreign plants it did not raise the hit rates (seed 17: static gain 4 -> 2,
+        null 24 -> 23, rate dependence 13 -> 17 of 30; ``diagnosis_matrix --anchor``).
     """
 
     n_blocks: int = 8
@@ -160,6 +180,7 @@ class DiagnoseOptions:
     effects: tuple[str, ...] = EFFECT_NAMES
     refine_tolerance: float = 0.005
     noise_multiple: float = 1.0
+    anchor: bool = False
 
     def __post_init__(self) -> None:
         for name, low in (("n_blocks", 2), ("n_windows", 1), ("max_effects", 0), ("lags", 1)):
@@ -170,6 +191,8 @@ class DiagnoseOptions:
             val = getattr(self, name)
             if isinstance(val, bool) or not (np.isfinite(val) and val >= 0):
                 raise ValueError(f"{name}: must be a number >= 0, got {val!r}")
+        if not isinstance(self.anchor, bool):
+            raise ValueError(f"anchor: must be true or false, got {self.anchor!r}")
         if not 0 < self.alpha < 1:
             raise ValueError(f"alpha: must be in (0, 1), got {self.alpha!r}")
         bad = [e for e in self.effects if e not in CATALOGUE]
@@ -380,23 +403,57 @@ def _judge(cand: Candidate, y, y_cur, y_new, train, hold, p, rec: Record | None 
     cand.earns_place = bool(cand.criterion_holdout < 0 and cand.criterion_train < 0 and ma < mb)
 
 
-def model_error_allowance(
+def reference_anchor(
     references: Sequence[RunData], model: Mapping[str, Any], opts: DiagnoseOptions
+) -> tuple[dict[str, Any], list[dict[str, Any]] | None, dict[str, Any]]:
+    """(the model anchored on all references, one model per reference anchored on the
+    others or None, the anchor's summary) (:mod:`.anchor`).
+
+    Only with two or more references: whether a correction transfers between records is
+    tested by leaving one record out, which one record cannot do (its own blocks share
+    its path).  The model itself when the model is not a plain PI or leave-one-out keeps
+    no correction."""
+    if len(references) < 2 or not anchorable(model):
+        return dict(model), None, {}
+    records = []
+    for ref in references:
+        _, v_raw, y_raw, _ = _signals(ref)
+        v, v_ok = _fill(v_raw)
+        y, y_ok = _fill(y_raw)
+        train, hold, *_ = validation_masks(v, opts.n_blocks)
+        records.append(
+            AnchorRecord(v, y, v_ok & y_ok, train, hold, 1.0 / float(ref.sample_rate_hz))
+        )
+    anchor = fit_anchor(model, records)
+    if anchor is None or anchor.is_zero:
+        return dict(model), None, anchor.summary() if anchor else {}
+    return anchored_model(model, anchor), leave_one_out(model, records, anchor), anchor.summary()
+
+
+def model_error_allowance(
+    references: Sequence[RunData],
+    model: Mapping[str, Any],
+    opts: DiagnoseOptions,
+    held_out_models: Sequence[Mapping[str, Any]] | None = None,
 ) -> dict[str, Any]:
     """The model's own error on calibration-like records it was not fitted to.
 
     For each reference run: the nominal model's held-out residual RMS, and the held-out
     RMS each catch-all refit (:data:`.evidence.CATCH_ALL`) removes there, both as a
-    fraction of that run's stroke.  Returns {"records", "holdout_rms_fraction", "removed_fraction":
-    {name: largest fraction over the records}}.
+    fraction of that run's stroke.  With ``held_out_models`` (one per reference: the
+    model anchored on the other references, :func:`reference_anchor`), that model is the
+    nominal of its reference: reference i is then to its model what the measured run is
+    to the model anchored on all of them.  Returns {"records", "holdout_rms_fraction",
+    "removed_fraction": {name: largest fraction over the records}}.
     """
     removed: dict[str, float] = {name: 0.0 for name in CATCH_ALL}
     rows = []
-    for ref in references:
+    for i, ref in enumerate(references):
         t, v_raw, y_raw, temp = _signals(ref)
         v, v_ok = _fill(v_raw)
         y, y_ok = _fill(y_raw)
-        predictor = ModelPredictor(model, 1.0 / float(ref.sample_rate_hz))
+        own = model if held_out_models is None else held_out_models[i]
+        predictor = ModelPredictor(own, 1.0 / float(ref.sample_rate_hz))
         train, hold, _, units = validation_masks(v, opts.n_blocks)
         valid = v_ok & y_ok
         rec = Record(t, v, y, temp, predictor.sample_period, predictor, train & valid, units=units)
@@ -475,6 +532,8 @@ def _evidence(
         cand.evidence = signature(
             cand.name, rec.t, rec.v, r, y_cur, change, rec.temperature, cand.params, fs
         )
+    if cand.name == "saturation" and cand.evidence.get("present"):
+        cand.evidence = {**cand.evidence, **_approach_flatness(rec.v, r, y_cur, cand.params)}
     specific = cand.name in ("creep", "vibration", "thermal_drift", "rate_dependence",
                              "time_delay")  # fmt: skip
     if cand.earns_place and cand.name in SIGNATURE_REQUIRED and not cand.evidence["present"]:
@@ -488,6 +547,40 @@ def _evidence(
             cand.note = f"no signature in the residual ({cand.evidence['test']})"
 
 
+def _approach_flatness(
+    v: np.ndarray, r: np.ndarray, y_hat: np.ndarray, params: Mapping[str, Any]
+) -> dict[str, Any]:
+    """The saturation signature on the approach side only (evidence entries).
+
+    A clip holds the actuator's input constant from the moment the drive crosses the
+    limit, so the output is flat on the way to the drive's extremum as well as after it;
+    a hysteresis of another family also flattens the output just after a reversal (its
+    branch starts with the small reversible slope), which a clip then fits.  So each
+    contiguous run beyond a fitted limit is cut at the drive's extremum within it and
+    only its approach (the samples before the extremum: the drive still moving towards
+    the limit's side) is tested (:func:`.evidence.saturation_signature`).  A run with no
+    approach (a step beyond the limit) keeps the whole-run test.  Returns
+    {"approach_ratio", "present"}.
+    """
+    lo, hi = float(np.min(params["_range"])), float(np.max(params["_range"]))
+    ratios = []
+    for key, side in (("v_max", 1.0), ("v_min", -1.0)):
+        limit = float(params[key])
+        if (side > 0 and not limit < hi) or (side < 0 and not limit > lo):
+            continue
+        beyond = side * (v - limit) >= 0
+        keep = np.zeros_like(beyond)
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], beyond.astype(int), [0]])))
+        for a, b in zip(edges[::2], edges[1::2], strict=True):
+            peak = a + int(np.argmax(side * v[a:b]))
+            keep[a : (peak + 1 if peak - a >= 3 else b)] = True
+        one = {**params, "v_min": lo, "v_max": hi, key: limit}
+        v_cut = np.where(keep, v, limit - side * (hi - lo))  # outside: not beyond
+        ratios.append(float(saturation_signature(v_cut, r, y_hat, one)["statistic"]))
+    ratio = min(ratios, default=1.0)
+    return {"approach_ratio": ratio, "present": bool(ratio <= FLAT_RATIO)}
+
+
 def _allow(cand: Candidate, allowance: dict[str, Any] | None, stroke: float) -> None:
     """Catch-all gate against the model's own error (in place): a catch-all must remove
     more than ``MODEL_ERROR_MULTIPLE`` x the held-out RMS (fraction of stroke) it
@@ -499,19 +592,24 @@ def _allow(cand: Candidate, allowance: dict[str, Any] | None, stroke: float) -> 
     limit = MODEL_ERROR_MULTIPLE * float(allowance["removed_fraction"].get(cand.name, 0.0))
     if cand.name not in CATCH_ALL:
         return
+    own = float(allowance.get("holdout_rms_fraction", 0.0))
+    before = cand.holdout_rms_before / stroke if stroke > 0 else 0.0
     cand.evidence = {
         "test": "removes more than on the reference records",
         "statistic": cand.removed_rms / stroke if stroke > 0 else 0.0,
         "z": 0.0,
-        "present": bool(cand.removed_rms > limit * stroke),
+        "present": bool(cand.removed_rms > limit * stroke and before > own),
         "limit_fraction_of_stroke": limit,
+        "residual_fraction_of_stroke": before,
+        "model_error_fraction_of_stroke": own,
     }
     if cand.earns_place and not cand.evidence["present"]:
         cand.earns_place = False
         cand.within_model_error = True
         cand.note = (
-            f"within the model's own error: removes {cand.removed_rms:.3g} m held-out RMS, "
-            f"the reference records allow {limit * stroke:.3g} m"
+            f"within the model's own error: removes {cand.removed_rms:.3g} m held-out RMS "
+            f"(the reference records allow {limit * stroke:.3g} m) of a residual "
+            f"{before:.3g} x stroke (the references leave {own:.3g})"
         )
 
 
@@ -532,8 +630,16 @@ def diagnose(
     y, y_ok = _fill(y_raw)
     ts = 1.0 / float(run.sample_rate_hz)
     fs = float(run.sample_rate_hz)
-    predictor = ModelPredictor(model, ts)
-    allowance = model_error_allowance(references, model, opts) if references else None
+    allowance = None
+    nominal = dict(model)
+    if references:
+        held_out, anchor = None, {}
+        if opts.anchor:
+            nominal, held_out, anchor = reference_anchor(references, model, opts)
+        allowance = model_error_allowance(references, model, opts, held_out)
+        if anchor:
+            allowance["anchor"] = anchor
+    predictor = ModelPredictor(nominal, ts)
     train, hold, scheme, units = validation_masks(v, opts.n_blocks)
     valid = v_ok & y_ok
     train &= valid
@@ -588,7 +694,9 @@ def diagnose(
                 continue
         pair = None
         if not good:  # two effects at once may hide each other: look one ahead
-            pair = _best_pair(rec, accepted, tried, y_cur, hold, opts, predictor, stroke, floor)
+            pair = _best_pair(
+                rec, accepted, tried, y_cur, hold, opts, predictor, stroke, floor, allowance
+            )
         if pair is not None:
             for c in pair[1]:
                 y_cur = accept(c, order, y_cur)
@@ -773,6 +881,7 @@ def _best_pair(
     predictor: ModelPredictor,
     stroke: float,
     floor: float,
+    allowance: dict[str, Any] | None = None,
 ) -> tuple[float, tuple[Candidate, Candidate]] | None:
     """Look one effect ahead: the best pair of effects, with its held-out criterion.
 
@@ -784,7 +893,7 @@ def _best_pair(
     own step.  Returns (criterion, pair) of the lowest held-out criterion, or None.
     """
     top = sorted(
-        (c for c in tried if c.params is not None and c.score > 0),
+        (c for c in tried if c.params is not None and c.score > 0 and _pairable(c)),
         key=lambda c: -c.score,
     )[:PAIR_WIDTH]
     best: tuple[float, tuple[Candidate, Candidate]] | None = None
@@ -793,8 +902,8 @@ def _best_pair(
         rec2 = _with_time_scale(rec, {**accepted, first.name: first.params})
         seconds = _candidates(rec2, {**accepted, first.name: first.params}, others, first._y, hold)  # type: ignore[attr-defined]
         for second in seconds:
-            if second.params is None:
-                continue
+            if second.params is None or second.name in SIGNATURE_REQUIRED:
+                continue  # (a second's signature is not tested: not one that needs it)
             joint = Candidate(second.name, second.params)
             _judge(
                 joint, rec.y, y_cur, second._y, rec.train, hold, first.n_params + second.n_params
@@ -802,6 +911,7 @@ def _best_pair(
             if not joint.earns_place:
                 continue
             _gate(second, second.name, predictor, seconds, opts, stroke, floor)
+            _allow(second, allowance, stroke)
             step1 = copy.copy(first)
             step1.earns_place = True
             _gate(step1, first.name, predictor, tried, opts, stroke, floor)
@@ -810,6 +920,15 @@ def _best_pair(
             if best is None or joint.criterion_holdout < best[0]:
                 best = (joint.criterion_holdout, (first, second))
     return best
+
+
+def _pairable(c: Candidate) -> bool:
+    """Whether a candidate may start a pair: not one within the model's own error on the
+    reference records (:func:`_allow`), and, for an effect named only with its signature
+    (``SIGNATURE_REQUIRED``), one whose signature is in the residual."""
+    if c.within_model_error or (c.evidence.get("present") is False and c.name in CATCH_ALL):
+        return False
+    return c.name not in SIGNATURE_REQUIRED or bool(c.evidence.get("present"))
 
 
 def _gate(
