@@ -51,6 +51,7 @@ ELEMENTS_PER_DECADE = 3  # Kelvin-Voigt elements per decade of the creep band
 CREEP_SPAN_FACTOR = 10.0  # the creep band may reach this many record durations
 SAMPLES_PER_CREEP_TAU = 3.0  # a creep element at least this many samples slow
 HYSTERESIS_GN_STEPS = 3  # Gauss-Newton steps of the hysteresis correction
+ASYMMETRY_SEGMENTS = 8  # linear pieces of the asymmetry's s^2 over the record's range
 
 
 @dataclass
@@ -248,6 +249,19 @@ class LinearEffect(Effect):
 def dead_zone_output(x: np.ndarray, h: float) -> np.ndarray:
     """One-sided dead zone (Kuhnen 2003): max(x - h, 0) for h > 0, min(x - h, 0) for h < 0."""
     return np.maximum(x - h, 0.0) if h > 0 else np.minimum(x - h, 0.0)
+
+
+def piecewise_linear(x: np.ndarray, knots: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """The line through (knots, values) (knots increasing) at x, extended beyond the end
+    knots with the end segments' slopes (np.interp holds the end values instead)."""
+    x = np.asarray(x, dtype=float)
+    out = np.interp(x, knots, values)
+    if knots.size < 2:
+        return out
+    lo_slope = (values[1] - values[0]) / (knots[1] - knots[0])
+    hi_slope = (values[-1] - values[-2]) / (knots[-1] - knots[-2])
+    out = np.where(x < knots[0], values[0] + lo_slope * (x - knots[0]), out)
+    return np.where(x > knots[-1], values[-1] + hi_slope * (x - knots[-1]), out)
 
 
 def _dead_zone_from_kinks(f: Callable[[np.ndarray], np.ndarray], kinks: np.ndarray) -> dict:
@@ -579,10 +593,23 @@ class RateDependence(Effect):
 
 
 class HysteresisAsymmetry(LinearEffect):
-    """Rising and falling branches differ: a dead-zone output map S (Kuhnen's modified
-    PI, Kuhnen 2003; docs/models.md s.2 "Asymmetric loops") on the static model output,
-    S(s) = s + sum_j w_j d_{h_j}(s) with h_j at 1/4, 1/2, 3/4 of each side's range.
-    Written as a ``modified_pi`` ``hysteresis`` section (its inverse is analytic)."""
+    """Rising and falling branches differ: a memoryless output map S after the static
+    model's centrally symmetric loop (the idea of Kuhnen's modified PI, Kuhnen 2003;
+    docs/models.md s.2 "Asymmetric loops"), to second order in its output s (m) about
+    the rest s = 0:
+
+        S(s) = s + k s + c q(s),   q(s) = s^2 interpolated linearly between knots, q(0) = 0,
+
+    the knots ``knots_m`` at ``ASYMMETRY_SEGMENTS`` equal segments of the record's range
+    of s and at 0 when the rest is outside it (q is exactly the map the inverse stage
+    runs: a dead-zone superposition).  k s is a gain; k s + c s^2 with k = -c s_1 is a
+    bend, zero at both ends 0 and s_1 of the range (the foreign plants' y + g b (s^2 - s),
+    s = y / g; the project plant's y + c y^2 is a bend and a gain): a gain scales the
+    whole loop, a bend leaves both ends where they were.  Two parameters, ``gain`` (k, 1) and
+    ``quadratic_per_m`` (c, 1/m); ``static_gain`` is its one-parameter special case
+    (c = 0), so a gain alone is named ``static_gain`` by the criterion.  Written as a
+    ``modified_pi`` ``hysteresis`` section (its inverse is analytic) when S is monotone.
+    """
 
     name = "hysteresis_asymmetry"
     stage = "hysteresis_asymmetry"
@@ -590,33 +617,38 @@ class HysteresisAsymmetry(LinearEffect):
 
     def design(self, x, rec):
         lo, hi = float(np.min(x)), float(np.max(x))
-        span = hi - lo
-        if span <= 0:
+        if not hi > lo:
             return None
-        h = []
-        fr = np.array([0.25, 0.5, 0.75])
-        if lo < -0.1 * span:
-            h += (lo * fr[::-1]).tolist()
-        if hi > 0.1 * span:
-            h += (hi * fr).tolist()
-        return {"thresholds": [float(v) for v in sorted(h)]} if h else None
+        knots = np.linspace(lo, hi, ASYMMETRY_SEGMENTS + 1)
+        if lo < 0.0 < hi:  # the rest inside a segment (a dead-zone map has no kink there)
+            knots = knots[np.abs(knots) > 1e-9 * (hi - lo)]
+        else:  # or a knot
+            knots = np.unique(np.concatenate([[0.0], knots]))
+        return {"knots_m": [float(k) for k in knots]}
+
+    @staticmethod
+    def bend(s: np.ndarray, knots_m) -> np.ndarray:
+        """q(s) (m^2): s^2 interpolated linearly between the knots, q(0) = 0."""
+        knots = np.asarray(knots_m, dtype=float)
+        sq = knots * knots
+        return piecewise_linear(s, knots, sq) - piecewise_linear(np.zeros(1), knots, sq)[0]
 
     def regressors(self, x, rec, meta):
-        return [dead_zone_output(x, h) for h in meta["thresholds"]]
+        return [x, self.bend(x, meta["knots_m"])]
 
     def pack(self, meta, theta):
-        return {"thresholds": list(meta["thresholds"]), "weights": theta.tolist()}
+        return {"gain": float(theta[0]), "quadratic_per_m": float(theta[1]),
+                "knots_m": list(meta["knots_m"])}  # fmt: skip
 
     def unpack(self, params):
-        return np.asarray(params["weights"], dtype=float)
+        return np.array([float(params["gain"]), float(params["quadratic_per_m"])])
 
     def map(self, params: Mapping[str, Any]) -> Callable[[np.ndarray], np.ndarray]:
+        k, c = float(params["gain"]), float(params["quadratic_per_m"])
+
         def f(s: np.ndarray) -> np.ndarray:
             s = np.asarray(s, dtype=float)
-            out = s.copy()
-            for h, w in zip(params["thresholds"], params["weights"], strict=True):
-                out = out + w * dead_zone_output(s, h)
-            return out
+            return (1.0 + k) * s + c * self.bend(s, params["knots_m"])
 
         return f
 
@@ -625,7 +657,8 @@ class HysteresisAsymmetry(LinearEffect):
 
         h = model.get("hysteresis")
         new = self.map(params)
-        kinks = np.asarray(params["thresholds"], dtype=float)
+        kinks = np.asarray(params["knots_m"], dtype=float)
+        kinks = kinks[kinks != 0]
         try:
             if h is not None and h.get("type") == "pi":
                 dz = _dead_zone_from_kinks(new, kinks)
@@ -639,7 +672,7 @@ class HysteresisAsymmetry(LinearEffect):
                 return "hysteresis"
             if h is not None and h.get("type") == "modified_pi" and not h.get("offset", 0.0):
                 old = DeadZoneSuperposition.from_params(h["dead_zone"])
-                kinks_v = old.inverse().evaluate(kinks)  # where S_old reaches each h_j
+                kinks_v = old.inverse().evaluate(kinks)  # where S_old reaches each knot
 
                 def composed(v: np.ndarray) -> np.ndarray:
                     return new(old.evaluate(v))

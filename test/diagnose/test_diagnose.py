@@ -174,6 +174,40 @@ def test_creep_and_static_gain_are_both_named_and_both_compensated(nominal, tmp_
     assert after < 0.5 * before, (before, after)
 
 
+@pytest.mark.parametrize(
+    ("change", "expected"),
+    [(0.08, "hysteresis_asymmetry"), (-0.08, "hysteresis_asymmetry"), ("gain", "static_gain")],
+)
+def test_a_bend_of_the_loop_and_a_gain_are_told_apart_by_their_shape(nominal, change, expected):
+    """The foreign plants' bend y + g b (s^2 - s), s = y / g (zero at both ends of the
+    range 0..g, g the displacement at full drive), applied to a measured staircase of the
+    PI plant, is named hysteresis_asymmetry (not static_gain); a gain change of the same
+    run is static_gain (not hysteresis_asymmetry).  The bend is written as a modified PI
+    that the inverse stage runs, and it explains the bent record."""
+    import dataclasses
+
+    from piezo_openloop.core.hysteresis import HysteresisCompensator
+
+    params, _ = nominal
+    run = _run(STAIRS, 100.0, BASE, 4243)
+    y = np.asarray(run.displacement, dtype=float)
+    g = 90.0 * GAIN
+    if change == "gain":
+        bent = 1.03 * y
+    else:
+        s = y / g
+        bent = y + g * change * (s * s - s)
+    d = diagnose(dataclasses.replace(run, displacement=bent), params)
+    assert d.names[:1] == [expected], d.names
+    other = ({"static_gain", "hysteresis_asymmetry"} - {expected}).pop()
+    assert other not in d.names, d.names
+    assert d.holdout_rms_after < 0.3 * d.holdout_rms_before
+    if expected == "hysteresis_asymmetry":
+        assert d.effects[0]["written_to"] == "hysteresis"
+        assert d.model_out["hysteresis"]["type"] == "modified_pi"
+        HysteresisCompensator.from_params(d.model_out["hysteresis"])  # the stage can run it
+
+
 BW_STAIRS = {**STAIRS, "levels_m": [25e-6, 70e-6, 45e-6, 110e-6, 15e-6, 60e-6]}
 
 
