@@ -33,6 +33,7 @@ from scipy.signal import lfilter
 from piezo_openloop.core.creep import KelvinVoigtCreep
 from piezo_openloop.core.hysteresis import scale_hysteresis, static_model
 from piezo_openloop.core.shaping import shaper_from_params
+from piezo_openloop.diagnose.events import find_steps
 from piezo_openloop.diagnose.predictor import ModelPredictor, second_order_response
 
 STAGES = (
@@ -303,7 +304,8 @@ class Creep(Effect):
     ``t_start_s`` is at least :func:`fastest_creep_time_constant` (above the sample
     period and the mechanical and electrical time scales, where a creep element would
     be a gain or a lag) and the band spans at least one decade (a drift, not a second
-    gain).  The rate is fitted by least squares for each band of a grid.  Written into
+    gain).  The rate is fitted by least squares for each band of a grid.  Available only
+    when the drive has steps: the drift within its holds is the signature.  Written into
     the ``creep`` section (the creep compensator uses it).
     """
 
@@ -326,6 +328,11 @@ class Creep(Effect):
         return np.geomspace(lo, hi, n)
 
     def available(self, rec):
+        if find_steps(rec.v).size == 0:
+            # its drift at a constant drive is creep's signature (evidence.creep_signature);
+            # on a drive that always moves, a bank of slow elements is one more lag or
+            # loop shape, which the model's own error on a new signal also draws
+            return "no steps in the drive: no hold to show creep's drift"
         return None if self._grid(rec) is not None else "record too short for creep"
 
     def apply(self, x, params, rec):

@@ -208,6 +208,22 @@ def test_a_bend_of_the_loop_and_a_gain_are_told_apart_by_their_shape(nominal, ch
         HysteresisCompensator.from_params(d.model_out["hysteresis"])  # the stage can run it
 
 
+def test_creep_needs_a_hold_to_show_its_drift(nominal):
+    """Creep's signature is a drift at a constant drive: on a drive without steps (a
+    sine) it is not a candidate, on a staircase it is."""
+    from piezo_openloop.diagnose.effects import CATALOGUE, Record
+    from piezo_openloop.diagnose.predictor import ModelPredictor
+
+    params, _ = nominal
+    for scenario, fs, available in ((SINE, 200.0, False), (STAIRS, 100.0, True)):
+        run = _run(scenario, fs, BASE, 4244)
+        pred = ModelPredictor(params, 1.0 / fs)
+        v, y = run.voltage, run.displacement
+        rec = Record(run.time, v, y, None, 1.0 / fs, pred, np.ones(v.size, dtype=bool))
+        reason = CATALOGUE["creep"].available(rec)
+        assert (reason is None) == available, reason
+
+
 BW_STAIRS = {**STAIRS, "levels_m": [25e-6, 70e-6, 45e-6, 110e-6, 15e-6, 60e-6]}
 
 
