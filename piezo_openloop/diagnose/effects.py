@@ -52,7 +52,6 @@ ELEMENTS_PER_DECADE = 3  # Kelvin-Voigt elements per decade of the creep band
 CREEP_SPAN_FACTOR = 10.0  # the creep band may reach this many record durations
 SAMPLES_PER_CREEP_TAU = 3.0  # a creep element at least this many samples slow
 HYSTERESIS_GN_STEPS = 3  # Gauss-Newton steps of the hysteresis correction
-HYSTERESIS_OPERATORS = 5  # play operators of the hysteresis correction (widths j / 5)
 ASYMMETRY_SEGMENTS = 8  # linear pieces of the asymmetry's s^2 over the record's range
 
 
@@ -763,32 +762,17 @@ def _pi_plus(pi: Mapping[str, Any], thresholds, weights, x0: float) -> dict[str,
     }
 
 
-def hysteresis_operator_count(v: np.ndarray) -> int:
-    """Play operators of the ``hysteresis`` correction for drive ``v`` (V):
-    ``HYSTERESIS_OPERATORS``, but on a drive with steps (a staircase) at most half its
-    number of holds L (steps + 1) and at least one.  A staircase shows the static map
-    only at its L levels, and the validation halves of each hold (:mod:`.events`) are
-    the same levels: a correction with about L parameters draws the model's own error
-    at every level (and any change of the map with it), one with L / 2 must explain the
-    levels by a shape."""
-    steps = find_steps(v)
-    if steps.size == 0:
-        return HYSTERESIS_OPERATORS
-    return int(min(HYSTERESIS_OPERATORS, max(1, (steps.size + 1) // 2)))
-
-
 class Hysteresis(Effect):
     """The loop shape differs from the model's (or the model has no loop): play
     operators dP added to the model's PI part, P -> P + dP (docs/models.md s.2), thresholds
-    r_j = j/n of the voltage excursion, j = 0..n-1 (j = 0 the linear operator), weights
+    r_j = j/5 of the voltage excursion, j = 0..4 (j = 0 the linear operator), weights
     by Gauss-Newton (exact linear least squares for a plain PI; through the dead-zone
     map of a modified PI, y = S[(P + dP)[x]], Kuhnen 2003).  Explains a hysteresis of
     another family (Bouc-Wen, a PHS model) that the PI part fitted elsewhere bends
     differently; a pure gain error is ``static_gain`` (one parameter, so preferred by
     the criterion when that is all).  Written as the ``hysteresis`` section (same type,
     the inverse stage runs it) when the new PI keeps a monotone loading curve, else
-    under ``diagnosed.hysteresis``.  On a drive with steps the correction has at most
-    half as many operators as the drive has holds (:func:`hysteresis_operator_count`)."""
+    under ``diagnosed.hysteresis``."""
 
     name = "hysteresis"
     stage = "hysteresis"
@@ -822,8 +806,7 @@ class Hysteresis(Effect):
         span = float(np.max(np.abs(x - x[0])))
         if span <= 0:
             return None
-        n_ops = hysteresis_operator_count(rec.v)
-        r = [span * j / n_ops for j in range(n_ops)]
+        r = [span * j / 5.0 for j in range(5)]
         p = {"thresholds": r, "weights": [0.0] * len(r), "initial_state": float(x[0])}
         w = np.zeros(len(r))
         scale = max(abs(float(rec.predictor.static(np.array([x[0], x[0] + span]))[1]

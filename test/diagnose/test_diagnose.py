@@ -224,18 +224,6 @@ def test_creep_needs_a_hold_to_show_its_drift(nominal):
         assert (reason is None) == available, reason
 
 
-def test_the_hysteresis_correction_has_at_most_half_as_many_operators_as_holds():
-    """A staircase shows the static map at its holds only: the hysteresis correction
-    gets at most half as many play operators (its parameters) as the drive has holds."""
-    from piezo_openloop.diagnose.effects import HYSTERESIS_OPERATORS, hysteresis_operator_count
-
-    t = np.arange(2000) / 100.0
-    assert hysteresis_operator_count(30.0 + 20.0 * np.sin(t)) == HYSTERESIS_OPERATORS
-    for n_steps in (1, 4, 6, 20):
-        v = 10.0 + 5.0 * np.floor(t / t[-1] * (n_steps + 1 - 1e-9))
-        assert hysteresis_operator_count(v) == min(HYSTERESIS_OPERATORS, max(1, (n_steps + 1) // 2))
-
-
 BW_STAIRS = {**STAIRS, "levels_m": [25e-6, 70e-6, 45e-6, 110e-6, 15e-6, 60e-6]}
 
 
