@@ -52,6 +52,7 @@ ELEMENTS_PER_DECADE = 3  # Kelvin-Voigt elements per decade of the creep band
 CREEP_SPAN_FACTOR = 10.0  # the creep band may reach this many record durations
 SAMPLES_PER_CREEP_TAU = 3.0  # a creep element at least this many samples slow
 HYSTERESIS_GN_STEPS = 3  # Gauss-Newton steps of the hysteresis correction
+HYSTERESIS_RCOND = 1e-8  # singular values below this x the largest: undetermined weights
 ASYMMETRY_SEGMENTS = 8  # linear pieces of the asymmetry's s^2 over the record's range
 
 
@@ -824,7 +825,9 @@ class Hysteresis(Effect):
             norm = np.sqrt(np.sum(a * a, axis=0))
             if np.any(norm == 0):
                 return None
-            step, *_ = np.linalg.lstsq(a / norm, (rec.y - y_cur)[rec.train], rcond=None)
+            # weights the record's path does not determine (plays that move together on a
+            # staircase's few levels) get no step: a near-singular solve cancels huge ones
+            step, *_ = np.linalg.lstsq(a / norm, (rec.y - y_cur)[rec.train], rcond=HYSTERESIS_RCOND)
             w_new = w + step / norm
             y_new = tail(self.apply(x, {**p, "weights": w_new.tolist()}, rec))
             sse_new = _sse(y_new, rec)

@@ -224,6 +224,38 @@ def test_creep_needs_a_hold_to_show_its_drift(nominal):
         assert (reason is None) == available, reason
 
 
+def test_the_hysteresis_correction_is_fitted_where_the_path_leaves_weights_undetermined():
+    """On a staircase's few levels several play operators move together, so the weights'
+    least-squares problem is near-singular: the correction is still fitted (the
+    undetermined directions get no step) and lowers the training error.  The reference
+    staircase of a foreign null case (seed 99, case 2), where a plain solve made the
+    error worse and no correction was returned, so the model's own error on the
+    references (the catch-all allowance) read 0 for ``hysteresis``."""
+    from piezo_openloop.diagnose.effects import CATALOGUE, Record, _sse
+    from piezo_openloop.diagnose.events import validation_masks
+    from piezo_openloop.diagnose.predictor import ModelPredictor
+    from piezo_openloop.diagnose.workflow import AugmentedModel
+    from piezo_openloop.workflows.studies.foreign_plants import (
+        ROWS,
+        identify_nominal,
+        make_case,
+    )
+
+    case = make_case("none", np.random.default_rng([99, ROWS.index("none"), 2]))
+    model = identify_nominal(case, identify_model)
+    ref = case.references[1]  # the staircase
+    v, y, fs = ref.voltage, ref.displacement, float(ref.sample_rate_hz)
+    train, _, _, units = validation_masks(v, 8)
+    pred = ModelPredictor(model, 1.0 / fs)
+    rec = Record(ref.time, v, y, None, 1.0 / fs, pred, train, units=units)
+    aug = AugmentedModel(rec, {})
+    inputs, y0 = aug.stage_inputs()
+    eff, tail = CATALOGUE["hysteresis"], aug.tail("hysteresis")
+    params = eff.fit(inputs["hysteresis"], tail, rec)
+    assert params is not None
+    assert _sse(tail(eff.apply(inputs["hysteresis"], params, rec)), rec) < _sse(y0, rec)
+
+
 BW_STAIRS = {**STAIRS, "levels_m": [25e-6, 70e-6, 45e-6, 110e-6, 15e-6, 60e-6]}
 
 
