@@ -174,6 +174,88 @@ def test_creep_and_static_gain_are_both_named_and_both_compensated(nominal, tmp_
     assert after < 0.5 * before, (before, after)
 
 
+@pytest.mark.parametrize(
+    ("change", "expected"),
+    [(0.08, "hysteresis_asymmetry"), (-0.08, "hysteresis_asymmetry"), ("gain", "static_gain")],
+)
+def test_a_bend_of_the_loop_and_a_gain_are_told_apart_by_their_shape(nominal, change, expected):
+    """The foreign plants' bend y + g b (s^2 - s), s = y / g (zero at both ends of the
+    range 0..g, g the displacement at full drive), applied to a measured staircase of the
+    PI plant, is named hysteresis_asymmetry (not static_gain); a gain change of the same
+    run is static_gain (not hysteresis_asymmetry).  The bend is written as a modified PI
+    that the inverse stage runs, and it explains the bent record."""
+    import dataclasses
+
+    from piezo_openloop.core.hysteresis import HysteresisCompensator
+
+    params, _ = nominal
+    run = _run(STAIRS, 100.0, BASE, 4243)
+    y = np.asarray(run.displacement, dtype=float)
+    g = 90.0 * GAIN
+    if change == "gain":
+        bent = 1.03 * y
+    else:
+        s = y / g
+        bent = y + g * change * (s * s - s)
+    d = diagnose(dataclasses.replace(run, displacement=bent), params)
+    assert d.names[:1] == [expected], d.names
+    other = ({"static_gain", "hysteresis_asymmetry"} - {expected}).pop()
+    assert other not in d.names, d.names
+    assert d.holdout_rms_after < 0.3 * d.holdout_rms_before
+    if expected == "hysteresis_asymmetry":
+        assert d.effects[0]["written_to"] == "hysteresis"
+        assert d.model_out["hysteresis"]["type"] == "modified_pi"
+        HysteresisCompensator.from_params(d.model_out["hysteresis"])  # the stage can run it
+
+
+def test_creep_needs_a_hold_to_show_its_drift(nominal):
+    """Creep's signature is a drift at a constant drive: on a drive without steps (a
+    sine) it is not a candidate, on a staircase it is."""
+    from piezo_openloop.diagnose.effects import CATALOGUE, Record
+    from piezo_openloop.diagnose.predictor import ModelPredictor
+
+    params, _ = nominal
+    for scenario, fs, available in ((SINE, 200.0, False), (STAIRS, 100.0, True)):
+        run = _run(scenario, fs, BASE, 4244)
+        pred = ModelPredictor(params, 1.0 / fs)
+        v, y = run.voltage, run.displacement
+        rec = Record(run.time, v, y, None, 1.0 / fs, pred, np.ones(v.size, dtype=bool))
+        reason = CATALOGUE["creep"].available(rec)
+        assert (reason is None) == available, reason
+
+
+def test_the_hysteresis_correction_is_fitted_where_the_path_leaves_weights_undetermined():
+    """On a staircase's few levels several play operators move together, so the weights'
+    least-squares problem is near-singular: the correction is still fitted (the
+    undetermined directions get no step) and lowers the training error.  The reference
+    staircase of a foreign null case (seed 99, case 2), where a plain solve made the
+    error worse and no correction was returned, so the model's own error on the
+    references (the catch-all allowance) read 0 for ``hysteresis``."""
+    from piezo_openloop.diagnose.effects import CATALOGUE, Record, _sse
+    from piezo_openloop.diagnose.events import validation_masks
+    from piezo_openloop.diagnose.predictor import ModelPredictor
+    from piezo_openloop.diagnose.workflow import AugmentedModel
+    from piezo_openloop.workflows.studies.foreign_plants import (
+        ROWS,
+        identify_nominal,
+        make_case,
+    )
+
+    case = make_case("none", np.random.default_rng([99, ROWS.index("none"), 2]))
+    model = identify_nominal(case, identify_model)
+    ref = case.references[1]  # the staircase
+    v, y, fs = ref.voltage, ref.displacement, float(ref.sample_rate_hz)
+    train, _, _, units = validation_masks(v, 8)
+    pred = ModelPredictor(model, 1.0 / fs)
+    rec = Record(ref.time, v, y, None, 1.0 / fs, pred, train, units=units)
+    aug = AugmentedModel(rec, {})
+    inputs, y0 = aug.stage_inputs()
+    eff, tail = CATALOGUE["hysteresis"], aug.tail("hysteresis")
+    params = eff.fit(inputs["hysteresis"], tail, rec)
+    assert params is not None
+    assert _sse(tail(eff.apply(inputs["hysteresis"], params, rec)), rec) < _sse(y0, rec)
+
+
 BW_STAIRS = {**STAIRS, "levels_m": [25e-6, 70e-6, 45e-6, 110e-6, 15e-6, 60e-6]}
 
 
