@@ -3,10 +3,10 @@ triangle) on Preisach actuators: a structure with return-point memory, unlike bo
 project's Bouc-Wen plant and the Duhem actuator of test_plan_path.py
 (:class:`piezo_openloop.workflows.studies.foreign_plants.ForeignPlant`, relays on a
 14-level grid over 0..100 V, a reversible part, log or fractional creep, a sensor lag
-and noise).  The class is chosen on held-out data; measured on seeds 1..3: worst error
-5.2 / 2.4 / 5.5 um against a baseline of 9.4 / 5.7 / 9.9 um (13 / 7 / 12 % of the
-triangle's stroke: the 14-level relay grid makes loops of steps that no few-operator
-PI follows).  Asserted: the compensated worst error is at
+and noise).  The class is chosen on held-out data; measured on seeds 1..3 (the plants
+the family draws since it has three kinds): worst error 3.0 / 2.4 / 5.5 um against a
+baseline of 6.3 / 5.7 / 9.9 um (7 / 7 / 12 % of the triangle's stroke: the 14-level
+relay grid makes loops of steps that no few-operator PI follows).  Asserted: the compensated worst error is at
 least a quarter below the baseline's, and the class chosen is one of the PI family (a
 Preisach loop has return-point memory, which bouc_wen lacks)."""
 
