@@ -15,7 +15,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from scipy import signal
 
 from piezo_openloop.core.block import StreamingBlock
 
@@ -76,6 +75,8 @@ class DiscreteTransferFunction(StreamingBlock):
         den_arr = np.atleast_1d(np.asarray(den, dtype=float))
         if np.trim_zeros(num_arr, "f").size > np.trim_zeros(den_arr, "f").size:
             raise ValueError("num: G(s) must be proper (deg num <= deg den)")
+        from scipy import signal  # here, not at the top: see core/__init__.py
+
         numd, dend, _ = signal.cont2discrete((num_arr, den_arr), float(Ts), method=method)
         numd = np.asarray(numd, dtype=float).ravel()
         # cont2discrete leaves ~1e-17 residue where the exact coefficient is zero
@@ -103,6 +104,8 @@ class DiscreteTransferFunction(StreamingBlock):
         """Put the block in the equilibrium for a constant input ``u`` (needs A(1) != 0)."""
         if self.order == 0:
             return
+        from scipy import signal  # here, not at the top: see core/__init__.py
+
         zi = signal.lfilter_zi(self.b, self.a)
         self._z = [float(v) * float(u) for v in zi]
 
@@ -135,6 +138,8 @@ class DiscreteTransferFunction(StreamingBlock):
             return self._b_list[0] * x
         if x.size == 0:
             return x.copy()
+        from scipy import signal  # here, not at the top: see core/__init__.py
+
         y, zf = signal.lfilter(self.b, self.a, x, zi=np.array(self._z))
         self._z = [float(v) for v in zf]
         return y

@@ -14,7 +14,6 @@ from math import comb
 from typing import Any
 
 import numpy as np
-from scipy import optimize
 
 from piezo_openloop.core.block import StreamingBlock
 
@@ -126,6 +125,8 @@ def ei_shaper(wn: float, zeta: float, vtol: float = 0.05) -> Shaper:
     p0 = np.array(
         [(1 + vtol) / 4, (1 - vtol) / 2, (1 + vtol) / 4, 0.5, 1.0, zero_ratio, 2 - zero_ratio]
     )
+    from scipy import optimize  # here, not at the top: see core/__init__.py
+
     sol = optimize.least_squares(equations, p0, xtol=1e-15, ftol=1e-15, gtol=1e-15)
     if not sol.success or np.max(np.abs(sol.fun)) > 1e-9:
         raise ValueError(f"zeta: EI shaper equations did not converge for zeta={zeta}")

@@ -34,8 +34,9 @@ class StageNode(PiezoNode):
         self.channels = list(self.params["channels"])
         self.blocks = [make_block(self.params, i) for i in range(len(self.channels))]
         for block in self.blocks:
-            # the first process() call imports and builds what it needs (scipy, ~1 s
-            # here): do it now, not on the first samples; reset() is the initial state
+            # the first process() call builds what it needs (the block path's matrices,
+            # core/block_lti.py): do it now, not on the first samples; reset() is the
+            # initial state
             block.process(np.zeros(2))
             block.reset()
         self.in_field = in_field

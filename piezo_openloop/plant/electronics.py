@@ -11,7 +11,6 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-from scipy.signal import lfilter
 
 from piezo_openloop.core.block import StreamingBlock
 from piezo_openloop.core.block_lti import LFILTER_ABOVE
@@ -125,6 +124,8 @@ class Amplifier(StreamingBlock):
                 z = e * y
             self._z = z
             return np.array(out)
+        from scipy.signal import lfilter  # here, not at the top: see core/__init__.py
+
         y, zf = lfilter(self._b, self._a, v, zi=np.array([self._z]))
         self._z = float(zf[0])
         return y

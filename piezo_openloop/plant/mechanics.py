@@ -19,7 +19,6 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-from scipy.signal import lfilter, ss2tf
 
 from piezo_openloop.core.block import StreamingBlock
 from piezo_openloop.core.block_lti import LFILTER_ABOVE, ChunkedStateSpace
@@ -53,8 +52,21 @@ def mode_section(
     # xi[k] = x[k] - b_cur s[k]: xi[k+1] = phi xi[k] + (phi b_cur + b_prev) s[k],
     # y[k] = xi0[k] + b_cur0 s[k].
     c = np.array([[1.0, 0.0]])
-    num, den = ss2tf(phi, (phi @ b_cur + b_prev).reshape(2, 1), c, np.array([[b_cur[0]]]))
-    return np.asarray(num[0], dtype=float), np.asarray(den, dtype=float)
+    return siso_ss2tf(phi, (phi @ b_cur + b_prev).reshape(2, 1), c, float(b_cur[0]))
+
+
+def siso_ss2tf(
+    a: np.ndarray, b: np.ndarray, c: np.ndarray, d: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """(num, den) of C (zI - A)^-1 B + D for one input and one output, in descending
+    powers of z: den = det(zI - A) and num = det(zI - A + B C) + (D - 1) den (the
+    determinant identity ``scipy.signal.ss2tf`` evaluates, with the same ``np.poly``
+    calls, so the coefficients are the same to the last bit).  ``a`` (n, n), ``b``
+    (n, 1), ``c`` (1, n); numpy only, so a plant process need not import scipy.signal.
+    """
+    den = np.poly(np.asarray(a, dtype=float))
+    num = np.poly(np.asarray(a, dtype=float) - np.asarray(b, dtype=float) @ c) + (d - 1.0) * den
+    return np.asarray(num, dtype=float), np.asarray(den, dtype=float)
 
 
 class ModalMechanics(StreamingBlock):
@@ -126,6 +138,8 @@ class ModalMechanics(StreamingBlock):
             y, zf = self._chunked.run(np.array(self._z, dtype=float).ravel(), x)
             self._z = [[float(zf[2 * i]), float(zf[2 * i + 1])] for i in range(len(self._z))]
             return y
+        from scipy.signal import lfilter  # here, not at the top: see core/__init__.py
+
         y = np.zeros_like(x)
         for (b, a), z in zip(self.sections, self._z, strict=True):
             yi, zf = lfilter(b, a, x, zi=np.asarray(z, dtype=float))

@@ -191,3 +191,25 @@ def test_phs_plant_preset_runs_at_1khz_and_10khz_consistently() -> None:
     coarse = out[1000.0]
     fine = out[10000.0][9::10]
     assert np.max(np.abs(coarse - fine)) < 1e-3 * np.max(np.abs(fine))
+
+
+def test_siso_ss2tf_is_scipy_ss2tf_to_the_last_bit():
+    """The plant's modes are converted without scipy.signal (plant/mechanics.py); the
+    coefficients are those of scipy.signal.ss2tf, bit for bit, over a spread of modes."""
+    from scipy.signal import ss2tf
+
+    from piezo_openloop.plant.discretise import shape_hold
+    from piezo_openloop.plant.mechanics import siso_ss2tf
+
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        wn = 2 * np.pi * 10 ** rng.uniform(1, 4)
+        zeta, gain = rng.uniform(0.0, 0.9), rng.uniform(0.1, 2.0)
+        dt, tau = 10 ** rng.uniform(-5, -2), rng.choice([0.0, 10 ** rng.uniform(-6, -3)])
+        a_c = np.array([[0.0, 1.0], [-wn * wn, -2.0 * zeta * wn]])
+        phi, b_prev, b_cur, _ = shape_hold(a_c, np.array([0.0, gain * wn * wn]), dt, tau)
+        b = (phi @ b_cur + b_prev).reshape(2, 1)
+        c = np.array([[1.0, 0.0]])
+        num, den = ss2tf(phi, b, c, np.array([[b_cur[0]]]))
+        num2, den2 = siso_ss2tf(phi, b, c, float(b_cur[0]))
+        assert np.array_equal(num2, num[0]) and np.array_equal(den2, den)

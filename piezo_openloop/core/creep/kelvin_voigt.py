@@ -21,7 +21,6 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
-from scipy import optimize, signal
 
 from piezo_openloop.core.block import StreamingBlock
 from piezo_openloop.core.block_lti import LFILTER_ABOVE, ChunkedStateSpace
@@ -49,6 +48,8 @@ def fit_bank_weights(
     basis = -np.expm1(-t[:, None] / tau)
     if constant:
         basis = np.column_stack([np.ones_like(t), basis])
+    from scipy import optimize  # here, not at the top: see core/__init__.py
+
     coef, _ = optimize.nnls(basis, np.asarray(target, dtype=float), maxiter=maxiter)
     return (float(coef[0]), coef[1:]) if constant else (0.0, coef)
 
@@ -209,6 +210,8 @@ class KelvinVoigtCreep(StreamingBlock):
             y, x_end = self._chunked.run(self._x, x_in)
             self._x[:] = x_end
             return y
+        from scipy import signal  # here, not at the top: see core/__init__.py
+
         states = np.empty((self.weights.size, x_in.size))
         for i, (p, c) in enumerate(zip(self.poles, self.input_gains, strict=True)):
             # x_i(k) sequence: lfilter realises z = c u + p x, the same products as advance()
@@ -301,6 +304,8 @@ def identify_linear_creep(
     tau_lo = ts if min_time_constant is None else max(ts, float(min_time_constant))
     lo, hi = np.log(tau_lo), np.log(10 * span)
     p0 = np.linspace(np.log(3 * tau_lo), np.log(span / 3), n_elements + 2)[1:-1]
+    from scipy import optimize  # here, not at the top: see core/__init__.py
+
     sol = optimize.least_squares(residual, p0, bounds=(lo, hi))
     order = np.argsort(sol.x)
     log_tau = sol.x[order]

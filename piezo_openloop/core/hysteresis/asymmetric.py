@@ -22,7 +22,6 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
-from scipy.optimize import lsq_linear
 
 from piezo_openloop.core.block import StreamingBlock
 from piezo_openloop.core.hysteresis.identification import _check_xy, fit_percent
@@ -306,6 +305,8 @@ def identify_modified_pi(
     lo = np.concatenate(lower)
     scale = np.linalg.norm(a_mat, axis=1)
     scale[scale == 0] = 1.0
+    from scipy.optimize import lsq_linear  # here, not at the top: see core/__init__.py
+
     sol = lsq_linear((a_mat / scale[:, None]).T, rhs, bounds=(lo * scale, np.inf))
     p = sol.x / scale
     n_r = r.size

@@ -12,7 +12,6 @@ from __future__ import annotations
 from collections.abc import Iterable, Sequence
 
 import numpy as np
-from scipy.optimize import lsq_linear
 
 from piezo_openloop.core.hysteresis.play import _as_1d, play_operator_matrix
 from piezo_openloop.core.hysteresis.prandtl_ishlinskii import PrandtlIshlinskii
@@ -146,6 +145,8 @@ def identify_pi(
         upper = np.append(upper, np.inf)
     scale = np.linalg.norm(cols, axis=1)
     scale[scale == 0] = 1.0
+    from scipy.optimize import lsq_linear  # here, not at the top: see core/__init__.py
+
     sol = lsq_linear((cols / scale[:, None]).T, ys, bounds=(lower * scale, upper * scale))
     params = sol.x / scale
     big_w = params[: r.size]

@@ -19,7 +19,6 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
-from scipy.signal import lfilter, lfilter_zi
 
 from piezo_openloop.core.block import StreamingBlock
 from piezo_openloop.core.hysteresis.identification import _check_xy, fit_percent
@@ -59,6 +58,8 @@ def identify_arx(
     g = DiscreteTransferFunction(b, a, sample_period)
     n = max(b.size, a.size)
     bp, ap = np.pad(b, (0, n - b.size)), np.pad(a, (0, n - a.size))
+    from scipy.signal import lfilter, lfilter_zi  # here, not at the top: see core/__init__.py
+
     try:
         zi = lfilter_zi(bp, ap) * us[0] if n > 1 else None
     except (ValueError, np.linalg.LinAlgError):
