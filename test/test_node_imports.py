@@ -1,8 +1,9 @@
-"""Node processes import only what their block needs (core/__init__.py): each of a graph's
-node processes would otherwise spend about 1.5 s of CPU importing scipy.signal and
-scipy.stats, a third of a graph run's CPU.  Checked in a fresh interpreter per node,
-which imports the node's module and builds and runs its blocks the way the node does
-(the default configuration, B = 1 and B = 100 samples per message)."""
+"""Node processes import only what their block needs (core/__init__.py, io/__init__.py):
+each of a graph's node processes would otherwise spend about 1.5 s of CPU importing
+scipy.signal and scipy.stats, and 0.15 s importing rosbags, a third of a graph run's CPU.
+Checked in a fresh interpreter per node, which imports the node's module and builds and
+runs its blocks the way the node does (the default configuration; sample by sample and
+a block of 100 samples)."""
 
 from __future__ import annotations
 
@@ -19,6 +20,9 @@ from piezo_openloop.registry import executables
 # Bouc-Wen inverse searches its roots with scipy.optimize.brentq while it runs.
 NEVER = ("scipy.signal", "scipy.stats", "scipy.interpolate", "scipy.integrate", "matplotlib")
 NEEDS_OPTIMIZE = ("plant_simulator", "hysteresis_inverse")
+# rosbags (piezo_openloop.io.bag, .runinfo) only in the recorder, and where B > 1 (the
+# block layout is checked against the rosbags type store).
+NEEDS_ROSBAGS = ("recorder",)
 
 PROBE = r"""
 import importlib, json, sys
@@ -56,7 +60,7 @@ print(json.dumps(sorted(sys.modules)))
 
 
 @pytest.mark.parametrize("name", sorted(executables()))
-def test_a_node_process_does_not_import_scipy_signal_or_stats(name):
+def test_a_node_process_imports_neither_scipy_signal_nor_rosbags(name):
     module = executables()[name].split(":")[0]
     out = subprocess.run(
         [sys.executable, "-c", PROBE, name, module],
@@ -66,6 +70,18 @@ def test_a_node_process_does_not_import_scipy_signal_or_stats(name):
     ).stdout
     loaded = set(json.loads(out))
     forbidden = NEVER + (() if name in NEEDS_OPTIMIZE else ("scipy.optimize",))
+    forbidden += () if name in NEEDS_ROSBAGS else ("rosbags",)
     found = sorted(m for m in forbidden if m in loaded)
     assert not found, f"{name} ({module}) imports {found}"
     assert "rclpy" in loaded and "numpy" in loaded  # the probe did import the node
+
+
+def test_every_name_piezo_openloop_io_exports_is_there():
+    """piezo_openloop.io loads its names on first use: each one in __all__ resolves."""
+    import piezo_openloop.io as io
+
+    for name in io.__all__:
+        assert getattr(io, name) is not None, name
+    assert set(io.__all__) <= set(dir(io))
+    with pytest.raises(AttributeError, match="no_such_name"):
+        io.no_such_name  # noqa: B018

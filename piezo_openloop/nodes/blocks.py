@@ -22,7 +22,6 @@ from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 
 from piezo_openloop.io.blocks import decode_block, encode_block
-from piezo_openloop.io.runinfo import typestore
 from piezo_openloop.nodes.common import set_stamp, stamp_ns
 
 _FIELDS = ("position", "velocity", "effort")
@@ -52,6 +51,8 @@ def message_type(samples_per_message: int) -> type:
     if samples_per_message == 1:
         return JointState
     from trajectory_msgs.msg import JointTrajectory
+
+    from piezo_openloop.io.runinfo import typestore  # rosbags: only where B > 1
 
     # Load the rosbags type store now (each block layout is checked against it once),
     # not on the first message: that would hold up the first samples by a second.
