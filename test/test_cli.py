@@ -104,3 +104,51 @@ def test_feedforward_drive_is_the_drive_of_the_simulated_chain(tmp_path, capsys)
     assert cli(args) == 0
     assert f"{sim.time.size} samples" in capsys.readouterr().out
     np.testing.assert_array_equal(read_drive_csv(out).voltage, sim.drive_voltage)
+
+
+def test_a_command_imports_only_its_own_modules():
+    """`run` registers only its own arguments (cli/main.build_parser): the command's
+    process does not import compare, diagnose, identify, scipy.signal or matplotlib."""
+    import json
+    import subprocess
+    import sys
+
+    probe = (
+        "import json, sys\n"
+        "from piezo_openloop.cli.main import main\n"
+        "status = main(['run', '--set', 'actuator_driver:limits.v_max=5000'])\n"
+        "print(json.dumps([status, sorted(sys.modules)]))\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", probe], capture_output=True, text=True, check=True
+    ).stdout
+    status, modules = json.loads(out)
+    assert status == 2  # refused before any process starts
+    heavy = ("piezo_openloop.compare", "piezo_openloop.diagnose", "piezo_openloop.identify")
+    heavy += ("scipy.signal", "matplotlib")
+    assert not [m for m in heavy if m in modules]
+
+
+@pytest.mark.parametrize("command", ["run", "compare", "diagnose", "reindex"])
+def test_the_parser_of_one_command_is_that_of_the_full_parser(command):
+    from piezo_openloop.cli.main import build_parser
+
+    def options(parser):
+        sub = next(a for a in parser._actions if a.dest == "command")
+        return sorted(
+            (a.dest, tuple(a.option_strings), a.nargs, a.required, str(a.default))
+            for a in sub.choices[command]._actions
+        )
+
+    full, own = build_parser(), build_parser(command)
+    assert options(own) == options(full) and len(options(full)) > 1
+    sub = next(a for a in own._actions if a.dest == "command")
+    assert set(sub.choices) == set(next(a for a in full._actions if a.dest == "command").choices)
+
+
+def test_help_and_an_unknown_command_still_list_every_command(capsys):
+    with pytest.raises(SystemExit) as exc:
+        cli(["no-such-command"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "invalid choice" in err and "diagnose" in err and "reindex" in err

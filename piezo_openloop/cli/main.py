@@ -19,7 +19,11 @@ from piezo_openloop.errors import Interrupted, UserError
 USER_ERRORS: tuple[type[BaseException], ...] = (UserError, FileNotFoundError)
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The parser of every subcommand; given ``command``, the others are listed (name
+    and help) without their arguments, so that their modules are not imported: compare,
+    diagnose and the studies import scipy.signal and matplotlib, about 1.4 s of CPU
+    that a ``run`` (a test, a lab script) would otherwise spend before it starts."""
     parser = argparse.ArgumentParser(
         prog="piezo-openloop",
         description="Sensorless open-loop positioning of piezo actuators: run, simulate, "
@@ -28,12 +32,18 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name, (register, _) in commands.COMMANDS.items():
-        register(sub.add_parser(name, help=commands.HELP[name], description=commands.HELP[name]))
+        p = sub.add_parser(name, help=commands.HELP[name], description=commands.HELP[name])
+        if command is None or name == command:
+            register(p)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    # the subcommand is the first word that is not an option (the top-level options
+    # take no value); an unknown one gets the full parser and its error
+    command = next((a for a in argv if not a.startswith("-")), None)
+    args = build_parser(command if command in commands.COMMANDS else None).parse_args(argv)
     handler: Callable[[argparse.Namespace], int] = commands.COMMANDS[args.command][1]
     from piezo_openloop.graph.procs import signals_interrupt
 
