@@ -15,6 +15,10 @@ from piezo_openloop.nodes.common import SAMPLE_QOS
 pytestmark = pytest.mark.ros
 
 SHORT_RUN = ["--set", "*:sample_rate_hz=100"]
+# Discovery of the stray publisher takes 1-4 s here, the default scenario 2 s: the run
+# is refused at the start or stopped at the check once a second when the publisher
+# appears, so a run long enough to outlast discovery ends there, at the same cost.
+OUTLASTS_DISCOVERY = [*SHORT_RUN, "--set", "reference_generator:scenario.duration_s=60"]
 
 
 def test_second_launcher_on_a_taken_domain_refuses(tmp_path, own_domain_env):
@@ -43,7 +47,7 @@ def test_run_refuses_a_foreign_publisher_on_its_topics(probe, ros_env, tmp_path)
     stray = node.create_publisher(JointState, "/piezo/displacement", SAMPLE_QOS)
     try:
         out = subprocess.run(
-            [*CLI, "run", "--bag", str(tmp_path / "bag"), *SHORT_RUN],
+            [*CLI, "run", "--bag", str(tmp_path / "bag"), *OUTLASTS_DISCOVERY],
             env=ros_env,
             capture_output=True,
             text=True,
