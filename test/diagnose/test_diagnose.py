@@ -311,19 +311,14 @@ def test_bad_inputs_raise_value_error(nominal):
 
 
 @pytest.mark.ros
-def test_a_bag_from_the_node_graph_is_a_valid_measured_input(nominal, tmp_path, ros_env):
-    from piezo_openloop.graph.launcher import run_graph
-
+def test_a_bag_from_the_node_graph_is_a_valid_measured_input(nominal, staircase_graph):
+    """The shared graph run of test/conftest.py (the default chain on the bimorph
+    preset, which the nominal model does not describe: diagnose has effects to name)."""
     params, _ = nominal
-    scenario = {**STAIRS, "dwell_s": 0.5, "duration_s": 3.3}
-    over = dict(BYPASS)
-    over["plant_simulator"] = {"preset": "bimorph", "seed": 5, "plant": BASE}
-    over["reference_generator"] = {"scenario": scenario}
-    over["*"] = {"sample_rate_hz": 200.0}
-    result = run_graph(resolve_run("default", None, over), tmp_path / "bag")
+    _, result = staircase_graph
     run = load_run(result.bag).drop_missing(("reference",))
     d = diagnose(run, params)
     rep = report_dict(d)
     assert rep["residual_rms_after"] <= rep["residual_rms_before"]
     assert np.isfinite(rep["holdout_rms_before"])
-    assert all(e["name"] for e in rep["effects"])
+    assert rep["effects"] and all(e["name"] for e in rep["effects"])
