@@ -89,3 +89,18 @@ def test_relative_model_file_is_relative_to_the_params_file(tmp_path):
     run = resolve_run(cfg, None, {"input_shaper": {"model_file": "x.yaml"}})
     assert run["hysteresis_inverse"]["model_file"] == str(tmp_path / "models" / "m.yaml")
     assert run["input_shaper"]["model_file"] == "x.yaml"
+
+
+def test_a_params_text_parsed_twice_gives_independent_equal_documents():
+    """parse_params parses each text once (params/files._yaml_document): what a caller
+    changes in one result is not in the next; a bad text is refused every time."""
+    from piezo_openloop.params.files import parse_params
+
+    text = "node:\n  ros__parameters:\n    a: [1.0, 2.0]\n    b: {c: 3}\n"
+    first = parse_params(text, "node")
+    first["a"].append(99.0)
+    first["b"]["c"] = -1
+    assert parse_params(text, "node") == {"a": [1.0, 2.0], "b": {"c": 3}}
+    for _ in range(2):
+        with pytest.raises(ParamsError, match="not valid YAML"):
+            parse_params("node: [unclosed", "node")

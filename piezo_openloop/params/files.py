@@ -16,8 +16,10 @@ have no null and no lists of mappings.  No ROS import here.
 
 from __future__ import annotations
 
+import copy
 import fnmatch
 from collections.abc import Mapping
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -78,11 +80,19 @@ def load_params(path: str | Path, node_name: str | None = None) -> dict[str, Any
     return parse_params(text, node_name, source=str(path))
 
 
+@lru_cache(maxsize=128)
+def _yaml_document(text: str) -> Any:
+    """yaml.safe_load, once per text: a study or a test session loads the same preset
+    and config files hundreds of times, and PyYAML's pure-Python loader takes ~3 ms per
+    file.  Callers get a deep copy (:func:`parse_params`); errors are not cached."""
+    return yaml.safe_load(text)
+
+
 def parse_params(text: str, node_name: str | None = None, source: str = "<text>") -> dict[str, Any]:
     """:func:`load_params` on the text of a params file (``source`` names it in errors)."""
     path = source
     try:
-        doc = yaml.safe_load(text)
+        doc = copy.deepcopy(_yaml_document(text))
     except yaml.YAMLError as exc:
         reason = " ".join(str(exc).split())  # one line
         raise ParamsError(f"{path}: not valid YAML ({reason})") from None
