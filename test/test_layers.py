@@ -4,6 +4,7 @@ below it (README "Layout"), never upward and never in a circle."""
 from __future__ import annotations
 
 import ast
+from functools import cache
 from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parents[1] / "piezo_openloop"
@@ -29,7 +30,8 @@ LAYERS = (
 NO_ROS = ("core", "plant", "params", "registry", "signals", "errors", "io", "graph")
 
 
-def imports_of(path: Path) -> set[str]:
+@cache  # each file is parsed once for the three tests below
+def imports_of(path: Path) -> frozenset[str]:
     """Every module ``path`` imports (at the top and inside functions), absolute names."""
     module = ".".join(path.relative_to(PACKAGE.parent).with_suffix("").parts)
     package = module.rsplit(".", 1)[0] if path.name != "__init__.py" else module[:-9]
@@ -46,7 +48,7 @@ def imports_of(path: Path) -> set[str]:
                 name = node.module or ""
             out.add(name)
             out.update(f"{name}.{a.name}" for a in node.names)
-    return out
+    return frozenset(out)
 
 
 def layer_of(module: str) -> str | None:
