@@ -1,6 +1,7 @@
 """Issue 15 item 5: a run never mixes with another graph on its domain.  Two launchers
 on one user-set ROS_DOMAIN_ID: the second refuses (the domain lock); a publisher the run
-did not start on one of its topics: the run refuses to start, naming it."""
+did not start on one of its topics: the run refuses to start, or stops once discovery
+finds the publisher (status 2 either way), naming it."""
 
 from __future__ import annotations
 
