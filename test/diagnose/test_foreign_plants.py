@@ -5,17 +5,18 @@ own lag and quantiser) and a single voltage jump that rings a mode.
 
 The full confusion matrix (30 random cases per row, seed 17) is the study
 ``python -m piezo_openloop.workflows.studies.diagnosis_matrix``: vibration 100 %, thermal
-drift 97 %, creep 83 %, none (nothing named) 80 %, saturation 57 %, a lag named first
-(rate_dependence or time_delay, one effect to first order) 60 % / 60 % on the two lag
-rows; static gain 13 %, asymmetry 13 % (mostly below the model's own error, about 3 %
-of stroke, which the references measure).  Here a fixed sample of another seed (2026,
+drift 97 %, creep 83 %, none (nothing named) 83 %, saturation 57 %, a lag named first
+(rate_dependence or time_delay, one effect to first order) 63 % / 60 % on the two lag
+rows; static gain 10 %, asymmetry 17 % (mostly below the model's own error, about 3 %
+of stroke, which the references measure; where the effect is at least that error:
+3 of 4 and 3 of 7).  Here a fixed sample of another seed (2026,
 the first 4 cases of the rows below) keeps the suite fast.  Asserted per row: the hits
 this sample shows, but at most the k that the 30-case rate p makes near certain
 (P(X >= k) >= 0.9 for X ~ Binomial(4, p)): vibration 4 (p = 1.00), thermal drift 2
 (k = 3, the sample shows 2), creep 2 (k = 2, it shows 2), none 2 (k = 2, it shows 3),
 saturation 1 (k = 1, it shows 1), a lag named on the time-delay row 1 (k = 1, it shows
 3) and on the rate-dependence row 1 (k = 1, it shows 1).  Rows with k = 0 (gain,
-asymmetry; rate_dependence by its own name, p = 0.43) are not asserted: their figures
+asymmetry; rate_dependence by its own name, p = 0.47) are not asserted: their figures
 are the study's, not hidden by a weak assert.
 """
 
