@@ -6,9 +6,9 @@ project's Bouc-Wen plant and the Duhem actuator of test_plan_path.py
 and noise).  The class is chosen on held-out data; measured on seeds 1..3 (the plants
 the family draws since it has three kinds): worst error 3.0 / 2.4 / 5.5 um against a
 baseline of 6.3 / 5.7 / 9.9 um (7 / 7 / 12 % of the triangle's stroke: the 14-level
-relay grid makes loops of steps that no few-operator PI follows).  Asserted: the compensated worst error is at
-least a quarter below the baseline's, and the class chosen is one of the PI family (a
-Preisach loop has return-point memory, which bouc_wen lacks)."""
+relay grid makes loops of steps that no few-operator PI follows).  Asserted: the
+compensated worst error is at least a quarter below the baseline's, and the class chosen
+is one of the PI family (a Preisach loop has return-point memory, which bouc_wen lacks)."""
 
 from __future__ import annotations
 
