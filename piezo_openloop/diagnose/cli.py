@@ -1,5 +1,5 @@
 """``piezo-openloop diagnose --measured RUN --model MODEL.yaml [--reference RUN ...]
-[--json F] [--plots DIR] [--out-model F]``: export ``register(parser)`` and
+[--anchor] [--json F] [--plots DIR] [--out-model F]``: export ``register(parser)`` and
 ``handler(args) -> int``."""
 
 from __future__ import annotations
@@ -24,6 +24,12 @@ def register(parser: argparse.ArgumentParser) -> None:
         help="calibration-like run the model was not fitted to (repeatable): the null, "
         "what the model's own error looks like",
     )
+    parser.add_argument(
+        "--anchor",
+        action="store_true",
+        help="with two or more --reference runs, start from the model anchored on them "
+        "(a static-map correction chosen by leave-one-reference-out; docs/interfaces.md)",
+    )
 
 
 def handler(args: argparse.Namespace) -> int:
@@ -41,9 +47,14 @@ def handler(args: argparse.Namespace) -> int:
     model = {k: params[k] for k in MODEL_KEYS if k in params}
     if not model:
         raise ParamsError(f"{args.model}: no model parameters (expected some of {MODEL_KEYS})")
+    if args.anchor and len(args.reference) < 2:
+        raise CommandError(
+            f"--anchor: needs two or more --reference runs (got {len(args.reference)}): "
+            "the anchor is chosen by leaving one reference out"
+        )
     try:
         refs = [load_run(r, args.channel) for r in args.reference]
-        d = diagnose(run, model, references=refs or None)
+        d = diagnose(run, model, {"anchor": bool(args.anchor)}, references=refs or None)
     except ValueError as exc:
         raise CommandError(f"{args.measured} / {args.model}: {exc}") from None
     if not all(map(math.isfinite, (d.residual_rms_before, d.residual_rms_after))):

@@ -106,6 +106,7 @@ def test_cli_takes_reference_runs_and_prints_the_evidence(tmp_path, capsys):
     import json
 
     from piezo_openloop.diagnose.cli import handler, register
+    from piezo_openloop.errors import CommandError
     from piezo_openloop.identify import identify_model
     from piezo_openloop.io import write_lab_csv
     from piezo_openloop.params.files import dump_params
@@ -131,6 +132,19 @@ def test_cli_takes_reference_runs_and_prints_the_evidence(tmp_path, capsys):
     assert rep["effects"] and rep["effects"][0]["name"] == "creep"
     assert rep["effects"][0]["compensated_by"] == "creep_compensator"
     assert "evidence: log-time trend in holds" in capsys.readouterr().out
+    # --anchor: the same run from the model anchored on the references (still creep), and
+    # refused with one reference, which leaves none out to choose the anchor on
+    anchored = parser.parse_args([*args_list(tmp_path, refs), "--anchor"])
+    assert handler(anchored) == 0
+    rep = json.loads((tmp_path / "r.json").read_text())
+    assert rep["effects"] and rep["effects"][0]["name"] == "creep"
+    with pytest.raises(CommandError, match="--anchor: needs two or more --reference"):
+        handler(parser.parse_args([*args_list(tmp_path, refs[:2]), "--anchor"]))
+
+
+def args_list(folder, refs: list[str]) -> list[str]:
+    return ["--measured", str(folder / "measured.csv"), "--model", str(folder / "model.yaml"),
+            "--json", str(folder / "r.json"), *refs]  # fmt: skip
 
 
 def test_the_compensation_rerun_shrinks_the_drift_within_holds(tmp_path):
