@@ -6,6 +6,9 @@ from __future__ import annotations
 
 import argparse
 import math
+import warnings
+
+import numpy as np
 
 from piezo_openloop.params.files import ParamsError, load_params
 
@@ -52,12 +55,17 @@ def handler(args: argparse.Namespace) -> int:
             f"--anchor: needs two or more --reference runs (got {len(args.reference)}): "
             "the anchor is chosen by leaving one reference out"
         )
-    try:
-        refs = [load_run(r, args.channel) for r in args.reference]
-        d = diagnose(run, model, {"anchor": bool(args.anchor)}, references=refs or None)
-    except ValueError as exc:
-        raise CommandError(f"{args.measured} / {args.model}: {exc}") from None
-    if not all(map(math.isfinite, (d.residual_rms_before, d.residual_rms_after))):
+    refs = [load_run(r, args.channel) for r in args.reference]
+    # values near float range overflow inside the statistics; numpy's warnings would
+    # print before the one-line refusal below, which names the cause
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        try:
+            d = diagnose(run, model, {"anchor": bool(args.anchor)}, references=refs or None)
+        except ValueError as exc:
+            raise CommandError(f"{args.measured} / {args.model}: {exc}") from None
+        finite = all(map(math.isfinite, (d.residual_rms_before, d.residual_rms_after)))
+    if not finite:
         raise CommandError(
             f"{args.measured} / {args.model}: the residual is not finite (values beyond "
             "float range?): nothing to diagnose"

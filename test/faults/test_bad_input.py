@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import subprocess
+import warnings
 
 import numpy as np
 import pytest
@@ -102,6 +103,16 @@ def test_bad_input_is_one_line_exit_2(files, args, fragment, capsys, monkeypatch
     assert len(err.strip().splitlines()) == 1 and fragment in err
     assert not (files / "m.yaml").exists() and not (files / "d.json").exists()
     assert not (files / "bags").exists(), "an output that looks valid"
+
+
+def test_diagnose_of_values_near_float_range_prints_no_numpy_warnings(files, monkeypatch):
+    """Only the one-line refusal: numpy's overflow warnings would print before it."""
+    monkeypatch.chdir(files)
+    args = ["diagnose", "--measured", "huge.csv", "--model", "gain.yaml"]
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        assert main(args) == 2
+    assert not [w for w in seen if issubclass(w.category, RuntimeWarning)], seen[:3]
 
 
 def test_bad_limit_in_run_leaves_no_bag(tmp_path, ros_env):
