@@ -47,6 +47,9 @@ STAGES = (
     "thermal_drift",
     "time_delay",
 )
+# a lightly damped mode: a refined zeta beyond this is a well-damped low-pass, which
+# mimics a lag or a delay of the output (phase 2 zeta omega / wn) rather than a ringing
+MAX_MODE_DAMPING = 0.3
 DIAGNOSED_KEY = "diagnosed"  # model-tree section for effects without a compensator stage
 ELEMENTS_PER_DECADE = 3  # Kelvin-Voigt elements per decade of the creep band
 CREEP_SPAN_FACTOR = 10.0  # the creep band may reach this many record durations
@@ -504,7 +507,7 @@ class Vibration(Effect):
         # within a few cycles at a wrong frequency, still starts near its minimum
         n_f = int(np.ceil(np.log(f_hi / f_lo) / np.log(1.04))) + 1
         for f in np.concatenate([np.geomspace(f_lo, f_hi, n_f), _spectral_peaks(rec, x, f_lo)]):
-            for z in (0.01, 0.03, 0.1, 0.3):
+            for z in (0.01, 0.03, 0.1, MAX_MODE_DAMPING):
                 p = {"wn": 2 * np.pi * f, "zeta": z}
                 e = _sse(tail(self.apply(x, p, rec)), rec)
                 if e < best[0]:
@@ -513,15 +516,22 @@ class Vibration(Effect):
         if p0 is None:
             return None
         w_lo, w_hi = np.log(2 * np.pi * f_lo), np.log(2 * np.pi * f_hi)
+        # residuals in units of the grid optimum's RMS: in metres (~1e-6) the gradient is
+        # below least_squares' absolute gtol at once, and the grid point was returned as is
+        scale = float(np.sqrt(best[0] / max(1, rec.y.size))) or 1.0
 
         def res(q: np.ndarray) -> np.ndarray:
             p = {"wn": float(np.exp(q[0])), "zeta": float(q[1])}
-            return rec.centred(rec.y - tail(self.apply(x, p, rec)))
+            return rec.centred(rec.y - tail(self.apply(x, p, rec))) / scale
 
         q0 = np.array([np.log(p0["wn"]), p0["zeta"]])
         try:
             sol = optimize.least_squares(
-                res, q0, bounds=([w_lo, 1e-4], [w_hi, 2.0]), x_scale=[0.1, 0.05], max_nfev=60
+                res,
+                q0,
+                bounds=([w_lo, 1e-4], [w_hi, MAX_MODE_DAMPING]),
+                x_scale=[0.1, 0.05],
+                max_nfev=60,
             )
             q = sol.x
         except ValueError:

@@ -166,3 +166,24 @@ def test_the_compensation_rerun_shrinks_the_drift_within_holds(tmp_path):
     assert len(named) >= 2, named
     for out in named:
         assert out["augmented_within_holds"] < out["nominal_within_holds"], out
+
+
+def test_the_compensation_rerun_shrinks_the_residual_vibration(tmp_path):
+    """The same on the foreign vibration cases: where ``diagnose`` names vibration
+    (written to the ``shaper`` section, read by the input shaper), the ringing after the
+    shaper's span (``*_after_shaper``: within holds, from the augmented shaper's last
+    impulse on, the same window for both models) is at most half the nominal model's.
+    Measured, seed 99 cases 0-5 (development): vibration named first in 6 of 6, residual
+    vibration 1.51 -> 0.27, 0.81 -> 0.11, 0.58 -> 0.07, 1.12 -> 0.05, 2.31 -> 0.08 and
+    1.70 -> 0.09 % of the reference's range (5-28 x smaller).  The whole-hold figure
+    hardly moves (5.10 -> 5.21 %, ...): it is dominated by the shaper's delay of the
+    motion against the raw step, which no feedforward avoids."""
+    named = []
+    for index in range(CASES):
+        out = diagnosis_matrix.compensation_case("vibration", SEED, index, tmp_path)
+        if out["names"][:1] == ["vibration"]:
+            assert "input_shaper" in out["compensated_by"]
+            named.append(out)
+    assert len(named) >= 3, named
+    for out in named:
+        assert out["augmented_after_shaper"] < 0.5 * out["nominal_after_shaper"], out

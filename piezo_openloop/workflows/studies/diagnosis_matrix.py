@@ -165,11 +165,15 @@ def compensation_case(row: str, seed: int, index: int, folder: str | Path) -> di
     augmented model, on the case's noise-free plant.  Tracking RMS (fraction of the
     reference's range) overall and within holds (each step unit's mean removed: the
     drift and ringing a creep compensator or a shaper acts on, not the level error of
-    the static model)."""
+    the static model), and ``*_after_shaper``: within holds from the end of the augmented
+    model's shaper on (its last impulse; the same window for both models), the residual
+    vibration.  A shaper delays the motion by its span against the raw step reference,
+    so the whole-hold figure also counts that transition, which no feedforward avoids."""
+    from piezo_openloop.core.shaping import shaper_from_params
     from piezo_openloop.diagnose.effects import centre_units
     from piezo_openloop.diagnose.events import event_units, find_steps
     from piezo_openloop.diagnose.report import write_model_out
-    from piezo_openloop.params.files import dump_params
+    from piezo_openloop.params.files import dump_params, load_params
     from piezo_openloop.workflows.studies.foreign_plants import feedforward_drive
 
     rng = np.random.default_rng([seed, ROWS.index(row), index])
@@ -183,7 +187,15 @@ def compensation_case(row: str, seed: int, index: int, folder: str | Path) -> di
     m = case.measured
     ref = np.asarray(m.reference, dtype=float)
     span = float(np.ptp(ref))
-    units = event_units(ref.size, find_steps(ref))
+    steps = find_steps(ref)
+    units = event_units(ref.size, steps)
+    shaper = load_params(augmented).get("shaper")
+    late = np.ones(ref.size, dtype=bool)  # outside each step's shaper span
+    if shaper is not None:
+        _, times = shaper_from_params(shaper)
+        skip = int(np.ceil(float(np.max(times)) * float(m.sample_rate_hz))) + 1
+        for k in steps:
+            late[k : k + skip] = False
     out: dict[str, Any] = {"row": row, "index": index, "names": list(d.names),
                            "compensated_by": [e["compensated_by"] for e in d.effects]}  # fmt: skip
     for key, f in (("nominal", nominal), ("augmented", augmented)):
@@ -191,22 +203,27 @@ def compensation_case(row: str, seed: int, index: int, folder: str | Path) -> di
         e = case.plant.noise_free(m.time, v, m.temperature) - ref
         out[key] = float(np.sqrt(np.mean(e * e)) / span)
         out[key + "_within_holds"] = float(np.sqrt(np.mean(centre_units(e, units) ** 2)) / span)
+        after = centre_units(e[late], units[late])
+        out[key + "_after_shaper"] = float(np.sqrt(np.mean(after**2)) / span)
     return out
 
 
 def render_compensation(rows: list[dict[str, Any]]) -> str:
     lines = [
         "Compensation rerun on foreign plants: tracking RMS in % of the "
-        "reference's range, nominal -> augmented model, overall and within holds.",
+        "reference's range, nominal -> augmented model, overall, within holds, and within "
+        "holds after the augmented shaper's span (the residual vibration; the same window "
+        "for both models).",
         "",
-        "| case | named | overall | within holds |",
-        "|---|---|---|---|",
+        "| case | named | overall | within holds | after the shaper |",
+        "|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
             f"| {r['row']} {r['index']} | {', '.join(r['names']) or '-'} | "
             f"{r['nominal'] * 100:.2f} -> {r['augmented'] * 100:.2f} | "
             f"{r['nominal_within_holds'] * 100:.3f} -> {r['augmented_within_holds'] * 100:.3f} |"
+            f" {r['nominal_after_shaper'] * 100:.3f} -> {r['augmented_after_shaper'] * 100:.3f} |"
         )
     return "\n".join(lines) + "\n"
 
