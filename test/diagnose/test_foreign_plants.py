@@ -147,6 +147,18 @@ def args_list(folder, refs: list[str]) -> list[str]:
             "--json", str(folder / "r.json"), *refs]  # fmt: skip
 
 
+def _reruns_naming_first(row: str, stage: str, folder) -> list[dict]:
+    """The compensation reruns of the tests' cases of ``row`` where ``diagnose`` names
+    ``row`` first; each must say that ``stage`` compensates it."""
+    named = []
+    for index in range(CASES):
+        out = diagnosis_matrix.compensation_case(row, SEED, index, folder)
+        if out["names"][:1] == [row]:
+            assert stage in out["compensated_by"], out
+            named.append(out)
+    return named
+
+
 def test_the_compensation_rerun_shrinks_the_drift_within_holds(tmp_path):
     """The gap shrinks where it matters: the augmented model drives the compensator
     chain (``diagnosis_matrix.compensation_case``: the measured run's reference through
@@ -157,12 +169,7 @@ def test_the_compensation_rerun_shrinks_the_drift_within_holds(tmp_path):
     model.  Measured: seed 2026, cases 0-3: creep named in 2 (0.086 -> 0.041 and
     0.091 -> 0.026 % of the reference's range); seed 99, cases 0-5 (development):
     named in 6 of 6, within-hold drift lower in 6 of 6 (median 0.12 -> 0.04 %)."""
-    named = []
-    for index in range(CASES):
-        out = diagnosis_matrix.compensation_case("creep", SEED, index, tmp_path)
-        if out["names"][:1] == ["creep"]:
-            assert "creep_compensator" in out["compensated_by"]
-            named.append(out)
+    named = _reruns_naming_first("creep", "creep_compensator", tmp_path)
     assert len(named) >= 2, named
     for out in named:
         assert out["augmented_within_holds"] < out["nominal_within_holds"], out
@@ -178,12 +185,7 @@ def test_the_compensation_rerun_shrinks_the_residual_vibration(tmp_path):
     1.70 -> 0.09 % of the reference's range (5-28 x smaller).  The whole-hold figure
     hardly moves (5.10 -> 5.21 %, ...): it is dominated by the shaper's delay of the
     motion against the raw step, which no feedforward avoids."""
-    named = []
-    for index in range(CASES):
-        out = diagnosis_matrix.compensation_case("vibration", SEED, index, tmp_path)
-        if out["names"][:1] == ["vibration"]:
-            assert "input_shaper" in out["compensated_by"]
-            named.append(out)
+    named = _reruns_naming_first("vibration", "input_shaper", tmp_path)
     assert len(named) >= 3, named
     for out in named:
         assert out["augmented_after_shaper"] < 0.5 * out["nominal_after_shaper"], out
