@@ -33,6 +33,13 @@ export MPLBACKEND := Agg
 # The ROS 2 wheels keep their ament index inside the venv.
 export AMENT_PREFIX_PATH := $(abspath $(VENV))$(if $(AMENT_PREFIX_PATH),:$(AMENT_PREFIX_PATH))
 
+# The tests run on every core (pytest-xdist), a test file per worker, so that a file's
+# fixtures (a graph run, a study) are computed once.  One worker per CPU, at most 8 (each
+# worker and each run it starts hold a ROS_DOMAIN_ID of the 91 in rosenv.DOMAIN_RANGE).
+# TEST_WORKERS=0 runs them in one process; the value is pytest's -n.
+TEST_WORKERS ?= $(shell n=$$(nproc 2>/dev/null || echo 2); echo $$(( n < 8 ? n : 8 )))
+PYTEST := $(PY) -m pytest -n $(TEST_WORKERS) --dist loadfile
+
 .PHONY: install demo test test-ros lint bench results models clean
 
 $(STAMP): setup.py setup.cfg package.xml requirements/base.txt $(wildcard requirements/ros-*.txt) $(wildcard requirements/constraints-*.txt)
@@ -53,11 +60,11 @@ demo: $(STAMP)
 	$(VENV)/bin/piezo-openloop demo
 
 test: $(STAMP)
-	$(PY) -m pytest
+	$(PYTEST)
 
 # The ROS integration tests only (nodes over DDS, bags, the install space).
 test-ros: $(STAMP)
-	$(PY) -m pytest -m ros
+	$(PYTEST) -m ros
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

@@ -18,8 +18,10 @@ from piezo_openloop.graph.procs import start_process, stop_process, wait_until
 
 REPO = Path(__file__).resolve().parents[2]
 EXECUTABLES = [*registry.executables(), "piezo-openloop"]  # every node + the CLI
+# What .gitignore lists: the venvs (.venv-jazzy, .venv-kilted: about 0.9 GB each) and the
+# build output are not part of the package's source.
 IGNORE = shutil.ignore_patterns(
-    ".venv",
+    ".venv*",
     ".git",
     "build",
     "install",
@@ -37,7 +39,9 @@ pytestmark = pytest.mark.ros
 @pytest.fixture(scope="module")
 def workspace(tmp_path_factory: pytest.TempPathFactory, ros_env: dict[str, str]) -> Path:
     ws = tmp_path_factory.mktemp("colcon_ws")
-    shutil.copytree(REPO, ws / "src" / "piezo_openloop", ignore=IGNORE)
+    src = ws / "src" / "piezo_openloop"
+    shutil.copytree(REPO, src, ignore=IGNORE)
+    assert not list(src.glob(".venv*")), "a venv was copied into the workspace"
     colcon = Path(sys.executable).with_name("colcon")
     env = dict(ros_env, AMENT_PREFIX_PATH=sys.prefix)
     result = subprocess.run(
