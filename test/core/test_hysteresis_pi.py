@@ -10,6 +10,7 @@ from piezo_openloop.core.hysteresis import (
     play_operator,
     play_operator_matrix,
 )
+from piezo_openloop.core.hysteresis import play as play_module
 
 
 def _play_loop(x, r, z0):
@@ -48,6 +49,34 @@ def test_play_operator_batch_equals_recursion_bitwise(seed):
     x = _random_walk(rng, 20000)  # > one scan chunk
     r, z0 = rng.uniform(0, 5), rng.uniform(-3, 3)
     assert np.array_equal(play_operator(x, r, z0), _play_loop(x, r, z0))
+
+
+def _stretches(rng, n_runs):
+    """Monotone stretches of random length and slope with flat holds between them (the
+    way the triangle, staircase and sweep records reverse: seldom)."""
+    parts = []
+    for _ in range(n_runs):
+        k = int(rng.integers(20, 400))
+        parts += [rng.uniform(-1.0, 1.0) * np.ones(k), np.zeros(int(rng.integers(0, 50)))]
+    return 20.0 * np.cumsum(np.concatenate(parts)) / 100.0
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_play_operator_on_monotone_stretches_equals_recursion_bitwise(seed):
+    """The stretch-by-stretch way (inputs that seldom reverse) gives the recursion's values
+    bit for bit, from initial states inside and outside the band |z - x(0)| <= r, and
+    from a flat start; the random walk above reverses too often and takes the scan."""
+    rng = np.random.default_rng(seed)
+    x = np.concatenate([np.full(30, 1.5), _stretches(rng, 60)])
+    r = np.concatenate([[0.0], np.sort(rng.uniform(0.0, 15.0, 11))])
+    z0 = rng.uniform(-40.0, 40.0, r.size)
+    assert play_module._monotone_runs(x) is not None
+    assert play_module._monotone_runs(_random_walk(rng, 2000)) is None
+    z = play_operator_matrix(x, r, z0)
+    for row, ri, zi in zip(z, r, z0, strict=True):
+        assert np.array_equal(row, _play_loop(x, ri, zi))
+    flat = play_operator_matrix(np.full(100, 2.0), [1.0], [9.0])[0]
+    assert np.array_equal(flat, np.full(100, 3.0))
 
 
 def test_play_operator_matrix_rows_and_bad_threshold():

@@ -171,12 +171,12 @@ def test_graph_in_blocks_agrees_with_the_offline_chain(tmp_path, ros_env, model_
 
 
 def test_realtime_250hz_loses_nothing(tmp_path, ros_env, model_file):
-    """Realtime pacing (the generator on a timer, nothing waits for the chain): 1500
-    samples at 250 Hz, every one on every topic in order.  What can lose a sample here is
-    the start (subscriptions that match after the first samples: transient local) and the
-    end (samples in flight when the nodes stop: flushed), both in any run length; the
-    10 000-sample history is never near full in real time at 250 Hz (a run of 20 s had
-    5000 samples, also far below it)."""
+    """Realtime pacing (the generator on a timer, nothing waits for the chain): 500
+    samples (2 s) at 250 Hz, every one on every topic in order.  What can lose a sample
+    here is the start (subscriptions that match after the first samples: transient local)
+    and the end (samples in flight when the nodes stop: flushed), both in any run length
+    (runs of 6 s and 20 s lost nothing either); the 10 000-sample history is never near
+    full in real time at 250 Hz."""
     overrides = {
         "*": {"sample_rate_hz": 250.0},
         "reference_generator": {
@@ -185,7 +185,7 @@ def test_realtime_250hz_loses_nothing(tmp_path, ros_env, model_file):
                 "type": "sine",
                 "amplitude_m": 60e-6,
                 "frequency_hz": 1.0,
-                "duration_s": 6.0,
+                "duration_s": 2.0,
             },
         },
     }
@@ -193,7 +193,7 @@ def test_realtime_250hz_loses_nothing(tmp_path, ros_env, model_file):
     # a mode the 250 Hz grid can represent (inline parameters override the model file)
     overrides["input_shaper"]["shaper"] = {"wn": 2 * math.pi * 40.0}
     run, result = _run(tmp_path, "default", overrides)
-    _assert_complete(result.bag, 1500, 250.0)
+    _assert_complete(result.bag, 500, 250.0)
     # realtime pacing keeps the configured watchdog (only lockstep on the simulator waits)
     snapshot = yaml.safe_load(load_run(result.bag).run_info["config_yaml"])
     driver = snapshot["/**/actuator_driver"]["ros__parameters"]

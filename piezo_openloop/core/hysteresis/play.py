@@ -4,15 +4,23 @@ Play operator with threshold r >= 0 (docs/models.md s.2, bimorph paper eq. (1)):
 
     z_r(k) = max( x(k) - r , min( x(k) + r , z_r(k-1) ) ),   z_r(-1) = z0
 
-The batch version is exact, not approximate: each sample applies the clamp
-``c_k(z) = min(x_k + r, max(x_k - r, z))`` and a composition of clamps is again a clamp
-whose bounds are *selected* (never computed) from the x_k -+ r.  The prefix compositions
-are built by a doubling scan in O(N log N) numpy operations and give bit-for-bit the
-values of the sample-by-sample recursion.
+The batch version is exact, not approximate, in either of two ways, both bit-for-bit the
+values of the sample-by-sample recursion:
+
+- *monotone runs* (inputs with few reversals: steps, triangles, sweeps).  After the first
+  sample the state lies in [x - r, x + r], so on a stretch where x does not decrease the
+  recursion is z(k) = max(x(k) - r, z(k-1)) = max(x(k) - r, z(s)), z(s) the state before
+  the stretch, and where x does not increase z(k) = min(x(k) + r, z(s)) (rounding is
+  monotone, so this holds in floating point too): one numpy operation per stretch.
+- *clamp scan* (any input): each sample applies the clamp
+  ``c_k(z) = min(x_k + r, max(x_k - r, z))`` and a composition of clamps is again a clamp
+  whose bounds are *selected* (never computed) from the x_k -+ r.  The prefix
+  compositions are built by a doubling scan in O(N log N) numpy operations.
 """
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Sequence
 
 import numpy as np
@@ -20,6 +28,7 @@ import numpy as np
 ArrayLike = Sequence[float] | np.ndarray
 
 _CHUNK = 8192  # samples per scan block: bounds memory to ~n_thresholds * 8192 * 8 B * 4
+_MIN_RUN = 16  # mean samples per monotone stretch from which the runs are the faster way
 
 
 def _as_1d(x: ArrayLike, name: str) -> np.ndarray:
@@ -50,6 +59,42 @@ def _clamp_prefix_scan(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.n
     return a, b
 
 
+def _monotone_runs(x: np.ndarray) -> np.ndarray | None:
+    """Boundaries of the stretches where x does not reverse, as sample indices
+    [1, ..., len(x)] (a flat step belongs to the stretch before it); None when the input
+    reverses too often for them to pay off, or is not finite."""
+    if x.size < 2 * _MIN_RUN or not np.all(np.isfinite(x)):
+        return None
+    direction = np.sign(np.diff(x))
+    moving = np.flatnonzero(direction)
+    if moving.size == 0:
+        return np.array([1, x.size])
+    # a flat step takes the direction of the last step that moved (the first one's, at the start)
+    last = np.maximum.accumulate(np.where(direction != 0, np.arange(direction.size), 0))
+    last[: moving[0]] = moving[0]
+    direction = direction[last]
+    changes = np.flatnonzero(direction[1:] != direction[:-1]) + 1
+    if (changes.size + 1) * _MIN_RUN > x.size:
+        return None
+    return np.concatenate([[1], changes + 1, [x.size]])
+
+
+def _play_by_runs(x: np.ndarray, r: np.ndarray, z: np.ndarray, bounds: np.ndarray) -> np.ndarray:
+    """Play outputs, shape (len(r), len(x)), one stretch at a time (module docstring)."""
+    out = np.empty((r.size, x.size))
+    rc = r[:, None]
+    out[:, 0] = z = np.maximum(x[0] - r, np.minimum(x[0] + r, z))
+    for start, stop in itertools.pairwise(bounds):
+        seg = x[None, start:stop]
+        if seg[0, -1] >= x[start - 1]:  # not decreasing
+            block = np.maximum(seg - rc, z[:, None])
+        else:
+            block = np.minimum(seg + rc, z[:, None])
+        out[:, start:stop] = block
+        z = block[:, -1]
+    return out
+
+
 def play_operator_matrix(
     x: ArrayLike, thresholds: ArrayLike, z0: ArrayLike | float = 0.0
 ) -> np.ndarray:
@@ -68,6 +113,9 @@ def play_operator_matrix(
     if np.any(r < 0) or not np.all(np.isfinite(r)):
         raise ValueError("thresholds must be finite and >= 0")
     z = np.broadcast_to(np.asarray(z0, dtype=float), r.shape).astype(float)
+    runs = _monotone_runs(xs)
+    if runs is not None:
+        return _play_by_runs(xs, r, z, runs)
     out = np.empty((r.size, xs.size))
     rc = r[:, None]
     for start in range(0, xs.size, _CHUNK):
