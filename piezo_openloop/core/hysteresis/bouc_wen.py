@@ -119,6 +119,7 @@ class BoucWenHysteresis(StreamingBlock):
             raise ValueError(f"x_range: lo < hi required, got {x_range!r}")
         self.b, self.g = b, g
         self.c = c
+        self._coef = tuple(float(v) for v in c)  # per-sample arithmetic on Python floats
         self.x0 = float(x0)
         self.max_step_v = float(max_step_v)
         self.x_range = (lo, hi)
@@ -134,8 +135,8 @@ class BoucWenHysteresis(StreamingBlock):
         return self._x, self._w
 
     def output_at(self, x: float, w: float) -> float:
-        c = self.c
-        return float(c[0] + c[1] * x + c[2] * w + c[3] * x * x + c[4] * x * w + c[5] * w * w)
+        c0, c1, c2, c3, c4, c5 = self._coef
+        return float(c0 + c1 * x + c2 * w + c3 * x * x + c4 * x * w + c5 * w * w)
 
     def step(self, u: float) -> float:
         x = float(u)
@@ -212,7 +213,7 @@ class BoucWenHysteresisInverse(StreamingBlock):
 
     def _closed_form(self, target: float) -> float | None:
         m = self.model
-        c, xp, w = m.c, self._x, self._w
+        c, xp, w = m._coef, self._x, self._w
         y0 = m.output_at(xp, w)
         best = None
         for s in (1.0, -1.0):
