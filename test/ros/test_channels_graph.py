@@ -1,6 +1,8 @@
 """n channels end to end over real DDS: the two-finger gripper example
 (config/gripper_two_finger.yaml: two presets, a model file per channel, 100 samples per
-message) through the node graph equals the offline chain, channel by channel."""
+message) through the node graph equals the offline chain, channel by channel.  The nodes
+share one process (``single_process``: what this checks does not depend on the process
+layout, test_graph.py runs both layouts; one process costs half the start-up of seven)."""
 
 from __future__ import annotations
 
@@ -24,7 +26,7 @@ def test_two_finger_gripper_graph_agrees_with_offline_per_channel(tmp_path, ros_
     }
     run = resolve_run("gripper_two_finger", "gripper_step", overrides)
     assert run["plant_simulator"]["channel_presets"] == ["bimorph", "cantilever"]
-    result = run_graph(run, tmp_path / "bag", scenario_name="gripper_step")
+    result = run_graph(run, tmp_path / "bag", scenario_name="gripper_step", single_process=True)
     assert load_run(result.bag).run_info["channel_names"] == ["left", "right"]
     graph_first = load_run(result.bag, "left").drop_missing(("reference",))
     offline = simulate_channels(run, t0_ns=graph_first.t0_ns)
