@@ -20,6 +20,16 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Test files that start node processes run first (a stable sort: the order within a
+    file, and among the other files, is kept).  Under pytest-xdist (``make test``: a file
+    per worker, handed out in this order) the long files then start first and the short
+    in-process ones fill the end, instead of one worker running a graph file alone while
+    the other has finished."""
+    ros_files = {item.path for item in items if item.get_closest_marker("ros")}
+    items.sort(key=lambda item: item.path not in ros_files)
+
+
 @pytest.fixture(scope="session")
 def ros_env() -> Iterator[dict[str, str]]:
     """Reserve a private domain id; yield the environment for child processes."""
