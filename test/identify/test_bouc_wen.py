@@ -94,6 +94,19 @@ def test_scaling_scales_the_output():
     np.testing.assert_allclose(doubled.process(x), 2 * MODEL.process(x), rtol=1e-12)
 
 
+def test_coefficients_are_read_only_and_the_caller_keeps_its_array():
+    """The per-sample code reads a copy of the coefficients made at construction: they
+    cannot be changed behind it."""
+    coefficients = [1e-7, 1.4e-6, -6e-7, 0.0, 0.0, 0.0]
+    given = np.array(coefficients)
+    model = BoucWenHysteresis(0.012, 0.006, given)
+    with pytest.raises(ValueError, match="read-only"):
+        model.c[1] = 0.0
+    given[1] = 0.0  # the caller's array is not the model's
+    same = BoucWenHysteresis(0.012, 0.006, coefficients)
+    assert model.c[1] == 1.4e-6 and model.step(10.0) == same.step(10.0) > 1e-6
+
+
 def test_fit_on_a_foreign_duhem_record_predicts_an_unseen_trajectory():
     x_fit = _ramps([0, 40, -10, 80, 10, 60, 30, 100, -10, 0])
     model, fit = fit_bouc_wen_records([(x_fit, _duhem(x_fit))])

@@ -118,7 +118,8 @@ class BoucWenHysteresis(StreamingBlock):
         if not lo < hi:
             raise ValueError(f"x_range: lo < hi required, got {x_range!r}")
         self.b, self.g = b, g
-        self.c = c
+        self.c = c.copy()
+        self.c.flags.writeable = False  # _coef is derived from it
         self._coef = tuple(float(v) for v in c)  # per-sample arithmetic on Python floats
         self.x0 = float(x0)
         self.max_step_v = float(max_step_v)
