@@ -285,6 +285,13 @@ def register_plan(p: argparse.ArgumentParser) -> None:
         "--config", default="default", help="the lab's run configuration (driver limits, rate)"
     )
     p.add_argument("--out", required=True, help="folder for the drive CSVs and manifest.yaml")
+    p.add_argument(
+        "--first-mode-hz",
+        type=float,
+        default=None,
+        help="the actuator's first mode (Hz) when known: the triangle rates stay below a "
+        "tenth of it (default: up to 10 Hz and fs / 20)",
+    )
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
@@ -295,7 +302,11 @@ def cmd_plan(args: argparse.Namespace) -> int:
     driver = run["actuator_driver"]
     fs = float(run["reference_generator"]["sample_rate_hz"])
     lo, hi = float(driver["limits.v_min"]), float(driver["limits.v_max"])
-    path = write_plan(lo, hi, fs, args.out)
+    amp = float(driver.get("limits.max_amplitude_v") or 0.0) or None
+    try:
+        path = write_plan(lo, hi, fs, args.out, amp, args.first_mode_hz)
+    except ValueError as exc:
+        raise CommandError(f"plan: {exc}") from None
     for entry in read_manifest(path)["runs"]:
         a, b = entry["voltage_range_v"]
         print(

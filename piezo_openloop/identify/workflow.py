@@ -921,6 +921,14 @@ def identify_model(
     params: dict[str, Any] = {}
     fits: dict[str, float] = {}
     details: dict[str, dict[str, Any]] = {}
+    if opts.hysteresis_model == "auto" and "hysteresis" in assigned:
+        from piezo_openloop.identify.joint_workflow import identify_joint
+
+        params, fits, details = identify_joint(assigned, opts, stage)
+        if notes:
+            details["notes"] = {"items": notes}
+        stage("done")
+        return IdentifiedModel(params=params, fits=fits, details=details)
     if "hysteresis" in assigned:
         stage(f"hysteresis ({opts.hysteresis_model}) from {len(assigned['hysteresis'])} run(s)")
         # with creep to come, "auto" selects on the creep-compensated runs (_fit_creep_part)

@@ -1,0 +1,373 @@
+"""Hysteresis and creep weights fitted as one, through the linear dynamics (issue 23).
+
+docs/models.md s.1 "One forward model".  With the linear part L fitted first
+(:mod:`piezo_openloop.identify.linear_fit`), every record r (drive x V, sensor reading
+y m; hysteresis, creep and dynamics records alike) is modelled as
+
+    y_r = L[ H[x_r] + sum_j c_j K_j[H[x_r]] ] + o_r
+
+H the hysteresis (a PI or a shaped PI: linear in its weights), K_j first-order
+(Kelvin-Voigt) creep elements of fixed time constants ``tau_j`` with gains c_j >= 0, and
+o_r the record's sensor offset (a tare, reported, never part of the model: H is 0 at
+rest, docs/models.md "Reference frame").  For a fixed creep input u0 = H_prev[x] the
+model is linear in all weights, so one bounded least-squares problem over every record
+fits them together, each regressor passed through L (L is linear, so L[sum w z] = sum w
+L[z]); u0 is then updated from the new H and the problem solved again
+(``CREEP_PASSES`` times: the product of H and creep converges in two or three).
+
+Long records are decimated after filtering (at most ``MAX_ROWS_PER_RECORD`` rows each, so
+that a 120 s hold does not outweigh the loops).  Units: x V, y m, time s.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from piezo_openloop.core.hysteresis import (
+    PrandtlIshlinskii,
+    RateDependentPI,
+    ShapedPrandtlIshlinskii,
+    play_operator_matrix,
+)
+from piezo_openloop.core.linear import DiscreteTransferFunction
+from piezo_openloop.identify.hysteresis_fit import (
+    _cumulative_columns,
+    _segment_columns,
+    _solve,
+    lag_filter,
+)
+from piezo_openloop.identify.linear_fit import LinearDynamics, settled_lfilter
+
+MAX_ROWS_PER_RECORD = 6000
+CREEP_PASSES = 3
+SKIP_S = 0.02  # the first 20 ms of a held-out record are not scored (start transient)
+
+
+@dataclass
+class JointRecord:
+    """One record of the joint fit: name, drive x (V), reading y (m), sample period (s),
+    its part label and the rest voltage its play states start from (V)."""
+
+    name: str
+    x: np.ndarray
+    y: np.ndarray
+    ts: float
+    part: str
+    rest: float
+
+
+@dataclass(frozen=True)
+class JointCandidate:
+    """A hysteresis class to fit jointly: ``pi`` (uniform thresholds), ``shaped_pi`` or
+    ``rate_dependent_pi`` (a PI behind a unit-gain lag of ``lag_s`` seconds)."""
+
+    model: str
+    n_operators: int
+    knots: int = 0
+    lag_s: float = 0.0
+
+    def label(self) -> str:
+        out = f"{self.model} n={self.n_operators}"
+        if self.model == "shaped_pi":
+            out += f" x {self.knots} knots"
+        if self.model == "rate_dependent_pi":
+            out += f" lag={1e3 * self.lag_s:.3g} ms"
+        return out
+
+    def n_params(self) -> int:
+        if self.model == "shaped_pi":
+            return self.n_operators * (self.knots - 1)
+        return self.n_operators + int(self.model == "rate_dependent_pi")
+
+
+@dataclass
+class JointFit:
+    """Result: the hysteresis model (H(rest) = 0), creep gains and time constants (s),
+    the record offsets (m), the residual per record and the fitted candidate."""
+
+    candidate: JointCandidate
+    hysteresis: Any
+    creep_gains: np.ndarray
+    creep_taus: np.ndarray
+    offsets: dict[str, float]
+    residuals: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def creep_params(self, ts: float) -> dict[str, Any]:
+        """Linear creep compensator params (a = 1, Gcr = the Kelvin-Voigt bank)."""
+        return {
+            "type": "linear",
+            "static_gain": 1.0,
+            "gcr": {
+                "type": "kelvin_voigt",
+                "static_gain": 0.0,
+                "weights": [float(v) for v in self.creep_gains],
+                "time_constants": [float(v) for v in self.creep_taus],
+                "sample_period": float(ts),
+            },
+        }
+
+
+def creep_time_constants(records: Sequence[JointRecord]) -> np.ndarray:
+    """Creep element time constants (s): log-spaced from 20 ms to a third of the longest
+    record, two per decade."""
+    longest = max(r.x.size * r.ts for r in records)
+    hi = max(0.05, longest / 3.0)
+    n = max(1, int(math.ceil(2 * math.log10(hi / 0.02))) + 1)
+    return np.geomspace(0.02, hi, n)
+
+
+def _thresholds(records: Sequence[JointRecord], n: int) -> np.ndarray:
+    """n uniform thresholds over the largest excursion from rest (V), r_0 = 0."""
+    reach = max(float(np.max(np.abs(r.x - r.rest))) for r in records)
+    return np.arange(n) * (reach / n)
+
+
+class _Regressors:
+    """The unfiltered hysteresis regressors of every record for one candidate."""
+
+    def __init__(self, cand: JointCandidate, records: Sequence[JointRecord]) -> None:
+        self.cand = cand
+        self.r = _thresholds(records, cand.n_operators)
+        self.knots: np.ndarray | None = None
+        if cand.model == "shaped_pi":
+            zs = [play_operator_matrix(rec.x, self.r, rec.rest) for rec in records]
+            span = float(np.ptp(np.concatenate([rec.x for rec in records])))
+            knots = np.empty((self.r.size, cand.knots))
+            for i in range(self.r.size):
+                zi = np.concatenate([z[i] for z in zs])
+                lo, hi = float(np.min(zi)), float(np.max(zi))
+                knots[i] = np.linspace(lo, max(hi, lo + 1e-3 * span), cand.knots)
+            self.knots = knots
+            self.cols = [
+                np.vstack([_segment_columns(z[i], knots[i]) for i in range(self.r.size)])
+                for z in zs
+            ]
+        else:
+            self.cols = [_cumulative_columns(rec.x, self.r, rec.rest) for rec in records]
+        if cand.model == "rate_dependent_pi":
+            self.cols = [
+                _lag(c, cand.lag_s, rec.ts) for c, rec in zip(self.cols, records, strict=True)
+            ]
+
+    def lower(self, min_slope: float) -> np.ndarray:
+        n = self.cols[0].shape[0]
+        low = np.full(n, min_slope) if self.cand.model != "shaped_pi" else np.zeros(n)
+        if self.cand.model == "shaped_pi":
+            low[: self.cand.knots - 1] = min_slope
+        return low
+
+    def model(self, p: np.ndarray, rest: float) -> Any:
+        """The hysteresis model of the weights ``p``, offset so that H(rest) = 0."""
+        n = self.r.size
+        if self.cand.model == "shaped_pi":
+            assert self.knots is not None
+            k = self.cand.knots - 1
+            m: Any = ShapedPrandtlIshlinskii(
+                self.r, self.knots, np.maximum(p, 0.0).reshape(n, k),
+                initial_state=np.full(n, rest),
+            )  # fmt: skip
+        else:
+            w = np.diff(p[:n], prepend=0.0)
+            m = PrandtlIshlinskii(self.r, w, initial_state=np.full(n, rest))
+            if self.cand.model == "rate_dependent_pi":
+                ts = self._ts
+                b, a = _lag_ba(self.cand.lag_s, ts)
+                m = RateDependentPI(m, DiscreteTransferFunction(b, a, ts), settled=True)
+        h0 = _at_rest(m, rest)
+        return _with_offset(m, -h0)
+
+    _ts = 1.0
+
+
+def _lag_ba(lag_s: float, ts: float) -> tuple[np.ndarray, np.ndarray]:
+    pole = math.exp(-ts / lag_s) if lag_s > 0 else 0.0
+    return lag_filter(0, pole)
+
+
+def _lag(rows: np.ndarray, lag_s: float, ts: float) -> np.ndarray:
+    b, a = _lag_ba(lag_s, ts)
+    return settled_lfilter(b, a, rows)
+
+
+def _at_rest(model: Any, rest: float) -> float:
+    model.reset()
+    out = float(model.process(np.array([rest]))[0])
+    model.reset()
+    return out
+
+
+def _with_offset(model: Any, offset: float) -> Any:
+    params = model.to_params()
+    target = params["pi"] if params["type"] == "rate_dependent_pi" else params
+    target["offset"] = float(target.get("offset", 0.0)) + offset
+    from piezo_openloop.core.hysteresis import hysteresis_from_params
+
+    return hysteresis_from_params(params)
+
+
+def _keep(n: int) -> np.ndarray:
+    step = max(1, math.ceil(n / MAX_ROWS_PER_RECORD))
+    return np.arange(0, n, step)
+
+
+def _creep_cols(u: np.ndarray, taus: np.ndarray, ts: float) -> np.ndarray:
+    out = np.empty((taus.size, u.size))
+    for j, tau in enumerate(taus):
+        q = math.exp(-ts / tau)
+        out[j] = settled_lfilter(np.array([0.0, 1.0 - q]), np.array([1.0, -q]), u)
+    return out - u[0]
+
+
+class JointProblem:
+    """The regressors of one candidate over every record, built once (filtered through L
+    and decimated), so that the held-out folds and the creep passes only re-solve."""
+
+    def __init__(
+        self, cand: JointCandidate, records: Sequence[JointRecord], dynamics: LinearDynamics | None
+    ) -> None:
+        self.cand = cand
+        self.records = list(records)
+        self.regs = _Regressors(cand, records)
+        self.regs._ts = records[0].ts
+        self.dyn = [None if dynamics is None else dynamics.at(rec.ts) for rec in records]
+        self.keeps = [_keep(rec.x.size) for rec in records]
+        self.filt = [
+            (c if d is None else d.apply(c))[:, k]
+            for c, d, k in zip(self.regs.cols, self.dyn, self.keeps, strict=True)
+        ]
+        x_all = np.concatenate([rec.x for rec in records])
+        y_all = np.concatenate([rec.y for rec in records])
+        span = float(np.ptp(x_all))
+        if span == 0:
+            raise ValueError("x is constant: nothing to identify")
+        self.gain = float(np.ptp(y_all)) / span
+        self.min_slope = 1e-3 * self.gain
+
+    def linear_u(self) -> list[np.ndarray]:
+        """The straight-line creep input k (x - rest) per record (m)."""
+        return [self.gain * (rec.x - rec.rest) for rec in self.records]
+
+    def creep_columns(self, u: Sequence[np.ndarray], taus: np.ndarray) -> list[np.ndarray]:
+        out = []
+        for rec, ur, d, k in zip(self.records, u, self.dyn, self.keeps, strict=True):
+            cc = _creep_cols(ur, taus, rec.ts)
+            out.append((cc if d is None else d.apply(cc))[:, k])
+        return out
+
+    def solve(
+        self,
+        taus: np.ndarray,
+        creep_cols: Sequence[np.ndarray] | None,
+        use: Sequence[int] | None = None,
+        cut: tuple[int, int] | None = None,
+    ) -> JointFit:
+        """One bounded least-squares solve over the records ``use`` (default all); ``cut``
+        (record index, first sample left out) truncates one record (a time split)."""
+        use = list(range(len(self.records))) if use is None else list(use)
+        n_h = self.filt[0].shape[0]
+        blocks, rhs = [], []
+        for j, i in enumerate(use):
+            k = self.keeps[i]
+            sel = slice(None) if cut is None or cut[0] != i else k < cut[1]
+            cc = creep_cols[i] if creep_cols is not None else np.zeros((0, k.size))
+            off = np.zeros((len(use), k.size))
+            off[j] = 1.0
+            blocks.append(np.vstack([self.filt[i], cc, off])[:, sel])
+            rhs.append(self.records[i].y[k][sel])
+        low = np.concatenate(
+            [self.regs.lower(self.min_slope), np.zeros(taus.size), np.full(len(use), -np.inf)]
+        )
+        p = _solve(np.hstack(blocks), np.concatenate(rhs), low)
+        h = self.regs.model(p[:n_h], self.records[0].rest)
+        offsets = {self.records[i].name: float(p[n_h + taus.size + j]) for j, i in enumerate(use)}
+        return JointFit(self.cand, h, np.maximum(p[n_h : n_h + taus.size], 0.0), taus, offsets)
+
+    def fit(
+        self, creep: bool, u0: Sequence[np.ndarray] | None = None, passes: int = CREEP_PASSES
+    ) -> tuple[JointFit, list[np.ndarray]]:
+        """Fit on every record with the creep passes (module docstring)."""
+        taus = creep_time_constants(self.records) if creep else np.zeros(0)
+        u = list(u0) if u0 is not None else self.linear_u()
+        fit = self.solve(np.zeros(0), None)
+        for _ in range(max(1, passes) if creep else 0):
+            fit = self.solve(taus, self.creep_columns(u, taus))
+            u = [_run(fit.hysteresis, rec) for rec in self.records]
+        if not creep:
+            u = [_run(fit.hysteresis, rec) for rec in self.records]
+        return fit, u
+
+
+def _run(h: Any, rec: JointRecord) -> np.ndarray:
+    hr = _with_rest(h, rec.rest)
+    hr.reset()
+    return hr.process(rec.x)
+
+
+def fit_joint(
+    cand: JointCandidate,
+    records: Sequence[JointRecord],
+    dynamics: LinearDynamics | None,
+    creep: bool = True,
+    u0: Sequence[np.ndarray] | None = None,
+    passes: int = CREEP_PASSES,
+) -> tuple[JointFit, list[np.ndarray]]:
+    """Fit ``cand`` jointly on ``records`` (module docstring); (fit, H output per record).
+
+    ``dynamics``: L at the first record's sample period (None: L = 1); ``creep``: fit the
+    creep elements; ``u0``: the creep input per record to start from (default: the
+    straight line through the data)."""
+    return JointProblem(cand, records, dynamics).fit(creep, u0, passes)
+
+
+def _with_rest(model: Any, rest: float) -> Any:
+    """The model with its play states at rest at ``rest`` (V)."""
+    params = model.to_params()
+    target = params["pi"] if params["type"] == "rate_dependent_pi" else params
+    target["initial_state"] = [float(rest)] * len(target["thresholds"])
+    from piezo_openloop.core.hysteresis import hysteresis_from_params
+
+    return hysteresis_from_params(params)
+
+
+def predict(
+    fit: JointFit, rec: JointRecord, dynamics: LinearDynamics | None
+) -> np.ndarray:
+    """The joint model's reading for record ``rec`` without its offset (m)."""
+    h = _with_rest(fit.hysteresis, rec.rest)
+    h.reset()
+    u = h.process(rec.x)
+    y = u.copy()
+    if fit.creep_taus.size:
+        y = y + fit.creep_gains @ _creep_cols(u, fit.creep_taus, rec.ts)
+    if dynamics is not None:
+        y = dynamics.at(rec.ts).apply(y[None, :])[0]
+    return y
+
+
+def held_out_error_pct(
+    fit: JointFit, rec: JointRecord, dynamics: LinearDynamics | None
+) -> float:
+    """Max |error| (% of the record's stroke) of the prediction of a record the fit did
+    not see, its offset (a tare) taken as the median residual; the first ``SKIP_S``
+    seconds not scored."""
+    e = rec.y - predict(fit, rec, dynamics)
+    e = e - float(np.median(e))
+    skip = min(rec.x.size - 1, int(round(SKIP_S / rec.ts)))
+    stroke = float(np.ptp(rec.y)) or 1.0
+    return float(100.0 * np.max(np.abs(e[skip:])) / stroke)
+
+
+__all__ = [
+    "JointCandidate",
+    "JointFit",
+    "JointRecord",
+    "creep_time_constants",
+    "fit_joint",
+    "held_out_error_pct",
+    "predict",
+]

@@ -1,0 +1,257 @@
+"""Identification of the whole forward model as one (issue 23; no ROS import).
+
+docs/models.md s.1 "One forward model".  The order:
+
+1. a first static map: a plain PI (10 uniform operators, non-negative weights, the
+   records' offsets free) on the hysteresis records alone;
+2. the linear part L (dead time, amplifier/sensor lag, one or two modes) on the records
+   that excite it (:mod:`piezo_openloop.identify.linear_fit`), driven by that map's
+   prediction, so that hysteresis and creep are locally linear there;
+3. hysteresis and creep weights together over every record, each regressor through L
+   (:mod:`piezo_openloop.identify.joint`), for every candidate class; the class is chosen
+   on held-out records (each hysteresis record left out in turn, or the last
+   ``holdout_fraction`` of a single one) by the largest error in % of stroke, the error
+   that compensation inherits; the plain PI of the simple method (10 uniform operators,
+   NNLS) is always a candidate, so the choice is never worse than it on held-out data;
+4. the chosen class refitted on all records.
+
+Rate-dependent candidates are tried only where rate dependence can show: records at two
+or more rates, or a displacement that lags the voltage reversals by more than L explains.
+
+Units: V, m, s.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from piezo_openloop.identify.checks import (
+    MIN_SAMPLE_RATE_HZ,
+    MIN_SAMPLES_PER_PERIOD,
+    IdentificationError,
+    check_signals,
+)
+from piezo_openloop.identify.joint import (
+    JointCandidate,
+    JointProblem,
+    JointRecord,
+    creep_time_constants,
+    fit_joint,
+    held_out_error_pct,
+    predict,
+)
+from piezo_openloop.identify.linear_fit import LinearDynamics, fit_linear_dynamics
+from piezo_openloop.identify.options import IdentifyOptions
+from piezo_openloop.identify.selection import data_evidence
+from piezo_openloop.io.run_data import RunData
+from piezo_openloop.core.shaping import shaper_from_params
+
+PEER = JointCandidate("pi", 10)  # the simple method's structure, always a candidate
+SELECTION_TOL_PCT = 0.02  # percentage points of stroke: the smaller candidate wins ties
+LAGS_S = (2e-4, 5e-4, 1e-3, 2e-3, 5e-3)  # rate-dependent lag time constants tried (s)
+MAX_REL_SIGMA_WN = 0.1
+MIN_RSS_RATIO = 1.5
+
+
+def _records(assigned: Mapping[str, Sequence[tuple[str, RunData]]]) -> list[JointRecord]:
+    out: list[JointRecord] = []
+    seen: set[int] = set()
+    for part, runs in assigned.items():
+        for name, run in runs:
+            if id(run) in seen:
+                continue
+            seen.add(id(run))
+            _, x, y = check_signals(run, name)
+            out.append(JointRecord(name, x, y, 1.0 / float(run.sample_rate_hz), part, float(x[0])))
+    return out
+
+
+def candidates(records: Sequence[JointRecord], dyn: LinearDynamics | None) -> list[JointCandidate]:
+    """The candidate classes (module docstring)."""
+    out = [JointCandidate("pi", n) for n in (4, 6, 10, 16)]
+    out += [JointCandidate("shaped_pi", n, 6) for n in (4, 8)]
+    hyst = [r for r in records if r.part == "hysteresis"]
+    rates = {round(r.ts, 12) for r in records}
+    ev = data_evidence([(r.x, r.y) for r in hyst]) if hyst else {"reversal_lag_samples": 0}
+    explained = dyn.group_delay_samples() if dyn is not None else 0.0
+    lagged = ev["reversal_lag_samples"] - explained >= 1.0
+    periods = {_period_s(r) for r in hyst}
+    if len(rates) == 1 and (lagged or len({round(p, 3) for p in periods if p}) >= 2):
+        out += [JointCandidate("rate_dependent_pi", 10, 0, lag) for lag in LAGS_S]
+    return out
+
+
+def _period_s(rec: JointRecord) -> float:
+    from piezo_openloop.identify.selection import reversals
+
+    idx = reversals(rec.x)
+    return float(np.median(np.diff(idx)) * rec.ts) if len(idx) >= 2 else 0.0
+
+
+def _score(
+    prob: JointProblem,
+    dyn: LinearDynamics | None,
+    taus: np.ndarray,
+    creep_cols: list[np.ndarray] | None,
+    fraction: float,
+) -> float:
+    """Largest held-out error (% of stroke) over the folds: each hysteresis record left out
+    in turn, or with one only, its last ``fraction`` (module docstring)."""
+    records = prob.records
+    hyst = [i for i, r in enumerate(records) if r.part == "hysteresis"]
+    worst = 0.0
+    if len(hyst) >= 2:
+        for i in hyst:
+            use = [j for j in range(len(records)) if j != i]
+            fit = prob.solve(taus, creep_cols, use=use)
+            worst = max(worst, held_out_error_pct(fit, records[i], dyn))
+        return worst
+    i = hyst[0] if hyst else 0
+    rec = records[i]
+    cut = max(20, int(round((1.0 - fraction) * rec.x.size)))
+    fit = prob.solve(taus, creep_cols, cut=(i, cut))
+    fit.offsets[rec.name] = 0.0
+    e = rec.y - predict(fit, rec, dyn)
+    e = e[cut:] - float(np.median(e[cut:]))
+    return float(100.0 * np.max(np.abs(e)) / (float(np.ptp(rec.y)) or 1.0))
+
+
+def identify_linear_part(
+    records: Sequence[JointRecord], opts: IdentifyOptions, dynamics_names: set[str]
+) -> LinearDynamics:
+    """Step 1 and 2 of the module docstring (IdentificationError when not informative)."""
+    hyst = [r for r in records if r.part == "hysteresis"] or list(records)
+    first, _ = fit_joint(PEER, hyst, None, creep=False)
+    dyn_recs = [r for r in records if r.name in dynamics_names]
+    ts = max(r.ts for r in dyn_recs)
+    dyn_recs = [r for r in dyn_recs if r.ts == ts]
+    from piezo_openloop.identify.joint import _with_rest
+
+    pairs = []
+    for r in dyn_recs:
+        h = _with_rest(first.hysteresis, r.rest)
+        h.reset()
+        pairs.append((h.process(r.x), r.y))
+    names = ", ".join(r.name for r in dyn_recs)
+    if 1.0 / ts < MIN_SAMPLE_RATE_HZ["dynamics"]:
+        raise IdentificationError(
+            f"{names}: sample rate {1.0 / ts:g} Hz is below the "
+            f"{MIN_SAMPLE_RATE_HZ['dynamics']:g} Hz dynamics need; record the planned "
+            "small-signal and step-train drives at 1 kHz or more"
+        )
+    try:
+        dyn = fit_linear_dynamics(pairs, ts, max_delay=int(opts.max_delay_samples))
+    except ValueError as exc:
+        raise IdentificationError(f"{names}: dynamics fit failed ({exc})") from None
+    wn, zeta = dyn.modes[0]
+    fd = wn * np.sqrt(max(0.0, 1 - zeta * zeta)) / (2 * np.pi)
+    if not (dyn.sigmas["rel_wn"] <= MAX_REL_SIGMA_WN and dyn.info["rss_ratio"] >= MIN_RSS_RATIO):
+        raise IdentificationError(
+            f"{names}: not informative for dynamics (the fitted {fd:.4g} Hz mode lowers the "
+            f"residual {dyn.info['rss_ratio']:.3g}x, need >= {MIN_RSS_RATIO:g}x; frequency "
+            f"uncertain by {100 * dyn.sigmas['rel_wn']:.3g} %): record the planned "
+            "small-signal PRBS or a fast step train"
+        )
+    if 1.0 / ts < MIN_SAMPLES_PER_PERIOD * fd:
+        dyn.info["note"] = (
+            f"the {fd:.4g} Hz mode has fewer than {MIN_SAMPLES_PER_PERIOD} samples per "
+            "period: its shaper relies on its robustness"
+        )
+    return dyn
+
+
+def identify_joint(
+    assigned: Mapping[str, Sequence[tuple[str, RunData]]],
+    opts: IdentifyOptions,
+    stage: Any = None,
+) -> tuple[dict[str, Any], dict[str, float], dict[str, dict[str, Any]]]:
+    """The whole model as one (module docstring); (params, fits %, details)."""
+    say = stage if stage is not None else (lambda _t: None)
+    records = _records(assigned)
+    dyn_names = {n for n, _ in assigned.get("dynamics", [])}
+    dyn: LinearDynamics | None = None
+    details: dict[str, dict[str, Any]] = {}
+    if dyn_names:
+        say("linear dynamics (amplifier lag, dead time, modes)")
+        dyn = identify_linear_part(records, opts, dyn_names)
+        details["dynamics"] = {"runs": sorted(dyn_names), **dyn.to_details()}
+    creep = "creep" in assigned
+    say("hysteresis and creep weights, jointly, per candidate (held-out records)")
+    taus = creep_time_constants(records) if creep else np.zeros(0)
+    _, u_ref = fit_joint(PEER, records, dyn, creep, passes=2)
+    rows = []
+    problems: dict[JointCandidate, JointProblem] = {}
+    for cand in candidates(records, dyn):
+        try:
+            prob = JointProblem(cand, records, dyn)
+            cc = prob.creep_columns(u_ref, taus) if creep else None
+            score = _score(prob, dyn, taus, cc, float(opts.holdout_fraction))
+        except ValueError:
+            continue
+        problems[cand] = prob
+        rows.append({"label": cand.label(), "held_out_max_error_pct": score,
+                     "n_params": cand.n_params(), "_cand": cand, "chosen": False})  # fmt: skip
+    if not rows:
+        raise IdentificationError("no hysteresis candidate could be fitted")
+    best = min(r["held_out_max_error_pct"] for r in rows)
+    ok = [r for r in rows if r["held_out_max_error_pct"] <= best + SELECTION_TOL_PCT]
+    pick = min(ok, key=lambda r: (r["n_params"], r["held_out_max_error_pct"]))
+    pick["chosen"] = True
+    cand = pick["_cand"]
+    say(f"refit {cand.label()} on all records")
+    fit, _ = problems[cand].fit(creep, u_ref)
+    problems.clear()
+    for r in rows:
+        del r["_cand"]
+    params: dict[str, Any] = {"hysteresis": fit.hysteresis.to_params()}
+    fits: dict[str, float] = {}
+    hyst = [r for r in records if r.part == "hysteresis"] or records
+    x_all = np.concatenate([r.x for r in hyst])
+    y_all = np.concatenate([r.y - fit.offsets[r.name] for r in hyst])
+    a = np.column_stack([x_all, np.ones_like(x_all)])
+    (k, _), *_ = np.linalg.lstsq(a, y_all, rcond=None)
+    params["static_gain_m_per_v"] = float(k)
+    errs = []
+    for r in hyst:
+        e = r.y - fit.offsets[r.name] - predict(fit, r, dyn)
+        errs.append(e)
+    err = np.concatenate(errs)
+    fits["hysteresis"] = float(100 * (1 - np.linalg.norm(err) / np.linalg.norm(y_all - y_all.mean())))
+    details["hysteresis"] = {
+        "runs": [r.name for r in hyst],
+        "model": params["hysteresis"]["type"],
+        "n_operators": cand.n_operators,
+        "joint": {"candidates": rows, "chosen": cand.label()},
+        "error_range_m": (float(np.min(err)), float(np.max(err))),
+        "stroke_m": float(np.ptp(y_all)),
+        "record_start": "first sample",
+        "sensor_offsets_m": dict(fit.offsets),
+    }
+    if creep:
+        params["creep"] = fit.creep_params(records[0].ts)
+        details["creep"] = {
+            "runs": [n for n, _ in assigned["creep"]],
+            "joint": True,
+            "time_constants_s": [float(v) for v in fit.creep_taus],
+            "weights": [float(v) for v in fit.creep_gains],
+        }
+        fits["creep"] = fits["hysteresis"]
+    if dyn is not None:
+        wn, zeta = dyn.modes[0]
+        shaper = {"type": opts.shaper, "wn": float(wn), "zeta": float(zeta)}
+        try:
+            shaper_from_params(shaper)
+        except ValueError as exc:
+            raise IdentificationError(f"shaper design failed ({exc})") from None
+        params["shaper"] = shaper
+        details["dynamics"]["sigma_wn"] = float(dyn.sigmas["wn"])
+        details["dynamics"]["sigma_zeta"] = float(dyn.sigmas["zeta"])
+        details["dynamics"]["excitation"] = "joint linear fit"
+        fits["dynamics"] = float(dyn.info["fit_pct"])
+    return params, fits, details
+
+
+__all__ = ["candidates", "identify_joint", "identify_linear_part"]
