@@ -16,17 +16,19 @@ v in V, displacement y in m)::
 - amplifier: lag time constant 1..3 samples, rails v_min .. v_max minus 0..3 % of the
   range (the top of the range clips);
 - H, one of ``KINDS``:
-  ``preisach`` (relays on a coarse 14-level grid: a stepped loading curve),
+  ``preisach`` (relays on a coarse 40-level grid: a stepped loading curve, steps of
+  about 2 % of stroke (median of 20 draws; at most 3.4 %): a hard case),
   ``preisach_smooth`` (800 relays at random points of the Preisach triangle),
   ``duhem`` (Coleman-Hodgdon, rate-independent), ``rate_preisach`` (smooth relays whose
   switching thresholds widen with the input rate: a relay switches up when
   x - d >= alpha and down when x + d <= beta, d = c |dx/dt| low-passed at 50 Hz, c
   0.0005..0.002 s, d <= 0.02: loops widen with the rate), ``asymmetric_preisach``
   (smooth relays seen through a rising envelope g_r(x) = x + c_r x (1 - x) and a
-  falling one g_f(x) = x + c_f x (1 - x), c_r < c_f: rising and falling branches curved
+  falling one g_f(x) = x + c_f x (1 - x), c_r in -0.4..0.1, c_f - c_r in 0.1..0.4: rising
+  and falling branches curved
   differently) and ``rate_asymmetric_preisach`` (both).  Every relay kind has a
-  reversible part (x + bend x^2) / (1 + bend).  The relay states start down (the history
-  came from below), so the loading curve from 0 to 1 ends at 1;
+  reversible part (x + bend x^2) / (1 + bend); the major loop spans 0 (all relays down,
+  x = 0) to 1 (all up, x = 1);
 - creep on the increments of the hysteresis output (linear in them): step response
   lam K(t), K the log or fractional law of ``foreign_plants.creep_kernel`` or a
   Kelvin-Voigt bank sum_j c_j (1 - exp(-t / tau_j)) (tau 0.1..30 s), K(100 s) = 1,
@@ -39,7 +41,10 @@ v in V, displacement y in m)::
   20..80 nm, a quantiser 5..20 nm.
 
 Rest is 0 V, relaxed; when 0 V is outside v_min..v_max, rest is the nearest rail (as
-:func:`piezo_openloop.identify.plan.planned_drives` has it).  Every record starts at rest:
+:func:`piezo_openloop.identify.plan.planned_drives` has it).  Relaxed means demagnetised
+about the rest input x0: the relays with alpha + beta < 2 x0 up, the others down (the
+Preisach state of a PI model whose play states all equal x0); the Duhem model starts on
+its anhysteretic curve; creep and modes at rest.  Every record starts at rest:
 :meth:`ForeignActuator.respond` and :meth:`ForeignActuator.displacement` run the chain
 from one rest sample before the record (a record that does not start at the rest voltage
 jumps there at its first sample).  The displacement is counted from rest: 0 at rest.
@@ -73,7 +78,7 @@ KINDS = (
 CREEP_LAWS = ("log", "fractional", "kelvin_voigt")
 FS_RANGE_HZ = (1000.0, 10000.0)
 P_FIRST_ABOVE = 0.15  # probability that the first mode lies above fs/8
-GRID_LEVELS = 14
+GRID_LEVELS = 40  # foreign_plants has 14: loading-curve steps of 6 % of stroke (here 2 %)
 SMOOTH_RELAYS = 800
 RATE_CUTOFF_HZ = 50.0  # low-pass of |dx/dt| for the rate-dependent relays
 RATE_D_MAX = 0.02  # cap of the rate widening d (normalised input units)
@@ -83,14 +88,20 @@ _CHUNK = 2048  # samples per relay block (memory: relays x chunk x 8 B per array
 
 # ----------------------------------------------------------------------------- blocks
 def relay_output(
-    u_up: np.ndarray, u_down: np.ndarray, alpha: np.ndarray, beta: np.ndarray, mu: np.ndarray
+    u_up: np.ndarray,
+    u_down: np.ndarray,
+    alpha: np.ndarray,
+    beta: np.ndarray,
+    mu: np.ndarray,
+    initial: np.ndarray | None = None,
 ) -> np.ndarray:
     """Generalised Preisach sum of relays mu_j R_j: relay j switches up when
-    u_up >= alpha_j and down when u_down <= beta_j (both at once: down), initially down.
+    u_up >= alpha_j and down when u_down <= beta_j (both at once: down); ``initial``: the
+    relay states before the first sample (True = up; default all down).
 
-    With u_up = u_down = v it equals ``foreign_plants.preisach_output`` (test), evaluated
-    in blocks of ``_CHUNK`` samples so that memory stays bounded on long records."""
-    state = np.zeros(alpha.size, dtype=bool)
+    With u_up = u_down = v and all down it equals ``foreign_plants.preisach_output``
+    (test), evaluated in blocks of ``_CHUNK`` samples so that memory stays bounded."""
+    state = np.zeros(alpha.size, dtype=bool) if initial is None else np.asarray(initial, bool)
     out = np.empty(u_up.size)
     for s in range(0, u_up.size, _CHUNK):
         a, b = u_up[s : s + _CHUNK], u_down[s : s + _CHUNK]
@@ -257,7 +268,8 @@ class ForeignActuator:
             d = np.minimum(h["rate_s"] * first_order(rate, RATE_CUTOFF_HZ, 1 / self.fs), RATE_D_MAX)
             u_up, u_dn = u_up - d, u_dn + d
         (a, b), back = _compressed(np.round(u_up / QUANT) * QUANT, np.round(u_dn / QUANT) * QUANT)
-        y = relay_output(a, b, h["alpha"], h["beta"], h["mu"])[back]
+        relaxed = h["alpha"] + h["beta"] < 2 * x[0]  # demagnetised about the rest input
+        y = relay_output(a, b, h["alpha"], h["beta"], h["mu"], relaxed)[back]
         return y + h["reversible"] * (x + h["bend"] * x * x) / (1 + h["bend"])
 
     def _creep(self, y: np.ndarray) -> np.ndarray:
@@ -322,9 +334,9 @@ def _draw_hysteresis(kind: str, rng: np.random.Generator) -> dict[str, Any]:
     if kind.startswith("rate_"):
         h["rate_s"] = rng.uniform(0.0005, 0.002)
     if "asymmetric" in kind:
-        c_rise = rng.uniform(-0.5, 0.1)
+        c_rise = rng.uniform(-0.4, 0.1)
         h["c_rise"] = c_rise
-        h["c_fall"] = min(0.9, c_rise + rng.uniform(0.2, 0.6))
+        h["c_fall"] = c_rise + rng.uniform(0.1, 0.4)
     return h
 
 
