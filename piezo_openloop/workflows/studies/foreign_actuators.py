@@ -25,8 +25,7 @@ v in V, displacement y in m)::
   0.0005..0.002 s, d <= 0.02: loops widen with the rate), ``asymmetric_preisach``
   (smooth relays seen through a rising envelope g_r(x) = x + c_r x (1 - x) and a
   falling one g_f(x) = x + c_f x (1 - x), c_r in -0.4..0.1, c_f - c_r in 0.1..0.4: rising
-  and falling branches curved
-  differently) and ``rate_asymmetric_preisach`` (both).  Every relay kind has a
+  and falling branches curved differently) and ``rate_asymmetric_preisach`` (both).  Every relay kind has a
   reversible part (x + bend x^2) / (1 + bend); the major loop spans 0 (all relays down,
   x = 0) to 1 (all up, x = 1);
 - creep on the increments of the hysteresis output (linear in them): step response
