@@ -27,6 +27,7 @@ same chain as ``identify``'s models (a params dict of the same format):
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Sequence
 from typing import Any
 
@@ -62,7 +63,7 @@ def play_outputs(v: np.ndarray, thresholds: np.ndarray, z0: float) -> np.ndarray
     last[: moving[0]] = moving[0]
     d = d[last]
     edges = np.concatenate([[1], np.flatnonzero(d[1:] != d[:-1]) + 2, [v.size]])
-    for a, b in zip(edges[:-1], edges[1:], strict=True):
+    for a, b in itertools.pairwise(edges):
         seg = v[None, a:b]
         if d[a - 1] > 0:
             z[:, a:b] = np.maximum(state, seg - r)

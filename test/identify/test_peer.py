@@ -4,6 +4,8 @@ chain, its ZV shaper's wn comes within 1 % of a clean mode, it tares the sensor 
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 
 from piezo_openloop.core.hysteresis import HysteresisCompensator, hysteresis_from_params
@@ -19,7 +21,7 @@ def _drive() -> np.ndarray:
     """From rest (0 V): triangles of 30, 60, 100 V and minor loops, back to rest."""
     pts = [0, 30, 0, 60, 0, 100, 30, 70, 40, 60, 0]
     return np.concatenate(
-        [np.linspace(a, b, 400, endpoint=False) for a, b in zip(pts[:-1], pts[1:])] + [[0.0]]
+        [np.linspace(a, b, 400, endpoint=False) for a, b in itertools.pairwise(pts)] + [[0.0]]
     )
 
 

@@ -25,9 +25,9 @@ v in V, displacement y in m)::
   0.0005..0.002 s, d <= 0.02: loops widen with the rate), ``asymmetric_preisach``
   (smooth relays seen through a rising envelope g_r(x) = x + c_r x (1 - x) and a
   falling one g_f(x) = x + c_f x (1 - x), c_r in -0.4..0.1, c_f - c_r in 0.1..0.4: rising
-  and falling branches curved differently) and ``rate_asymmetric_preisach`` (both).  Every relay kind has a
-  reversible part (x + bend x^2) / (1 + bend); the major loop spans 0 (all relays down,
-  x = 0) to 1 (all up, x = 1);
+  and falling branches curved differently) and ``rate_asymmetric_preisach`` (both).
+  Every relay kind has a reversible part (x + bend x^2) / (1 + bend); the major loop
+  spans 0 (all relays down, x = 0) to 1 (all up, x = 1);
 - creep on the increments of the hysteresis output (linear in them): step response
   lam K(t), K the log or fractional law of ``foreign_plants.creep_kernel`` or a
   Kelvin-Voigt bank sum_j c_j (1 - exp(-t / tau_j)) (tau 0.1..30 s), K(100 s) = 1,
@@ -239,9 +239,7 @@ class ForeignActuator:
 
     def describe(self) -> str:
         """One line: structure, rate, range, modes."""
-        modes = ", ".join(
-            f"{f:.0f} Hz{'' if f < self.fs / 8 else '*'}" for f in self.modes_hz
-        )
+        modes = ", ".join(f"{f:.0f} Hz{'' if f < self.fs / 8 else '*'}" for f in self.modes_hz)
         return (
             f"{self.kind}, {self.creep_law} creep, {self.fs:.0f} Hz, "
             f"{self.v_min:g}..{self.v_max:g} V, {self.stroke_m * 1e6:.0f} um, modes {modes}"

@@ -32,8 +32,11 @@ periods.
 from __future__ import annotations
 
 import argparse
+import json
+import sys
 import time
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -188,9 +191,14 @@ def summarise(cases: list[dict[str, Any]]) -> dict[str, Any]:
         "dynamics": dyn,
         "better_than_peer": (int(sum(better)), n),
         "peer_better_than_baseline_periodic": int(
-            sum(all(_abs(c["methods"]["peer"]["metrics"][m])
-                    < _abs(c["methods"]["baseline"]["metrics"][m]) for m in PERIODIC)
-                for c in cases)  # fmt: skip
+            sum(
+                all(
+                    _abs(c["methods"]["peer"]["metrics"][m])
+                    < _abs(c["methods"]["baseline"]["metrics"][m])
+                    for m in PERIODIC
+                )
+                for c in cases
+            )
         ),
         "project_failures": failed,
         "cpu_identify_s": [c["cpu_identify_s"] for c in cases],
@@ -198,13 +206,44 @@ def summarise(cases: list[dict[str, Any]]) -> dict[str, Any]:
     }
 
 
-def compute(cases: int = 20, seed: int = REPORT_SEED, quick: bool = False) -> dict[str, Any]:
-    """The benchmark: ``cases`` actuators of ``seed`` (``quick``: ``QUICK_CASES``)."""
-    n = QUICK_CASES if quick else int(cases)
+def _timed_case(i: int, seed: int, quick: bool) -> dict[str, Any]:
     t0 = time.process_time()
-    per_case = [run_case(i, seed, quick) for i in range(n)]
+    case = run_case(i, seed, quick)
+    case["cpu_case_s"] = time.process_time() - t0
+    return case
+
+
+def compute(
+    cases: int = 20, seed: int = REPORT_SEED, quick: bool = False, jobs: int = 1, progress=None
+) -> dict[str, Any]:
+    """The benchmark: ``cases`` actuators of ``seed`` (``quick``: ``QUICK_CASES``), on
+    ``jobs`` processes (the result does not depend on it); ``progress``: optional
+    callable(str), told each finished actuator."""
+    n = QUICK_CASES if quick else int(cases)
+    if jobs > 1:
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(jobs) as pool:
+            futures = [pool.submit(_timed_case, i, seed, quick) for i in range(n)]
+            per_case = []
+            for i, f in enumerate(futures):
+                per_case.append(f.result())
+                _tell(progress, i, per_case[-1])
+    else:
+        per_case = []
+        for i in range(n):
+            per_case.append(_timed_case(i, seed, quick))
+            _tell(progress, i, per_case[-1])
     return {"seed": seed, "quick": quick, "cases": per_case, "summary": summarise(per_case),
-            "cpu_total_s": time.process_time() - t0}  # fmt: skip
+            "cpu_total_s": float(sum(c["cpu_case_s"] for c in per_case))}  # fmt: skip
+
+
+def _tell(progress, i: int, case: dict[str, Any]) -> None:
+    if progress is not None:
+        err = case["methods"]["project"]["error"]
+        tail = f"; project: {err[:80]}" if err else ""
+        progress(f"[{i}] {case['actuator']}: {case['cpu_case_s']:.1f} s CPU "
+                 f"(identify {case['cpu_identify_s']:.1f} s){tail}")  # fmt: skip
 
 
 __all__ = [
@@ -226,8 +265,22 @@ def main(argv: Sequence[str] | None = None) -> None:  # pragma: no cover - the c
     ap.add_argument("--cases", type=int, default=20)
     ap.add_argument("--seed", type=int, default=REPORT_SEED)
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--jobs", type=int, default=1, help="processes (the result is the same)")
+    ap.add_argument("--json", default="", help="also write the result to this JSON file")
     args = ap.parse_args(argv)
-    print(render(compute(args.cases, args.seed, args.quick)))
+    result = compute(args.cases, args.seed, args.quick, args.jobs,
+                     progress=lambda s: print(s, file=sys.stderr, flush=True))  # fmt: skip
+    if args.json:
+        Path(args.json).write_text(json.dumps(result, default=_jsonable, indent=1), "utf-8")
+    print(render(result))
+
+
+def _jsonable(x: Any) -> Any:
+    if isinstance(x, np.generic):
+        return x.item()
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    raise TypeError(f"not JSON serialisable: {type(x).__name__}")
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -77,7 +77,7 @@ def render(result: dict[str, Any]) -> str:
     better, _ = s["better_than_peer"]
     ratio = s["residual_vs_baseline"]["project"]
     checks = [
-        ("periodic: max error (worst reference's median) <= 1.0 %", per_med <= t["periodic_median_pct"]),
+        ("periodic: the worst reference's median <= 1.0 %", per_med <= t["periodic_median_pct"]),
         ("periodic: worst <= 2.0 %", per_worst <= t["periodic_worst_pct"]),
         ("overshoot median <= 2 %", tab["overshoot_pct"]["project"][0] <= t["overshoot_pct"]),
         (f"residual vibration: median project / baseline {_f(ratio)} <= 0.1",

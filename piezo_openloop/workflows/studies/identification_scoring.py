@@ -31,6 +31,7 @@ fractions of the actuator's stroke S; every one starts at rest (0).  What is sco
 
 from __future__ import annotations
 
+import itertools
 from typing import Any
 
 import numpy as np
@@ -53,7 +54,7 @@ METRICS = (*PERIODIC, "overshoot_pct", "residual_um", "drift_um")
 
 def _ramps(points: list[float], rate: float, fs: float) -> np.ndarray:
     out = [np.array([points[0]])]
-    for a, b in zip(points[:-1], points[1:], strict=True):
+    for a, b in itertools.pairwise(points):
         n = max(1, round(abs(b - a) / rate * fs))
         out.append(a + (b - a) * np.arange(1, n + 1) / n)
     return np.concatenate(out)
@@ -78,7 +79,9 @@ def periodic_references(stroke: float, fs: float, quick: bool) -> dict[str, np.n
 def step_train(stroke: float, fs: float) -> tuple[np.ndarray, np.ndarray]:
     """(reference m, indices of the steps) of the step train."""
     n_rest, n_hold = round(REST_S * fs), round(STEP_HOLD_S * fs)
-    ref = np.concatenate([np.zeros(n_rest), *[np.full(n_hold, lev * stroke) for lev in STEP_LEVELS]])
+    ref = np.concatenate(
+        [np.zeros(n_rest), *[np.full(n_hold, lev * stroke) for lev in STEP_LEVELS]]
+    )
     return ref, n_rest + n_hold * np.arange(len(STEP_LEVELS))
 
 
@@ -97,8 +100,9 @@ def _overrides(act: ForeignActuator, params: dict[str, Any]) -> dict[str, Any]:
         if part in params:
             over[stage][part] = params[part]
     over["hysteresis_inverse"]["static_gain_m_per_v"] = float(params["static_gain_m_per_v"])
-    over["actuator_driver"] = {"limits": {"v_min": act.v_min, "v_max": act.v_max,
-                               "slew_rate_v_per_s": SLEW_V_PER_S, "safe_voltage": act.v_rest}}  # fmt: skip
+    limits = {"v_min": act.v_min, "v_max": act.v_max, "slew_rate_v_per_s": SLEW_V_PER_S,
+              "safe_voltage": act.v_rest}  # fmt: skip
+    over["actuator_driver"] = {"limits": limits}
     return over
 
 
@@ -169,7 +173,9 @@ def score(
     out["overshoot_pct"], out["residual_um"], out["residual_per_step_um"] = step_metrics(
         y, ref, steps, fs, f1, shaper_span_s(params, fs)
     )
-    out["sensor_rms_um"] = float(np.sqrt(np.mean((act.respond(v, seed) - act.sensor_offset_m - y) ** 2)) * 1e6)
+    out["sensor_rms_um"] = float(
+        np.sqrt(np.mean((act.respond(v, seed) - act.sensor_offset_m - y) ** 2)) * 1e6
+    )
     ref, k = hold_reference(stroke, fs, quick)
     y = act.displacement(compensate(act, params, ref))
     n_mean = round(MEAN_S * fs)
