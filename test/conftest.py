@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Iterator
+from pathlib import Path
 
 import pytest
 
@@ -65,3 +66,29 @@ def staircase_graph(ros_env: dict[str, str], tmp_path_factory: pytest.TempPathFa
     run = resolve_run("default", "staircase", {"reference_generator": gen})
     bag = tmp_path_factory.mktemp("staircase_graph") / "bag"
     return run, run_graph(run, bag, scenario_name="staircase", storage="sqlite3")
+
+
+def _yan9a_candidates() -> list[Path]:
+    """Where the measured records are looked for: ``$PIEZO_OPENLOOP_SHARED_DATA/yan9a``
+    when that is set, else ``../shared/data/yan9a`` beside the repository (where CI
+    places them)."""
+    env = os.environ.get("PIEZO_OPENLOOP_SHARED_DATA")
+    if env:
+        return [Path(env) / "yan9a"]
+    return [Path(__file__).resolve().parents[1].parent / "shared" / "data" / "yan9a"]
+
+
+@pytest.fixture(scope="session")
+def yan9a_dir() -> Path:
+    """The folder of the measured records (yan9a/DiscreteBacklashOperator, MIT:
+    ``model.csv``, ``test.csv``).  Missing, the test is skipped, except in CI
+    (``CI=true``, which has ``../shared``): there it fails, so that a CI run never passes
+    without the real-data tests."""
+    for folder in _yan9a_candidates():
+        if (folder / "model.csv").is_file() and (folder / "test.csv").is_file():
+            return folder
+    where = ", ".join(str(p) for p in _yan9a_candidates())
+    message = f"measured data (yan9a model.csv, test.csv) not found at {where}"
+    if os.environ.get("CI", "").strip().lower() == "true":
+        pytest.fail(f"CI=true: {message}")
+    pytest.skip(message)

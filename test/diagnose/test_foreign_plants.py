@@ -85,14 +85,10 @@ def test_a_single_jump_that_rings_is_found_from_the_ring_down():
     assert d.holdout_rms_after < d.holdout_rms_before
 
 
-REAL = diagnosis_matrix.DEFAULT_REAL_DATA
-if not (REAL / "test.csv").is_file():  # a worktree: shared/ beside the main checkout
-    REAL = REAL.parents[3] / "shared" / "data" / "yan9a"
-
-
-@pytest.mark.skipif(not (REAL / "test.csv").is_file(), reason="no shared/data/yan9a here")
-def test_real_records_every_named_effect_has_its_evidence_and_lowers_the_error():
-    real = diagnosis_matrix.real_data(REAL)
+def test_real_records_every_named_effect_has_its_evidence_and_lowers_the_error(yan9a_dir):
+    """The measured records (``yan9a_dir``, test/conftest.py: skipped when missing,
+    failed when missing in CI)."""
+    real = diagnosis_matrix.real_data(yan9a_dir)
     assert real["holdout_rms_after_m"] < real["holdout_rms_before_m"]
     for e in real["effects"]:
         assert e["evidence"]["present"] or e["evidence"].get("beats_catch_all"), e

@@ -1,6 +1,7 @@
 """The ``results`` command: compute the figures, render, write ``docs/results.md``.
 
-``piezo-openloop results --out docs/results.md [--quick]`` (``make results``).
+``piezo-openloop results --out docs/results.md [--quick]`` (``make results``).  ``--out``
+is required: the command never overwrites the committed report unless asked to.
 """
 
 from __future__ import annotations
@@ -47,7 +48,19 @@ def diagnosis_section(progress) -> str:
     real = Path(diagnosis_matrix.DEFAULT_REAL_DATA)
     if (real / "test.csv").is_file():
         text += "\n" + diagnosis_matrix.render_real(diagnosis_matrix.real_data(real))
+    else:
+        text += "\n" + missing_data_note(real)
     return text
+
+
+def missing_data_note(folder: Path) -> str:
+    """The real-data paragraph when the measured records are absent: the report says so
+    instead of leaving the section out."""
+    return (
+        f"Real records (yan9a/DiscreteBacklashOperator, MIT): **not measured in this "
+        f"report**: the data was missing (no `{folder.name}/test.csv` at `{folder}`; "
+        "`../shared/data/yan9a` beside the repository).\n"
+    )
 
 
 def shaper_robustness_figures() -> dict:
@@ -101,7 +114,11 @@ def generate(out: str | Path, quick: bool = False) -> Path:
 
 def register(parser: argparse.ArgumentParser) -> None:
     """CLI ``results --out docs/results.md [--quick]``."""
-    parser.add_argument("--out", default="docs/results.md", help="markdown file to write")
+    parser.add_argument(
+        "--out",
+        required=True,
+        help="markdown file to write (required: `make results` passes docs/results.md)",
+    )
     parser.add_argument(
         "--quick",
         action="store_true",
