@@ -321,7 +321,8 @@ def register_feedforward(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--stages",
         default="input_shaper,creep_compensator,hysteresis_inverse",
-        help="stages to apply; the others are bypassed",
+        help="comma-separated stages to apply, the others bypassed (default: all three, "
+        "input_shaper,creep_compensator,hysteresis_inverse)",
     )
 
 

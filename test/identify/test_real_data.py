@@ -57,6 +57,8 @@ def test_static_pi_of_the_plain_reference_stays_below(identified, yan9a_dir):
         args = ["identify", "--data", f"hysteresis={yan9a_dir / 'model.csv'}", "--parts"]
         args += ["hysteresis", "--out", str(path), "--option", "hysteresis_model=pi"]
         assert main(args) == 0
-        static = predict_run(read_model(path).params["hysteresis"], load_run(yan9a_dir / "test.csv"))
+        static = predict_run(
+            read_model(path).params["hysteresis"], load_run(yan9a_dir / "test.csv")
+        )
     rate = predict_run(identified.params["hysteresis"], load_run(yan9a_dir / "test.csv"))
     assert rate.fit_pct > static.fit_pct + 1.0
