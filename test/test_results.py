@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
+import pytest
 
 from piezo_openloop.io import RunData
 from piezo_openloop.workflows.results import handler, hysteresis_percent, register, render_markdown
@@ -24,6 +25,23 @@ def test_hysteresis_percent_is_the_largest_branch_gap_over_the_stroke():
     assert hysteresis_percent(_loop_run(0.0)) < 1e-9
 
 
+def _unshaped(overshoot_pct: float, settling_ms: float) -> dict:
+    return {"overshoot_pct": overshoot_pct, "settling_ms": settling_ms}
+
+
+def _vib(v_pct: float, overshoot_pct: float = 0.1, settling_ms: float = 5.0) -> dict:
+    """Residual-vibration figures of a shaped step (figures.residual_vibration_figures)."""
+    return {
+        "v_pct": v_pct,
+        "taps_pct": v_pct,
+        "a_res_um": 0.2 * v_pct,
+        "a_res_se_um": 0.004,
+        "unshaped_um": 20.0,
+        "span_ms": 2.0,
+        **_unshaped(overshoot_pct, settling_ms),
+    }
+
+
 def _figures():
     br = {"rising": (-0.5, 0.8), "falling": (-0.2, 1.4)}
     b = {
@@ -33,7 +51,8 @@ def _figures():
                                 "compensated_0V_floor": br, "min_drive_v": -14.1}},
         "creep_um": {"baseline": 5.5, "linear": 0.1, "log": 0.5},
         "log_fit": 90.0,
-        "shaping": {"none": (70.0, 0.05), "zvd": (0.2, 0.003)},
+        "shaping": {"none": _unshaped(70.0, 50.0), "zvd": _vib(0.4), "zvd_wn+10%": _vib(2.3),
+                    "zv_wn+10%": _vib(15.0)},
         "rate": {0.1: {"baseline": (10.0, 20.0), "compensated": (1.0, 2.0)}},
     }  # fmt: skip
     c = {
@@ -41,8 +60,19 @@ def _figures():
         "hold_s": 600.0,
         "hysteresis_pct": (20.0, 2.0),
         "creep_pct": (40.0, 1.0),
-        "shaping": {"none": (62.0, 0.07)},
-        "resonance_db": {"3 impulses (zvd)": 0.5},
+        "shaping": {
+            "none": _unshaped(62.0, 70.0),
+            "2 impulses (zv)": _vib(8.0, 7.7, 48.5),
+            "3 impulses (zvd)": _vib(3.0, 0.3, 20.0),
+        },
+        "resonance_db": {"none": 26.0, "2 impulses (zv)": 11.7, "3 impulses (zvd)": 0.5},
+        "dynamics": {
+            "zeta": 0.106,
+            "zeta_sigma": 0.004,
+            "f_hz": 464.1,
+            "plant_zeta": 0.016,
+            "plant_f_hz": 477.5,
+        },
     }
     return b, c
 
@@ -57,9 +87,59 @@ def test_render_marks_met_and_missed_targets():
     assert "Resonance peak below 2 dB with 3 impulses: met." in text
 
 
+def test_vibration_rows_are_residual_vibration_and_can_fail():
+    """The bimorph vibration rows judge the residual vibration V (not the overshoot,
+    0.1 % in every row here): the detuned ZV row at 15 % misses ZVD's 5 %."""
+    text = render_markdown(*_figures())
+    assert "| zvd | 0.40 | 0.40 | 0.080 +- 0.004 | 2.00 | 0.100 | 5.00 | met (<= 0.6 %) |" in text
+    assert "| zvd_wn+10% | 2.30 |" in text and "met (<= 5 %) |" in text
+    assert "| zv_wn+10% | 15.00 |" in text and "**missed** (<= 5 %) |" in text
+    b, c = _figures()
+    b["shaping"]["zvd"] = _vib(0.9)
+    assert "| zvd | 0.90 |" in render_markdown(b, c) and "**missed** (<= 0.6 %)" in render_markdown(
+        b, c
+    )
+
+
+def test_every_cantilever_paper_row_says_met_or_missed():
+    text = render_markdown(*_figures())
+    section = text[text.index("## Cantilever preset") :]
+    rows = [r for r in section.splitlines() if r.startswith("| ") and "---" not in r][1:]
+    paper_rows = [r for r in rows if "(not a paper figure)" not in r]
+    assert len(paper_rows) >= 10
+    for row in paper_rows:
+        assert (
+            row.rstrip(" |").endswith(("met", "**missed**"))
+            or "| met (" in row
+            or ("**missed** (" in row)
+        ), row
+    assert (
+        "| step overshoot %, 2 impulses (zv) | negligible (<= 1 %) | | 7.70 | **missed** |" in text
+    )
+    assert "| resonance peak dB, 2 impulses (zv) | < 2 | | 11.70 | **missed** |" in text
+    assert "| resonance peak dB, none | > 20 | | 26.00 | met |" in text
+    assert "0.1060 +- 0.0040 | **missed** (zeta within 3 sigma) |" in text
+
+
+def test_the_opening_says_structure_and_sample():
+    text = render_markdown(*_figures())
+    opening = text[: text.index("## Bimorph preset")]
+    assert "not an inverse crime" not in text
+    for words in (
+        "*Foreign structure*",
+        "*Own structure*",
+        "*In sample*",
+        "`bouc_wen`",
+        "bimorph_shaped_pi.yaml",
+    ):
+        assert words in opening, words
+
+
 def test_cli_hooks(tmp_path, monkeypatch):
     parser = argparse.ArgumentParser()
     register(parser)
+    with pytest.raises(SystemExit):  # --out is required: docs/results.md is not a default
+        parser.parse_args(["--quick"])
     args = parser.parse_args(["--out", str(tmp_path / "r.md"), "--quick"])
     assert args.quick and args.out.endswith("r.md")
     monkeypatch.setattr(
@@ -70,11 +150,10 @@ def test_cli_hooks(tmp_path, monkeypatch):
 
 def test_render_appends_the_thesis_section_and_the_shaping_diagnosis():
     b, c = _figures()
-    b["shaping_diagnosis"] = {"default_slew": {"none": 80.0, "zv": 1.6, "zvd": 2.0}}
+    b["shaping_diagnosis"] = {"default_slew": {"zv": _vib(1.6), "zvd": _vib(2.0)}}
     text = render_markdown(b, c, "## Closed-loop PI baseline\n\n![x](results/a.png)\n")
     assert text.rstrip().endswith("![x](results/a.png)")
-    assert "zv 1.600 % (2.00 % of unshaped), zvd 2.000 % (2.50 % of unshaped)" in text
-    assert "against 80.00 % unshaped" in text
+    assert "residual vibration grows to zv 1.60 %, zvd 2.00 % of the unshaped step's" in text
     assert "## Closed-loop PI baseline" not in render_markdown(*_figures())
 
 
@@ -115,3 +194,10 @@ def test_render_explains_the_hold_loop_with_the_pid_comparison():
     assert "turns back on 57 % of its steps, against 0 % for the slowing loop" in text
     assert "(25.70 -> 18.00 V from 10 s to the end, against 26.10 -> 24.00 V)" in text
     assert "per-sample PID holds" not in render_markdown(*_figures())
+
+
+def test_the_diagnosis_section_says_when_the_real_data_is_missing(tmp_path):
+    from piezo_openloop.workflows.results.command import missing_data_note
+
+    note = missing_data_note(tmp_path / "yan9a")
+    assert "the data was missing" in note and str(tmp_path / "yan9a") in note

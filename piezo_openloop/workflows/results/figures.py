@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from piezo_openloop.core import metrics
+from piezo_openloop.core.shaping import InputShaper, residual_vibration
 from piezo_openloop.identify import identify_model
 from piezo_openloop.identify.workflow import identify_log_creep_controller
 from piezo_openloop.workflows.experiments import (
@@ -33,6 +34,11 @@ from piezo_openloop.workflows.experiments import (
     triangle,
 )
 from piezo_openloop.workflows.studies.hysteresis_range import hysteresis_range_study
+from piezo_openloop.workflows.studies.shaper_robustness import (
+    SETTLE_S,
+    nominal_mode,
+    residual_amplitude,
+)
 
 BIMORPH_OPTIONS = IDENTIFY_OPTIONS["bimorph"]
 RATE_FREQUENCIES_HZ = (0.1, 10.0, 20.0)  # bimorph paper Table 2
@@ -82,6 +88,56 @@ def _step_figures(run, t_step: float) -> tuple[float, float]:
     over = metrics.overshoot_percent(run.time, run.displacement, t_step)
     settle = metrics.settling_time(run.time, run.displacement, 0.02, t_step)
     return over, settle
+
+
+def residual_vibration_figures(
+    shaped, unshaped, shaper: Mapping[str, Any], t_step: float, fs: float, preset: str
+) -> dict[str, float]:
+    """Residual vibration of a shaped step, as the shaper robustness study measures it
+    (:mod:`piezo_openloop.workflows.studies.shaper_robustness`): the amplitude A_res of
+    the oscillation at the plant's mode (``preset``'s nominal wn, zeta) over 3 damped
+    periods from :data:`SETTLE_S` after the shaper's span T_s (its last tap), shaped and
+    unshaped over the same window.
+
+    Returns v_pct = 100 A_res(shaped) / A_res(unshaped) (%), a_res_um, a_res_se_um,
+    unshaped_um (um), span_ms (T_s), taps_pct (the analytic V of the shaper's discrete
+    taps at the plant's mode, %), overshoot_pct and settling_ms of the shaped run.
+    """
+    wn, zeta = nominal_mode(preset)
+    sh = InputShaper.from_params(shaper, 1.0 / fs)
+    t_from = t_step + sh.duration + SETTLE_S
+    a_res, se = residual_amplitude(shaped.time, shaped.displacement, t_from, wn, zeta)
+    a_un, _ = residual_amplitude(unshaped.time, unshaped.displacement, t_from, wn, zeta)
+    over, settle = _step_figures(shaped, t_step)
+    return {
+        "v_pct": 100 * a_res / a_un,
+        "a_res_um": 1e6 * a_res,
+        "a_res_se_um": 1e6 * se,
+        "unshaped_um": 1e6 * a_un,
+        "span_ms": 1e3 * sh.duration,
+        "taps_pct": 100 * float(residual_vibration(sh.coefficients, sh.tap_times, wn, zeta)),
+        "overshoot_pct": over,
+        "settling_ms": 1e3 * settle,
+    }
+
+
+#: the vibration rows of the bimorph report: the identified shaper, and detuned from the
+#: identified mode by +-10 % (ZVD: the paper's robustness target; ZV beside it: a shaper
+#: that is not robust, so that the figure is seen to move)
+SHAPER_VARIANTS = {
+    "zv": {"type": "zv"},
+    "zvd": {"type": "zvd"},
+    "zvd_wn+10%": {"type": "zvd", "wn_factor": 1.1},
+    "zvd_wn-10%": {"type": "zvd", "wn_factor": 0.9},
+    "zv_wn+10%": {"type": "zv", "wn_factor": 1.1},
+    "zv_wn-10%": {"type": "zv", "wn_factor": 0.9},
+}
+
+
+def _variant(shaper: Mapping[str, Any], change: Mapping[str, Any]) -> dict[str, Any]:
+    out = {**shaper, "type": change["type"]}
+    out["wn"] = float(shaper["wn"]) * float(change.get("wn_factor", 1.0))
+    return out
 
 
 def bimorph_results(quick: bool = False) -> dict[str, Any]:
@@ -156,26 +212,23 @@ def bimorph_results(quick: bool = False) -> dict[str, Any]:
         },
     }
     out["creep_um"] = {k: 1e6 * v for k, v in creep.items()}
-    # shaping: the full chain, 30 um step at 10 kHz, shaper none / ZV / ZVD / ZVD detuned
+    # shaping: the full chain, 30 um step at 10 kHz, unshaped and each shaper variant;
+    # the figure is the residual vibration after the shaper's span (docstring above)
     fs = 10000.0
     st = step(d, 0.2, 0.01)
-    shaping = {}
-    variants = {
-        "none": None,
-        "zv": {"type": "zv"},
-        "zvd": {"type": "zvd"},
-        "zvd_wn+10%": {"type": "zvd", "wn": 1.1 * p["shaper"]["wn"]},
-        "zvd_wn-10%": {"type": "zvd", "wn": 0.9 * p["shaper"]["wn"]},
-    }
-    for name, change in variants.items():
-        stages = ("creep", "hysteresis") if change is None else ("shaper", "creep", "hysteresis")
-        q = {**p, "shaper": {**p["shaper"], **(change or {})}}
-        shaping[name] = _step_figures(
-            compensated_run(
-                q, st, seed=2300, sample_rate_hz=fs, stages=stages, driver_limits=STEP_DRIVE
-            ),
-            0.01,
-        )
+    unshaped = compensated_run(
+        p, st, seed=2300, sample_rate_hz=fs, stages=("creep", "hysteresis"),
+        driver_limits=STEP_DRIVE,
+    )  # fmt: skip
+    over, settle = _step_figures(unshaped, 0.01)
+    shaping: dict[str, Any] = {"none": {"overshoot_pct": over, "settling_ms": 1e3 * settle}}
+    for name, change in SHAPER_VARIANTS.items():
+        q = {**p, "shaper": _variant(p["shaper"], change)}
+        run = compensated_run(
+            q, st, seed=2300, sample_rate_hz=fs, stages=("shaper", "creep", "hysteresis"),
+            driver_limits=STEP_DRIVE,
+        )  # fmt: skip
+        shaping[name] = residual_vibration_figures(run, unshaped, q["shaper"], 0.01, fs, "bimorph")
     out["shaping"] = shaping
     out["shaping_diagnosis"] = _shaping_diagnosis(p, st, fs)
     # rate dependence: 30 V (40 um) sines at 0.1, 10, 20 Hz, five periods each
@@ -204,20 +257,25 @@ def bimorph_results(quick: bool = False) -> dict[str, Any]:
 def _shaping_diagnosis(p: Mapping[str, Any], scen: Mapping[str, Any], fs: float) -> dict:
     """The shaped step at the driver's default slew limit (bimorph, ``fs`` Hz).
 
-    Overshoot % unshaped / ZV / ZVD with ``limits.slew_rate_v_per_s`` left at its default
+    Residual vibration (:func:`residual_vibration_figures`, % of the unshaped step's at the
+    same slew limit) of ZV / ZVD with ``limits.slew_rate_v_per_s`` left at its default
     (1e5 V/s: 10 V per sample at 10 kHz), which spreads each impulse step of the shaped
     reference over several samples, so the impulses no longer cancel the mode.
     """
-    over = {}
-    for name in ("none", "zv", "zvd"):
-        stages = ("creep", "hysteresis") if name == "none" else ("shaper", "creep", "hysteresis")
-        q = {**p, "shaper": {**p["shaper"], "type": "zvd" if name == "none" else name}}
+    limits = {"slew_rate_v_per_s": DEFAULT_SLEW_V_PER_S}
+    unshaped = compensated_run(
+        p, scen, seed=2300, sample_rate_hz=fs, stages=("creep", "hysteresis"),
+        driver_limits=limits,
+    )  # fmt: skip
+    out = {}
+    for name in ("zv", "zvd"):
+        q = {**p, "shaper": {**p["shaper"], "type": name}}
         run = compensated_run(
-            q, scen, seed=2300, sample_rate_hz=fs, stages=stages,
-            driver_limits={"slew_rate_v_per_s": DEFAULT_SLEW_V_PER_S},
+            q, scen, seed=2300, sample_rate_hz=fs, stages=("shaper", "creep", "hysteresis"),
+            driver_limits=limits,
         )  # fmt: skip
-        over[name] = metrics.overshoot_percent(run.time, run.displacement, 0.01)
-    return {"default_slew": over}
+        out[name] = residual_vibration_figures(run, unshaped, q["shaper"], 0.01, fs, "bimorph")
+    return {"default_slew": out}
 
 
 def cantilever_results(quick: bool = False) -> dict[str, Any]:
@@ -258,7 +316,14 @@ def cantilever_results(quick: bool = False) -> dict[str, Any]:
             q, st, preset="cantilever", seed=3300, sample_rate_hz=fs, stages=stages,
             driver_limits=STEP_DRIVE,
         )  # fmt: skip
-        shaping[name] = _step_figures(run, 0.01)
+        if kind is None:
+            unshaped = run
+            over, settle = _step_figures(run, 0.01)
+            shaping[name] = {"overshoot_pct": over, "settling_ms": 1e3 * settle}
+        else:
+            shaping[name] = residual_vibration_figures(
+                run, unshaped, q["shaper"], 0.01, fs, "cantilever"
+            )
         gains = []
         for f in freqs:
             sc = {**sine(2e-6, f, max(20.0, 0.12 * f)), "offset_m": 5e-6}
@@ -271,4 +336,12 @@ def cantilever_results(quick: bool = False) -> dict[str, Any]:
         peaks[name] = metrics.resonance_peak_db(freqs, np.array(gains), gains[0])
     out["shaping"] = shaping
     out["resonance_db"] = peaks
+    dyn = model.details.get("dynamics", {})
+    out["dynamics"] = {
+        "zeta": float(p["shaper"]["zeta"]),
+        "zeta_sigma": float(dyn.get("sigma_zeta", float("nan"))),
+        "f_hz": float(p["shaper"]["wn"]) / (2 * np.pi),
+        "plant_zeta": nominal_mode("cantilever")[1],
+        "plant_f_hz": nominal_mode("cantilever")[0] / (2 * np.pi),
+    }
     return out

@@ -46,22 +46,49 @@ def render_markdown(
         "experiments run on the plant with sensor noise, the models are fitted, and the",
         "compensated chain runs offline against the same plant (another noise seed).",
         "",
-        "**Plant vs compensator (not an inverse crime).** Plant: Bouc-Wen hysteresis, an",
-        "output quadratic (branch asymmetry), a 12-element Kelvin-Voigt creep bank tuned to",
-        "the log law, one lightly damped mode behind a band-limited amplifier, DAC and sensor",
-        "quantisation/noise. Compensator: a shaped PI (bimorph: play operators through",
-        "piecewise-linear shape functions, a Preisach model in play form) or a plain PI",
-        "(cantilever) identified on separate records from rest, a 6-element linear creep",
-        "model (cantilever-form compensator) or the bimorph log creep controller fitted from",
-        "closed-loop holds, and a ZV/ZVD shaper from a second-order fit.",
+        "**What is measured, on what.** The plants (both presets): Bouc-Wen hysteresis,",
+        "an output quadratic (bimorph: branch asymmetry), a 12-element Kelvin-Voigt creep",
+        "bank tuned to the log law, one lightly damped mode behind a band-limited",
+        "amplifier, DAC and sensor quantisation/noise. Every figure says its model",
+        "structure against the plant's and its sample:",
+        "",
+        "- *Foreign structure* (the headline figures): a hysteresis model the plant does",
+        "  not have. The bimorph and cantilever sections below identify a shaped PI",
+        "  (bimorph: play operators through piecewise-linear shape functions, a Preisach",
+        "  model in play form) or a plain PI (cantilever), a 6-element linear creep model",
+        "  or the bimorph log creep controller fitted from closed-loop holds, and a ZV/ZVD",
+        "  shaper from a second-order fit; in the out-of-sample section the column",
+        "  *shaped_pi* (`config/models/bimorph_shaped_pi.yaml`) is the headline.",
+        "- *Own structure* (best case, labelled so): the shipped bimorph model",
+        "  (`config/models/bimorph.yaml`) has the `bouc_wen` class, chosen on held-out data,",
+        "  which is the plant's own hysteresis structure; its figures (the out-of-sample",
+        "  column *bouc_wen*, the bimorph rows of the shaper robustness study) say how",
+        "  good the chain can be when the model class is right, not what to expect on an",
+        "  actuator of unknown structure.",
+        "- *In sample*: scored on the identification's own experiment (the same drive, or",
+        "  the same kind of experiment at another size) with another noise seed; *out of",
+        "  sample*: on trajectories no identification record has (the section says which).",
+        "",
+        "Headline: on the trajectories it was not identified on, the foreign-structure",
+        "bimorph model (shaped PI) misses the +-1 % per-branch target (out-of-sample",
+        "section, column *shaped_pi*); the own-structure `bouc_wen` model meets it. Measured",
+        "data of a real actuator (yan9a) is the one figure on an actuator this package was",
+        "not built on (out-of-sample and diagnosis sections).",
         "",
         "## Bimorph preset (bimorph paper)",
+        "",
+        "Model structure: shaped PI + linear (or log) creep + second-order mode, on the",
+        "Bouc-Wen plant (*foreign structure*). Sample: the triangles, the held step and the",
+        "10 kHz step are *in sample* (the identification's experiments: the same",
+        "triangles; a held step and a 10 kHz step of 40 um open loop, here 30 um",
+        "compensated), another noise seed; the rate-dependence sines are *out of sample*.",
         "",
         "```",
         b["report"],
         "```",
         "",
-        "### Hysteresis: 0.1 Hz triangles (error y - y_r, % of stroke, per branch)",
+        "### Hysteresis: 0.1 Hz triangles (error y - y_r, % of stroke, per branch; "
+        "in sample, shaped PI on the Bouc-Wen plant)",
         "",
         "Paper: -9.07..9.46 um uncompensated, -1.22..1.78 um compensated at 120 um",
         "(about +-1.5 %). Target: within +-1 % per branch. The shaped PI is identified from",
@@ -102,7 +129,8 @@ def render_markdown(
     cr = b["creep_um"]
     lines += [
         "",
-        f"### Creep: 30 um step held {b['hold_s']:.0f} s (drift from t0 = 0.05 s, um)",
+        f"### Creep: 30 um step held {b['hold_s']:.0f} s (drift from t0 = 0.05 s, um; "
+        "in sample: the identification's held step, another size)",
         "",
         "Paper: 5.5 um -> 0.3 um. Target: at most 0.3 um.",
         "",
@@ -139,22 +167,37 @@ def render_markdown(
         ]
     lines += [
         "",
-        "### Vibration: full chain, 30 um step at 10 kHz (driver slew limit 1e6 V/s)",
+        "### Vibration: full chain, 30 um step at 10 kHz (driver slew limit 1e6 V/s; "
+        "in sample: the identification's 10 kHz step, another size)",
         "",
-        "Paper: ZV 2.9 %, ZVD 0.6 % of the unshaped overshoot. Target: ZVD <= 0.6 %, and",
-        "<= 5 % with the natural frequency off by 10 %.  (Here the shaper is detuned from",
-        "the identified mode; robustness measured as residual vibration with the plant's",
-        'mode detuned: the section "Shaper robustness" below.)',
+        "Residual vibration V: the amplitude of the oscillation at the plant's mode after",
+        "the shaper's span (its last tap) + 2 ms, over 3 damped periods, in % of the",
+        'unshaped step\'s over the same window (as the section "Shaper robustness"',
+        "measures it); beside it the analytic V of the shaper's discrete taps at the",
+        "plant's mode. Paper: ZV 2.9 %, ZVD 0.6 % of the unshaped overshoot. Targets:",
+        "V <= 2.9 % (ZV) and <= 0.6 % (ZVD) with the identified mode, ZVD <= 5 % with the",
+        "shaper's natural frequency off by 10 % (the shaper detuned from the identified",
+        'mode; the plant\'s mode detuned: "Shaper robustness"). The ZV rows detuned by',
+        "10 % are held to ZVD's 5 % too: a shaper that is not robust, so that the figure",
+        "is seen to move. Overshoot (peak minus the mean of the last 5 %) and settling are",
+        "beside it; they are not the vibration figure.",
         "",
-        "| shaper | overshoot % | % of unshaped | settling ms | target |",
-        "|---|---|---|---|---|",
+        "| shaper | V % | V taps % | residual um | span ms | overshoot % | settling ms | target |",
+        "|---|---|---|---|---|---|---|---|",
     ]
-    o0 = b["shaping"]["none"][0]
-    for name, (o, s) in b["shaping"].items():
-        rel = 100 * max(o, 0.0) / o0
-        tgt = {"zvd": rel <= 0.6, "zvd_wn+10%": rel <= 5, "zvd_wn-10%": rel <= 5}.get(name)
+    limits = {"zv": 2.9, "zvd": 0.6}
+    for name, f in b["shaping"].items():
+        if "v_pct" not in f:  # the unshaped step: the 100 % of V
+            lines.append(
+                f"| {name} | 100 | | | | {f['overshoot_pct']:.3f} | {f['settling_ms']:.2f} | |"
+            )
+            continue
+        bar = limits.get(name, 5.0)
+        label = f"{ok(f['v_pct'] <= bar)} (<= {bar:g} %)"
         lines.append(
-            f"| {name} | {o:.3f} | {rel:.2f} | {1e3 * s:.2f} | {'' if tgt is None else ok(tgt)} |"
+            f"| {name} | {f['v_pct']:.2f} | {f['taps_pct']:.2f} | {f['a_res_um']:.3f} +- "
+            f"{f['a_res_se_um']:.3f} | {f['span_ms']:.2f} | {f['overshoot_pct']:.3f} | "
+            f"{f['settling_ms']:.2f} | {label} |"
         )
     diag = b.get("shaping_diagnosis")
     if diag:
@@ -167,22 +210,19 @@ def render_markdown(
             "follows).  At the default `limits.slew_rate_v_per_s` "
             f"({DEFAULT_SLEW_V_PER_S:.0e} V/s, 10 V per sample at 10 kHz) the driver "
             "spreads the larger steps over two or three samples, the impulses no longer "
-            "cancel the mode, and the shaped overshoot grows to "
-            + ", ".join(
-                f"{k} {v:.3f} % ({100 * max(v, 0.0) / slow['none']:.2f} % of unshaped)"
-                for k, v in slow.items()
-                if k != "none"
-            )
-            + f" against {slow['none']:.2f} % unshaped.  A shaped chain needs a slew "
-            "limit of at least its largest impulse step times the sample rate.",
+            "cancel the mode, and the residual vibration grows to "
+            + ", ".join(f"{k} {v['v_pct']:.2f} %" for k, v in slow.items())
+            + " of the unshaped step's at the same slew limit.  A shaped chain needs a "
+            "slew limit of at least its largest impulse step times the sample rate.",
         ]
     lines += [
         "",
         f"### Rate dependence: 40 um (30 V) sines, {RATE_PERIODS} periods each "
-        "(relative error %: mean / max)",
+        "(relative error %: mean / max; out of sample, shaped PI on the Bouc-Wen plant)",
         "",
         "Paper Table 2 compares its static PI with and without a rate-dependent (ARX) part",
-        "at 0.1, 10 and 20 Hz.  Here: the static shaped PI with the linear creep",
+        "at 0.1, 10 and 20 Hz (its figures are not quoted in docs/models.md, so there is",
+        "no met/missed here).  Here: the static shaped PI with the linear creep",
         "compensator, driver floor -30 V as for the triangles, the same number of periods",
         "at every frequency.  The last two columns split the compensated run by period.",
         "",
@@ -224,21 +264,75 @@ def render_markdown(
         c["report"],
         "```",
         "",
-        "| figure | paper | ours: uncompensated | ours: compensated |",
-        "|---|---|---|---|",
+        "Model structure: plain PI + linear creep + second-order mode, on the Bouc-Wen",
+        "plant (*foreign structure*). Sample: the 40 V sine is the identification's record",
+        "and the held step and the 10 kHz step are the identification's kind of",
+        "experiment at another size (*in sample*, another noise seed); the harmonic",
+        "response (sines 20..800 Hz) is *out of sample*. The paper's figures as bars:",
+        '"negligible" overshoot is taken as <= 1 % and "gone" as <= 0.5 %, a',
+        '"removed" resonance peak as <= 0.5 dB (the paper gives no number for these).',
+        "",
+        "| figure | paper | ours: uncompensated | ours: compensated | against the paper |",
+        "|---|---|---|---|---|",
         f"| hysteresis % (40 V amplitude sine, 0.1 Hz, second period) | ~20 -> < 2.5 | "
-        f"{hb:.2f} | {hc:.2f} |",
+        f"{hb:.2f} | {hc:.2f} | {ok(hc < 2.5)} |",
         f"| creep % of a 10 um step over {c['hold_s']:.0f} s (of the step made at t0) | "
-        f"~40 -> < 2.5 | {cb:.2f} | "
-        f"{cc:.2f} |",
+        f"~40 -> < 2.5 | {cb:.2f} | {cc:.2f} | {ok(cc < 2.5)} |",
     ]
-    for name, (o, s) in c["shaping"].items():
+    sh = c["shaping"]
+    none = sh.get("none")
+    if none:
+        o0, s0 = none["overshoot_pct"], none["settling_ms"]
         lines.append(
-            f"| overshoot % / settling ms, {name} | 62.5 / > 65 (unshaped) | | "
-            f"{o:.2f} / {1e3 * s:.1f} |"
+            f"| step overshoot % / settling ms, unshaped (the preset's tuning) | 62.5 / > 65 "
+            f"| {o0:.2f} / {s0:.1f} | | {ok(abs(o0 - 62.5) <= 0.15 * 62.5 and s0 > 65)} |"
         )
+    bars = {
+        "2 impulses (zv)": ("negligible (<= 1 %)", 1.0),
+        "3 impulses (zvd)": ("gone (<= 0.5 %)", 0.5),
+    }
+    for name, f in sh.items():
+        if name == "none" or "v_pct" not in f:
+            continue
+        words, bar = bars.get(name, ("", np.inf))
+        lines.append(
+            f"| step overshoot %, {name} | {words} | | {f['overshoot_pct']:.2f} | "
+            f"{ok(f['overshoot_pct'] <= bar)} |"
+        )
+        if none:
+            lines.append(
+                f"| 2 % settling ms, {name} | < unshaped / 3 = {none['settling_ms'] / 3:.1f} | "
+                f"| {f['settling_ms']:.1f} | {ok(f['settling_ms'] < none['settling_ms'] / 3)} |"
+            )
+        lines.append(
+            f"| residual vibration V % of unshaped (after the span + 2 ms), {name} | "
+            f"(not a paper figure) | | {f['v_pct']:.2f} (taps {f['taps_pct']:.2f}) | |"
+        )
+    # (paper's words, bar dB, the peak must be above the bar)
+    peak_bars = {
+        "none": ("> 20", 20.0, True),
+        "2 impulses (zv)": ("< 2", 2.0, False),
+        "3 impulses (zvd)": ("removed (<= 0.5)", 0.5, False),
+    }
     for name, db in c["resonance_db"].items():
-        lines.append(f"| resonance peak dB, {name} | > 20 / < 2 / removed | | {db:.2f} |")
+        words, bar, above = peak_bars.get(name, ("", np.nan, False))
+        met = db > bar if above else db <= bar
+        lines.append(f"| resonance peak dB, {name} | {words} | | {db:.2f} | {ok(met)} |")
+    dyn = c.get("dynamics")
+    if dyn:
+        near = abs(dyn["zeta"] - dyn["plant_zeta"]) <= 3 * dyn["zeta_sigma"]
+        lines.append(
+            f"| identified mode: Hz, zeta (+- 1 sigma) | the preset's plant: "
+            f"{dyn['plant_f_hz']:.1f} Hz, zeta {dyn['plant_zeta']:.3f} | | "
+            f"{dyn['f_hz']:.1f} Hz, {dyn['zeta']:.4f} +- {dyn['zeta_sigma']:.4f} | "
+            f"{ok(near)} (zeta within 3 sigma) |"
+        )
+    lines += [
+        "",
+        "The second-order fit has no amplifier pole, and this plant's 470 Hz amplifier "
+        "bandwidth sits next to its 477 Hz mode (a structure the fitted model does not "
+        "have): the shapers are designed for the identified mode above, not the plant's.",
+    ]
     tgt = c["resonance_db"].get("3 impulses (zvd)", np.inf) < 2.0
     lines += ["", f"Resonance peak below 2 dB with 3 impulses: {ok(tgt)}.", ""]
     if robustness:
