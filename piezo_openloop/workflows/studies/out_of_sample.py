@@ -11,8 +11,9 @@ simulate_run`) on:
   :func:`piezo_openloop.workflows.experiments.identification_runs`: one period of
   0 -> 30/60/90 V -> 0 and of 0 -> 30/60/90 V -> -15 V -> 0 at 0.1 Hz, a 30 V step held
   300 s, a 30 V step at 10 kHz): a 100 um triangle, three periods of a 60 um triangle,
-  a 1 Hz triangle, minor loops (a piecewise-linear 20 -> 80 -> 40 -> 70 -> 30 um) and,
-  with ``quick=False``, a 0.05 Hz triangle of 40 um; creep on holds of 60 s after a 45
+  a 1 Hz triangle, minor loops (a piecewise-linear 20 -> 80 -> 40 -> 70 -> 30 um) and
+  a 0.05 Hz triangle of 40 um (the same rows with ``quick`` or not: the tests score every
+  row the report has); creep on holds of 60 s after a 45
   um step from rest and after a 20 -> 70 um step; step overshoot on a step train of 10,
   40, 25, 60 um (0.3 s per level) at 10 kHz, the rate that resolves the 500 Hz mode,
   with the driver slew limit at 1e6 V/s (as the vibration rows of the report: a shaped
@@ -50,16 +51,20 @@ from piezo_openloop.graph.runconfig import resolve_run
 from piezo_openloop.graph.simulate import simulate_run
 from piezo_openloop.params.resources import resolve_file
 from piezo_openloop.registry import STAGES
+from piezo_openloop.workflows.studies.step_train import (
+    STEP_DWELL_S,
+    STEP_RATE_HZ,
+    STEP_TRAIN_UM,
+    step_overshoots,
+    step_residual_vibration,
+    step_train,
+)
 
 OFF = {s: {"enabled": False} for s in STAGES}
 #: targets out of sample (issue 14)
 TRIANGLE_TARGET_PCT = 1.0
 CREEP_TARGET_UM = 0.1
 OVERSHOOT_TARGET_PCT = 2.0
-#: step train: levels (um), seconds per level, sample rate (Hz) that resolves the mode
-STEP_TRAIN_UM = (10.0, 40.0, 25.0, 60.0)
-STEP_DWELL_S = 0.3
-STEP_RATE_HZ = 10000.0
 STEP_SLEW_V_PER_S = 1.0e6  # >= the largest shaper impulse step (about 30 V) x 10 kHz
 CREEP_HOLD_S = 60.0
 
@@ -75,8 +80,9 @@ def _triangle(amp_um: float, f_hz: float, periods: float, offset_um: float = 0.0
     }
 
 
-def trajectories(quick: bool) -> list[tuple[str, str, Any]]:
-    """(name, "in sample" | "out of sample", scenario name or mapping)."""
+def trajectories(quick: bool = True) -> list[tuple[str, str, Any]]:
+    """(name, "in sample" | "out of sample", scenario name or mapping); the same rows
+    whatever ``quick`` (kept for the callers)."""
     out: list[tuple[str, str, Any]] = [
         ("triangle 80 um 0.1 Hz, 2 periods", "in sample", "triangle_60v"),
         ("triangle 100 um 0.1 Hz", "out of sample", _triangle(100.0, 0.1, 1.0)),
@@ -93,9 +99,8 @@ def trajectories(quick: bool) -> list[tuple[str, str, Any]]:
                 "duration_s": 20.0,
             },
         ),
+        ("triangle 40 um 0.05 Hz", "out of sample", _triangle(40.0, 0.05, 1.0)),
     ]
-    if not quick:
-        out.append(("triangle 40 um 0.05 Hz", "out of sample", _triangle(40.0, 0.05, 1.0)))
     return out
 
 
@@ -126,17 +131,6 @@ def creep_holds() -> list[tuple[str, dict[str, Any], float]]:
             10.0,
         ),
     ]
-
-
-def step_train() -> dict[str, Any]:
-    """The step train (a staircase from rest, levels :data:`STEP_TRAIN_UM`)."""
-    return {
-        "type": "staircase",
-        "levels_m": [v * 1e-6 for v in STEP_TRAIN_UM],
-        "dwell_s": STEP_DWELL_S,
-        "start_time_s": 0.1,
-        "duration_s": 0.1 + STEP_DWELL_S * len(STEP_TRAIN_UM),
-    }
 
 
 def _worst(ref: np.ndarray, err: np.ndarray, stroke: float) -> float:
@@ -198,27 +192,6 @@ def _at_limits(run, data) -> float:
     return 100.0 * (sat["v_min"] + sat["v_max"])
 
 
-def _mean(t, y, lo, hi) -> float:
-    sel = (t >= lo) & (t < hi)
-    return float(np.mean(y[sel]))
-
-
-def step_overshoots(data, scenario: dict[str, Any]) -> list[float]:
-    """Overshoot (%) of every step of a staircase run (the convention above)."""
-    t, y = data.time, data.displacement
-    t0, dwell = float(scenario["start_time_s"]), float(scenario["dwell_s"])
-    out = []
-    for j in range(len(scenario["levels_m"])):
-        ts = t0 + j * dwell
-        before = _mean(t, y, ts - 0.2 * dwell, ts) if j else _mean(t, y, 0.0, ts)
-        final = _mean(t, y, ts + 0.8 * dwell, ts + dwell)
-        sel = (t >= ts) & (t < ts + dwell)
-        seg = y[sel]
-        peak = float(np.max(seg) if final > before else np.min(seg))
-        out.append(100.0 * (peak - final) / (final - before))
-    return out
-
-
 def compute(quick: bool = True) -> dict[str, Any]:
     """Figures of every trajectory, compensated and baseline, and the real-data fits."""
     rows = []
@@ -261,20 +234,27 @@ def compute(quick: bool = True) -> dict[str, Any]:
         "compensated_pct": step_overshoots(comp_f, scen),
         "baseline_pct": step_overshoots(bl_f, scen),
         "default_slew_pct": step_overshoots(comp, scen),
+        "residual_pct": step_residual_vibration(comp_f, bl_f, scen),
+        "default_slew_residual_pct": step_residual_vibration(comp, bl, scen),
         "default_slew_v_per_s": float(run["actuator_driver"]["limits.slew_rate_v_per_s"]),
         "at_limits_pct": _at_limits(run_f, comp_f),
     }
     return {"rows": rows, "creep": creep, "steps": steps, "real_data": _real_data()}
 
 
-def _real_data() -> dict[str, float] | None:
+#: the measured records (yan9a/DiscreteBacklashOperator, MIT) beside the repository
+REAL_DATA = Path(__file__).resolve().parents[3].parent / "shared" / "data" / "yan9a"
+
+
+def _real_data() -> dict[str, Any]:
+    """The real-data fits, or ``{"missing": folder}`` when the records are absent."""
     from piezo_openloop.identify import identify_model
     from piezo_openloop.identify.predict import predict_run
     from piezo_openloop.io import load_run
 
-    root = Path(__file__).resolve().parents[3].parent / "shared" / "data" / "yan9a"
+    root = REAL_DATA
     if not (root / "model.csv").is_file():
-        return None
+        return {"missing": str(root)}
     model_run = load_run(root / "model.csv")
     model = identify_model(
         [("hysteresis", model_run)], ["hysteresis"], {"hysteresis_model": "auto"}
@@ -303,17 +283,20 @@ def render(figures: dict[str, Any]) -> str:
         "(all stages bypassed); target out of sample: +-1 % per branch.  No scoring "
         "trajectory is an identification record (the study's docstring lists both).",
         "",
-        "The shipped model's hysteresis class is chosen on held-out data "
-        "(`hysteresis_model=auto`): here `bouc_wen`, the simulated plant's own structure. "
-        "So the column *shaped_pi worst* scores the same chain with the class forced to "
-        "`shaped_pi` (`config/models/bimorph_shaped_pi.yaml`, the same identification "
-        "records): a structure the plant does not have, the fairer figure for an actuator "
-        "of unknown structure.",
+        "Two model structures, the same identification records: *shaped_pi* "
+        "(`config/models/bimorph_shaped_pi.yaml`, the class forced to `shaped_pi`), a "
+        "structure the Bouc-Wen plant does not have: the headline, the figure for an "
+        "actuator of unknown structure; and the shipped model (`config/models/bimorph.yaml`), "
+        "whose class, chosen on held-out data (`hysteresis_model=auto`), is `bouc_wen`, "
+        "the plant's own structure: the best case, labelled *own structure*.  The tests "
+        "(test/studies/test_out_of_sample.py) check the +-1 % target on every row for the "
+        "own structure, and for *shaped_pi* the lower bar its figures meet: its worst "
+        "error below 0.35 x the baseline's.",
         "",
-        "| trajectory | sample | rising (%) | falling (%) | worst (%) | target | "
-        "worst period 1 / later (%) | shaped_pi worst (%) | baseline worst (%) | "
-        "at driver limits (%) |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| trajectory | sample | shaped_pi worst (%) | shaped_pi target | own structure "
+        "(bouc_wen): rising (%) | falling (%) | worst (%) | target | worst period 1 / "
+        "later (%) | baseline worst (%) | at driver limits (%) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in figures["rows"]:
         c = r["compensated"]
@@ -324,11 +307,13 @@ def render(figures: dict[str, Any]) -> str:
             else ""
         )
         other = r.get("other_class_worst_pct")
-        other_s = "" if other is None else f"{other:.2f}"
+        other_s = "(no model file)" if other is None else f"{other:.2f}"
+        other_ok = "" if other is None else _met(other <= TRIANGLE_TARGET_PCT)
         lines.append(
-            f"| {r['name']} | {r['kind']} | {c['rising_l']:+.2f} .. {c['rising_h']:+.2f} | "
+            f"| {r['name']} | {r['kind']} | {other_s} | {other_ok} | "
+            f"{c['rising_l']:+.2f} .. {c['rising_h']:+.2f} | "
             f"{c['falling_l']:+.2f} .. {c['falling_h']:+.2f} | {c['worst_pct']:.2f} | "
-            f"{_met(ok)} | {per} | {other_s} | {r['baseline']['worst_pct']:.2f} | "
+            f"{_met(ok)} | {per} | {r['baseline']['worst_pct']:.2f} | "
             f"{r['at_limits_pct']:.3g} |"
         )
     if figures.get("creep"):
@@ -354,8 +339,13 @@ def render(figures: dict[str, Any]) -> str:
             f"Step train out of sample ({', '.join(f'{v:g}' for v in s['levels_um'])} um, "
             f"{STEP_DWELL_S:g} s per level, {STEP_RATE_HZ:g} Hz, driver slew limit "
             f"{STEP_SLEW_V_PER_S:g} V/s): overshoot per step (%); target <= "
-            f"{OVERSHOOT_TARGET_PCT:g} %.  Last row: the default slew limit "
-            f"({s['default_slew_v_per_s']:g} V/s, 10 V per sample at 10 kHz) spreads the "
+            f"{OVERSHOOT_TARGET_PCT:g} %; and the residual vibration per step, target <= "
+            f"{OVERSHOOT_TARGET_PCT:g} % (the "
+            "amplitude at the plant's mode after the shaper's span + 2 ms, over 3 damped "
+            "periods, in % of the baseline's over the same window; as the section "
+            '"Shaper robustness").  Own structure (the shipped `bouc_wen` model).  '
+            "Rows with the default slew limit "
+            f"({s['default_slew_v_per_s']:g} V/s, 10 V per sample at 10 kHz): it spreads the "
             "shaper's impulse steps over samples and the impulses no longer cancel the mode.",
             "",
             "| | "
@@ -372,8 +362,24 @@ def render(figures: dict[str, Any]) -> str:
             + " | ".join(f"{v:.2f}" for v in s["default_slew_pct"])
             + f" | {max(s['default_slew_pct']):.2f} | |",
         ]
+        if "residual_pct" in s:
+            lines += [
+                "| residual vibration %, compensated | "
+                + " | ".join(f"{v:.2f}" for v in s["residual_pct"])
+                + f" | {max(s['residual_pct']):.2f} | "
+                f"{_met(max(s['residual_pct']) <= OVERSHOOT_TARGET_PCT)} |",
+                f"| residual vibration %, slew {s['default_slew_v_per_s']:g} V/s | "
+                + " | ".join(f"{v:.2f}" for v in s["default_slew_residual_pct"])
+                + f" | {max(s['default_slew_residual_pct']):.2f} | |",
+            ]
     real = figures.get("real_data")
-    if real:
+    if real and "missing" in real:
+        lines += [
+            "",
+            "Measured data (yan9a/DiscreteBacklashOperator, MIT): **not measured in this "
+            f"report**: the data was missing (no model.csv at `{real['missing']}`).",
+        ]
+    elif real:
         lines += [
             "",
             f"Measured data (yan9a/DiscreteBacklashOperator, MIT): {real['model']} identified "
