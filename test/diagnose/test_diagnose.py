@@ -305,19 +305,23 @@ def test_bouc_wen_plant_against_a_modified_pi_model_shows_the_hysteresis_shape(
     assert d.holdout_rms_before < 0.02 * stroke
     assert d.holdout_rms_after < 0.005 * stroke
     first = d.effects[0]
-    if first["written_to"] != "hysteresis":
-        assert first["written_to"] == f"diagnosed.{first['name']}"
-        assert first["compensated_by"].startswith("not compensable: the corrected")
-        return
-    assert first["compensated_by"] == "hysteresis_inverse"
-    HysteresisCompensator.from_params(d.model_out["hysteresis"])  # the stage can run it
 
     def tracking(model):
         r = experiments.compensated_run(model, BW_STAIRS, seed=6062, sample_rate_hz=200.0)
         return float(np.sqrt(np.mean((r.displacement - r.reference) ** 2)))
 
-    before, after = tracking(nominal), tracking(d.model_out)
-    assert after < before, (before, after)
+    if first["written_to"] == "hysteresis":
+        assert first["compensated_by"] == "hysteresis_inverse"
+        HysteresisCompensator.from_params(d.model_out["hysteresis"])  # the stage can run it
+        before, after = tracking(nominal), tracking(d.model_out)
+        assert after < before, (before, after)
+    else:
+        # not compensable: said so, and the model written keeps the nominal hysteresis
+        # (the stage runs what it ran before: the tracking cannot have got worse)
+        assert first["written_to"] == f"diagnosed.{first['name']}"
+        assert first["compensated_by"].startswith("not compensable: the corrected")
+        assert d.model_out["hysteresis"] == nominal["hysteresis"]
+        HysteresisCompensator.from_params(d.model_out["hysteresis"])
 
 
 def test_bouc_wen_plant_against_its_shaped_pi_model_leaves_only_a_small_correction(
@@ -395,12 +399,20 @@ def test_bad_inputs_raise_value_error(nominal):
 @pytest.mark.ros
 def test_a_bag_from_the_node_graph_is_a_valid_measured_input(nominal, staircase_graph):
     """The shared graph run of test/conftest.py (the default chain on the bimorph
-    preset, which the nominal model does not describe: diagnose has effects to name)."""
+    preset, which the nominal model does not describe: diagnose has effects to name).
+    The nominal model is a PI without creep; the bimorph plant creeps (Kelvin-Voigt
+    bank), so creep is named, each effect with the evidence of its signature, and the
+    held-out error falls by more than half (measured: 6.2 -> 0.48 um RMS of a 100 um
+    stroke)."""
     params, _ = nominal
     _, result = staircase_graph
     run = load_run(result.bag).drop_missing(("reference",))
     d = diagnose(run, params)
     rep = report_dict(d)
     assert rep["residual_rms_after"] <= rep["residual_rms_before"]
-    assert np.isfinite(rep["holdout_rms_before"])
+    assert rep["holdout_rms_after"] < 0.5 * rep["holdout_rms_before"], rep
+    assert "creep" in d.names, d.names
     assert rep["effects"] and all(e["name"] for e in rep["effects"])
+    for e in rep["effects"]:
+        assert e["evidence"]["present"] or e["evidence"].get("beats_catch_all"), e
+        assert e["compensated_by"], e

@@ -2,19 +2,29 @@
 (:mod:`foreign_plant`): the hysteresis is identified (held-out selection, CLI default)
 from a triangle train of mixed amplitudes, and the compensated drive of a *different*
 triangle (other amplitude and frequency, not used for fitting) beats the linear
-baseline V = y_r / k on the same plant."""
+baseline V = y_r / k on the same plant.
+
+Scored as the report scores a triangle: the worst |y - y_r| in % of the stroke, after
+the first period, with only the actuator's known constant sensor offset
+(``foreign_plant.OFFSET_M``) removed (no mean error removed: a gain or offset the model
+gets wrong counts).  The +-1 % target of the simulated presets is not met on this
+foreign actuator (about 6.6 % measured, baseline about 48 %); the bars checked are the
+ones README states: at most FOREIGN_BAR_PCT, and below a quarter of the baseline's.
+``pytest -s`` prints the figures."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
-from foreign_plant import foreign_displacement
+from foreign_plant import OFFSET_M, foreign_displacement
 
 from piezo_openloop.core.hysteresis import hysteresis_from_params
 from piezo_openloop.identify import identify_model
 from piezo_openloop.io.run_data import RunData
 
 FS = 100.0
+#: the worst error (% of stroke) the test allows on this foreign actuator (README)
+FOREIGN_BAR_PCT = 10.0
 
 
 def _triangle(t: np.ndarray, period: float, lo: float, hi: float) -> np.ndarray:
@@ -48,8 +58,11 @@ def test_identified_model_compensates_an_unseen_triangle(model):
     err_comp = foreign_displacement(v_comp, FS) - ref
     err_base = foreign_displacement(ref / k, FS) - ref
     tail = t >= 8.0  # after the first period
-    offset = np.mean(err_comp[tail])  # the sensor offset is not the compensator's job
-    worst_comp = np.max(np.abs(err_comp[tail] - offset))
-    worst_base = np.max(np.abs(err_base[tail] - np.mean(err_base[tail])))
-    assert worst_comp < 0.5 * worst_base, (worst_comp, worst_base)
+    stroke = float(np.ptp(ref))
+    worst_comp = 100 * np.max(np.abs(err_comp[tail] - OFFSET_M)) / stroke
+    worst_base = 100 * np.max(np.abs(err_base[tail] - OFFSET_M)) / stroke
+    print(f"foreign actuator, unseen triangle: worst {worst_comp:.2f} % of stroke "
+          f"(baseline {worst_base:.2f} %)")  # fmt: skip
+    assert worst_comp <= FOREIGN_BAR_PCT, (worst_comp, worst_base)
+    assert worst_comp < 0.25 * worst_base, (worst_comp, worst_base)
     assert model.details["hysteresis"]["held_out"]  # chosen on held-out data

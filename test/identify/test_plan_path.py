@@ -1,17 +1,25 @@
 """The whole path on a foreign actuator (:mod:`foreign_plant`): plan -> record the
-planned drives -> identify --plan -> feedforward of an unseen trajectory."""
+planned drives -> identify --plan -> feedforward of an unseen trajectory.
+
+Scored as the report scores a triangle: the worst |y - y_r| in % of the stroke after
+the first period, with only the actuator's known constant sensor offset removed (no
+mean error removed).  The +-1 % target is not met on this foreign actuator (about 8.1 %
+measured, baseline about 46 %); the bars checked are the ones README states: at most
+PLAN_BAR_PCT, and below a quarter of the baseline's.  ``pytest -s`` prints the figures."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 import yaml
-from foreign_plant import foreign_displacement
+from foreign_plant import OFFSET_M, foreign_displacement
 
 from piezo_openloop.cli.main import main
 from piezo_openloop.identify import read_model
 
 FS = 200.0
+#: the worst error (% of stroke) the test allows on this foreign actuator (README)
+PLAN_BAR_PCT = 12.0
 LAB = (
     "/**:\n  ros__parameters:\n    sample_rate_hz: 200.0\n"
     "/piezo/actuator_driver:\n  ros__parameters:\n    limits:\n      v_min: -20.0\n"
@@ -103,9 +111,12 @@ def test_identify_from_the_plan_then_feedforward_beats_the_baseline(lab, capsys)
     tail = t >= 7.5
     err_c = foreign_displacement(v, FS)[tail] - ref[tail]
     err_b = foreign_displacement(ref / k, FS)[tail] - ref[tail]
-    worst_c = np.max(np.abs(err_c - np.mean(err_c)))  # the sensor offset is not compensated
-    worst_b = np.max(np.abs(err_b - np.mean(err_b)))
-    assert np.isfinite(worst_c) and np.isfinite(worst_b)
-    assert worst_c < 0.5 * worst_b, (worst_c, worst_b)
+    stroke = float(np.ptp(ref))
+    worst_c = 100 * np.max(np.abs(err_c - OFFSET_M)) / stroke  # the known sensor offset
+    worst_b = 100 * np.max(np.abs(err_b - OFFSET_M)) / stroke
+    print(f"foreign actuator, plan path: worst {worst_c:.2f} % of stroke "
+          f"(baseline {worst_b:.2f} %)")  # fmt: skip
+    assert worst_c <= PLAN_BAR_PCT, (worst_c, worst_b)
+    assert worst_c < 0.25 * worst_b, (worst_c, worst_b)
     # the class was chosen on held-out data, not forced: this Duhem actuator is no PI
     assert model.params["hysteresis"]["type"] == "bouc_wen"

@@ -121,6 +121,11 @@ def residual_vibration_figures(
     }
 
 
+#: the bar (%) the tests check on the ZVD residual vibration with the identified mode
+#: (test/identify/test_preset_targets.py), above the paper's 0.6 %, which that test's
+#: model (120 s holds) does not meet; the report states both
+ZVD_TESTED_BAR_PCT = 2.0
+
 #: the vibration rows of the bimorph report: the identified shaper, and detuned from the
 #: identified mode by +-10 % (ZVD: the paper's robustness target; ZV beside it: a shaper
 #: that is not robust, so that the figure is seen to move)

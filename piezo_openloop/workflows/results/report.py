@@ -15,6 +15,7 @@ from piezo_openloop.workflows.results.figures import (
     DEFAULT_SLEW_V_PER_S,
     RATE_PERIODS,
     STEP_DRIVE,
+    ZVD_TESTED_BAR_PCT,
 )
 from piezo_openloop.workflows.studies.hysteresis_range import render as render_range_study
 from piezo_openloop.workflows.studies.shaper_robustness import render as render_robustness
@@ -180,7 +181,10 @@ def render_markdown(
         'mode; the plant\'s mode detuned: "Shaper robustness"). The ZV rows detuned by',
         "10 % are held to ZVD's 5 % too: a shaper that is not robust, so that the figure",
         "is seen to move. Overshoot (peak minus the mean of the last 5 %) and settling are",
-        "beside it; they are not the vibration figure.",
+        "beside it; they are not the vibration figure. Tested",
+        "(test/identify/test_preset_targets.py, a model from 120 s holds): ZVD detuned",
+        f"<= 5 %, ZV detuned > 5 %, and with the identified mode ZVD <= {ZVD_TESTED_BAR_PCT:g} %,",
+        "a lower bar than the paper's 0.6 %, which that model does not meet.",
         "",
         "| shaper | V % | V taps % | residual um | span ms | overshoot % | settling ms | target |",
         "|---|---|---|---|---|---|---|---|",
