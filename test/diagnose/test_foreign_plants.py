@@ -27,18 +27,33 @@ import pytest
 
 from piezo_openloop.diagnose import diagnose
 from piezo_openloop.io.run_data import RunData
+from piezo_openloop.workflows.results.command import (
+    DIAGNOSIS_TESTED_CASES,
+    DIAGNOSIS_TESTED_HITS,
+)
 from piezo_openloop.workflows.studies import diagnosis_matrix
 from piezo_openloop.workflows.studies.foreign_plants import ROWS, first_order, mode_output
 
-SEED, CASES = 2026, 4  # not the study's seed
-ROWS_ASSERTED = {"none": 2, "creep": 2, "vibration": 4, "thermal_drift": 2, "saturation": 1}
+SEED = 2026  # not the study's seed
 LAG = ("rate_dependence", "time_delay")
-LAG_ASSERTED = {"time_delay": 1, "rate_dependence": 1}  # either lag name first
+# the bars the report states (docs/results.md, "Diagnosis on plants ..."; one source)
+CASES = DIAGNOSIS_TESTED_CASES
+ROWS_ASSERTED = {k: v for k, v in DIAGNOSIS_TESTED_HITS.items() if k not in LAG}
+LAG_ASSERTED = {k: v for k, v in DIAGNOSIS_TESTED_HITS.items() if k in LAG}  # either name
 
 
 @pytest.fixture(scope="module")
 def sample():
     return diagnosis_matrix.compute(CASES, seed=SEED, rows=(*ROWS_ASSERTED, *LAG_ASSERTED))
+
+
+def test_the_report_states_the_bars_tested_here():
+    from piezo_openloop.workflows.results.command import diagnosis_tested_bars
+
+    text = diagnosis_tested_bars()
+    assert "none 2" in text and f"{CASES} cases per row" in text
+    assert ROWS_ASSERTED == {"none": 2, "creep": 2, "vibration": 4, "thermal_drift": 2,
+                             "saturation": 1}  # fmt: skip
 
 
 def test_the_study_counts_every_case_and_renders(sample):

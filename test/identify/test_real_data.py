@@ -61,4 +61,5 @@ def test_static_pi_of_the_plain_reference_stays_below(identified, yan9a_dir):
             read_model(path).params["hysteresis"], load_run(yan9a_dir / "test.csv")
         )
     rate = predict_run(identified.params["hysteresis"], load_run(yan9a_dir / "test.csv"))
+    print(f"test.csv fit: rate-dependent {rate.fit_pct:.2f} %, static PI {static.fit_pct:.2f} %")
     assert rate.fit_pct > static.fit_pct + 1.0

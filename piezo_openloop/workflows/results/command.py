@@ -33,6 +33,31 @@ def thesis_section(report_path: str | Path) -> str:
 
 DIAGNOSIS_CASES_PER_ROW = 30
 DIAGNOSIS_SEED = 17
+#: what test/diagnose/test_foreign_plants.py checks (a sample of 4 cases per row, seed
+#: 2026): at least this many of 4 name the hidden effect first (``none``: nothing
+#: named; the lag rows: either lag name), the k that the 30-case rate makes near certain
+DIAGNOSIS_TESTED_CASES = 4
+DIAGNOSIS_TESTED_HITS = {
+    "none": 2,
+    "creep": 2,
+    "vibration": 4,
+    "thermal_drift": 2,
+    "saturation": 1,
+    "time_delay": 1,
+    "rate_dependence": 1,
+}
+
+
+def diagnosis_tested_bars() -> str:
+    """The sentence that says what the tests check of the confusion matrix."""
+    bars = ", ".join(f"{k} {v}" for k, v in DIAGNOSIS_TESTED_HITS.items())
+    return (
+        "Tested (test/diagnose/test_foreign_plants.py, "
+        f"{DIAGNOSIS_TESTED_CASES} cases per row of another seed): at least k of "
+        f"{DIAGNOSIS_TESTED_CASES} cases name the hidden effect first ({bars}; the lag "
+        "rows: either lag name; `none`: nothing named), lower bars than the rates above; "
+        "the other rows are not asserted.\n"
+    )
 
 
 def diagnosis_section(progress) -> str:
@@ -45,12 +70,23 @@ def diagnosis_section(progress) -> str:
     text = "## Diagnosis on plants it was not developed against\n\n"
     text += "`python -m piezo_openloop.workflows.studies.diagnosis_matrix`\n\n"
     text += diagnosis_matrix.render(figures)
+    text += "\n" + diagnosis_tested_bars()
     real = Path(diagnosis_matrix.DEFAULT_REAL_DATA)
     if (real / "test.csv").is_file():
         text += "\n" + diagnosis_matrix.render_real(diagnosis_matrix.real_data(real))
+        text += "\n" + YAN9A_UNITS + "\n"
     else:
         text += "\n" + missing_data_note(real)
     return text
+
+
+#: what the yan9a "um" are (the data's README)
+YAN9A_UNITS = (
+    "Units of the real records: the yan9a displacement is the capacitive sensor's "
+    "reading in its own units, mean-removed and multiplied by 1e-6 (the data's README), "
+    'so its "um" above are sensor units x 1e-6, not micrometres; the % of stroke '
+    "and the fits do not depend on the unit."
+)
 
 
 def missing_data_note(folder: Path) -> str:
