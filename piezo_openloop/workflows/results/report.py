@@ -70,11 +70,11 @@ def render_markdown(
         "  the same kind of experiment at another size) with another noise seed; *out of",
         "  sample*: on trajectories no identification record has (the section says which).",
         "",
-        "Headline: on the trajectories it was not identified on, the foreign-structure",
-        "bimorph model (shaped PI) misses the +-1 % per-branch target (out-of-sample",
-        "section, column *shaped_pi*); the own-structure `bouc_wen` model meets it. Measured",
-        "data of a real actuator (yan9a) is the one figure on an actuator this package was",
-        "not built on (out-of-sample and diagnosis sections).",
+        "Headline figures: the out-of-sample section's column *shaped_pi* (foreign",
+        "structure, trajectories it was not identified on, met or not met per row), with",
+        "the own-structure column *bouc_wen* beside it; and the measured records of a real",
+        "actuator (yan9a), the one actuator here this package was not built on",
+        "(out-of-sample and diagnosis sections).",
         "",
         "## Bimorph preset (bimorph paper)",
         "",
@@ -340,7 +340,16 @@ def render_markdown(
     tgt = c["resonance_db"].get("3 impulses (zvd)", np.inf) < 2.0
     lines += ["", f"Resonance peak below 2 dB with 3 impulses: {ok(tgt)}.", ""]
     if robustness:
-        lines += [*render_robustness(robustness), ""]
+        body = render_robustness(robustness)
+        lines += [
+            *body[:1],
+            "",
+            "Model structure: the shipped models, bimorph `bouc_wen` (*own structure*: the "
+            "best case) and cantilever `pi` (*foreign structure*); *out of sample*: a "
+            "plant whose mode is detuned from the one every model was identified on.",
+            *body[1:],
+            "",
+        ]
     if thesis:
         lines += [thesis.rstrip(), ""]
     return "\n".join(lines)
