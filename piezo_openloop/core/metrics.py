@@ -225,6 +225,44 @@ def reversal_fraction(u: ArrayLike) -> float:
     return float(np.mean(np.sign(du[1:]) != np.sign(du[:-1])))
 
 
+def residual_vibration_amplitude(
+    t: ArrayLike, y: ArrayLike, t_from: float, wn: float, zeta: float, periods: int = 3
+) -> tuple[float, float]:
+    """Residual vibration: (A_res, its standard error) in m, the amplitude of the
+    oscillation at a mode (``wn`` rad/s, ``zeta``) after ``t_from`` (s), as the
+    input-shaping literature measures it (Singer & Seering 1990).
+
+    ``y`` (m) over ``periods`` damped periods from ``t_from`` is fitted by least squares
+    with ``c0 + c1 tau + exp(-zeta wn tau) (a cos wd tau + b sin wd tau)``, tau = t -
+    t_from (the constant and the slope take the settled value and the drift), and
+    A_res = sqrt(a^2 + b^2), the envelope at ``t_from``; its standard error from the fit
+    residuals by the delta method.  The residual vibration of a shaped step in % is
+    100 A_res(shaped) / A_res(unshaped) over the same window (t_from after the
+    shaper's last tap).
+    """
+    t, y = _vec(t, "t"), _vec(y, "y")
+    _same_length(t, y, "t", "y")
+    wd = wn * np.sqrt(1 - zeta**2)
+    sel = (t >= t_from) & (t < t_from + periods * 2 * np.pi / wd)
+    tau = t[sel] - t_from
+    if tau.size < 8:
+        raise ValueError("t: fewer than 8 samples in the residual-vibration window")
+    env = np.exp(-zeta * wn * tau)
+    basis = np.column_stack(
+        [np.ones_like(tau), tau, env * np.cos(wd * tau), env * np.sin(wd * tau)]
+    )
+    coef, *_ = np.linalg.lstsq(basis, y[sel], rcond=None)
+    res = y[sel] - basis @ coef
+    dof = max(tau.size - basis.shape[1], 1)
+    cov = np.linalg.inv(basis.T @ basis) * float(res @ res) / dof
+    a, b = coef[2], coef[3]
+    amp = float(np.hypot(a, b))
+    # delta method: d amp / d(a, b) = (a, b) / amp
+    grad = np.array([a, b]) / amp if amp > 0 else np.array([1.0, 0.0])
+    se = float(np.sqrt(max(grad @ cov[2:, 2:] @ grad, 0.0)))
+    return amp, se
+
+
 def resonance_peak_db(freqs: ArrayLike, gains: ArrayLike, static_gain: float) -> float:
     """Resonance peak of a harmonic response: 20 log10(max gain / static_gain), in dB."""
     f = _vec(freqs, "freqs")

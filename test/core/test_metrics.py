@@ -121,3 +121,24 @@ def test_reversal_fraction_hand_values():
     assert reversal_fraction(np.linspace(3.0, 1.0, 50)) == 0.0
     assert reversal_fraction([0.0, 1.0, 0.0, 1.0, 0.0]) == 1.0
     assert np.isnan(reversal_fraction([1.0, 1.0, 2.0]))
+
+
+def test_residual_vibration_amplitude_is_the_envelope_after_t_from():
+    """A damped 500 Hz ring of 2 um on a creeping settled value: the fit returns its
+    envelope at t_from; without the ring, about zero (the noise's standard error)."""
+    from piezo_openloop.core.metrics import residual_vibration_amplitude
+
+    wn, zeta, fs = 2 * np.pi * 500.0, 0.025, 10000.0
+    t = np.arange(0, 0.05, 1 / fs)
+    wd = wn * np.sqrt(1 - zeta**2)
+    ring = 2e-6 * np.exp(-zeta * wn * t) * np.sin(wd * t + 0.4)
+    settled = 30e-6 + 1e-5 * t
+    noise = 2e-9 * np.random.default_rng(1).standard_normal(t.size)
+    t_from = 0.01
+    amp, se = residual_vibration_amplitude(t, settled + ring + noise, t_from, wn, zeta)
+    assert amp == pytest.approx(2e-6 * np.exp(-zeta * wn * t_from), rel=1e-3)
+    assert 0 < se < 1e-8
+    flat, _ = residual_vibration_amplitude(t, settled + noise, t_from, wn, zeta)
+    assert flat < 1e-8
+    with pytest.raises(ValueError, match="fewer than 8 samples"):
+        residual_vibration_amplitude(t, settled, 0.0499, wn, zeta)

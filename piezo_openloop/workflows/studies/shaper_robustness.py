@@ -44,6 +44,7 @@ from typing import Any
 
 import numpy as np
 
+from piezo_openloop.core import metrics
 from piezo_openloop.core.shaping import InputShaper, residual_vibration, shaper_from_params
 from piezo_openloop.identify.model_io import read_model
 from piezo_openloop.params.files import load_params
@@ -83,31 +84,10 @@ def shipped_model(preset: str) -> dict[str, Any]:
 def residual_amplitude(
     t: np.ndarray, y: np.ndarray, t_from: float, wn: float, zeta: float
 ) -> tuple[float, float]:
-    """(A_res, its standard error) in m: the damped-sine envelope at ``t_from`` (s).
-
-    Least squares over :data:`WINDOW_PERIODS` damped periods of the mode (``wn`` rad/s,
-    ``zeta``) from ``t_from``, with a constant and a slope for the settled value and
-    the drift (module docstring).
-    """
-    wd = wn * np.sqrt(1 - zeta**2)
-    sel = (t >= t_from) & (t < t_from + WINDOW_PERIODS * 2 * np.pi / wd)
-    tau = t[sel] - t_from
-    if tau.size < 8:
-        raise ValueError("t: fewer than 8 samples in the residual-vibration window")
-    env = np.exp(-zeta * wn * tau)
-    basis = np.column_stack(
-        [np.ones_like(tau), tau, env * np.cos(wd * tau), env * np.sin(wd * tau)]
-    )
-    coef, *_ = np.linalg.lstsq(basis, y[sel], rcond=None)
-    res = y[sel] - basis @ coef
-    dof = max(tau.size - basis.shape[1], 1)
-    cov = np.linalg.inv(basis.T @ basis) * float(res @ res) / dof
-    a, b = coef[2], coef[3]
-    amp = float(np.hypot(a, b))
-    # delta method: d amp / d(a, b) = (a, b) / amp
-    grad = np.array([a, b]) / amp if amp > 0 else np.array([1.0, 0.0])
-    se = float(np.sqrt(max(grad @ cov[2:, 2:] @ grad, 0.0)))
-    return amp, se
+    """(A_res, its standard error) in m: the damped-sine envelope at ``t_from`` (s),
+    over :data:`WINDOW_PERIODS` damped periods of the mode (``wn`` rad/s, ``zeta``)
+    (:func:`piezo_openloop.core.metrics.residual_vibration_amplitude`)."""
+    return metrics.residual_vibration_amplitude(t, y, t_from, wn, zeta, WINDOW_PERIODS)
 
 
 def preset_study(
