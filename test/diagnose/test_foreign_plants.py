@@ -27,18 +27,33 @@ import pytest
 
 from piezo_openloop.diagnose import diagnose
 from piezo_openloop.io.run_data import RunData
+from piezo_openloop.workflows.results.command import (
+    DIAGNOSIS_TESTED_CASES,
+    DIAGNOSIS_TESTED_HITS,
+)
 from piezo_openloop.workflows.studies import diagnosis_matrix
 from piezo_openloop.workflows.studies.foreign_plants import ROWS, first_order, mode_output
 
-SEED, CASES = 2026, 4  # not the study's seed
-ROWS_ASSERTED = {"none": 2, "creep": 2, "vibration": 4, "thermal_drift": 2, "saturation": 1}
+SEED = 2026  # not the study's seed
 LAG = ("rate_dependence", "time_delay")
-LAG_ASSERTED = {"time_delay": 1, "rate_dependence": 1}  # either lag name first
+# the bars the report states (docs/results.md, "Diagnosis on plants ..."; one source)
+CASES = DIAGNOSIS_TESTED_CASES
+ROWS_ASSERTED = {k: v for k, v in DIAGNOSIS_TESTED_HITS.items() if k not in LAG}
+LAG_ASSERTED = {k: v for k, v in DIAGNOSIS_TESTED_HITS.items() if k in LAG}  # either name
 
 
 @pytest.fixture(scope="module")
 def sample():
     return diagnosis_matrix.compute(CASES, seed=SEED, rows=(*ROWS_ASSERTED, *LAG_ASSERTED))
+
+
+def test_the_report_states_the_bars_tested_here():
+    from piezo_openloop.workflows.results.command import diagnosis_tested_bars
+
+    text = diagnosis_tested_bars()
+    assert "none 2" in text and f"{CASES} cases per row" in text
+    assert ROWS_ASSERTED == {"none": 2, "creep": 2, "vibration": 4, "thermal_drift": 2,
+                             "saturation": 1}  # fmt: skip
 
 
 def test_the_study_counts_every_case_and_renders(sample):
@@ -85,14 +100,10 @@ def test_a_single_jump_that_rings_is_found_from_the_ring_down():
     assert d.holdout_rms_after < d.holdout_rms_before
 
 
-REAL = diagnosis_matrix.DEFAULT_REAL_DATA
-if not (REAL / "test.csv").is_file():  # a worktree: shared/ beside the main checkout
-    REAL = REAL.parents[3] / "shared" / "data" / "yan9a"
-
-
-@pytest.mark.skipif(not (REAL / "test.csv").is_file(), reason="no shared/data/yan9a here")
-def test_real_records_every_named_effect_has_its_evidence_and_lowers_the_error():
-    real = diagnosis_matrix.real_data(REAL)
+def test_real_records_every_named_effect_has_its_evidence_and_lowers_the_error(yan9a_dir):
+    """The measured records (``yan9a_dir``, test/conftest.py: skipped when missing,
+    failed when missing in CI)."""
+    real = diagnosis_matrix.real_data(yan9a_dir)
     assert real["holdout_rms_after_m"] < real["holdout_rms_before_m"]
     for e in real["effects"]:
         assert e["evidence"]["present"] or e["evidence"].get("beats_catch_all"), e
