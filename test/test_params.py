@@ -38,9 +38,11 @@ def test_dump_then_load(tmp_path):
     [
         ("just text", "mapping of node names"),
         ("/**:\n  params: {}\n", "no 'ros__parameters'"),
-        ("/**:\n  ros__parameters:\n    a: null\n", "'a' is null"),
+        ("/**:\n  ros__parameters:\n    a:\n", "line 3: no value"),
+        ("/**:\n  ros__parameters:\n    a: &x 1\n    b: *x\n", "aliases"),
         ("/**:\n  ros__parameters:\n    a: [{b: 1}]\n", "list of mappings"),
-        ("/**:\n  ros__parameters:\n    a: [1, x]\n", "mixes types"),
+        ("/**:\n  ros__parameters:\n    a: [1, x]\n", "a list mixes int and str"),
+        ("/**:\n  ros__parameters:\n    a: [1, 2.5]\n", "a list mixes float and int"),
         ("/**: [", "not valid YAML"),
     ],
 )
@@ -96,7 +98,7 @@ def test_a_params_text_parsed_twice_gives_independent_equal_documents():
     changes in one result is not in the next; a bad text is refused every time."""
     from piezo_openloop.params.files import parse_params
 
-    text = "node:\n  ros__parameters:\n    a: [1.0, 2.0]\n    b: {c: 3}\n"
+    text = "/**/node:\n  ros__parameters:\n    a: [1.0, 2.0]\n    b: {c: 3}\n"
     first = parse_params(text, "node")
     first["a"].append(99.0)
     first["b"]["c"] = -1
@@ -104,3 +106,89 @@ def test_a_params_text_parsed_twice_gives_independent_equal_documents():
     for _ in range(2):
         with pytest.raises(ParamsError, match="not valid YAML"):
             parse_params("node: [unclosed", "node")
+
+
+# What rcl_yaml_param_parser's get_value (rcl/rcl_yaml_param_parser/src/parse.c, the
+# Jazzy 9.2 sources) makes of each scalar, as rclpy reports it for a node given the file
+# (test/ros/test_params_rcl.py compares a real node's parameters with this loader's).
+RCL_SCALARS = {
+    "30e-6": 30e-6,
+    "1.0e7": 1.0e7,
+    "1e3": 1000.0,
+    ".5": 0.5,
+    "-.5e-3": -0.5e-3,
+    "+1.5": 1.5,
+    "2.": 2.0,
+    "08": 8.0,  # strtoll stops at '8' (octal), strtod reads it
+    "12": 12,
+    "+12": 12,
+    "-0": 0,
+    "0x10": 16,
+    "010": 8,
+    "9223372036854775808": 9.223372036854775808e18,  # int64 overflow: a double
+    "true": True,
+    "True": True,
+    "TRUE": True,
+    "yes": True,
+    "on": True,
+    "y": True,
+    "Off": False,
+    "n": False,
+    "'7'": "7",
+    '"1.5"': "1.5",
+    "!!str 12": "12",
+    "~": "~",
+    "null": "null",
+    "1_000": "1_000",
+    "0o17": "0o17",
+    "0b101": "0b101",
+    "1e400": "1e400",  # strtod overflows (ERANGE): a string
+    "1e-400": "1e-400",  # underflows (ERANGE): a string
+    "12e": "12e",
+    "1:30": "1:30",
+    "0x1p3": 8.0,
+}
+
+
+@pytest.mark.parametrize("text, expected", list(RCL_SCALARS.items()))
+def test_scalars_are_typed_as_rcl_types_them(text, expected):
+    from piezo_openloop.params.files import parse_params
+
+    got = parse_params(f"/**:\n  ros__parameters:\n    x: {text}\n")["x"]
+    assert type(got) is type(expected) and got == expected
+
+
+def test_yaml_infinities_and_nans_are_floats():
+    import math
+
+    from piezo_openloop.params.rcl_yaml import scalar_value
+
+    assert scalar_value(".inf") == math.inf and scalar_value("-.Inf") == -math.inf
+    assert math.isnan(scalar_value(".nan")) and math.isnan(scalar_value("nan"))
+    assert scalar_value("infinity") == math.inf
+    assert scalar_value("+.nan") == "+.nan"  # not in rcl's list, and not strtod's
+
+
+def test_a_repeated_section_merges_into_the_first_as_in_rcl(tmp_path):
+    f = tmp_path / "p.yaml"
+    f.write_text(
+        "/**/input_shaper:\n  ros__parameters:\n    a: 1\n    b: 2\n"
+        "/**:\n  ros__parameters:\n    a: 3\n"
+        "/**/input_shaper:\n  ros__parameters:\n    b: 4\n"
+    )
+    # rcl keeps one entry per node name, where the name first appears: /** (a: 3) is
+    # applied after it, and b: 4 overwrites b: 2 inside it
+    assert load_params(f, "input_shaper") == {"a": 3, "b": 4}
+
+
+def test_sections_apply_as_rclpy_applies_them(tmp_path):
+    f = tmp_path / "p.yaml"
+    f.write_text(
+        "input_shaper:\n  ros__parameters:\n    root_only: 1\n"
+        "/*/input_shaper:\n  ros__parameters:\n    one_level: 2\n"
+        "/lab/input_shaper:\n  ros__parameters:\n    lab: 3\n"
+        "piezo:\n  input_shaper:\n    ros__parameters:\n      nested: 4\n"
+    )
+    assert load_params(f, "input_shaper") == {"one_level": 2, "nested": 4}
+    assert load_params(f, "/lab/input_shaper") == {"one_level": 2, "lab": 3}
+    assert load_params(f, "/input_shaper") == {"root_only": 1}

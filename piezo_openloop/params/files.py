@@ -10,14 +10,16 @@ A file in ``config/`` is a standard ROS 2 params file, readable by a node throug
           thresholds: [0.0, 1.5, 3.0]
 
 Nested mappings become dotted parameter names (``hysteresis.thresholds``), as in rclpy.
-Leaves are scalars (bool, int, float, str) or homogeneous lists of them: ROS 2 parameters
-have no null and no lists of mappings.  No ROS import here.
+Leaves are scalars (bool, int, float, str) or lists of one type of them, typed as rcl types
+them (:mod:`.rcl_yaml`: ``30e-6`` is a float, ``yes`` a bool, ``null`` a string).  A section
+applies to a node as rclpy applies it (:func:`section_matches`).  No ROS import here.
 """
 
 from __future__ import annotations
 
 import copy
-import fnmatch
+import difflib
+import re
 from collections.abc import Mapping
 from functools import lru_cache
 from pathlib import Path
@@ -26,6 +28,10 @@ from typing import Any
 import yaml
 
 from piezo_openloop.errors import ParamsError
+from piezo_openloop.params import rcl_yaml
+
+#: The namespace of the package's nodes unless started in another (``PIEZO_NAMESPACE``).
+DEFAULT_NAMESPACE = "/piezo"
 
 
 def flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
@@ -66,9 +72,10 @@ def _check_leaf(name: str, value: Any, source: str) -> None:
 def load_params(path: str | Path, node_name: str | None = None) -> dict[str, Any]:
     """Read a ROS 2 params file and return the nested parameters for ``node_name``.
 
-    Sections are merged in file order; a section applies when its key is ``/**``, the
-    plain node name, or a fully qualified pattern matching ``/<ns>/<node_name>`` (the
-    ``*`` and ``**`` wildcards of rcl).  With ``node_name=None`` every section is merged.
+    ``node_name`` is a node's fully qualified name (``/lab/actuator_driver``) or its plain
+    name (in :data:`DEFAULT_NAMESPACE`).  Sections are merged in file order, those that
+    apply to the node as rclpy applies them (:func:`section_matches`).  With
+    ``node_name=None`` every section is merged.
     """
     path = Path(path)
     try:
@@ -82,35 +89,62 @@ def load_params(path: str | Path, node_name: str | None = None) -> dict[str, Any
 
 @lru_cache(maxsize=128)
 def _yaml_document(text: str) -> Any:
-    """yaml.safe_load, once per text: a study or a test session loads the same preset
-    and config files hundreds of times, and PyYAML's pure-Python loader takes ~3 ms per
-    file.  Callers get a deep copy (:func:`parse_params`); errors are not cached."""
-    return yaml.safe_load(text)
+    """:func:`piezo_openloop.params.rcl_yaml.load`, once per text: a study or a test
+    session loads the same preset and config files hundreds of times, and PyYAML's
+    pure-Python loader takes ~3 ms per file.  Callers get a deep copy
+    (:func:`parse_params`); errors are not cached."""
+    return rcl_yaml.load(text)
 
 
 def parse_params(text: str, node_name: str | None = None, source: str = "<text>") -> dict[str, Any]:
     """:func:`load_params` on the text of a params file (``source`` names it in errors)."""
     path = source
-    try:
-        doc = copy.deepcopy(_yaml_document(text))
-    except yaml.YAMLError as exc:
-        reason = " ".join(str(exc).split())  # one line
-        raise ParamsError(f"{path}: not valid YAML ({reason})") from None
-    if not isinstance(doc, Mapping):
-        raise ParamsError(f"{path}: a params file is a mapping of node names to ros__parameters")
+    fqn = None if node_name is None else node_fqn(node_name)
     merged: dict[str, Any] = {}
-    for key, section in doc.items():
-        if not isinstance(section, Mapping) or "ros__parameters" not in section:
-            raise ParamsError(f"{path}: section '{key}' has no 'ros__parameters' mapping")
-        if node_name is not None and not _section_matches(str(key), node_name):
+    for key, params in parse_sections(text, source).items():
+        if fqn is not None and not section_matches(key, fqn):
             continue
-        params = section["ros__parameters"] or {}
-        if not isinstance(params, Mapping):
-            raise ParamsError(f"{path}: '{key}.ros__parameters' is not a mapping")
         for name, value in flatten(params).items():
             _check_leaf(name, value, str(path))
         merged = deep_merge(merged, params)
     return merged
+
+
+def parse_sections(text: str, source: str = "<text>") -> dict[str, dict[str, Any]]:
+    """The sections of a params file's text, in file order: node name (as written, nested
+    namespace keys joined with '/') -> nested parameters.  Raises ParamsError naming
+    ``source`` for a text that is not a params file as rcl reads one."""
+    try:
+        doc = copy.deepcopy(_yaml_document(text))
+    except yaml.YAMLError as exc:
+        reason = " ".join(str(exc).split())  # one line
+        raise ParamsError(f"{source}: not valid YAML ({reason})") from None
+    except ParamsError as exc:
+        raise ParamsError(f"{source}: {exc}") from None
+    if not isinstance(doc, Mapping):
+        raise ParamsError(f"{source}: a params file is a mapping of node names to ros__parameters")
+    out: dict[str, dict[str, Any]] = {}
+    _collect_sections(doc, "", source, out)
+    return out
+
+
+def _collect_sections(
+    doc: Mapping[str, Any], prefix: str, source: str, out: dict[str, dict[str, Any]]
+) -> None:
+    """rcl: keys above ``ros__parameters`` are the node's namespace and name."""
+    for key, section in doc.items():
+        name = f"{prefix}/{key}" if prefix else str(key)
+        if not isinstance(section, Mapping):
+            raise ParamsError(f"{source}: section '{name}' has no 'ros__parameters' mapping")
+        if "ros__parameters" not in section:
+            if not section or not all(isinstance(v, Mapping) for v in section.values()):
+                raise ParamsError(f"{source}: section '{name}' has no 'ros__parameters' mapping")
+            _collect_sections(section, name, source, out)
+            continue
+        params = section["ros__parameters"]
+        if not isinstance(params, Mapping):
+            raise ParamsError(f"{source}: '{name}.ros__parameters' is not a mapping")
+        out[name] = deep_merge(out.get(name, {}), params)
 
 
 def dump_params(params: Mapping[str, Any], path: str | Path, section: str = "/**") -> None:
@@ -143,11 +177,33 @@ def deep_merge(a: Mapping[str, Any], b: Mapping[str, Any]) -> dict[str, Any]:
     return out
 
 
-def _section_matches(key: str, node_name: str) -> bool:
-    if key in ("/**", node_name):
-        return True
-    if not key.startswith("/"):
-        return False
-    # rcl: '**' matches any number of tokens, '*' one token.
-    pattern = key.replace("/**", "/__ANY__").replace("*", "[!/]*").replace("/__ANY__", "*")
-    return any(fnmatch.fnmatchcase(fq, pattern) for fq in (f"/{node_name}", f"/piezo/{node_name}"))
+def node_fqn(node_name: str) -> str:
+    """A node's fully qualified name: as given when it starts with '/', else in
+    :data:`DEFAULT_NAMESPACE`."""
+    return node_name if node_name.startswith("/") else f"{DEFAULT_NAMESPACE}/{node_name}"
+
+
+def section_matches(key: str, fqn: str) -> bool:
+    """Whether a params-file section applies to the node ``fqn``, as rclpy and rclcpp
+    decide (rclpy ``_populate_node_parameters_from_rcl_params``): the key, with a leading
+    '/' added, is a pattern where ``/*`` is one name token and ``/**`` any number of
+    them.  So ``/**``, ``/**/driver`` and ``/piezo/driver`` apply to ``/piezo/driver``;
+    a plain ``driver`` is ``/driver``, the node in the root namespace only."""
+    pattern = key if key.startswith("/") else "/" + key
+    # rclpy's find_and_replace("/*", "(/\\w+)"): "/**" becomes "(/\\w+)*"
+    first, *rest = pattern.split("/*")
+    regex = re.escape(first) + "".join(
+        "(/[A-Za-z0-9_]+)" + ("*" + re.escape(p[1:]) if p.startswith("*") else re.escape(p))
+        for p in rest
+    )
+    return re.fullmatch(regex, fqn) is not None
+
+
+def close_section(key: str, node_names: list[str], cutoff: float = 0.6) -> str | None:
+    """The section key a typo'd ``key`` was meant to be: its last name replaced by the
+    closest of ``node_names`` (difflib), or None when none is close."""
+    head, _, last = key.rpartition("/")
+    match = difflib.get_close_matches(last, node_names, n=1, cutoff=cutoff)
+    if not match or match[0] == last:
+        return None
+    return f"{head}/{match[0]}" if head or key.startswith("/") else match[0]
