@@ -8,10 +8,6 @@
 # Gains: thesis design 2 (eq. 3.16, step-identified model), the one that did not
 # oscillate on the real plant.  Design 1 (eq. 3.14): kp 8.5811e5, ki 9.6755e8.
 # Feedforward (eq. 3.28, used by the thesis with design 2 on sines): 530737.0 V/m.
-/**:
-  ros__parameters:
-    channels: [tip]
-    sample_rate_hz: 10000.0
 /**/pi_controller:
   ros__parameters:
     kp: 2.3164e+4
@@ -43,3 +39,9 @@
       amplitude_m: 70.0e-6
       start_time_s: 0.01
       duration_s: 0.2
+# Last, so that a -p NAME:=VALUE after --params-file wins over it (rcl adds -p to
+# the /** entry, and applies the entries in the order they first appear).
+/**:
+  ros__parameters:
+    channels: [tip]
+    sample_rate_hz: 10000.0

@@ -5,10 +5,6 @@
 # --params-file, the offline tools with the same loader.  Sections are keyed /**/<node>,
 # so they apply in any namespace (ros2 run ... -r __ns:=/lab).  model_file is a
 # package:// URI: found in the source tree or the installed share directory alike.
-/**:
-  ros__parameters:
-    channels: [tip]
-    sample_rate_hz: 1000.0
 /**/input_shaper:
   ros__parameters:
     model_file: package://piezo_openloop/config/models/bimorph.yaml
@@ -28,3 +24,9 @@
 /**/plant_simulator:
   ros__parameters:
     preset: bimorph
+# Last, so that a -p NAME:=VALUE after --params-file wins over it (rcl adds -p to
+# the /** entry, and applies the entries in the order they first appear).
+/**:
+  ros__parameters:
+    channels: [tip]
+    sample_rate_hz: 1000.0

@@ -8,11 +8,6 @@
 # 460 Hz mode for its shaper.  With blocks of 100 samples per message the graph keeps up
 # with 10 kHz in real time (README "Samples per message").  Strokes stay within both
 # fingers' 0..90 V range: piezo-openloop run --config gripper_two_finger --scenario gripper_step
-/**:
-  ros__parameters:
-    channels: [left, right]
-    sample_rate_hz: 10000.0
-    samples_per_message: 100
 /**/input_shaper:
   ros__parameters:
     channel_model_files: [package://piezo_openloop/config/models/bimorph.yaml, package://piezo_openloop/config/models/cantilever.yaml]
@@ -26,3 +21,10 @@
   ros__parameters:
     preset: bimorph
     channel_presets: [bimorph, cantilever]
+# Last, so that a -p NAME:=VALUE after --params-file wins over it (rcl adds -p to
+# the /** entry, and applies the entries in the order they first appear).
+/**:
+  ros__parameters:
+    channels: [left, right]
+    sample_rate_hz: 10000.0
+    samples_per_message: 100

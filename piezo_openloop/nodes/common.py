@@ -1,7 +1,8 @@
 """What every node shares: environment, QoS, parameter declaration and the main loop.
 
-Nodes are thin adapters: declare parameters (with descriptors built from each node's schema in
-:mod:`piezo_openloop.registry`), subscribe, call a core block per sample, publish.
+Nodes are thin adapters: declare parameters (:mod:`piezo_openloop.nodes.parameters`, from
+each node's schema in :mod:`piezo_openloop.registry`), subscribe, call a core block per
+sample, publish.
 """
 
 from __future__ import annotations
@@ -13,12 +14,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 import rclpy
-from rcl_interfaces.msg import (
-    FloatingPointRange,
-    IntegerRange,
-    ParameterDescriptor,
-    ParameterType,
-)
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.duration import Duration
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
@@ -28,8 +24,13 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 
 from piezo_openloop import registry
+from piezo_openloop.nodes.parameters import (
+    NODE_ARGS,
+    declare_parameters,
+    refuse_fixed,
+    warn_near_misses,
+)
 from piezo_openloop.params.files import ParamsError
-from piezo_openloop.params.schema import ParamSpec, check_value
 from piezo_openloop.signals import EXTERNAL_SIGNALS
 
 
@@ -77,52 +78,22 @@ EVENT_QOS = QoSProfile(
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
 
-_PTYPE = {
-    "bool": ParameterType.PARAMETER_BOOL,
-    "int": ParameterType.PARAMETER_INTEGER,
-    "float": ParameterType.PARAMETER_DOUBLE,
-    "str": ParameterType.PARAMETER_STRING,
-    "float[]": ParameterType.PARAMETER_DOUBLE_ARRAY,
-    "str[]": ParameterType.PARAMETER_STRING_ARRAY,
-}
-
-
-def descriptor(spec: ParamSpec) -> ParameterDescriptor:
-    """ROS 2 descriptor (type, description, range, read-only) of a schema entry."""
-    d = ParameterDescriptor(
-        name=spec.name,
-        type=_PTYPE[spec.kind],
-        description=spec.description,
-        read_only=True,  # fixed for the run; hardware limits (spec.read_only) always
-    )
-    if spec.choices:
-        d.additional_constraints = "one of: " + ", ".join(spec.choices)
-    if spec.kind == "float" and (spec.min is not None or spec.max is not None):
-        d.floating_point_range = [
-            FloatingPointRange(
-                from_value=float(spec.min if spec.min is not None else -sys.float_info.max),
-                to_value=float(spec.max if spec.max is not None else sys.float_info.max),
-            )
-        ]
-    if spec.kind == "int" and (spec.min is not None or spec.max is not None):
-        d.integer_range = [
-            IntegerRange(
-                from_value=int(spec.min if spec.min is not None else -(2**63)),
-                to_value=int(spec.max if spec.max is not None else 2**63 - 1),
-            )
-        ]
-    return d
-
 
 class PiezoNode(Node):
     """A node whose parameters come from its registry entry
     (:data:`piezo_openloop.registry.NODES`); refuses bad values by name.
 
-    Every parameter is declared read-only: a run's configuration is fixed once the node
-    runs (a change mid-run would break the graph/offline equivalence), and
-    ``ros2 param describe`` says so.  Models arrive as parameter subtrees (``hysteresis.*``,
-    ``creep.*``, ...) of variable shape written by ``identify``: each given override below
-    the node's model prefixes is declared read-only too.
+    The values are rclpy's parameter overrides: what rcl made of every ``--params-file``
+    and ``-p`` of the command line (rcl's precedence, docs/interfaces.md "Node
+    parameters"); the node never reads a params file for values.  An integer given to a
+    float parameter is that float (as the offline tools read it).  Every parameter is
+    declared read-only: a run's configuration is fixed once the node runs (a change
+    mid-run would break the graph/offline equivalence), ``ros2 param describe`` says so,
+    and ``ros2 param set`` is refused with :data:`FIXED_FOR_THE_RUN`.  ``use_sim_time``
+    is read-only too, and must be false (the nodes pace and stamp by the system clock).
+    Models arrive as parameter subtrees (``hysteresis.*``, ``creep.*``, ...) of variable
+    shape written by ``identify``: each given override below the node's model prefixes
+    is declared read-only too.
     """
 
     # The node whose constructor runs now: a start-up error is logged through its logger
@@ -137,27 +108,23 @@ class PiezoNode(Node):
         )
         PiezoNode.under_construction = self
         info = registry.node(node_name)
-        given = {name: self.get_parameter(name).value for name in self._given_names()}
-        self.params: dict[str, Any] = {}
-        for spec in info.params:
-            if spec.name in given:
-                self.undeclare_parameter(spec.name)
-            self.declare_parameter(spec.name, spec.default, descriptor(spec))
-            self.params[spec.name] = check_value(spec, self.get_parameter(spec.name).value)
-        for name, value in given.items():
-            if name.startswith(info.model_prefixes):
-                self.undeclare_parameter(name)
-                self.declare_parameter(
-                    name, value, ParameterDescriptor(description="model parameter", read_only=True)
-                )
-                self.params[name] = value
+        warn_near_misses(self, node_name)
+        self.params: dict[str, Any] = declare_parameters(self, info)
         if info.check is not None:
             info.check(self.params)
 
-    def _given_names(self) -> list[str]:
-        """Names of the parameters given to this node (declared from its overrides)."""
-        declared = self.list_parameters([], 0).names
-        return [n for n in declared if n != "use_sim_time" and not n.startswith("qos_overrides.")]
+    def set_parameters(self, parameter_list: list[Any]) -> list[SetParametersResult]:
+        """rclpy's, but a read-only parameter is refused with :data:`FIXED_FOR_THE_RUN`."""
+        return [
+            refuse_fixed(self, [p]) or super(PiezoNode, self).set_parameters([p])[0]
+            for p in parameter_list
+        ]
+
+    def set_parameters_atomically(self, parameter_list: list[Any]) -> SetParametersResult:
+        """rclpy's (the parameter services call it), but a read-only parameter is refused
+        with :data:`FIXED_FOR_THE_RUN`."""
+        refused = refuse_fixed(self, parameter_list)
+        return refused or super().set_parameters_atomically(parameter_list)
 
     def on_stop(self, loop: NodeLoop) -> None:
         """At shutdown, before the node is destroyed: flush what it published."""
@@ -301,6 +268,7 @@ def run_nodes(factories: Sequence[Callable[[], Node]], args: list[str] | None = 
     publishers; the recorder drains and finalizes its bag) and always clean up (Fast DDS
     hangs at exit otherwise).  Returns the exit status."""
     ros_environment_defaults()
+    NODE_ARGS[:] = list(sys.argv if args is None else args)
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = StopFlag()
     nodes: list[Node] = []

@@ -207,3 +207,29 @@ def close_section(key: str, node_names: list[str], cutoff: float = 0.6) -> str |
     if not match or match[0] == last:
         return None
     return f"{head}/{match[0]}" if head or key.startswith("/") else match[0]
+
+
+def near_misses(keys: list[str], node_name: str, cutoff: float = 0.85) -> list[str]:
+    """The section keys that look meant for ``node_name`` but do not name it: the last
+    name of the key is close to it (difflib ratio >= ``cutoff``, e.g. ``actuator_drivr``)
+    without being it.  Sections of other nodes (``camera_driver``) are not near misses."""
+    out = []
+    for key in keys:
+        last = key.rpartition("/")[2]
+        if last != node_name and "*" not in last:
+            if difflib.SequenceMatcher(None, last, node_name).ratio() >= cutoff:
+                out.append(key)
+    return out
+
+
+def params_file_args(argv: list[str]) -> list[str]:
+    """The files given with ``--params-file`` in the ``--ros-args`` scopes of ``argv``."""
+    out, in_ros, it = [], False, iter(argv)
+    for arg in it:
+        if arg == "--ros-args":
+            in_ros = True
+        elif arg == "--":
+            in_ros = False
+        elif in_ros and arg == "--params-file":
+            out.append(next(it, ""))
+    return [f for f in out if f]

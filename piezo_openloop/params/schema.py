@@ -271,6 +271,20 @@ PI_CONTROLLER: list[ParamSpec] = [
 ]
 
 
+#: rclpy's clock parameter, on every node.  Read-only and false: the nodes pace their
+#: timers and stamp samples by the system clock, never a /clock topic.
+USE_SIM_TIME = "use_sim_time"
+
+
+def check_use_sim_time(value: Any) -> None:
+    """``use_sim_time`` may only be false (a ParamsError naming it otherwise)."""
+    if value is not False and value is not None:
+        raise ParamsError(
+            f"parameter '{USE_SIM_TIME}': {value!r} is not supported, only false (the nodes "
+            "pace and stamp by the system clock; docs/interfaces.md 'Node parameters')"
+        )
+
+
 def check_value(spec: ParamSpec, value: Any) -> Any:
     """Return ``value`` coerced to the spec's type, or raise ParamsError naming it."""
     name = spec.name
@@ -333,7 +347,9 @@ def validate_params(
     for name, value in flat.items():
         if name in by_name:
             out[name] = check_value(by_name[name], value)
-        elif name.startswith(prefixes) or name in ("use_sim_time",):
+        elif name == USE_SIM_TIME:
+            check_use_sim_time(value)
+        elif name.startswith(prefixes):
             out[name] = value
         else:
             raise ParamsError(f"{node}: unknown parameter '{name}'")

@@ -1,6 +1,6 @@
-"""Issue 15 item 3: the actuator_driver node's watchdog runs on the steady clock, so
-``use_sim_time`` switched on at run time (a ROS clock that never moves without /clock)
-does not keep 80 V on the actuator."""
+"""Issue 15 item 3: the actuator_driver node's watchdog runs on the steady clock, so a
+ROS clock that never moves without /clock could not keep 80 V on the actuator; and
+(issue 25) ``use_sim_time`` is fixed for the run: ``ros2 param set`` is refused."""
 
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ FS = 200.0  # Hz
 SLEW = 4000.0  # V/s: 20 V per sample
 
 
-def test_watchdog_fires_with_use_sim_time_set_at_run_time(probe, tmp_path):
+def test_use_sim_time_is_refused_at_run_time_and_the_watchdog_fires(probe, tmp_path):
     from rclpy.parameter import Parameter
     from rclpy.parameter_client import AsyncParameterClient
     from sensor_msgs.msg import JointState
@@ -38,7 +38,9 @@ def test_watchdog_fires_with_use_sim_time_set_at_run_time(probe, tmp_path):
         assert wait_until(client.services_are_ready, 120.0), log.read_text()
         future = client.set_parameters([Parameter("use_sim_time", value=True)])
         executor.spin_until_future_complete(future, timeout_sec=120.0)
-        assert future.done() and future.result().results[0].successful
+        result = future.result().results[0]
+        assert not result.successful
+        assert result.reason == "parameter 'use_sim_time' is fixed for the run"
         assert wait_until(lambda: pub.get_subscription_count() > 0, 120.0)
         assert wait_until(lambda: sub.get_publisher_count() > 0, 120.0)
         msg = JointState()
