@@ -192,3 +192,70 @@ def test_sections_apply_as_rclpy_applies_them(tmp_path):
     assert load_params(f, "input_shaper") == {"one_level": 2, "nested": 4}
     assert load_params(f, "/lab/input_shaper") == {"one_level": 2, "lab": 3}
     assert load_params(f, "/input_shaper") == {"root_only": 1}
+
+
+@pytest.mark.parametrize("command", ["run", "simulate"])
+@pytest.mark.parametrize(
+    "where, text, fragments",
+    [
+        (
+            "--config",
+            "/**/actuator_driver:\n  ros__parameters:\n    limits: {v_max: 150.0}\n"
+            "/**/actuator_drivr:\n  ros__parameters:\n    limits: {v_max: 10.0}\n",
+            [
+                "section '/**/actuator_drivr' applies to no node of the open_loop graph",
+                "did you mean '/**/actuator_driver'?",
+            ],
+        ),
+        (
+            "--scenario",
+            "/**/reference_generatr:\n  ros__parameters:\n    scenario: {type: step}\n",
+            ["section '/**/reference_generatr'", "did you mean '/**/reference_generator'?"],
+        ),
+        (
+            "--config",
+            "/lab/actuator_driver:\n  ros__parameters:\n    limits: {v_max: 10.0}\n",
+            ["section '/lab/actuator_driver' applies to no node", "run as /piezo/<node>"],
+        ),
+        (
+            "--set",
+            "actuator_drivr:limits.v_max=10.0",
+            ["node 'actuator_drivr' (--set)", "did you mean 'actuator_driver'?"],
+        ),
+    ],
+)
+def test_a_typo_in_a_section_or_a_set_node_is_one_line_exit_2(
+    tmp_path, capsys, command, where, text, fragments
+):
+    """Issue 25: a section that applies to no node of the graph, or a --set for a node the
+    graph has not, stops run and simulate before anything starts: one line naming the
+    close match, exit status 2."""
+    from piezo_openloop.cli.main import main
+
+    if where == "--set":
+        arg = text
+    else:
+        arg = str(tmp_path / "typo.yaml")
+        (tmp_path / "typo.yaml").write_text(text)
+    out = ["--out", str(tmp_path / "out.csv")] if command == "simulate" else []
+    out = out or ["--bag", str(tmp_path / "bag")]
+    status = main([command, where, arg, *out])
+    err = capsys.readouterr().err.strip()
+    assert status == 2 and len(err.splitlines()) == 1, err
+    for fragment in fragments:
+        assert fragment in err
+    assert not (tmp_path / "bag").exists() and not (tmp_path / "out.csv").exists()
+
+
+def test_sections_of_the_graph_and_set_values_as_rcl_reads_them_pass():
+    import argparse
+
+    from piezo_openloop.cli.commands import _overrides
+    from piezo_openloop.graph.runconfig import resolve_run
+
+    sets = ["actuator_driver:limits.v_max=1.2e2", "*:samples_per_message=1"]
+    overrides = _overrides(argparse.Namespace(set=sets))
+    assert overrides["actuator_driver"]["limits"]["v_max"] == 120.0  # YAML 1.1: a string
+    run = resolve_run("default", "staircase", overrides)
+    assert run["actuator_driver"]["limits.v_max"] == 120.0
+    assert run["actuator_driver"]["limits.v_min"] == -30.0  # default.yaml's section

@@ -9,7 +9,8 @@ from pathlib import Path
 
 import yaml
 
-from piezo_openloop.errors import CommandError
+from piezo_openloop.errors import CommandError, ParamsError
+from piezo_openloop.params import rcl_yaml
 from piezo_openloop.registry import STAGES
 
 
@@ -30,9 +31,9 @@ def _overrides(args: argparse.Namespace) -> dict:
         *parents, leaf = name.split(".")
         for part in parents:
             target = target.setdefault(part, {})
-        try:
-            target[leaf] = yaml.safe_load(value)
-        except yaml.YAMLError as exc:
+        try:  # as rcl reads -p NAME:=VALUE (1e3 a float, yes a bool)
+            target[leaf] = rcl_yaml.value(value)
+        except (yaml.YAMLError, ParamsError) as exc:
             reason = " ".join(str(exc).split())
             raise CommandError(f"--set {item!r}: VALUE is not plain YAML ({reason})") from None
     if getattr(args, "bypass", None):

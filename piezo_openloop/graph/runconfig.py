@@ -9,6 +9,7 @@ both run the same configuration.
 
 from __future__ import annotations
 
+import difflib
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -16,10 +17,15 @@ from typing import Any
 import yaml
 
 from piezo_openloop.params.files import (
+    DEFAULT_NAMESPACE,
     ParamsError,
+    close_section,
     deep_merge,
     load_params,
+    node_fqn,
+    parse_sections,
     plain_values,
+    section_matches,
     unflatten,
 )
 from piezo_openloop.params.resources import PACKAGE_URI, resolve_config
@@ -51,9 +57,17 @@ def resolve_run(
     nodes = graph_nodes(graph)
     scenario_path = resolve_config(scenario, "scenarios") if scenario is not None else None
     overrides = overrides or {}
-    stray = set(overrides) - {"*", *nodes}
-    if stray:
-        raise ParamsError(f"overrides for node(s) {sorted(stray)} that the {graph} graph has not")
+    for node in overrides:
+        if node not in ("*", *nodes):
+            guess = difflib.get_close_matches(node, nodes, n=1)
+            hint = f"; did you mean '{guess[0]}'?" if guess else ""
+            raise ParamsError(
+                f"parameters for node '{node}' (--set): the {graph} graph has no such "
+                f"node{hint} (its nodes: {', '.join(nodes)})"
+            )
+    for path in (config_path, scenario_path):
+        if path is not None:
+            check_sections(path, graph)
     out: RunParams = {}
     for node in nodes:
         raw = _load_relative(config_path, node)
@@ -66,16 +80,33 @@ def resolve_run(
     return out
 
 
+def _sections(path: Path) -> list[str]:
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ParamsError(f"{path}: not a readable params file ({exc})") from None
+    return list(parse_sections(text, str(path)))
+
+
 def names_node(path: Path, node: str) -> bool:
     """Whether the params file has a section for ``node`` itself (not only ``/**``)."""
-    try:
-        doc = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
-    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
-        reason = " ".join(str(exc).split())
-        raise ParamsError(f"{path}: not a readable YAML params file ({reason})") from None
-    if not isinstance(doc, Mapping):
-        raise ParamsError(f"{path}: a params file is a mapping of node names to ros__parameters")
-    return any(str(key).rstrip("/").rpartition("/")[2] == node for key in doc)
+    return any(key.rstrip("/").rpartition("/")[2] == node for key in _sections(path))
+
+
+def check_sections(path: Path, graph: str) -> None:
+    """Every section of the params file applies to a node of ``graph`` (in the namespace
+    the nodes run in, :data:`~piezo_openloop.params.files.DEFAULT_NAMESPACE`), as rclpy
+    applies sections; otherwise a ParamsError naming the section and the close match, so a
+    typo (``/**/actuator_drivr``) never runs with the defaults."""
+    nodes = list(graph_nodes(graph))
+    for key in _sections(path):
+        if not any(section_matches(key, node_fqn(n)) for n in nodes):
+            guess = close_section(key, nodes)
+            hint = f"; did you mean '{guess}'?" if guess else ""
+            raise ParamsError(
+                f"{path}: section '{key}' applies to no node of the {graph} graph{hint} "
+                f"(its nodes run as {DEFAULT_NAMESPACE}/<node>: {', '.join(nodes)})"
+            )
 
 
 def is_closed_loop(run: RunParams) -> bool:
