@@ -259,3 +259,13 @@ def test_sections_of_the_graph_and_set_values_as_rcl_reads_them_pass():
     run = resolve_run("default", "staircase", overrides)
     assert run["actuator_driver"]["limits.v_max"] == 120.0
     assert run["actuator_driver"]["limits.v_min"] == -30.0  # default.yaml's section
+
+
+def test_near_misses_are_typos_of_the_node_name_only():
+    from piezo_openloop.params.files import near_misses, params_file_args
+
+    keys = ["/**", "/**/actuator_drivr", "/lab/actuator_driver", "/**/camera_driver", "/*/x"]
+    assert near_misses(keys, "actuator_driver") == ["/**/actuator_drivr"]
+    argv = ["exe", "--params-file", "no", "--ros-args", "--params-file", "a.yaml", "-p", "x:=1"]
+    argv += ["--", "--params-file", "no", "--ros-args", "--params-file", "b.yaml"]
+    assert params_file_args(argv) == ["a.yaml", "b.yaml"]

@@ -83,7 +83,8 @@ def declare_parameters(node: Node, info: NodeInfo) -> dict[str, Any]:
     A value is checked against the schema (a ParamsError naming it otherwise), so an
     integer given to a float parameter is that float, as the offline tools read it.
     ``use_sim_time`` must be false.  Overrides below the node's model prefixes are
-    passed on as given (the model classes check them)."""
+    passed on as given (the model classes check them); any other name is warned about
+    (a typo, or another node's parameter in a shared ``/**`` section) and has no effect."""
     given = {name: node.get_parameter(name).value for name in given_names(node)}
     check_use_sim_time(node.get_parameter(USE_SIM_TIME).value)
     node.undeclare_parameter(USE_SIM_TIME)
@@ -107,6 +108,11 @@ def declare_parameters(node: Node, info: NodeInfo) -> dict[str, Any]:
                 name, value, ParameterDescriptor(description="model parameter", read_only=True)
             )
             params[name] = value
+        elif name not in params:
+            # not refused: a lab's shared /** section holds other nodes' parameters
+            node.get_logger().warning(
+                f"parameter '{name}' is not a parameter of this node: it has no effect"
+            )
     return params
 
 

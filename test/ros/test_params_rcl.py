@@ -180,6 +180,7 @@ def test_a_node_on_awkward_scalars_has_the_offline_loaders_parameters(
     text = log.read_text()
     assert "section '/**/actuator_drivr' does not apply to this node" in text, text
     assert "camera_driver" not in text
+    assert "parameter 'extra.a' is not a parameter of this node" in text
 
 
 def test_a_p_after_the_default_params_file_wins(ros_env, probe_node, tmp_path):
