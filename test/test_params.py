@@ -269,3 +269,16 @@ def test_near_misses_are_typos_of_the_node_name_only():
     argv = ["exe", "--params-file", "no", "--ros-args", "--params-file", "a.yaml", "-p", "x:=1"]
     argv += ["--", "--params-file", "no", "--ros-args", "--params-file", "b.yaml"]
     assert params_file_args(argv) == ["a.yaml", "b.yaml"]
+
+
+def test_written_params_read_back_as_written_where_yaml_1_1_and_rcl_differ(tmp_path):
+    """dump_params and the run's params file quote the strings rcl would read as another
+    type (a channel 'y' is a bool to rcl, '08' a float), which PyYAML leaves plain."""
+    from piezo_openloop.graph.runconfig import resolve_run, run_params_yaml
+    from piezo_openloop.params.files import parse_params
+
+    tree = {"channels": ["x", "y"], "a": "08", "b": "1e3", "c": "on", "d": 1.5e-6, "e": 3}
+    dump_params(tree, tmp_path / "p.yaml")
+    assert load_params(tmp_path / "p.yaml") == tree
+    run = resolve_run("default", "staircase", {"*": {"channels": ["x", "y"]}})
+    assert parse_params(run_params_yaml(run), "input_shaper")["channels"] == ["x", "y"]

@@ -14,8 +14,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-import yaml
-
+from piezo_openloop.params import rcl_yaml
 from piezo_openloop.params.files import (
     DEFAULT_NAMESPACE,
     ParamsError,
@@ -155,7 +154,7 @@ def run_params_yaml(run: RunParams) -> str:
         f"/**/{node}": {"ros__parameters": plain_values(unflatten(params))}
         for node, params in run.items()
     }
-    return yaml.safe_dump(doc, sort_keys=False)
+    return rcl_yaml.dump(doc)
 
 
 def write_run_params(run: RunParams, path: str | Path) -> Path:

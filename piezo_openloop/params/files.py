@@ -152,7 +152,7 @@ def dump_params(params: Mapping[str, Any], path: str | Path, section: str = "/**
     for name, value in flatten(params).items():
         _check_leaf(name, value, str(path))
     doc = {section: {"ros__parameters": plain_values(params)}}
-    Path(path).write_text(yaml.safe_dump(doc, sort_keys=False), encoding="utf-8")
+    Path(path).write_text(rcl_yaml.dump(doc), encoding="utf-8")
 
 
 def plain_values(value: Any) -> Any:

@@ -181,3 +181,22 @@ def value(text: str) -> Any:
     if doc is None or isinstance(doc, dict):
         raise ParamsError(f"'{text}': expected a value or a [list]")
     return doc
+
+
+class _RclDumper(yaml.SafeDumper):
+    """PyYAML's safe dumper that quotes every string rcl would read as another type
+    (PyYAML quotes only what YAML 1.1 reads so: ``y``, ``08`` and ``1e3`` it leaves plain)."""
+
+
+def _represent_str(dumper: yaml.SafeDumper, text: str) -> yaml.ScalarNode:
+    if text and scalar_value(text) == text and type(scalar_value(text)) is str:
+        return dumper.represent_scalar("tag:yaml.org,2002:str", text)
+    return dumper.represent_scalar("tag:yaml.org,2002:str", text, style="'")
+
+
+_RclDumper.add_representer(str, _represent_str)
+
+
+def dump(doc: Any) -> str:
+    """YAML text of ``doc`` that rcl (and :func:`load`) reads back as ``doc``."""
+    return yaml.dump(doc, Dumper=_RclDumper, sort_keys=False)
