@@ -282,3 +282,16 @@ def test_written_params_read_back_as_written_where_yaml_1_1_and_rcl_differ(tmp_p
     assert load_params(tmp_path / "p.yaml") == tree
     run = resolve_run("default", "staircase", {"*": {"channels": ["x", "y"]}})
     assert parse_params(run_params_yaml(run), "input_shaper")["channels"] == ["x", "y"]
+
+
+def test_a_config_reused_for_the_other_graph_may_name_any_node_of_the_package(tmp_path):
+    """resolve_run(graph=...) (the thesis-pi study runs closed_loop_pi.yaml open-loop):
+    sections for the other graph's nodes are legal; a typo still is not."""
+    from piezo_openloop.graph.runconfig import resolve_run
+
+    assert "pi_controller" in resolve_run("default", "staircase", graph="closed_loop")
+    assert "input_shaper" in resolve_run("closed_loop_pi", None, graph="open_loop")
+    typo = tmp_path / "typo.yaml"
+    typo.write_text("/**/pi_controllr:\n  ros__parameters:\n    kp: 1.0\n")
+    with pytest.raises(ParamsError, match="no node of this package; did you mean '/\\*\\*/pi_"):
+        resolve_run(typo, None, graph="open_loop")

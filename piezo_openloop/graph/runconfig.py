@@ -28,7 +28,7 @@ from piezo_openloop.params.files import (
     unflatten,
 )
 from piezo_openloop.params.resources import PACKAGE_URI, resolve_config
-from piezo_openloop.registry import CLOSED_LOOP, OPEN_LOOP, graph_nodes, validate
+from piezo_openloop.registry import CLOSED_LOOP, NODES, OPEN_LOOP, graph_nodes, validate
 
 RunParams = dict[str, dict[str, Any]]  # node name -> flat validated parameters
 
@@ -46,11 +46,15 @@ def resolve_run(
     The node set is the open-loop chain, or the closed-loop PI baseline when the config
     file has a ``pi_controller`` section (the graphs of :mod:`piezo_openloop.registry`);
     ``graph`` ("open_loop" or "closed_loop") chooses it explicitly.
+    Every section of the config and scenario files must apply to a node of the graph
+    (of any graph when ``graph`` is given: a config reused for the other graph), and
+    every ``overrides`` key must be a node of the graph (:func:`check_sections`).
     A relative ``model_file`` in a params file is relative to that file's folder; in
     ``overrides``, to the cwd; ``package://`` URIs and absolute paths stay as they are
     (:func:`piezo_openloop.params.resources.resolve_file`).
     """
     config_path = resolve_config(config)
+    chosen = graph is not None
     if graph is None:
         graph = CLOSED_LOOP if names_node(config_path, "pi_controller") else OPEN_LOOP
     nodes = graph_nodes(graph)
@@ -66,7 +70,7 @@ def resolve_run(
             )
     for path in (config_path, scenario_path):
         if path is not None:
-            check_sections(path, graph)
+            check_sections(path, None if chosen else graph)
     out: RunParams = {}
     for node in nodes:
         raw = _load_relative(config_path, node)
@@ -92,18 +96,20 @@ def names_node(path: Path, node: str) -> bool:
     return any(key.rstrip("/").rpartition("/")[2] == node for key in _sections(path))
 
 
-def check_sections(path: Path, graph: str) -> None:
-    """Every section of the params file applies to a node of ``graph`` (in the namespace
-    the nodes run in, :data:`~piezo_openloop.params.files.DEFAULT_NAMESPACE`), as rclpy
-    applies sections; otherwise a ParamsError naming the section and the close match, so a
-    typo (``/**/actuator_drivr``) never runs with the defaults."""
-    nodes = list(graph_nodes(graph))
+def check_sections(path: Path, graph: str | None) -> None:
+    """Every section of the params file applies to a node of ``graph`` (None: of any graph
+    of the registry) in the namespace the nodes run in
+    (:data:`~piezo_openloop.params.files.DEFAULT_NAMESPACE`), as rclpy applies sections;
+    otherwise a ParamsError naming the section and the close match, so a typo
+    (``/**/actuator_drivr``) never runs with the defaults."""
+    nodes = list(graph_nodes(graph) if graph is not None else NODES)
     for key in _sections(path):
         if not any(section_matches(key, node_fqn(n)) for n in nodes):
             guess = close_section(key, nodes)
             hint = f"; did you mean '{guess}'?" if guess else ""
+            where = f"the {graph} graph" if graph is not None else "this package"
             raise ParamsError(
-                f"{path}: section '{key}' applies to no node of the {graph} graph{hint} "
+                f"{path}: section '{key}' applies to no node of {where}{hint} "
                 f"(its nodes run as {DEFAULT_NAMESPACE}/<node>: {', '.join(nodes)})"
             )
 

@@ -128,7 +128,8 @@ def test_hardware_limits_are_read_only_at_run_time(ros_env, probe_node, tmp_path
             executor, lambda: client.set_parameters([Parameter("limits.v_max", value=500.0)])
         )
         result = result.results[0]
-        assert not result.successful and "read-only" in result.reason.lower()
+        assert not result.successful
+        assert result.reason == "parameter 'limits.v_max' is fixed for the run"
         values = _answer(executor, lambda: client.get_parameters(["limits.v_max"])).values
         assert values[0].double_value == V_MAX
         # what `ros2 param describe` shows: nothing of the run can change while it runs
@@ -139,7 +140,8 @@ def test_hardware_limits_are_read_only_at_run_time(ros_env, probe_node, tmp_path
         result = _answer(
             executor, lambda: client.set_parameters([Parameter("watchdog_timeout_s", value=0.0)])
         ).results[0]
-        assert not result.successful and "read-only" in result.reason.lower()
+        assert not result.successful
+        assert result.reason == "parameter 'watchdog_timeout_s' is fixed for the run"
     finally:
         executor.remove_node(probe_node)
         stop_process(proc)
