@@ -20,8 +20,9 @@ from piezo_openloop.params.files import (
     ParamsError,
     close_section,
     deep_merge,
-    load_params,
+    merge_sections,
     node_fqn,
+    node_params,
     parse_sections,
     plain_values,
     section_matches,
@@ -71,11 +72,13 @@ def resolve_run(
     for path in (config_path, scenario_path):
         if path is not None:
             check_sections(path, None if chosen else graph)
+    # the config, then the scenario, as rcl merges --params-file config --params-file
+    # scenario (merge_sections), so that run and a launched graph agree
+    files = [config_path] if scenario_path is None else [config_path, scenario_path]
+    sections = merge_sections([_relative_sections(path) for path in files])
     out: RunParams = {}
     for node in nodes:
-        raw = _load_relative(config_path, node)
-        if scenario_path is not None:
-            raw = deep_merge(raw, _load_relative(scenario_path, node))
+        raw = node_params(sections, node, " and ".join(str(p) for p in files))
         raw = deep_merge(raw, overrides.get("*", {}))
         raw = deep_merge(raw, overrides.get(node, {}))
         out[node] = validate(node, raw)
@@ -83,12 +86,17 @@ def resolve_run(
     return out
 
 
-def _sections(path: Path) -> list[str]:
+def _read(path: Path) -> str:
     try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ParamsError(f"{path}: not a readable params file ({exc})") from None
-    return list(parse_sections(text, str(path)))
+        return path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ParamsError(f"{path}: cannot read params file ({exc.strerror})") from None
+    except UnicodeDecodeError as exc:
+        raise ParamsError(f"{path}: not UTF-8 text (byte {exc.start})") from None
+
+
+def _sections(path: Path) -> list[str]:
+    return list(parse_sections(_read(path), str(path)))
 
 
 def names_node(path: Path, node: str) -> bool:
@@ -118,15 +126,17 @@ def is_closed_loop(run: RunParams) -> bool:
     return "pi_controller" in run
 
 
-def _load_relative(path: Path, node: str) -> dict[str, Any]:
-    params = load_params(path, node)
-    if "model_file" in params:
-        params["model_file"] = _relative_path(path, params["model_file"], False)
-    for key in ("channel_model_files", "channel_presets"):
-        entries = params.get(key)
-        if isinstance(entries, list):
-            params[key] = [_relative_path(path, e, key == "channel_presets") for e in entries]
-    return params
+def _relative_sections(path: Path) -> dict[str, dict[str, Any]]:
+    """The file's sections, a relative file name in each resolved against its folder."""
+    sections = parse_sections(_read(path), str(path))
+    for params in sections.values():
+        if "model_file" in params:
+            params["model_file"] = _relative_path(path, params["model_file"], False)
+        for key in ("channel_model_files", "channel_presets"):
+            entries = params.get(key)
+            if isinstance(entries, list):
+                params[key] = [_relative_path(path, e, key == "channel_presets") for e in entries]
+    return sections
 
 
 def _relative_path(params_file: Path, entry: Any, preset: bool) -> Any:

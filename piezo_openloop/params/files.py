@@ -98,16 +98,38 @@ def _yaml_document(text: str) -> Any:
 
 def parse_params(text: str, node_name: str | None = None, source: str = "<text>") -> dict[str, Any]:
     """:func:`load_params` on the text of a params file (``source`` names it in errors)."""
-    path = source
+    return node_params(parse_sections(text, source), node_name, source)
+
+
+def node_params(
+    sections: Mapping[str, Mapping[str, Any]], node_name: str | None, source: str = "<text>"
+) -> dict[str, Any]:
+    """The nested parameters the ``sections`` (:func:`parse_sections`, or several files'
+    merged by :func:`merge_sections`) give ``node_name`` (None: all of them): those that
+    apply to it, merged in their order."""
     fqn = None if node_name is None else node_fqn(node_name)
     merged: dict[str, Any] = {}
-    for key, params in parse_sections(text, source).items():
+    for key, params in sections.items():
         if fqn is not None and not section_matches(key, fqn):
             continue
         for name, value in flatten(params).items():
-            _check_leaf(name, value, str(path))
+            _check_leaf(name, value, source)
         merged = deep_merge(merged, params)
     return merged
+
+
+def merge_sections(
+    files: list[Mapping[str, Mapping[str, Any]]],
+) -> dict[str, dict[str, Any]]:
+    """Several params files' sections, in command-line order, as rcl keeps them: one
+    entry per section name, where the name first appears, later values winning within
+    it.  (So a node's own section in the first file beats a ``/**`` of the second when
+    the first file has ``/**`` before it, as under ``ros2 launch``.)"""
+    out: dict[str, dict[str, Any]] = {}
+    for sections in files:
+        for key, params in sections.items():
+            out[key] = deep_merge(out.get(key, {}), params)
+    return out
 
 
 def parse_sections(text: str, source: str = "<text>") -> dict[str, dict[str, Any]]:

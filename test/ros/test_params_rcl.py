@@ -215,3 +215,44 @@ def test_use_sim_time_true_is_refused_at_start_up(ros_env, tmp_path):
         stop_process(proc)
     assert status == 2, log.read_text()
     assert "error: parameter 'use_sim_time': True is not supported, only false" in log.read_text()
+
+
+def test_run_merges_config_and_scenario_as_rcl_merges_two_params_files(
+    ros_env, probe_node, tmp_path
+):
+    """`run --config C --scenario S` gives a node what `--params-file C --params-file S`
+    gives it (ros2 launch passes both): one entry per section name where it first
+    appears, so C's own node sections, after C's /**, beat S's /**; S's driver section
+    joins C's and wins inside it."""
+    from piezo_openloop.graph.runconfig import resolve_run
+    from piezo_openloop.registry import graph_nodes
+
+    config, scenario = tmp_path / "c.yaml", tmp_path / "s.yaml"
+    own = "".join(
+        f"/**/{n}:\n  ros__parameters:\n    samples_per_message: 2\n"
+        for n in graph_nodes("open_loop")
+    )
+    config.write_text(
+        "/**:\n  ros__parameters:\n    sample_rate_hz: 500.0\n"
+        + own
+        + "/**/actuator_driver:\n  ros__parameters:\n    limits: {v_max: 120.0}\n"
+    )
+    scenario.write_text(
+        "/**:\n  ros__parameters:\n    samples_per_message: 3\n    sample_rate_hz: 250.0\n"
+        "/**/actuator_driver:\n  ros__parameters:\n    limits: {v_max: 100.0}\n"
+    )
+    offline = resolve_run(config, scenario)["actuator_driver"]
+    assert (offline["samples_per_message"], offline["limits.v_max"]) == (2, 100.0)
+    assert offline["sample_rate_hz"] == 250.0
+    log = tmp_path / "driver.log"
+    cmd = [*NODE, "actuator_driver", "--ros-args"]
+    cmd += ["--params-file", str(config), "--params-file", str(scenario)]
+    proc = start_process(cmd, ros_env, log)
+    try:
+        node, client, executor = _node_parameters(probe_node, "/piezo/actuator_driver", log)
+        executor.remove_node(probe_node)
+        _destroy(probe_node, client)
+    finally:
+        stop_process(proc)
+    for name in ("samples_per_message", "limits.v_max", "sample_rate_hz"):
+        assert _same(node[name], offline[name]), (name, node[name], offline[name])
