@@ -23,3 +23,24 @@ def nonnegative_number(name: str, value: Any) -> float:
     if v < 0.0:
         raise ValueError(f"{name} must be >= 0, got {value!r}")
     return v
+
+
+def first_nonfinite(tree: Any, prefix: str = "") -> tuple[str, Any] | None:
+    """The first (dotted name, value) in a nested mapping of parameters whose number is
+    NaN or infinite (a float, or an entry of a list: ``name[i]``), else None."""
+    if isinstance(tree, dict):
+        for key, value in tree.items():
+            found = first_nonfinite(value, f"{prefix}{key}.")
+            if found is not None:
+                return found
+        return None
+    name = prefix.rstrip(".")
+    if isinstance(tree, (list, tuple)):
+        for i, value in enumerate(tree):
+            found = first_nonfinite(value, f"{name}[{i}].")
+            if found is not None:
+                return found
+        return None
+    if isinstance(tree, float) and not math.isfinite(tree):
+        return name, tree
+    return None

@@ -31,7 +31,7 @@ the CSV's voltage (a planned calibration drive or ``feedforward`` output).
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from functools import lru_cache
 from typing import Any
 
@@ -113,9 +113,85 @@ def sample_count(scenario: Mapping[str, Any], sample_rate_hz: float) -> int:
     return round(float(s["duration_s"]) * float(sample_rate_hz))
 
 
-def sample_times(n: int, sample_rate_hz: float, t_start: float = 0.0) -> np.ndarray:
-    """t_k = t_start + k / fs (s), k = 0..n-1: the stamps of docs/interfaces.md."""
-    return t_start + np.arange(n, dtype=float) / float(sample_rate_hz)
+def sample_times(
+    n: int, sample_rate_hz: float, t_start: float = 0.0, first: int = 0
+) -> np.ndarray:
+    """t_k = t_start + k / fs (s), k = first..first+n-1: the stamps of docs/interfaces.md.
+    A slice of the run (``first`` > 0) has exactly the values of the whole run's array."""
+    return t_start + np.arange(first, first + n, dtype=float) / float(sample_rate_hz)
+
+
+#: samples per chunk of :func:`reference_chunks` (and of the offline chain): 64 kB per
+#: signal, about 0.05 s of CPU for the whole chain at B = 1
+CHUNK_SAMPLES = 8192
+
+
+def reference_chunks(
+    scenario: Mapping[str, Any], sample_rate_hz: float, chunk: int = CHUNK_SAMPLES
+) -> Iterator[tuple[int, np.ndarray]]:
+    """The reference (m) of a scenario as it streams: (first sample index k0, values of
+    samples k0 .. k0 + len - 1), ``chunk`` samples at a time (the last one shorter).
+    Memory does not grow with the duration; the values equal
+    ``reference_signal(scenario, sample_times(n, fs))`` sample for sample."""
+    if chunk < 1:
+        raise ValueError(f"chunk: must be >= 1, got {chunk}")
+    s = scenario_with_defaults(scenario)
+    fs = float(sample_rate_hz)
+    n = round(float(s["duration_s"]) * fs)
+    for k0 in range(0, n, chunk):
+        m = min(chunk, n - k0)
+        yield k0, reference_signal(s, sample_times(m, fs, first=k0))
+
+
+def check_rate_and_events(scenario: Mapping[str, Any], sample_rate_hz: float) -> None:
+    """ValueError (one line, naming the field) for a scenario the run cannot play as
+    written: content above half the sample rate (it would alias: a sine, triangle,
+    multisine component or chirp end above fs/2), or an event outside the run (the
+    excitation start, a staircase level or a piecewise-linear time after its end)."""
+    s = scenario_with_defaults(scenario)
+    fs = float(sample_rate_hz)
+    kind = s["type"]
+    nyquist = fs / 2.0
+    freqs = {
+        "sine": ("frequency_hz",),
+        "triangle": ("frequency_hz",),
+        "multisine": ("frequencies_hz",),
+        "chirp": ("f_start_hz", "f_end_hz"),
+    }.get(kind, ())
+    for key in freqs:
+        for f in np.atleast_1d(np.asarray(s[key], dtype=float)):
+            if f > nyquist:
+                raise ValueError(
+                    f"scenario.{key}: {f:g} Hz is above half the sample rate "
+                    f"(fs/2 = {nyquist:g} Hz at {fs:g} Hz): it would alias"
+                )
+    if kind in ("hold", "csv"):
+        return
+    duration = float(s["duration_s"])
+    n = round(duration * fs)
+    start = float(s["start_time_s"])
+    # the last sample's time from the start, computed as reference_signal computes it
+    tau_last = float(sample_times(1, fs, first=max(n - 1, 0))[0]) - start
+    where = f"after the end of the run (duration_s = {duration:g} s, last sample at " + (
+        f"{max(n - 1, 0) / fs:g} s)"
+    )
+    if tau_last < 0.0:
+        raise ValueError(f"scenario.start_time_s: {start:g} s is {where}")
+    if kind == "staircase":
+        reached = int(np.floor(tau_last / float(s["dwell_s"]))) + 1
+        if reached < len(s["levels_m"]):
+            at = start + reached * float(s["dwell_s"])
+            raise ValueError(
+                f"scenario.levels_m: level {reached + 1} of {len(s['levels_m'])} starts at "
+                f"{at:g} s, {where}"
+            )
+    if kind == "piecewise_linear":
+        late = [t for t in s["times_s"] if start + float(t) > duration]
+        if late:
+            raise ValueError(
+                f"scenario.times_s: {start + float(late[0]):g} s (start_time_s + "
+                f"{float(late[0]):g} s) is {where}"
+            )
 
 
 def reference_signal(scenario: Mapping[str, Any], t: np.ndarray) -> np.ndarray:

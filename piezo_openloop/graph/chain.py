@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from piezo_openloop.core.block import Gain, Identity, StreamingBlock
+from piezo_openloop.core.checks import first_nonfinite
 from piezo_openloop.params.files import ParamsError, deep_merge, load_params
 from piezo_openloop.params.resources import resolve_file
 from piezo_openloop.params.schema import subtree
@@ -40,13 +41,23 @@ def model_subtree(p: Mapping[str, Any], prefix: str, channel: int = 0) -> dict[s
     (``channel_model_files[channel]``, else ``model_file``, if set: a ``package://`` URI,
     an absolute path, or a path relative to the working directory)."""
     inline = subtree(p, prefix)
+    _refuse_nonfinite(inline, f"parameter '{prefix}.", "")
     path = channel_entry(p, "channel_model_files", channel) or p.get("model_file", "")
     if not path:
         return inline
-    from_file = load_params(resolve_file(path, what="parameter 'model_file'")).get(prefix, {})
+    model = load_params(resolve_file(path, what="parameter 'model_file'"))
+    _refuse_nonfinite(model, "parameter '", f"{path}: ")  # any number of the model file
+    from_file = model.get(prefix, {})
     if not isinstance(from_file, Mapping):
         raise ParamsError(f"{path}: '{prefix}' is not a mapping")
     return {**from_file, **inline}
+
+
+def _refuse_nonfinite(tree: Mapping[str, Any], name_prefix: str, where: str) -> None:
+    """ParamsError naming the first NaN or infinite number of a model's parameters."""
+    found = first_nonfinite(dict(tree))
+    if found is not None:
+        raise ParamsError(f"{where}{name_prefix}{found[0]}' is not finite ({found[1]})")
 
 
 def _model_error(node: str, prefix: str, exc: Exception) -> ParamsError:

@@ -13,20 +13,43 @@ from piezo_openloop.graph.chain import BUILDERS, build_driver, build_plant
 from piezo_openloop.params.schema import subtree
 
 
+#: samples of the scenario the pre-start check evaluates at most, in three parts: the
+#: first, the last and an even spread over the run (memory and time bounded, however
+#: long the run)
+CHECK_SAMPLES = 3 * 65536
+
+
 def check_scenario(gen: Mapping[str, Any]) -> int:
-    """The reference generator's scenario: valid fields, a finite signal; its length n."""
+    """The reference generator's scenario: valid fields, playable at the run's sample rate
+    (nothing above fs/2, no event after the end), a finite signal; its length n.
+
+    Finiteness is checked on at most :data:`CHECK_SAMPLES` samples (the first, the last
+    and an even spread: the scenarios' arguments grow with time, so the last samples are
+    where an overflow shows), never the whole run in memory."""
     import numpy as np
 
-    from piezo_openloop.core.reference import reference_signal, sample_count, sample_times
+    from piezo_openloop.core.reference import (
+        check_rate_and_events,
+        reference_signal,
+        sample_count,
+        sample_times,
+    )
 
     scenario = subtree(gen, "scenario")
     fs = gen["sample_rate_hz"]
     try:
         n = sample_count(scenario, fs)
-        values = reference_signal(scenario, sample_times(n, fs))
+        check_rate_and_events(scenario, fs)
+        part = CHECK_SAMPLES // 3
+        if n <= CHECK_SAMPLES:
+            parts = [sample_times(n, fs)]
+        else:
+            spread = np.unique(np.linspace(0, n - 1, part).round()).astype(float) / fs
+            parts = [sample_times(part, fs), sample_times(part, fs, first=n - part), spread]
+        finite = all(np.all(np.isfinite(reference_signal(scenario, t))) for t in parts)
     except (KeyError, ValueError, TypeError) as exc:
         raise ParamsError(f"reference_generator: {exc}") from None
-    if not np.all(np.isfinite(values)):
+    if not finite:
         raise ParamsError("reference_generator: the scenario gives non-finite reference values")
     return n
 

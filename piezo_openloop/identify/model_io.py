@@ -12,6 +12,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+from piezo_openloop.core.checks import first_nonfinite
 from piezo_openloop.identify.checks import PARTS
 from piezo_openloop.identify.workflow import IdentifiedModel
 from piezo_openloop.params.files import ParamsError, dump_params, load_params
@@ -47,6 +48,9 @@ def read_model(path: str | Path) -> IdentifiedModel:
     found = {k: params[k] for k in MODEL_KEYS if k in params}
     if not found:
         raise ParamsError(f"{path}: no model parameters (expected some of {list(MODEL_KEYS)})")
+    bad = first_nonfinite(found)
+    if bad is not None:
+        raise ParamsError(f"{path}: parameter '{bad[0]}' is not finite ({bad[1]})")
     fits: dict[str, float] = {}
     for line in path.read_text(encoding="utf-8").splitlines():
         m = _FIT_LINE.match(line.strip())
