@@ -126,35 +126,45 @@ def register_simulate(p: argparse.ArgumentParser) -> None:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
+    from piezo_openloop.core.reference import sample_count
+    from piezo_openloop.errors import Interrupted
     from piezo_openloop.graph.preflight import check_run
     from piezo_openloop.graph.runconfig import resolve_run, run_params_yaml
-    from piezo_openloop.graph.simulate import simulate_channels
-    from piezo_openloop.io import write_lab_csv, write_run_bag
+    from piezo_openloop.graph.simulate import check_in_memory, simulate_channels, simulate_to_bag
+    from piezo_openloop.io import write_lab_csv
+    from piezo_openloop.params.schema import subtree
 
     run = resolve_run(args.config, args.scenario, _overrides(args))
     check_run(run)
-    channels = simulate_channels(run)  # every channel, each with its own models and plant
-    data = channels[0]
-    data.run_info = {
+    run_info = {
         "config_yaml": run_params_yaml(run),
         "scenario": str(args.scenario),
         "plant_preset": run["plant_simulator"]["preset"],
         "notes": "offline simulation (piezo-openloop simulate)",
     }
     out = Path(args.out) if args.out else _new_folder("sim")
+    gen = run["reference_generator"]
     if out.suffix == ".csv":  # a lab CSV holds one channel: one file per channel
+        check_in_memory(
+            sample_count(subtree(gen, "scenario"), gen["sample_rate_hz"]), "--out F.csv"
+        )
+        channels = simulate_channels(run)  # every channel, each with its own models and plant
         for one in channels:
-            one.run_info = data.run_info
+            one.run_info = run_info
             path = out if len(channels) == 1 else out.with_name(f"{out.stem}_{one.channel}.csv")
             write_lab_csv(path, one)
             print(f"{path}: channel {one.channel}")
-    else:
-        per_message = run["recorder"]["samples_per_message"]  # as the graph's recorder
-        write_run_bag(out, channels, storage=args.storage, samples_per_message=per_message)
-    names = ", ".join(c.channel for c in channels)
-    print(f"{out}: {data.time.size} samples at {data.sample_rate_hz:g} Hz, channels {names}")
-    if data.voltage is not None and data.voltage.size:
-        _report_saturation(data.voltage, run["actuator_driver"])
+        n, voltage = channels[0].time.size, channels[0].voltage
+        shares = _saturation(voltage, run["actuator_driver"])
+    else:  # streamed: memory does not grow with the duration; a stop keeps the bag
+        result = simulate_to_bag(run, out, storage=args.storage, run_info=run_info)
+        n, shares = result.samples, result.saturation_shares()
+        if result.stopped_by is not None:
+            print(f"{out}: stopped after {n} samples, bag finalized")
+            raise Interrupted(result.stopped_by)
+    names = ", ".join(gen["channels"])
+    print(f"{out}: {n} samples at {gen['sample_rate_hz']:g} Hz, channels {names}")
+    _print_saturation(shares, run["actuator_driver"])
     return 0
 
 
@@ -351,10 +361,21 @@ def cmd_feedforward(args: argparse.Namespace) -> int:
 
 def _report_saturation(voltage, driver: dict) -> dict[str, float]:
     """Print the share of drive samples at each driver limit, and warn on stderr."""
-    from piezo_openloop.core.metrics import saturation_shares, saturation_warning
+    shares = _saturation(voltage, driver)
+    _print_saturation(shares, driver)
+    return shares
+
+
+def _saturation(voltage, driver: dict) -> dict[str, float]:
+    from piezo_openloop.core.metrics import saturation_shares
+
+    return saturation_shares(voltage, float(driver["limits.v_min"]), float(driver["limits.v_max"]))
+
+
+def _print_saturation(shares: dict[str, float], driver: dict) -> None:
+    from piezo_openloop.core.metrics import saturation_warning
 
     lo, hi = float(driver["limits.v_min"]), float(driver["limits.v_max"])
-    shares = saturation_shares(voltage, lo, hi)
     print(
         f"at driver limits: {100 * shares['v_min']:.3g} % at v_min {lo:g} V, "
         f"{100 * shares['v_max']:.3g} % at v_max {hi:g} V"
@@ -362,7 +383,6 @@ def _report_saturation(voltage, driver: dict) -> dict[str, float]:
     warning = saturation_warning(shares, lo, hi)
     if warning:
         print(warning, file=sys.stderr)
-    return shares
 
 
 # ---------------------------------------------------------------- in their own packages

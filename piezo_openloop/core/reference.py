@@ -113,9 +113,7 @@ def sample_count(scenario: Mapping[str, Any], sample_rate_hz: float) -> int:
     return round(float(s["duration_s"]) * float(sample_rate_hz))
 
 
-def sample_times(
-    n: int, sample_rate_hz: float, t_start: float = 0.0, first: int = 0
-) -> np.ndarray:
+def sample_times(n: int, sample_rate_hz: float, t_start: float = 0.0, first: int = 0) -> np.ndarray:
     """t_k = t_start + k / fs (s), k = first..first+n-1: the stamps of docs/interfaces.md.
     A slice of the run (``first`` > 0) has exactly the values of the whole run's array."""
     return t_start + np.arange(first, first + n, dtype=float) / float(sample_rate_hz)
@@ -266,10 +264,10 @@ def csv_samples(path: str, column: str) -> tuple[np.ndarray, np.ndarray]:
     return t - t[0], data[:, names.index(column)]
 
 
-def stamp_offsets_ns(n: int, sample_rate_hz: float) -> np.ndarray:
-    """Integer ns offsets of samples 0..n-1 from t_start: floor(k * 1e9 / fs), exact for
-    integer rates (the node and the offline simulator stamp samples with this)."""
-    k = np.arange(n, dtype=np.int64)
+def stamp_offsets_ns(n: int, sample_rate_hz: float, first: int = 0) -> np.ndarray:
+    """Integer ns offsets of samples first..first+n-1 from t_start: floor(k * 1e9 / fs),
+    exact for integer rates (the node and the offline simulator stamp samples with this)."""
+    k = np.arange(first, first + n, dtype=np.int64)
     fs = float(sample_rate_hz)
     if fs.is_integer():
         return k * 1_000_000_000 // int(fs)

@@ -12,7 +12,6 @@ from piezo_openloop.errors import ParamsError
 from piezo_openloop.graph.chain import BUILDERS, build_driver, build_plant
 from piezo_openloop.params.schema import subtree
 
-
 #: samples of the scenario the pre-start check evaluates at most, in three parts: the
 #: first, the last and an even spread over the run (memory and time bounded, however
 #: long the run)

@@ -21,8 +21,8 @@ if TYPE_CHECKING:
         read_topic_series,
         run_topics,
         topic_name,
-        write_run_bag,
     )
+    from .bag_writer import write_run_bag
     from .lab_csv import (
         lab_csv_channels,
         read_drive_csv,
@@ -45,7 +45,7 @@ _MODULE_OF = {
     "read_topic_series": "bag",
     "run_topics": "bag",
     "topic_name": "bag",
-    "write_run_bag": "bag",
+    "write_run_bag": "bag_writer",
     "lab_csv_channels": "lab_csv",
     "read_drive_csv": "lab_csv",
     "read_lab_csv": "lab_csv",

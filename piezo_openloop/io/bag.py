@@ -2,8 +2,8 @@
 
 - :class:`BagRecorder` writes raw CDR bytes received by the ``recorder`` node straight
   into a bag (no decode), plus one RunInfo message.
-- :func:`write_run_bag` writes an offline :class:`RunData` as JointState / Temperature
-  messages serialised with rosbags, header stamps and bag timestamps exact.
+- :func:`~piezo_openloop.io.bag_writer.write_run_bag` (in :mod:`.bag_writer`) writes
+  an offline :class:`RunData`, in time order and small chunks.
 - :func:`read_bag_run` (used by ``load_run``) and :func:`read_topic_series` read back.
 
 Topic layout (docs/interfaces.md): ``<namespace>/<signal>`` for the signals in
@@ -15,10 +15,9 @@ format version 9 (Kilted); rosbags writes only versions 8 and 9.
 
 from __future__ import annotations
 
-import shutil
 import threading
 import time as _time
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 from types import TracebackType
 from typing import Any
@@ -38,16 +37,14 @@ from piezo_openloop.signals import (
 )
 
 from .. import __version__
-from .blocks import decode_block_series, encode_block, split_blocks
+from .blocks import decode_block_series
 from .cdr import (
     decode_joint_states,
     decode_temperatures,
-    encode_joint_states,
-    encode_temperatures,
     joint_state_cdr,
     temperature_cdr,
 )
-from .run_data import DEFAULT_CHANNEL, NS_PER_S, RunData, ns_to_seconds
+from .run_data import DEFAULT_CHANNEL, RunData, ns_to_seconds
 from .runinfo import (
     RUN_INFO_MSGTYPE,
     RunInfo,
@@ -279,127 +276,7 @@ class BagRecorder:
 
 
 # ---------------------------------------------------------------- offline writer
-
-
-def run_info_for(run: RunData, run_info: RunInfo | Mapping[str, Any] | None = None) -> RunInfo:
-    """The RunInfo to store with ``run``: ``run_info`` (default ``run.run_info``) with
-    ``start_time_ns = run.t0_ns`` and ``sample_rate_hz = run.sample_rate_hz``, and
-    ``channel_names = [run.channel]`` and ``package_version`` filled in when empty."""
-    if isinstance(run_info, RunInfo):
-        info = RunInfo.from_dict(run_info.to_dict())
-    else:
-        info = RunInfo.from_dict(run.run_info if run_info is None else run_info)
-    info.start_time_ns = run.t0_ns
-    info.sample_rate_hz = float(run.sample_rate_hz or 0.0)
-    if not info.channel_names:
-        info.channel_names = [run.channel]
-    if not info.package_version:
-        info.package_version = __version__
-    return info
-
-
-def write_run_bag(
-    path: str | Path,
-    run: RunData | Sequence[RunData],
-    storage: str = "mcap",
-    run_info: RunInfo | Mapping[str, Any] | None = None,
-    namespace: str = DEFAULT_NAMESPACE,
-    samples_per_message: int = 1,
-) -> RunInfo:
-    """Write an offline run to a new bag, one message per sample and recorded signal.
-
-    Each sample becomes a JointState (``name=[run.channel]``, value in ``position`` or
-    ``effort`` per docs/interfaces.md) or a Temperature, serialised with rosbags; header stamp
-    and bag timestamp both equal ``run.stamp_ns[k]``.  NaN samples (missing) are not
-    written.  RunInfo (see :func:`run_info_for`) is written first, at ``run.t0_ns``.
-    ``run`` may be one RunData per channel (same time grid): each message then holds
-    every channel (``name`` = their channels), Temperature is channel 0's.
-    With ``samples_per_message`` B > 1 the messages are those of the node graph: B
-    samples per JointTrajectory (:mod:`piezo_openloop.io.blocks`) and one Temperature
-    per message, at its first sample; the bag timestamp is the first sample's stamp.
-    Returns the RunInfo written.
-    """
-    _storage_plugin(storage)
-    runs = [run] if isinstance(run, RunData) else list(run)
-    run = runs[0]
-    names = [r.channel for r in runs]
-    stamps = run.stamp_ns
-    for other in runs[1:]:
-        if not np.array_equal(other.stamp_ns, stamps):
-            raise ValueError(f"run: channel '{other.channel}' has another time grid")
-    if len(set(names)) != len(names):
-        raise ValueError(f"run: channel names {names} repeat")
-    if stamps.size and (stamps[0] < 0 or stamps[-1] >= 2**31 * NS_PER_S):
-        raise ValueError("run: stamps (t0_ns + time) outside builtin_interfaces/Time range")
-    info = run_info_for(run, run_info)
-    if len(runs) > 1:
-        info.channel_names = names
-    signals = run.signals()
-    topics = {topic_name(s, namespace): SIGNAL_FIELDS[s][0] for s in signals}
-    if samples_per_message > 1:
-        topics = {
-            t: JOINT_TRAJECTORY_MSGTYPE if m == JOINT_STATE_MSGTYPE else m
-            for t, m in topics.items()
-        }
-    rec = BagRecorder(path, storage, topics, run_info_topic=topic_name(RUN_INFO_TOPIC, namespace))
-    rec.open()
-    try:
-        rec.write_run_info(info, timestamp_ns=run.t0_ns)
-        for signal, first in signals.items():
-            topic = topic_name(signal, namespace)
-            msgtype, field_name = SIGNAL_FIELDS[signal]
-            if msgtype == TEMPERATURE_MSGTYPE:
-                values = first
-                keep = ~np.isnan(values)  # NaN: a missing sample, not written
-            else:
-                values = np.column_stack([_signal(r, signal) for r in runs])
-                keep = ~np.isnan(values).any(axis=1)
-            kept = stamps[keep]
-            if samples_per_message > 1:
-                _write_blocks(
-                    rec, topic, msgtype, field_name, names, kept, values[keep], samples_per_message
-                )
-                continue
-            if msgtype == TEMPERATURE_MSGTYPE:
-                rows = encode_temperatures(kept, values[keep], frame_id=run.channel)
-            else:
-                rows = encode_joint_states(kept, names, field_name, values[keep])
-            write = rec.write_raw
-            for stamp, row in zip(kept.tolist(), rows, strict=True):
-                write(topic, row.tobytes(), stamp)
-    except BaseException:
-        rec.close()
-        shutil.rmtree(rec.path, ignore_errors=True)  # the half-written bag we created
-        raise
-    rec.close()
-    return info
-
-
-def _signal(run: RunData, signal: str) -> np.ndarray:
-    values = getattr(run, signal)
-    if values is None:
-        raise ValueError(f"run: channel '{run.channel}' has no {signal}")
-    return values
-
-
-def _write_blocks(
-    rec: BagRecorder,
-    topic: str,
-    msgtype: str,
-    field_name: str,
-    names: list[str],
-    stamps: np.ndarray,
-    values: np.ndarray,
-    samples_per_message: int,
-) -> None:
-    """One signal in the block form of the node graph (samples_per_message > 1)."""
-    for start, stop in split_blocks(stamps.size, samples_per_message):
-        first = int(stamps[start])
-        if msgtype == TEMPERATURE_MSGTYPE:
-            raw = temperature_cdr(first, float(values[start]), frame_id=names[0])
-        else:
-            raw = encode_block(stamps[start:stop], names, {field_name: values[start:stop]})
-        rec.write_raw(topic, raw, first)
+# in bag_writer.py: write_run_bag, run_info_for (the offline writer builds on BagRecorder)
 
 
 # ---------------------------------------------------------------- reading
@@ -728,9 +605,7 @@ __all__ = [
     "joint_state_cdr",
     "read_bag_run",
     "read_topic_series",
-    "run_info_for",
     "run_topics",
     "temperature_cdr",
     "topic_name",
-    "write_run_bag",
 ]

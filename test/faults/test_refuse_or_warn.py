@@ -118,7 +118,7 @@ def test_a_nonfinite_number_anywhere_in_a_model_is_refused_by_name(tmp_path, cap
     for stage, build in BUILDERS.items():  # the blocks each stage node builds
         with pytest.raises(ParamsError, match=r"hysteresis\.b_per_v"):
             build(run[stage])
-    assert main(["simulate", "--out", str(tmp_path / "b")] + _sets(over)) == 2
+    assert main(["simulate", "--out", str(tmp_path / "b"), *_sets(over)]) == 2
     assert "hysteresis.b_per_v" in _one_error_line(capsys)
 
 

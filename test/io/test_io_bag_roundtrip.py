@@ -14,7 +14,8 @@ from piezo_openloop.io import (
     read_topic_series,
     write_run_bag,
 )
-from piezo_openloop.io.bag import run_info_for, topic_name
+from piezo_openloop.io.bag import topic_name
+from piezo_openloop.io.bag_writer import run_info_for
 from piezo_openloop.io.runinfo import RUN_INFO_MSGTYPE, deserialize_run_info, typestore
 
 
