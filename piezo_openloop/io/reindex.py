@@ -107,7 +107,9 @@ def read_mcap_records(path: Path) -> Recovered:
 
 
 def read_sqlite_records(path: Path) -> Recovered:
-    """The committed topics and messages of a rosbag2 sqlite3 file."""
+    """The committed topics and messages of a rosbag2 sqlite3 file; of one cut short,
+    those of its complete pages up to the first missing message
+    (:func:`~piezo_openloop.io.sqlite_pages.read_sqlite_pages`)."""
     out = Recovered()
     try:
         con = sqlite3.connect(f"file:{path}?mode=ro", uri=True)
@@ -119,6 +121,11 @@ def read_sqlite_records(path: Path) -> Recovered:
                     out.messages.append((topics[topic_id][0], int(stamp), bytes(blob)))
         finally:
             con.close()
+    except sqlite3.DatabaseError:  # cut short (SQLite refuses it): read its pages
+        from .sqlite_pages import read_sqlite_pages
+
+        found, messages = read_sqlite_pages(path)
+        return Recovered(topics=found, messages=messages)
     except sqlite3.Error as exc:
         raise RunDataError(f"{path}: cannot read the sqlite3 file ({exc})") from None
     out.topics = {name: msgtype for name, msgtype in topics.values()}
