@@ -121,3 +121,42 @@ def test_sigint_stops_simulate_with_the_bag_finalized(tmp_path):
     data = load_run(bag)  # finalized: readable without reindex
     assert data.time.size > 100
     np.testing.assert_array_equal(data.stamp_ns - data.t0_ns, np.arange(data.time.size) * 10**6)
+
+
+def test_the_pre_start_check_of_a_long_run_holds_no_more_than_its_bound():
+    """``run``'s pre-start check of a 1e6 s scenario at 1 kHz (1e9 samples) evaluates at
+    most CHECK_SAMPLES of them: its memory is that of a short run's check."""
+    from piezo_openloop.graph.preflight import CHECK_SAMPLES, check_scenario
+
+    def peak(duration_s: float) -> tuple[int, int]:
+        over = {"reference_generator": {"scenario": {"type": "chirp", "duration_s": duration_s}}}
+        gen = resolve_run("default", None, over)["reference_generator"]
+        tracemalloc.start()
+        try:
+            n = check_scenario(gen)
+            return n, tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
+
+    n_long, long = peak(1e6)
+    n_short, short = peak(2.0 * CHECK_SAMPLES / 1000.0)
+    assert n_long == 10**9 and n_short == 2 * CHECK_SAMPLES
+    assert long < 2 * short, (short, long)
+    assert long < 64 * CHECK_SAMPLES  # a few float arrays of CHECK_SAMPLES, not 8 GB
+
+
+def test_run_refuses_a_scenario_longer_than_the_generator_holds(tmp_path, capsys):
+    """The generator node computes its scenario whole: ``run`` refuses more than
+    MAX_GENERATOR_SAMPLES before anything starts (no bag); ``simulate`` streams it."""
+    from piezo_openloop.cli.main import main
+    from piezo_openloop.graph.preflight import MAX_GENERATOR_SAMPLES, check_run
+
+    args = ["run", "--bag", str(tmp_path / "bag")]
+    args += ["--set", "reference_generator:scenario.duration_s=1000000.0"]
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"at most {MAX_GENERATOR_SAMPLES} samples" in err[0], err
+    assert "1000000000 samples" in err[0]
+    assert not (tmp_path / "bag").exists()
+    long = {"reference_generator": {"scenario": {"duration_s": 1e6}}}
+    check_run(resolve_run("default", None, long), streamed=True)  # simulate: accepted

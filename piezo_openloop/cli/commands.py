@@ -135,14 +135,14 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from piezo_openloop.params.schema import subtree
 
     run = resolve_run(args.config, args.scenario, _overrides(args))
-    check_run(run)
+    out = Path(args.out) if args.out else _new_folder("sim")
+    check_run(run, streamed=out.suffix != ".csv")
     run_info = {
         "config_yaml": run_params_yaml(run),
         "scenario": str(args.scenario),
         "plant_preset": run["plant_simulator"]["preset"],
         "notes": "offline simulation (piezo-openloop simulate)",
     }
-    out = Path(args.out) if args.out else _new_folder("sim")
     gen = run["reference_generator"]
     if out.suffix == ".csv":  # a lab CSV holds one channel: one file per channel
         check_in_memory(
