@@ -18,6 +18,7 @@ import struct
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import BinaryIO
 
 from piezo_openloop.errors import RunDataError
 
@@ -50,6 +51,25 @@ def _records(buf: bytes | memoryview, start: int) -> Iterator[tuple[int, memoryv
         pos = end
 
 
+def _file_records(f: BinaryIO, start: int, length: int) -> Iterator[tuple[int, bytes, int]]:
+    """(opcode, body, end offset) of each complete record of an open file from
+    ``start``, read one record at a time (memory: the largest record, a chunk)."""
+    pos = start
+    f.seek(pos)
+    while True:
+        head = f.read(9)
+        if len(head) < 9:
+            return
+        (size,) = struct.unpack_from("<Q", head, 1)
+        if pos + 9 + size > length:  # cut off (or a length no record has)
+            return
+        body = f.read(size)
+        if len(body) < size:
+            return
+        pos += 9 + size
+        yield head[0], body, pos
+
+
 def _string(body: memoryview, pos: int) -> tuple[str, int]:
     (n,) = struct.unpack_from("<I", body, pos)
     return bytes(body[pos + 4 : pos + 4 + n]).decode("utf-8"), pos + 4 + n
@@ -63,64 +83,100 @@ def _decompress(data: memoryview, compression: str, size: int) -> bytes:
     return decompress(bytes(data), compression, size, 0)
 
 
+class McapScan:
+    """One pass over an mcap file, record by record (also inside chunks), up to the
+    first truncated or damaged record: :meth:`messages` yields (topic, bag time ns,
+    CDR) in file order and fills ``topics`` (topic -> type) and ``truncated_bytes``."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self.topics: dict[str, str] = {}
+        self.truncated_bytes = 0
+
+    def messages(self, want: bool = True) -> Iterator[tuple[str, int, bytes]]:
+        """The messages (none with ``want=False``: a pass for the topics only)."""
+        path = self.path
+        schemas: dict[int, str] = {}
+        channels: dict[int, tuple[str, str]] = {}
+        length = path.stat().st_size
+        with path.open("rb") as f:
+            if f.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
+                raise RunDataError(f"{path}: not an mcap file (bad magic)")
+            consumed = len(MCAP_MAGIC)
+
+            def declare(op: int, body: memoryview) -> None:
+                if op == OP_SCHEMA:
+                    (sid,) = struct.unpack_from("<H", body, 0)
+                    schemas[sid], _ = _string(body, 2)
+                elif op == OP_CHANNEL:
+                    cid, sid = struct.unpack_from("<HH", body, 0)
+                    topic, _ = _string(body, 4)
+                    channels[cid] = (topic, schemas.get(sid, ""))
+                    self.topics.setdefault(topic, schemas.get(sid, ""))
+
+            unpack = struct.unpack_from
+            for op, raw, end in _file_records(f, consumed, length):
+                body = memoryview(raw)
+                if op == OP_CHUNK:
+                    _, _, size, _ = unpack("<QQQI", body, 0)
+                    compression, pos = _string(body, 28)
+                    (n,) = unpack("<Q", body, pos)
+                    try:
+                        inner = _decompress(body[pos + 8 : pos + 8 + n], compression, size)
+                    except Exception:  # a damaged chunk: keep what came before it
+                        break
+                    records: Iterator[tuple[int, memoryview, int]] = _records(inner, 0)
+                else:
+                    records = iter([(op, body, end)])
+                for iop, ibody, _ in records:
+                    if iop == OP_MESSAGE:
+                        if want:
+                            cid, _, log_time = unpack("<HIQ", ibody, 0)
+                            if cid in channels:
+                                yield channels[cid][0], log_time, bytes(ibody[22:])
+                    else:
+                        declare(iop, ibody)
+                consumed = end
+        self.truncated_bytes = length - consumed
+
+
 def read_mcap_records(path: Path) -> Recovered:
     """Every complete schema, channel and message record of an mcap file, also inside
-    chunks; stops at the first truncated record."""
-    data = path.read_bytes()
-    if not data.startswith(MCAP_MAGIC):
-        raise RunDataError(f"{path}: not an mcap file (bad magic)")
-    schemas: dict[int, str] = {}
-    channels: dict[int, tuple[str, str]] = {}
-    out = Recovered()
-    consumed = len(MCAP_MAGIC)
+    chunks; stops at the first truncated record (in memory: :class:`McapScan` streams)."""
+    scan = McapScan(path)
+    messages = list(scan.messages())
+    return Recovered(scan.topics, messages, scan.truncated_bytes)
 
-    def visit(op: int, body: memoryview) -> None:
-        if op == OP_SCHEMA:
-            (sid,) = struct.unpack_from("<H", body, 0)
-            schemas[sid], _ = _string(body, 2)
-        elif op == OP_CHANNEL:
-            cid, sid = struct.unpack_from("<HH", body, 0)
-            topic, _ = _string(body, 4)
-            channels[cid] = (topic, schemas.get(sid, ""))
-            out.topics.setdefault(topic, schemas.get(sid, ""))
-        elif op == OP_MESSAGE:
-            cid, _, log_time = struct.unpack_from("<HIQ", body, 0)
-            if cid in channels:
-                out.messages.append((channels[cid][0], log_time, bytes(body[22:])))
 
-    for op, body, end in _records(data, consumed):
-        if op == OP_CHUNK:
-            _, _, size, _ = struct.unpack_from("<QQQI", body, 0)
-            compression, pos = _string(body, 28)
-            (n,) = struct.unpack_from("<Q", body, pos)
-            try:
-                inner = _decompress(body[pos + 8 : pos + 8 + n], compression, size)
-            except Exception:  # a damaged chunk: keep what came before it
-                break
-            for iop, ibody, _ in _records(inner, 0):
-                visit(iop, ibody)
-        else:
-            visit(op, body)
-        consumed = end
-    out.truncated_bytes = len(data) - consumed
-    return out
+def _sqlite_topics(con: sqlite3.Connection) -> dict[int, tuple[str, str]]:
+    return {i: (n, t) for i, n, t in con.execute("SELECT id, name, type FROM topics")}
+
+
+def _sqlite_messages(path: Path) -> Iterator[tuple[str, int, bytes]]:
+    """The committed messages of a rosbag2 sqlite3 file, streamed in insertion order
+    (sqlite3.DatabaseError for a file SQLite will not read)."""
+    con = sqlite3.connect(f"file:{path}?mode=ro", uri=True)
+    try:
+        topics = _sqlite_topics(con)
+        rows = con.execute("SELECT topic_id, timestamp, data FROM messages ORDER BY id")
+        for topic_id, stamp, blob in rows:
+            if topic_id in topics:
+                yield topics[topic_id][0], int(stamp), bytes(blob)
+    finally:
+        con.close()
 
 
 def read_sqlite_records(path: Path) -> Recovered:
     """The committed topics and messages of a rosbag2 sqlite3 file; of one cut short,
     those of its complete pages up to the first missing message
     (:func:`~piezo_openloop.io.sqlite_pages.read_sqlite_pages`)."""
-    out = Recovered()
     try:
         con = sqlite3.connect(f"file:{path}?mode=ro", uri=True)
         try:
-            topics = {i: (n, t) for i, n, t in con.execute("SELECT id, name, type FROM topics")}
-            rows = con.execute("SELECT topic_id, timestamp, data FROM messages ORDER BY id")
-            for topic_id, stamp, blob in rows:
-                if topic_id in topics:
-                    out.messages.append((topics[topic_id][0], int(stamp), bytes(blob)))
+            topics = {name: msgtype for name, msgtype in _sqlite_topics(con).values()}
         finally:
             con.close()
+        return Recovered(topics, list(_sqlite_messages(path)))
     except sqlite3.DatabaseError:  # cut short (SQLite refuses it): read its pages
         from .sqlite_pages import read_sqlite_pages
 
@@ -128,8 +184,6 @@ def read_sqlite_records(path: Path) -> Recovered:
         return Recovered(topics=found, messages=messages)
     except sqlite3.Error as exc:
         raise RunDataError(f"{path}: cannot read the sqlite3 file ({exc})") from None
-    out.topics = {name: msgtype for name, msgtype in topics.values()}
-    return out
 
 
 def _storage_file(bag: Path) -> Path:
@@ -141,13 +195,41 @@ def _storage_file(bag: Path) -> Path:
     return files[0]
 
 
-def reindex_bag(bag: str | Path) -> dict[str, int]:
-    """Rebuild ``bag`` (a folder) as a finalized bag; returns messages per topic."""
-    bag = Path(bag)
-    source = _storage_file(bag)
-    storage = "mcap" if source.suffix == ".mcap" else "sqlite3"
-    rec = read_mcap_records(source) if storage == "mcap" else read_sqlite_records(source)
-    topics = {t: normalize_msgtype(m) for t, m in rec.topics.items() if m}
+def _source(path: Path, storage: str) -> tuple[dict[str, str], Iterator[tuple[str, int, bytes]]]:
+    """(topic -> type, the messages as they are read) of a storage file: an mcap in two
+    passes (the topics, then the messages); a sqlite3 file streamed by SQLite (which
+    may raise sqlite3.DatabaseError on the way: :func:`_pages_source` then)."""
+    if storage == "mcap":
+        first = McapScan(path)
+        for _ in first.messages(want=False):
+            pass
+        return first.topics, McapScan(path).messages()
+    con = sqlite3.connect(f"file:{path}?mode=ro", uri=True)
+    try:
+        topics = {name: msgtype for name, msgtype in _sqlite_topics(con).values()}
+    finally:
+        con.close()
+    return topics, _sqlite_messages(path)
+
+
+def _pages_source(path: Path) -> tuple[dict[str, str], Iterator[tuple[str, int, bytes]]]:
+    """A sqlite3 file SQLite will not read (cut short): its pages' rows (in memory)."""
+    from .sqlite_pages import read_sqlite_pages
+
+    found, messages = read_sqlite_pages(path)
+    return found, iter(messages)
+
+
+def _rebuild(
+    bag: Path,
+    source: Path,
+    storage: str,
+    found: dict[str, str],
+    messages: Iterator[tuple[str, int, bytes]],
+) -> dict[str, int]:
+    """Copy ``messages`` into a new bag of ``storage`` and put it in place of ``source``
+    (kept as ``<file>.orig``); nothing changes if the copy fails."""
+    topics = {t: normalize_msgtype(m) for t, m in found.items() if m}
     run_info = [t for t, m in topics.items() if m == RUN_INFO_MSGTYPE]
     if not topics:
         raise RunDataError(f"{source}: no topics recovered: nothing to reindex")
@@ -160,7 +242,8 @@ def reindex_bag(bag: str | Path) -> dict[str, int]:
             writer = BagRecorder(work / bag.name, storage, topics, **kwargs).open()
         except ValueError as exc:
             raise RunDataError(f"{source}: {exc}") from None
-        for topic, stamp, data in rec.messages:
+        # on an error or a stop signal the new file is not finalized, only removed
+        for topic, stamp, data in messages:
             if topic in topics:
                 writer.write_raw(topic, data, stamp)
         counts = writer.message_counts
@@ -174,4 +257,20 @@ def reindex_bag(bag: str | Path) -> dict[str, int]:
     return counts
 
 
-__all__ = ["Recovered", "read_mcap_records", "read_sqlite_records", "reindex_bag"]
+def reindex_bag(bag: str | Path) -> dict[str, int]:
+    """Rebuild ``bag`` (a folder) as a finalized bag; returns messages per topic.
+    Messages are copied as they are read: memory does not grow with the bag (but for a
+    sqlite3 file cut short, whose pages are read whole)."""
+    bag = Path(bag)
+    source = _storage_file(bag)
+    storage = "mcap" if source.suffix == ".mcap" else "sqlite3"
+    try:
+        try:
+            return _rebuild(bag, source, storage, *_source(source, storage))
+        except sqlite3.DatabaseError:  # cut short: SQLite refuses it, read its pages
+            return _rebuild(bag, source, storage, *_pages_source(source))
+    except sqlite3.Error as exc:
+        raise RunDataError(f"{source}: cannot read the sqlite3 file ({exc})") from None
+
+
+__all__ = ["McapScan", "Recovered", "read_mcap_records", "read_sqlite_records", "reindex_bag"]
