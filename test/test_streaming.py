@@ -98,7 +98,8 @@ def test_memory_does_not_grow_with_the_duration(tmp_path):
     assert long < 1.25 * short + 2e6, (short, long)
 
 
-def test_sigint_stops_simulate_with_the_bag_finalized(tmp_path):
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_a_stop_signal_ends_simulate_with_the_bag_finalized(tmp_path, sig):
     bag = tmp_path / "long"
     cmd = [sys.executable, "-m", "piezo_openloop.cli.main", "simulate", "--out", str(bag)]
     cmd += ["--set", "reference_generator:scenario.duration_s=1000000.0"]
@@ -111,13 +112,13 @@ def test_sigint_stops_simulate_with_the_bag_finalized(tmp_path):
                 break
             time.sleep(0.05)
         assert proc.poll() is None, proc.communicate()
-        os.kill(proc.pid, signal.SIGINT)
+        os.kill(proc.pid, sig)
         out, err = proc.communicate(timeout=120)
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert proc.returncode == 130, err
-    assert "interrupted (SIGINT)" in err and "bag finalized" in out, (out, err)
+    assert proc.returncode == 128 + sig, err
+    assert f"interrupted ({sig.name})" in err and "bag finalized" in out, (out, err)
     data = load_run(bag)  # finalized: readable without reindex
     assert data.time.size > 100
     np.testing.assert_array_equal(data.stamp_ns - data.t0_ns, np.arange(data.time.size) * 10**6)

@@ -160,7 +160,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         result = simulate_to_bag(run, out, storage=args.storage, run_info=run_info)
         n, shares = result.samples, result.saturation_shares()
         if result.stopped_by is not None:
-            print(f"{out}: stopped after {n} samples, bag finalized")
+            done = "bag finalized" if result.bag_written else "no bag written"
+            print(f"{out}: stopped after {n} samples, {done}")
             raise Interrupted(result.stopped_by)
     names = ", ".join(gen["channels"])
     print(f"{out}: {n} samples at {gen['sample_rate_hz']:g} Hz, channels {names}")

@@ -119,9 +119,10 @@ def sample_times(n: int, sample_rate_hz: float, t_start: float = 0.0, first: int
     return t_start + np.arange(first, first + n, dtype=float) / float(sample_rate_hz)
 
 
-#: samples per chunk of :func:`reference_chunks` (and of the offline chain): 64 kB per
-#: signal, about 0.05 s of CPU for the whole chain at B = 1
-CHUNK_SAMPLES = 8192
+#: samples per chunk of :func:`reference_chunks` (and of the offline chain): 16 kB per
+#: signal, about 15 ms of CPU for the default chain and plant (7 us a sample), so a
+#: stop signal is answered within a chunk even on a loaded machine
+CHUNK_SAMPLES = 2048
 
 
 def reference_chunks(

@@ -30,7 +30,7 @@ import numpy as np
 
 from piezo_openloop.core.block import StreamingBlock
 from piezo_openloop.core.reference import CHUNK_SAMPLES, reference_chunks, stamp_offsets_ns
-from piezo_openloop.errors import CommandError
+from piezo_openloop.errors import CommandError, Interrupted
 from piezo_openloop.graph.chain import BUILDERS, build_driver, build_plant
 from piezo_openloop.graph.runconfig import RunParams
 from piezo_openloop.io import RunData
@@ -180,6 +180,7 @@ class StreamResult:
     sample_rate_hz: float = 0.0
     at_limit: dict[str, int] = field(default_factory=lambda: {"v_min": 0, "v_max": 0})
     stopped_by: int | None = None
+    bag_written: bool = False
 
     def saturation_shares(self) -> dict[str, float]:
         """Share (0..1) of the drive samples at each limit (core.metrics' definition)."""
@@ -188,14 +189,26 @@ class StreamResult:
 
 
 class _StopRequests:
-    """SIGINT, SIGTERM and SIGHUP set a flag (the chunk loop asks it) instead of raising
-    in the middle of a write; outside the main thread nothing is installed."""
+    """SIGINT, SIGTERM and SIGHUP to a streaming run: :class:`Interrupted` at once while
+    it computes, a flag while it writes (the writer asks it between flushes), so a bag
+    is never left with half a record; the first signal counts, later ones are ignored.
+    Outside the main thread nothing is installed."""
 
     def __init__(self) -> None:
         self.signum: int | None = None
+        self._deferring = False
 
     def __call__(self) -> bool:
         return self.signum is not None
+
+    @contextlib.contextmanager
+    def deferred(self) -> Iterator[None]:
+        """A signal in this block only sets the flag."""
+        self._deferring = True
+        try:
+            yield
+        finally:
+            self._deferring = False
 
     @contextlib.contextmanager
     def installed(self) -> Iterator[_StopRequests]:
@@ -206,8 +219,11 @@ class _StopRequests:
             return
 
         def on_signal(signum: int, frame: Any) -> None:
-            if self.signum is None:
-                self.signum = signum
+            if self.signum is not None:
+                return
+            self.signum = signum
+            if not self._deferring:
+                raise Interrupted(signum)
 
         saved = {sig: signal.signal(sig, on_signal) for sig in STOP_SIGNALS}
         try:
@@ -227,12 +243,14 @@ def simulate_to_bag(
 ) -> StreamResult:
     """Simulate a resolved run into a new bag as it streams (open loop: chunk by chunk;
     a closed-loop run whole, at most :data:`MAX_IN_MEMORY_SAMPLES`), in the message form
-    of the graph's recorder (``samples_per_message``).  A stop signal ends the run at the
-    next chunk (within about 0.1 s): the bag is finalized with what was written and
-    ``stopped_by`` names the signal.  Any error removes the bag."""
+    of the graph's recorder (``samples_per_message``).  A stop signal ends the run at
+    once while a chunk is computed, at the next flush (64 kB) while it is written: the
+    bag is finalized with what was written and ``stopped_by`` names the signal.  Any
+    error removes the bag."""
     from piezo_openloop.core.metrics import SATURATION_TOLERANCE_V
     from piezo_openloop.core.reference import sample_count
     from piezo_openloop.io.bag_writer import RunBagWriter
+    from piezo_openloop.io.runinfo import typestore
 
     gen = run["reference_generator"]
     per_message = int(run["recorder"]["samples_per_message"]) if "recorder" in run else 1
@@ -252,19 +270,26 @@ def simulate_to_bag(
     stop = _StopRequests()
     with stop.installed():
         try:
-            for i, runs in enumerate(stream):
-                if i == 0:
-                    writer.open(runs, run_info)
-                written = writer.write(runs, stop)
+            typestore()  # built here (0.4 s), where a stop signal interrupts it, not in open()
+            for i, runs in enumerate(stream):  # computing: a stop signal raises here
+                with stop.deferred():  # writing: a stop signal ends it at a flush
+                    if i == 0:
+                        writer.open(runs, run_info)
+                    written = writer.write(runs, stop)
                 drive = runs[0].drive_voltage
                 result.at_limit["v_min"] += int(np.count_nonzero(drive <= lo))
                 result.at_limit["v_max"] += int(np.count_nonzero(drive >= hi))
                 result.samples += drive.size
                 if not written or stop():
                     break
+        except Interrupted:
+            pass  # stop.signum is set: the bag is finalized with what was written
         except BaseException:
-            writer.abort()
+            with stop.deferred():
+                writer.abort()
             raise
-        writer.close()
+        with stop.deferred():
+            writer.close()
     result.stopped_by = stop.signum
+    result.bag_written = writer.messages > 0
     return result

@@ -93,6 +93,7 @@ class RunBagWriter:
         self.samples_per_message = max(1, int(samples_per_message))
         self.chunk_bytes = int(chunk_bytes)
         self.samples = 0  # samples written per signal (the grid), so far
+        self.messages = 0  # messages written (RunInfo included)
         self._rec: BagRecorder | None = None
         self._signals: list[str] = []
         self._names: list[str] = []
@@ -121,6 +122,7 @@ class RunBagWriter:
         rec = BagRecorder(self.path, self.storage, topics, run_info_topic=run_info_topic).open()
         self._rec = rec  # from here on the bag is ours (abort() may remove it)
         rec.write_run_info(info, timestamp_ns=run.t0_ns)
+        self.messages += 1
         rec.flush()  # schemas, channels and RunInfo: their own first chunk
         return info
 
@@ -136,6 +138,7 @@ class RunBagWriter:
         for i in order.tolist():
             data = raws[i]
             write(self._topic_of[i], data, int(stamps[i]))
+            self.messages += 1
             self._unflushed += len(data)
             if self._unflushed >= self.chunk_bytes:
                 rec.flush()
