@@ -136,3 +136,18 @@ def _sets(over: dict) -> list[str]:
         for key, value in values.items():
             out += ["--set", f"{node}:{key}={value}"]
     return out
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize("node", list(BUILDERS))
+def test_a_stage_node_refuses_a_nonfinite_model_by_name(ros_env, tmp_path, node):
+    import subprocess
+    import sys
+
+    model = _nan_model(tmp_path, "static_gain_m_per_v")
+    cmd = [sys.executable, "-m", "piezo_openloop.nodes", node, "--ros-args"]
+    cmd += ["-p", f"model_file:={model}"]
+    out = subprocess.run(cmd, env=ros_env, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2, out.stderr
+    assert "static_gain_m_per_v" in out.stderr and "not finite" in out.stderr, out.stderr
+    assert "Traceback" not in out.stderr
