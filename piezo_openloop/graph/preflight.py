@@ -38,6 +38,10 @@ def check_scenario(gen: Mapping[str, Any]) -> int:
     fs = gen["sample_rate_hz"]
     try:
         n = sample_count(scenario, fs)
+        if n < 1:
+            raise ValueError(
+                f"scenario.duration_s: {scenario.get('duration_s')} s at {fs:g} Hz is no sample"
+            )
         check_rate_and_events(scenario, fs)
         part = CHECK_SAMPLES // 3
         if n <= CHECK_SAMPLES:
