@@ -92,10 +92,12 @@ def _peak_bytes(tmp_path, name: str, duration_s: float) -> int:
 
 
 def test_memory_does_not_grow_with_the_duration(tmp_path):
-    short = _peak_bytes(tmp_path, "short", 5.0)
-    long = _peak_bytes(tmp_path, "long", 40.0)  # 8 times as many samples
-    # a whole-array run would hold 8 x the arrays; the stream holds one chunk
-    assert long < 1.25 * short + 2e6, (short, long)
+    _peak_bytes(tmp_path, "warm", 0.5)  # imports and the type store: once, not counted
+    short = _peak_bytes(tmp_path, "short", 3.0)  # about 2 MB: one chunk and its messages
+    long = _peak_bytes(tmp_path, "long", 24.0)  # 8 times as many samples
+    # held whole, 24 s would be 17 MB of messages alone; the stream holds one chunk
+    assert long < 1.2 * short, (short, long)
+    assert long < 8e6, long
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
