@@ -12,29 +12,72 @@ from piezo_openloop.errors import ParamsError
 from piezo_openloop.graph.chain import BUILDERS, build_driver, build_plant
 from piezo_openloop.params.schema import subtree
 
+#: samples of the scenario the pre-start check evaluates at most, in three parts: the
+#: first, the last and an even spread over the run (memory and time bounded, however
+#: long the run)
+CHECK_SAMPLES = 3 * 65536
+
 
 def check_scenario(gen: Mapping[str, Any]) -> int:
-    """The reference generator's scenario: valid fields, a finite signal; its length n."""
+    """The reference generator's scenario: valid fields, playable at the run's sample rate
+    (nothing above fs/2, no event after the end), a finite signal; its length n.
+
+    Finiteness is checked on at most :data:`CHECK_SAMPLES` samples (the first, the last
+    and an even spread: the scenarios' arguments grow with time, so the last samples are
+    where an overflow shows), never the whole run in memory."""
     import numpy as np
 
-    from piezo_openloop.core.reference import reference_signal, sample_count, sample_times
+    from piezo_openloop.core.reference import (
+        check_rate_and_events,
+        reference_signal,
+        sample_count,
+        sample_times,
+    )
 
     scenario = subtree(gen, "scenario")
     fs = gen["sample_rate_hz"]
     try:
         n = sample_count(scenario, fs)
-        values = reference_signal(scenario, sample_times(n, fs))
+        if n < 1:
+            raise ValueError(
+                f"scenario.duration_s: {scenario.get('duration_s')} s at {fs:g} Hz is no sample"
+            )
+        check_rate_and_events(scenario, fs)
+        part = CHECK_SAMPLES // 3
+        if n <= CHECK_SAMPLES:
+            parts = [sample_times(n, fs)]
+        else:
+            spread = np.unique(np.linspace(0, n - 1, part).round()).astype(float) / fs
+            parts = [sample_times(part, fs), sample_times(part, fs, first=n - part), spread]
+        finite = all(np.all(np.isfinite(reference_signal(scenario, t))) for t in parts)
     except (KeyError, ValueError, TypeError) as exc:
         raise ParamsError(f"reference_generator: {exc}") from None
-    if not np.all(np.isfinite(values)):
+    if not finite:
         raise ParamsError("reference_generator: the scenario gives non-finite reference values")
     return n
 
 
-def check_run(run: Mapping[str, Mapping[str, Any]]) -> None:
-    """Build every block of ``run`` once (ParamsError on the first bad value)."""
+#: most samples of a scenario the ``reference_generator`` node is given: it computes
+#: the whole scenario into memory when it starts (8 bytes a sample, 0.4 GB here, and
+#: about three times that while computing); ``simulate`` streams and has no bound
+MAX_GENERATOR_SAMPLES = 50_000_000
+
+
+def check_run(run: Mapping[str, Mapping[str, Any]], streamed: bool = False) -> None:
+    """Build every block of ``run`` once (ParamsError on the first bad value).  Unless
+    the run is ``streamed`` (``simulate`` to a bag), a scenario of more than
+    :data:`MAX_GENERATOR_SAMPLES` samples is refused (the generator node holds it)."""
     if "reference_generator" in run:
-        check_scenario(run["reference_generator"])
+        gen = run["reference_generator"]
+        n = check_scenario(gen)
+        if n > MAX_GENERATOR_SAMPLES and not streamed:
+            fs = gen["sample_rate_hz"]
+            raise ParamsError(
+                f"reference_generator: the scenario has {n} samples ({n / fs:g} s at "
+                f"{fs:g} Hz); the generator holds a run in memory, at most "
+                f"{MAX_GENERATOR_SAMPLES} samples ({MAX_GENERATOR_SAMPLES / fs:g} s at "
+                f"{fs:g} Hz)"
+            )
     for stage, build in BUILDERS.items():
         if stage in run:
             build(run[stage])
