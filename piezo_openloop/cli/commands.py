@@ -223,7 +223,8 @@ def register_identify(p: argparse.ArgumentParser) -> None:
         metavar="KEY=VALUE",
         help="an identification option (IdentifyOptions field), e.g. "
         "hysteresis_model=shaped_pi, creep_elements=6, shaper=zv (repeatable); "
-        "hysteresis_model and creep_form default to auto (chosen on held-out data)",
+        "hysteresis_model, creep_form and shaper default to auto (chosen on held-out data; "
+        "shaper: zv when the mode is known to 1 %, else zvd)",
     )
 
 
@@ -257,6 +258,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
     # unless told
     options.setdefault("hysteresis_model", "auto")
     options.setdefault("creep_form", "auto")
+    options.setdefault("shaper", "auto")
     manifest = None
     if args.plan:
         from piezo_openloop.identify.plan import read_manifest

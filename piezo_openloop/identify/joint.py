@@ -34,6 +34,7 @@ from piezo_openloop.core.hysteresis import (
     ShapedPrandtlIshlinskii,
     play_operator_matrix,
 )
+from piezo_openloop.core.hysteresis.bouc_wen import N_COEFFS, BoucWenHysteresis, basis, states
 from piezo_openloop.core.linear import DiscreteTransferFunction
 from piezo_openloop.identify.hysteresis_fit import (
     _cumulative_columns,
@@ -70,19 +71,28 @@ class JointCandidate:
     n_operators: int
     knots: int = 0
     lag_s: float = 0.0
+    delay: int = 0  # samples of dead time before the lag (rate_dependent_pi)
+    thresholds: str = "uniform"  # or "partition" (the bimorph paper's, from the loading curve)
 
     def label(self) -> str:
+        if self.model == "bouc_wen":
+            return "bouc_wen"
         out = f"{self.model} n={self.n_operators}"
         if self.model == "shaped_pi":
             out += f" x {self.knots} knots"
         if self.model == "rate_dependent_pi":
-            out += f" lag={1e3 * self.lag_s:.3g} ms"
+            out += f" delay={self.delay} lag={1e3 * self.lag_s:.3g} ms"
+        if self.thresholds != "uniform":
+            out += f" ({self.thresholds})"
         return out
 
     def n_params(self) -> int:
+        if self.model == "bouc_wen":
+            return 2 + N_COEFFS - 1
         if self.model == "shaped_pi":
             return self.n_operators * (self.knots - 1)
-        return self.n_operators + int(self.model == "rate_dependent_pi")
+        rate = self.model == "rate_dependent_pi"
+        return self.n_operators + int(rate and self.lag_s > 0) + int(rate and self.delay > 0)
 
 
 @dataclass
@@ -121,9 +131,31 @@ def creep_time_constants(records: Sequence[JointRecord]) -> np.ndarray:
     return np.geomspace(0.02, hi, n)
 
 
-def _thresholds(records: Sequence[JointRecord], n: int) -> np.ndarray:
-    """n uniform thresholds over the largest excursion from rest (V), r_0 = 0."""
+def _thresholds(records: Sequence[JointRecord], n: int, method: str = "uniform") -> np.ndarray:
+    """n thresholds (V), r_0 = 0: uniform over the largest excursion from rest, or the
+    bimorph paper's partition of the initial loading curve (the samples where x reaches a
+    new maximum from rest, over the hysteresis records)."""
+    if n <= 0:
+        return np.zeros(0)
     reach = max(float(np.max(np.abs(r.x - r.rest))) for r in records)
+    if method == "partition":
+        xs, ys = [], []
+        for r in records:
+            if r.part != "hysteresis":
+                continue
+            prev = np.maximum.accumulate(np.concatenate([[r.rest], r.x[:-1]]))
+            new = r.x > prev
+            xs.append(r.x[new] - r.rest)
+            ys.append(r.y[new])
+        if xs and sum(a.size for a in xs) > 4 * n:
+            from piezo_openloop.core.hysteresis import partition_thresholds
+
+            x = np.concatenate(xs)
+            order = np.argsort(x, kind="stable")
+            try:
+                return partition_thresholds(x[order], np.concatenate(ys)[order], n)
+            except ValueError:
+                pass
     return np.arange(n) * (reach / n)
 
 
@@ -132,9 +164,16 @@ class _Regressors:
 
     def __init__(self, cand: JointCandidate, records: Sequence[JointRecord]) -> None:
         self.cand = cand
-        self.r = _thresholds(records, cand.n_operators)
+        self.r = _thresholds(records, cand.n_operators, cand.thresholds)
         self.knots: np.ndarray | None = None
-        if cand.model == "shaped_pi":
+        self.bw: Any = None
+        if cand.model == "bouc_wen":
+            self.bw = _bouc_wen_shape(records)
+            self.cols = [
+                basis(rec.x, states(rec.x, self.bw.b, self.bw.g, self.bw.max_step_v, rec.rest))[1:]
+                for rec in records
+            ]
+        elif cand.model == "shaped_pi":
             zs = [play_operator_matrix(rec.x, self.r, rec.rest) for rec in records]
             span = float(np.ptp(np.concatenate([rec.x for rec in records])))
             knots = np.empty((self.r.size, cand.knots))
@@ -151,11 +190,14 @@ class _Regressors:
             self.cols = [_cumulative_columns(rec.x, self.r, rec.rest) for rec in records]
         if cand.model == "rate_dependent_pi":
             self.cols = [
-                _lag(c, cand.lag_s, rec.ts) for c, rec in zip(self.cols, records, strict=True)
+                _lag(c, cand.lag_s, rec.ts, cand.delay)
+                for c, rec in zip(self.cols, records, strict=True)
             ]
 
     def lower(self, min_slope: float) -> np.ndarray:
-        n = self.cols[0].shape[0]
+        if self.cand.model == "bouc_wen":
+            return np.full(N_COEFFS - 1, -np.inf)  # the output map is free
+        n = self.r.size * (self.cand.knots - 1) if self.cand.model == "shaped_pi" else self.r.size
         low = np.full(n, min_slope) if self.cand.model != "shaped_pi" else np.zeros(n)
         if self.cand.model == "shaped_pi":
             low[: self.cand.knots - 1] = min_slope
@@ -164,6 +206,15 @@ class _Regressors:
     def model(self, p: np.ndarray, rest: float) -> Any:
         """The hysteresis model of the weights ``p``, offset so that H(rest) = 0."""
         n = self.r.size
+        if self.cand.model == "bouc_wen":
+            bw = self.bw
+            m: Any = BoucWenHysteresis(
+                bw.b, bw.g, np.concatenate([[0.0], p]), rest, bw.max_step_v, bw.x_range
+            )
+            h0 = _at_rest(m, rest)
+            return BoucWenHysteresis(
+                bw.b, bw.g, np.concatenate([[-h0], p]), rest, bw.max_step_v, bw.x_range
+            )
         if self.cand.model == "shaped_pi":
             assert self.knots is not None
             k = self.cand.knots - 1
@@ -176,7 +227,7 @@ class _Regressors:
             m = PrandtlIshlinskii(self.r, w, initial_state=np.full(n, rest))
             if self.cand.model == "rate_dependent_pi":
                 ts = self._ts
-                b, a = _lag_ba(self.cand.lag_s, ts)
+                b, a = _lag_ba(self.cand.lag_s, ts, self.cand.delay)
                 m = RateDependentPI(m, DiscreteTransferFunction(b, a, ts), settled=True)
         h0 = _at_rest(m, rest)
         return _with_offset(m, -h0)
@@ -184,13 +235,28 @@ class _Regressors:
     _ts = 1.0
 
 
-def _lag_ba(lag_s: float, ts: float) -> tuple[np.ndarray, np.ndarray]:
+BW_FIT_SAMPLES = 20_000  # the Bouc-Wen shape search runs on the hysteresis records thinned
+
+
+def _bouc_wen_shape(records: Sequence[JointRecord]) -> Any:
+    """The Bouc-Wen shape (b, g) fitted on the hysteresis records (the model is rate
+    independent, so the records are thinned to ``BW_FIT_SAMPLES`` samples for the search)."""
+    from piezo_openloop.identify.bouc_wen_fit import fit_bouc_wen_records
+
+    hyst = [r for r in records if r.part == "hysteresis"] or list(records)
+    total = sum(r.x.size for r in hyst)
+    step = max(1, math.ceil(total / BW_FIT_SAMPLES))
+    model, _ = fit_bouc_wen_records([(r.x[::step], r.y[::step]) for r in hyst], hyst[0].rest)
+    return model
+
+
+def _lag_ba(lag_s: float, ts: float, delay: int = 0) -> tuple[np.ndarray, np.ndarray]:
     pole = math.exp(-ts / lag_s) if lag_s > 0 else 0.0
-    return lag_filter(0, pole)
+    return lag_filter(delay, pole)
 
 
-def _lag(rows: np.ndarray, lag_s: float, ts: float) -> np.ndarray:
-    b, a = _lag_ba(lag_s, ts)
+def _lag(rows: np.ndarray, lag_s: float, ts: float, delay: int = 0) -> np.ndarray:
+    b, a = _lag_ba(lag_s, ts, delay)
     return settled_lfilter(b, a, rows)
 
 
@@ -202,12 +268,38 @@ def _at_rest(model: Any, rest: float) -> float:
 
 
 def _with_offset(model: Any, offset: float) -> Any:
+    from piezo_openloop.core.hysteresis import hysteresis_from_params
+
     params = model.to_params()
     target = params["pi"] if params["type"] == "rate_dependent_pi" else params
     target["offset"] = float(target.get("offset", 0.0)) + offset
-    from piezo_openloop.core.hysteresis import hysteresis_from_params
-
     return hysteresis_from_params(params)
+
+
+CREEP_T0_S = 0.05  # the creep input is scaled to the measured step this long after it
+
+
+def _hold_jump(rec: JointRecord) -> int | None:
+    """Index of the largest one-sample voltage jump of a creep record (its hold's start),
+    None when it has none (more than 20 % of the range within one sample)."""
+    dx = np.abs(np.diff(rec.x))
+    if dx.size == 0 or float(np.max(dx)) < 0.2 * float(np.ptp(rec.x)):
+        return None
+    return int(np.argmax(dx)) + 1
+
+
+def _scaled_to_measured(rec: JointRecord, u: np.ndarray, j: int) -> np.ndarray:
+    """u with its change over the jump at ``j`` scaled to the measured displacement's
+    change ``CREEP_T0_S`` after it (the step's level from the record, its creep shape
+    from the model)."""
+    n0 = min(rec.x.size - 1, j + max(1, round(CREEP_T0_S / rec.ts)))
+    du = float(u[n0] - u[j - 1])
+    dy = float(np.mean(rec.y[n0 : n0 + max(1, round(0.01 / rec.ts))]) - np.mean(rec.y[max(0, j - 20) : j]))
+    if du == 0 or not np.isfinite(dy / du) or dy / du <= 0:
+        return u
+    out = u.copy()
+    out[j:] = u[j - 1] + (u[j:] - u[j - 1]) * (dy / du)
+    return out
 
 
 def _keep(n: int) -> np.ndarray:
@@ -240,6 +332,17 @@ class JointProblem:
             (c if d is None else d.apply(c))[:, k]
             for c, d, k in zip(self.regs.cols, self.dyn, self.keeps, strict=True)
         ]
+        self.regs.cols = []  # the full-rate regressors are not needed again (memory)
+        # a creep record's hold: its level is free (a step column at the jump), so that
+        # the hold shapes the creep and a jump the loops never made does not bend H
+        self.jumps = [_hold_jump(rec) if rec.part == "creep" else None for rec in records]
+        self.own = []
+        for rec, d, k, j in zip(records, self.dyn, self.keeps, self.jumps, strict=True):
+            if j is None:
+                self.own.append(np.zeros((0, k.size)))
+                continue
+            col = (np.arange(rec.x.size) >= j).astype(float)[None, :]
+            self.own.append((col if d is None else d.apply(col))[:, k])
         x_all = np.concatenate([rec.x for rec in records])
         y_all = np.concatenate([rec.y for rec in records])
         span = float(np.ptp(x_all))
@@ -254,7 +357,11 @@ class JointProblem:
 
     def creep_columns(self, u: Sequence[np.ndarray], taus: np.ndarray) -> list[np.ndarray]:
         out = []
-        for rec, ur, d, k in zip(self.records, u, self.dyn, self.keeps, strict=True):
+        for rec, ur, d, k, j in zip(
+            self.records, u, self.dyn, self.keeps, self.jumps, strict=True
+        ):
+            if j is not None:  # the hold's creep input scaled to its measured step
+                ur = _scaled_to_measured(rec, ur, j)
             cc = _creep_cols(ur, taus, rec.ts)
             out.append((cc if d is None else d.apply(cc))[:, k])
         return out
@@ -270,6 +377,8 @@ class JointProblem:
         (record index, first sample left out) truncates one record (a time split)."""
         use = list(range(len(self.records))) if use is None else list(use)
         n_h = self.filt[0].shape[0]
+        n_own = sum(self.own[i].shape[0] for i in use)
+        at = 0
         blocks, rhs = [], []
         for j, i in enumerate(use):
             k = self.keeps[i]
@@ -277,10 +386,14 @@ class JointProblem:
             cc = creep_cols[i] if creep_cols is not None else np.zeros((0, k.size))
             off = np.zeros((len(use), k.size))
             off[j] = 1.0
-            blocks.append(np.vstack([self.filt[i], cc, off])[:, sel])
+            own = np.zeros((n_own, k.size))
+            own[at : at + self.own[i].shape[0]] = self.own[i]
+            at += self.own[i].shape[0]
+            blocks.append(np.vstack([self.filt[i], cc, off, own])[:, sel])
             rhs.append(self.records[i].y[k][sel])
         low = np.concatenate(
-            [self.regs.lower(self.min_slope), np.zeros(taus.size), np.full(len(use), -np.inf)]
+            [self.regs.lower(self.min_slope), np.zeros(taus.size), np.full(len(use), -np.inf),
+             np.full(n_own, -np.inf)]  # fmt: skip
         )
         p = _solve(np.hstack(blocks), np.concatenate(rhs), low)
         h = self.regs.model(p[:n_h], self.records[0].rest)
@@ -325,12 +438,15 @@ def fit_joint(
 
 
 def _with_rest(model: Any, rest: float) -> Any:
-    """The model with its play states at rest at ``rest`` (V)."""
-    params = model.to_params()
-    target = params["pi"] if params["type"] == "rate_dependent_pi" else params
-    target["initial_state"] = [float(rest)] * len(target["thresholds"])
+    """The model with its state at rest at ``rest`` (V)."""
     from piezo_openloop.core.hysteresis import hysteresis_from_params
 
+    params = model.to_params()
+    if params["type"] == "bouc_wen":
+        params["x0_v"] = float(rest)
+        return hysteresis_from_params(params)
+    target = params["pi"] if params["type"] == "rate_dependent_pi" else params
+    target["initial_state"] = [float(rest)] * len(target["thresholds"])
     return hysteresis_from_params(params)
 
 

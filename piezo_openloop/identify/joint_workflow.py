@@ -44,7 +44,7 @@ from piezo_openloop.identify.joint import (
     predict,
 )
 from piezo_openloop.identify.linear_fit import LinearDynamics, fit_linear_dynamics
-from piezo_openloop.identify.options import IdentifyOptions
+from piezo_openloop.identify.options import AUTO_ZV_REL_SIGMA, IdentifyOptions
 from piezo_openloop.identify.selection import data_evidence
 from piezo_openloop.io.run_data import RunData
 from piezo_openloop.core.shaping import shaper_from_params
@@ -52,11 +52,16 @@ from piezo_openloop.core.shaping import shaper_from_params
 PEER = JointCandidate("pi", 10)  # the simple method's structure, always a candidate
 SELECTION_TOL_PCT = 0.02  # percentage points of stroke: the smaller candidate wins ties
 LAGS_S = (2e-4, 5e-4, 1e-3, 2e-3, 5e-3)  # rate-dependent lag time constants tried (s)
+LAG_SAMPLES = (0, 1, 2, 4)  # without a linear part: lag time constants (samples)
 MAX_REL_SIGMA_WN = 0.1
 MIN_RSS_RATIO = 1.5
 
 
-def _records(assigned: Mapping[str, Sequence[tuple[str, RunData]]]) -> list[JointRecord]:
+def _records(
+    assigned: Mapping[str, Sequence[tuple[str, RunData]]], rest: float | None
+) -> list[JointRecord]:
+    """Every assigned run once, its play states at rest at ``rest`` (V) before its first
+    sample, or (None) demagnetised at its first sample."""
     out: list[JointRecord] = []
     seen: set[int] = set()
     for part, runs in assigned.items():
@@ -65,22 +70,64 @@ def _records(assigned: Mapping[str, Sequence[tuple[str, RunData]]]) -> list[Join
                 continue
             seen.add(id(run))
             _, x, y = check_signals(run, name)
-            out.append(JointRecord(name, x, y, 1.0 / float(run.sample_rate_hz), part, float(x[0])))
+            start = float(x[0]) if rest is None else float(rest)
+            out.append(JointRecord(name, x, y, 1.0 / float(run.sample_rate_hz), part, start))
     return out
 
 
-def candidates(records: Sequence[JointRecord], dyn: LinearDynamics | None) -> list[JointCandidate]:
+def record_start(
+    assigned: Mapping[str, Sequence[tuple[str, RunData]]], opts: IdentifyOptions
+) -> float | None:
+    """The start state of the records (IdentifyOptions.record_start): the rest voltage,
+    or None (first sample); "auto": the same when every record starts at the rest
+    voltage, else the one whose plain PI (the simple method's) fits the records better
+    (in-sample RMS: the start state is a fact of the recording, not a model choice)."""
+    rest = float(opts.rest_voltage_v)
+    if opts.record_start == "first_sample":
+        return None
+    if opts.record_start == "rest":
+        return rest
+    firsts = [float(check_signals(r, n)[1][0]) for runs in assigned.values() for n, r in runs]
+    if all(f == rest for f in firsts):
+        return rest
+    scores = {}
+    for start in (None, rest):
+        records = _records(assigned, start)
+        try:
+            fit, _ = fit_joint(PEER, records, None, creep=False)
+        except ValueError:
+            scores[start] = np.inf
+            continue
+        res = [r.y - fit.offsets[r.name] - predict(fit, r, None) for r in records]
+        scores[start] = float(np.sqrt(np.mean(np.concatenate(res) ** 2)))
+    return rest if scores[rest] < scores[None] else None
+
+
+def candidates(
+    records: Sequence[JointRecord], dyn: LinearDynamics | None, max_delay: int = 4
+) -> list[JointCandidate]:
     """The candidate classes (module docstring)."""
     out = [JointCandidate("pi", n) for n in (4, 6, 10, 16)]
+    out.append(JointCandidate("pi", 10, thresholds="partition"))
     out += [JointCandidate("shaped_pi", n, 6) for n in (4, 8)]
+    out.append(JointCandidate("bouc_wen", 0))  # a Duhem-class loop without return-point memory
     hyst = [r for r in records if r.part == "hysteresis"]
     rates = {round(r.ts, 12) for r in records}
     ev = data_evidence([(r.x, r.y) for r in hyst]) if hyst else {"reversal_lag_samples": 0}
     explained = dyn.group_delay_samples() if dyn is not None else 0.0
     lagged = ev["reversal_lag_samples"] - explained >= 1.0
     periods = {_period_s(r) for r in hyst}
-    if len(rates) == 1 and (lagged or len({round(p, 3) for p in periods if p}) >= 2):
-        out += [JointCandidate("rate_dependent_pi", 10, 0, lag) for lag in LAGS_S]
+    if len(rates) != 1 or not (lagged or len({round(p, 3) for p in periods if p}) >= 2):
+        return out
+    if dyn is not None:  # the linear part is known: only a lag the hysteresis adds
+        return out + [JointCandidate("rate_dependent_pi", 10, 0, lag) for lag in LAGS_S]
+    # no record informs L: the rate-dependent PI carries the dead time and lag itself
+    ts = records[0].ts
+    for n in (4, 6, 10):
+        for d in range(int(max_delay) + 1):
+            for m in LAG_SAMPLES:
+                if d or m:
+                    out.append(JointCandidate("rate_dependent_pi", n, 0, m * ts, d))
     return out
 
 
@@ -89,6 +136,15 @@ def _period_s(rec: JointRecord) -> float:
 
     idx = reversals(rec.x)
     return float(np.median(np.diff(idx)) * rec.ts) if len(idx) >= 2 else 0.0
+
+
+def shaper_type(option: str, sigmas: Mapping[str, float], zeta: float) -> str:
+    """The shaper design for ``option`` (IdentifyOptions.shaper; "auto": zv when the mode
+    is known to AUTO_ZV_REL_SIGMA in wn and 20 % in zeta, else zvd)."""
+    if option != "auto":
+        return option
+    precise = sigmas["rel_wn"] <= AUTO_ZV_REL_SIGMA and sigmas["zeta"] <= 0.2 * zeta
+    return "zv" if precise else "zvd"
 
 
 def _score(
@@ -170,7 +226,8 @@ def identify_joint(
 ) -> tuple[dict[str, Any], dict[str, float], dict[str, dict[str, Any]]]:
     """The whole model as one (module docstring); (params, fits %, details)."""
     say = stage if stage is not None else (lambda _t: None)
-    records = _records(assigned)
+    start = record_start(assigned, opts)
+    records = _records(assigned, start)
     dyn_names = {n for n, _ in assigned.get("dynamics", [])}
     dyn: LinearDynamics | None = None
     details: dict[str, dict[str, Any]] = {}
@@ -184,7 +241,7 @@ def identify_joint(
     _, u_ref = fit_joint(PEER, records, dyn, creep, passes=2)
     rows = []
     problems: dict[JointCandidate, JointProblem] = {}
-    for cand in candidates(records, dyn):
+    for cand in candidates(records, dyn, int(opts.max_delay_samples)):
         try:
             prob = JointProblem(cand, records, dyn)
             cc = prob.creep_columns(u_ref, taus) if creep else None
@@ -227,7 +284,7 @@ def identify_joint(
         "joint": {"candidates": rows, "chosen": cand.label()},
         "error_range_m": (float(np.min(err)), float(np.max(err))),
         "stroke_m": float(np.ptp(y_all)),
-        "record_start": "first sample",
+        "record_start": "first sample" if start is None else f"rest at {start:g} V",
         "sensor_offsets_m": dict(fit.offsets),
     }
     if creep:
@@ -241,7 +298,8 @@ def identify_joint(
         fits["creep"] = fits["hysteresis"]
     if dyn is not None:
         wn, zeta = dyn.modes[0]
-        shaper = {"type": opts.shaper, "wn": float(wn), "zeta": float(zeta)}
+        shaper = {"type": shaper_type(opts.shaper, dyn.sigmas, zeta), "wn": float(wn),
+                  "zeta": float(zeta)}  # fmt: skip
         try:
             shaper_from_params(shaper)
         except ValueError as exc:

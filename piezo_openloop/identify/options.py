@@ -11,7 +11,8 @@ THRESHOLD_METHODS = ("partition", "uniform")
 HYSTERESIS_MODELS = ("pi", "modified_pi", "shaped_pi", "rate_dependent_pi", "bouc_wen", "auto")
 RECORD_STARTS = ("auto", "first_sample", "rest")
 CREEP_FORMS = ("linear", "log", "auto")
-SHAPER_TYPES = ("zv", "zvd", "zvdd", "ei")
+AUTO_ZV_REL_SIGMA = 0.01
+SHAPER_TYPES = ("zv", "zvd", "zvdd", "ei", "auto")
 
 
 @dataclass(frozen=True)
@@ -57,7 +58,10 @@ class IdentifyOptions:
         t0 = 0.05 s of the bimorph paper).
     min_hold_s: shortest step hold accepted for creep (s).
     dynamics_window_s: seconds after the step used for the second-order fit.
-    shaper: input shaper design for the identified mode: zv, zvd, zvdd or ei.
+    shaper: input shaper design for the identified mode: zv, zvd, zvdd or ei; "auto"
+        (the command line's default) takes zv, the shortest (half the delay of zvd), when
+        the mode is known to ``AUTO_ZV_REL_SIGMA`` (relative 1-sigma of wn) and zeta to
+        20 %, and zvd (robust to about +-20 % of wn) otherwise.
     refine_passes: with both hysteresis and creep fitted, how many times to refit the
         hysteresis on the creep-compensated slow runs and then the creep again (0: the
         plain one-pass order of docs/models.md s.1).  The slow runs still contain creep,

@@ -179,7 +179,9 @@ def candidates(
     classes = [*STATIC_CLASSES, "rate_dependent_pi"] if wanted == "auto" else [wanted]
     if wanted == "auto" and evidence is not None:
         if evidence["rate_dependent"] and one_rate:
-            classes = ["rate_dependent_pi"]
+            # the plain PI stays a candidate (issue 23: never worse than the simple method
+            # on held-out data); a lagged loop is what the rate-dependent class is for
+            classes = ["pi", "rate_dependent_pi"]
         else:
             classes = [
                 c for c in STATIC_CLASSES if c != "shaped_pi" or evidence["several_amplitudes"]

@@ -769,7 +769,10 @@ def identify_dynamics(
             f"at least {MIN_SAMPLES_PER_PERIOD} samples per period: "
             f"{MIN_SAMPLES_PER_PERIOD * fd:.4g} Hz)"
         )
-    shaper = {"type": opts.shaper, "wn": float(model.wn), "zeta": float(model.zeta)}
+    from piezo_openloop.identify.joint_workflow import shaper_type
+
+    kind = shaper_type(opts.shaper, {"rel_wn": sig["rel_wn"], "zeta": sig["zeta"]}, model.zeta)
+    shaper = {"type": kind, "wn": float(model.wn), "zeta": float(model.zeta)}
     try:
         shaper_from_params(shaper)
     except ValueError as exc:
@@ -921,7 +924,13 @@ def identify_model(
     params: dict[str, Any] = {}
     fits: dict[str, float] = {}
     details: dict[str, dict[str, Any]] = {}
-    if opts.hysteresis_model == "auto" and "hysteresis" in assigned:
+    if (
+        opts.hysteresis_model == "auto"
+        and "hysteresis" in assigned
+        and ("creep" in assigned or "dynamics" in assigned)
+    ):
+        # one forward model, identified as one (docs/models.md s.1); hysteresis records
+        # alone have nothing to leak into, and keep the held-out selection below
         from piezo_openloop.identify.joint_workflow import identify_joint
 
         params, fits, details = identify_joint(assigned, opts, stage)

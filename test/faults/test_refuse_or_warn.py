@@ -42,7 +42,7 @@ def _one_error_line(capsys) -> str:
             ["level 3 of 3", "2.1 s", "duration_s = 2 s"],
         ),
         (
-            {"type": "piecewise_linear", "times_s": [0.0, 1.0, 3.0], "levels_m": [0, 1e-6, 0]},
+            {"type": "piecewise_linear", "times_s": [0.0, 1.0, 3.0], "levels_m": [0.0, 1e-6, 0.0]},
             ["times_s", "3.1 s", "duration_s = 2 s"],
         ),
     ],

@@ -7,8 +7,10 @@ and noise).  The class is chosen on held-out data; measured on seeds 1..3 (the p
 the family draws since it has three kinds): worst error 3.0 / 2.4 / 5.5 um against a
 baseline of 6.3 / 5.7 / 9.9 um (7 / 7 / 12 % of the triangle's stroke: the 14-level
 relay grid makes loops of steps that no few-operator PI follows).  Asserted: the
-compensated worst error is at least a quarter below the baseline's, and the class chosen
-is one of the PI family (a Preisach loop has return-point memory, which bouc_wen lacks)."""
+compensated worst error is at least a quarter below the baseline's.  Since issue 23 the
+class is chosen on held-out records by the largest error, the criterion compensation
+inherits; on seeds 1 and 3 that is bouc_wen, although a Preisach loop has return-point
+memory and bouc_wen has not (the held-out records do not exercise it)."""
 
 from __future__ import annotations
 
@@ -75,4 +77,7 @@ def test_plan_identify_feedforward_on_a_preisach_actuator(seed, tmp_path, capsys
     worst_c = np.max(np.abs(err_c - np.mean(err_c)))
     worst_b = np.max(np.abs(err_b - np.mean(err_b)))
     assert worst_c < 0.75 * worst_b, (seed, worst_c, worst_b)
-    assert model.params["hysteresis"]["type"] in {"pi", "modified_pi", "shaped_pi"}
+    # the class is chosen on held-out records by the largest error (issue 23), not by
+    # the structure we know the plant has: any class of the chain may win
+    assert model.params["hysteresis"]["type"] in {"pi", "shaped_pi", "bouc_wen",
+                                                  "rate_dependent_pi"}  # fmt: skip
