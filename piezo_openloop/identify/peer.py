@@ -15,10 +15,11 @@ same chain as ``identify``'s models (a params dict of the same format):
   w_0 = 0 (the inverse needs w_0 > 0) w_0 is set to ``MIN_W0_SHARE`` of the weight sum;
 - **shaper**: ZV, from the ringing after the largest voltage step in any record: the
   response from the step to the next change of the voltage (at most ``RING_S``) minus its
-  linear trend; the damped frequency is the FFT peak above ``MIN_RING_HZ`` (Hann window,
-  zero-padded 16x, parabolic interpolation of the log magnitude) and zeta the log
-  decrement of the successive peaks of the oscillation (a straight line fitted to
-  ln |peak| while the peaks stand above ``PEAK_NOISE_MULTIPLE`` times the noise);
+  linear trend; the damped frequency is the FFT peak above ``MIN_RING_HZ`` (no taper: a
+  taper would hide the ringing, which lives at the start; zero-padded 16x, parabolic
+  interpolation of the log magnitude) and zeta the log decrement of the successive peaks
+  of the oscillation (a straight line fitted to ln |peak| while the peaks stand above
+  ``PEAK_NOISE_MULTIPLE`` times the noise);
   wn = 2 pi f_d / sqrt(1 - zeta^2);
 - **static gain**: the least-squares slope of the tared hysteresis record's displacement on
   its voltage (m/V);
@@ -128,7 +129,7 @@ def ring_mode(t: np.ndarray, y: np.ndarray, fs: float) -> tuple[float, float]:
     x = y - np.polyval(np.polyfit(t, y, 1), t)
     n = x.size
     nfft = 16 * int(2 ** np.ceil(np.log2(n)))
-    spec = np.abs(np.fft.rfft(x * np.hanning(n), nfft))
+    spec = np.abs(np.fft.rfft(x, nfft))  # no taper: the ringing lives at the start
     f = np.fft.rfftfreq(nfft, 1.0 / fs)
     band = np.flatnonzero(f >= MIN_RING_HZ)
     i = int(band[np.argmax(spec[band])])
