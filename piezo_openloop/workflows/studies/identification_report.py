@@ -93,6 +93,7 @@ def render(result: dict[str, Any]) -> str:
     lines += ["", "Targets (issue 23), the project:", ""]
     lines += [f"- {text}: {_met(ok)}" for text, ok in checks]
     cpu, plan = np.array(s["cpu_identify_s"]), np.array(s["plan_s"])
+    case_cpu = np.array([c.get("cpu_case_s", np.nan) for c in result["cases"]])
     lines += [
         "",
         f"Peer better than the baseline on every periodic reference: "
@@ -100,7 +101,9 @@ def render(result: dict[str, Any]) -> str:
         f"Project identifications that failed: {len(s['project_failures'])} of {n}.",
         f"CPU of identify_model per actuator (process time): median {np.median(cpu):.1f} s, "
         f"max {np.max(cpu):.1f} s; the plan's actuator time {np.median(plan):.0f} s "
-        f"(median); the whole benchmark {result['cpu_total_s']:.0f} s of CPU.",
+        f"(median); per actuator (records, three identifications, scoring) median "
+        f"{np.median(case_cpu):.1f} s, max {np.max(case_cpu):.1f} s; the whole benchmark "
+        f"{result['cpu_total_s']:.0f} s of CPU.",
         "",
         "| # | actuator (* mode above fs/8) | periodic max %: baseline / peer / project "
         "| overshoot % | residual um | project error |",
