@@ -47,6 +47,7 @@ def main() -> None:
     ap.add_argument("--cases", type=int, default=20)
     ap.add_argument("--seed", type=int, default=bench.REPORT_SEED)
     ap.add_argument("--jobs", type=int, default=1)
+    ap.add_argument("--project-parts", default=",".join(bench.PROJECT_PARTS))
     ap.add_argument("--json", default="", help="write the result here")
     ap.add_argument("--from-json", default="", help="render this result instead of computing")
     args = ap.parse_args()
@@ -55,7 +56,10 @@ def main() -> None:
         result = json.loads(Path(args.from_json).read_text("utf-8"))
     else:
         tell = lambda s: print(s, file=sys.stderr, flush=True)  # noqa: E731
-        result = bench.compute(args.cases, args.seed, jobs=args.jobs, progress=tell)
+        parts = [p.strip() for p in args.project_parts.split(",") if p.strip()]
+        result = bench.compute(
+            args.cases, args.seed, jobs=args.jobs, progress=tell, project_parts=parts
+        )
         if args.json:
             Path(args.json).write_text(json.dumps(result, default=bench._jsonable), "utf-8")
     print(bench.render(result))

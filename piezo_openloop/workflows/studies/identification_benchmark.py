@@ -11,9 +11,10 @@ identified three ways:
 - **peer**: :func:`piezo_openloop.identify.peer.identify_peer` (plain 10-operator PI by
   NNLS, ZV shaper from the ringing, no creep);
 - **project**: :func:`piezo_openloop.identify.workflow.identify_model` on the records
-  labelled with the plan's parts, the CLI's parts (hysteresis, creep, dynamics) and
-  defaults (``hysteresis_model`` and ``creep_form`` auto); an ``IdentificationError`` (or
-  a model the chain refuses) is a result: counted, its message shown, its metrics +inf.
+  labelled with the plan's parts, the CLI's parts (hysteresis, creep, dynamics; another
+  set with ``project_parts``, ``--project-parts``) and defaults (``hysteresis_model`` and
+  ``creep_form`` auto); an ``IdentificationError`` (or a model the chain refuses) is a
+  result: counted, its message shown, its metrics +inf.
 
 Each is scored out of sample on the actuator's true displacement
 (:mod:`~piezo_openloop.workflows.studies.identification_scoring`: what is scored is
@@ -90,14 +91,16 @@ def baseline_params(records: Sequence[tuple[str | None, RunData]]) -> dict[str, 
     return {"static_gain_m_per_v": float(vc @ (y - y.mean()) / (vc @ vc))}
 
 
-def project_params(records: Sequence[tuple[str | None, RunData]]) -> dict[str, Any]:
+def project_params(
+    records: Sequence[tuple[str | None, RunData]], parts: Sequence[str] = PROJECT_PARTS
+) -> dict[str, Any]:
     """{"params" | None, "error" | None, "cpu_s", "details"} of ``identify_model`` with the
-    CLI's parts and defaults."""
+    CLI's defaults and ``parts`` (default the CLI's)."""
     from piezo_openloop.identify.workflow import identify_model
 
     t0 = time.process_time()
     try:
-        model = identify_model(list(records), PROJECT_PARTS, dict(PROJECT_OPTIONS))
+        model = identify_model(list(records), list(parts), dict(PROJECT_OPTIONS))
     except IdentificationError as exc:
         return {"params": None, "error": f"IdentificationError: {exc}",
                 "cpu_s": time.process_time() - t0, "details": {}}  # fmt: skip
@@ -114,13 +117,15 @@ def _score_or_fail(act, params, seed, quick) -> tuple[dict[str, Any], str | None
         return {m: float("inf") for m in METRICS}, f"{type(exc).__name__}: {exc}"
 
 
-def run_case(i: int, seed: int, quick: bool) -> dict[str, Any]:
+def run_case(
+    i: int, seed: int, quick: bool, project_parts: Sequence[str] = PROJECT_PARTS
+) -> dict[str, Any]:
     """One actuator: records, three identifications, scores (module docstring)."""
     act = ForeignActuator.random(
         np.random.default_rng([seed, i]), QUICK_FS_HZ if quick else (1000.0, 10000.0)
     )
     records = calibration_records(act, 1000 * seed + 10 * i)
-    proj = project_params(records)
+    proj = project_params(records, project_parts)
     ids = {"baseline": baseline_params(records), "peer": identify_peer(records),
            "project": proj["params"]}  # fmt: skip
     case: dict[str, Any] = {
@@ -206,15 +211,20 @@ def summarise(cases: list[dict[str, Any]]) -> dict[str, Any]:
     }
 
 
-def _timed_case(i: int, seed: int, quick: bool) -> dict[str, Any]:
+def _timed_case(i: int, seed: int, quick: bool, parts: Sequence[str]) -> dict[str, Any]:
     t0 = time.process_time()
-    case = run_case(i, seed, quick)
+    case = run_case(i, seed, quick, parts)
     case["cpu_case_s"] = time.process_time() - t0
     return case
 
 
 def compute(
-    cases: int = 20, seed: int = REPORT_SEED, quick: bool = False, jobs: int = 1, progress=None
+    cases: int = 20,
+    seed: int = REPORT_SEED,
+    quick: bool = False,
+    jobs: int = 1,
+    progress=None,
+    project_parts: Sequence[str] = PROJECT_PARTS,
 ) -> dict[str, Any]:
     """The benchmark: ``cases`` actuators of ``seed`` (``quick``: ``QUICK_CASES``), on
     ``jobs`` processes (the result does not depend on it); ``progress``: optional
@@ -224,7 +234,7 @@ def compute(
         from concurrent.futures import ProcessPoolExecutor
 
         with ProcessPoolExecutor(jobs) as pool:
-            futures = [pool.submit(_timed_case, i, seed, quick) for i in range(n)]
+            futures = [pool.submit(_timed_case, i, seed, quick, project_parts) for i in range(n)]
             per_case = []
             for i, f in enumerate(futures):
                 per_case.append(f.result())
@@ -232,10 +242,11 @@ def compute(
     else:
         per_case = []
         for i in range(n):
-            per_case.append(_timed_case(i, seed, quick))
+            per_case.append(_timed_case(i, seed, quick, project_parts))
             _tell(progress, i, per_case[-1])
     return {"seed": seed, "quick": quick, "cases": per_case, "summary": summarise(per_case),
-            "cpu_total_s": float(sum(c["cpu_case_s"] for c in per_case))}  # fmt: skip
+            "cpu_total_s": float(sum(c["cpu_case_s"] for c in per_case)),
+            "project_parts": list(project_parts)}  # fmt: skip
 
 
 def _tell(progress, i: int, case: dict[str, Any]) -> None:
@@ -266,9 +277,12 @@ def main(argv: Sequence[str] | None = None) -> None:  # pragma: no cover - the c
     ap.add_argument("--seed", type=int, default=REPORT_SEED)
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--jobs", type=int, default=1, help="processes (the result is the same)")
+    ap.add_argument("--project-parts", default=",".join(PROJECT_PARTS),
+                    help="the parts identify_model fits (default the CLI's)")  # fmt: skip
     ap.add_argument("--json", default="", help="also write the result to this JSON file")
     args = ap.parse_args(argv)
-    result = compute(args.cases, args.seed, args.quick, args.jobs,
+    parts = [p.strip() for p in args.project_parts.split(",") if p.strip()]
+    result = compute(args.cases, args.seed, args.quick, args.jobs, project_parts=parts,
                      progress=lambda s: print(s, file=sys.stderr, flush=True))  # fmt: skip
     if args.json:
         Path(args.json).write_text(json.dumps(result, default=_jsonable, indent=1), "utf-8")

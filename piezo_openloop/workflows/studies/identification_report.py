@@ -47,6 +47,9 @@ def render(result: dict[str, Any]) -> str:
         f"### Identification on foreign actuators (out of sample, foreign structure; "
         f"{n} actuators, seed {result['seed']}{', quick' if result['quick'] else ''})",
         "",
+        f"Project: identify_model with the CLI's defaults, parts "
+        f"{', '.join(result.get('project_parts', ['hysteresis', 'creep', 'dynamics']))}.",
+        "",
         "Median / worst over the actuators; a failed identification counts as fail (+inf).",
         "",
         "| reference (what is scored) | baseline V = y/k | peer | project | target |",
