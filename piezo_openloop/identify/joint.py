@@ -39,12 +39,11 @@ from piezo_openloop.core.linear import DiscreteTransferFunction
 from piezo_openloop.identify.hysteresis_fit import (
     _cumulative_columns,
     _segment_columns,
-    _solve,
     lag_filter,
 )
 from piezo_openloop.identify.linear_fit import LinearDynamics, settled_lfilter
 
-MAX_ROWS_PER_RECORD = 6000
+MAX_ROWS_PER_RECORD = 4000
 CREEP_PASSES = 3
 SKIP_S = 0.02  # the first 20 ms of a held-out record are not scored (start transient)
 
@@ -127,7 +126,7 @@ def creep_time_constants(records: Sequence[JointRecord]) -> np.ndarray:
     record, two per decade."""
     longest = max(r.x.size * r.ts for r in records)
     hi = max(0.05, longest / 3.0)
-    n = max(1, int(math.ceil(2 * math.log10(hi / 0.02))) + 1)
+    n = max(1, math.ceil(2 * math.log10(hi / 0.02)) + 1)
     return np.geomspace(0.02, hi, n)
 
 
@@ -235,7 +234,7 @@ class _Regressors:
     _ts = 1.0
 
 
-BW_FIT_SAMPLES = 20_000  # the Bouc-Wen shape search runs on the hysteresis records thinned
+BW_FIT_SAMPLES = 5_000  # the Bouc-Wen shape search runs on the hysteresis records thinned
 
 
 def _bouc_wen_shape(records: Sequence[JointRecord]) -> Any:
@@ -248,6 +247,19 @@ def _bouc_wen_shape(records: Sequence[JointRecord]) -> Any:
     step = max(1, math.ceil(total / BW_FIT_SAMPLES))
     model, _ = fit_bouc_wen_records([(r.x[::step], r.y[::step]) for r in hyst], hyst[0].rest)
     return model
+
+
+def _solve(columns: np.ndarray, rhs: np.ndarray, lower: np.ndarray) -> np.ndarray:
+    """Bounded least squares min |A p - b|, p >= lower, A = columns.T, through the QR of
+    the norm-scaled A: the same minimiser as on all rows (|A p - b|^2 = |R p - Q^T b|^2 +
+    const), solved on a square system of the columns' size."""
+    from scipy.optimize import lsq_linear
+
+    scale = np.linalg.norm(columns, axis=1)
+    scale[scale == 0] = 1.0
+    q, r = np.linalg.qr((columns / scale[:, None]).T, mode="reduced")
+    sol = lsq_linear(r, q.T @ rhs, bounds=(lower * scale, np.inf), method="bvls")
+    return sol.x / scale
 
 
 def _lag_ba(lag_s: float, ts: float, delay: int = 0) -> tuple[np.ndarray, np.ndarray]:
@@ -294,7 +306,9 @@ def _scaled_to_measured(rec: JointRecord, u: np.ndarray, j: int) -> np.ndarray:
     from the model)."""
     n0 = min(rec.x.size - 1, j + max(1, round(CREEP_T0_S / rec.ts)))
     du = float(u[n0] - u[j - 1])
-    dy = float(np.mean(rec.y[n0 : n0 + max(1, round(0.01 / rec.ts))]) - np.mean(rec.y[max(0, j - 20) : j]))
+    dy = float(
+        np.mean(rec.y[n0 : n0 + max(1, round(0.01 / rec.ts))]) - np.mean(rec.y[max(0, j - 20) : j])
+    )
     if du == 0 or not np.isfinite(dy / du) or dy / du <= 0:
         return u
     out = u.copy()
@@ -357,9 +371,7 @@ class JointProblem:
 
     def creep_columns(self, u: Sequence[np.ndarray], taus: np.ndarray) -> list[np.ndarray]:
         out = []
-        for rec, ur, d, k, j in zip(
-            self.records, u, self.dyn, self.keeps, self.jumps, strict=True
-        ):
+        for rec, ur, d, k, j in zip(self.records, u, self.dyn, self.keeps, self.jumps, strict=True):
             if j is not None:  # the hold's creep input scaled to its measured step
                 ur = _scaled_to_measured(rec, ur, j)
             cc = _creep_cols(ur, taus, rec.ts)
@@ -392,8 +404,12 @@ class JointProblem:
             blocks.append(np.vstack([self.filt[i], cc, off, own])[:, sel])
             rhs.append(self.records[i].y[k][sel])
         low = np.concatenate(
-            [self.regs.lower(self.min_slope), np.zeros(taus.size), np.full(len(use), -np.inf),
-             np.full(n_own, -np.inf)]  # fmt: skip
+            [
+                self.regs.lower(self.min_slope),
+                np.zeros(taus.size),
+                np.full(len(use), -np.inf),
+                np.full(n_own, -np.inf),
+            ]
         )
         p = _solve(np.hstack(blocks), np.concatenate(rhs), low)
         h = self.regs.model(p[:n_h], self.records[0].rest)
@@ -450,9 +466,7 @@ def _with_rest(model: Any, rest: float) -> Any:
     return hysteresis_from_params(params)
 
 
-def predict(
-    fit: JointFit, rec: JointRecord, dynamics: LinearDynamics | None
-) -> np.ndarray:
+def predict(fit: JointFit, rec: JointRecord, dynamics: LinearDynamics | None) -> np.ndarray:
     """The joint model's reading for record ``rec`` without its offset (m)."""
     h = _with_rest(fit.hysteresis, rec.rest)
     h.reset()
@@ -465,15 +479,13 @@ def predict(
     return y
 
 
-def held_out_error_pct(
-    fit: JointFit, rec: JointRecord, dynamics: LinearDynamics | None
-) -> float:
+def held_out_error_pct(fit: JointFit, rec: JointRecord, dynamics: LinearDynamics | None) -> float:
     """Max |error| (% of the record's stroke) of the prediction of a record the fit did
     not see, its offset (a tare) taken as the median residual; the first ``SKIP_S``
     seconds not scored."""
     e = rec.y - predict(fit, rec, dynamics)
     e = e - float(np.median(e))
-    skip = min(rec.x.size - 1, int(round(SKIP_S / rec.ts)))
+    skip = min(rec.x.size - 1, round(SKIP_S / rec.ts))
     stroke = float(np.ptp(rec.y)) or 1.0
     return float(100.0 * np.max(np.abs(e[skip:])) / stroke)
 

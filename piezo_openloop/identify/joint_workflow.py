@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from piezo_openloop.core.shaping import shaper_from_params
 from piezo_openloop.identify.checks import (
     MIN_SAMPLE_RATE_HZ,
     MIN_SAMPLES_PER_PERIOD,
@@ -47,7 +48,6 @@ from piezo_openloop.identify.linear_fit import LinearDynamics, fit_linear_dynami
 from piezo_openloop.identify.options import AUTO_ZV_REL_SIGMA, IdentifyOptions
 from piezo_openloop.identify.selection import data_evidence
 from piezo_openloop.io.run_data import RunData
-from piezo_openloop.core.shaping import shaper_from_params
 
 PEER = JointCandidate("pi", 10)  # the simple method's structure, always a candidate
 SELECTION_TOL_PCT = 0.02  # percentage points of stroke: the smaller candidate wins ties
@@ -167,7 +167,7 @@ def _score(
         return worst
     i = hyst[0] if hyst else 0
     rec = records[i]
-    cut = max(20, int(round((1.0 - fraction) * rec.x.size)))
+    cut = max(20, round((1.0 - fraction) * rec.x.size))
     fit = prob.solve(taus, creep_cols, cut=(i, cut))
     fit.offsets[rec.name] = 0.0
     e = rec.y - predict(fit, rec, dyn)
@@ -241,10 +241,12 @@ def identify_joint(
     _, u_ref = fit_joint(PEER, records, dyn, creep, passes=2)
     rows = []
     problems: dict[JointCandidate, JointProblem] = {}
+    cc = None  # the creep columns of u_ref: the same for every candidate, built once
     for cand in candidates(records, dyn, int(opts.max_delay_samples)):
         try:
             prob = JointProblem(cand, records, dyn)
-            cc = prob.creep_columns(u_ref, taus) if creep else None
+            if creep and cc is None:
+                cc = prob.creep_columns(u_ref, taus)
             score = _score(prob, dyn, taus, cc, float(opts.holdout_fraction))
         except ValueError:
             continue
@@ -276,7 +278,9 @@ def identify_joint(
         e = r.y - fit.offsets[r.name] - predict(fit, r, dyn)
         errs.append(e)
     err = np.concatenate(errs)
-    fits["hysteresis"] = float(100 * (1 - np.linalg.norm(err) / np.linalg.norm(y_all - y_all.mean())))
+    fits["hysteresis"] = float(
+        100 * (1 - np.linalg.norm(err) / np.linalg.norm(y_all - y_all.mean()))
+    )
     details["hysteresis"] = {
         "runs": [r.name for r in hyst],
         "model": params["hysteresis"]["type"],

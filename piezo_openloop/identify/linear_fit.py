@@ -40,10 +40,11 @@ MAX_DELAY_SAMPLES = 4
 GRID_POINTS = 32
 GRID_ZETAS = (0.02, 0.1)
 MAX_POLE = 0.95  # a lag of about 20 samples at most
+MAX_MODE_ZETA = 0.3  # a kept second mode is lightly damped (not a low-pass in disguise)
 SECOND_MODE_GAIN = 0.85  # a second mode must bring the residual sum of squares below this share
 CREEP_TAUS_S = (0.02, 0.2, 2.0)  # creep elements of the nuisance part (s)
-MAX_ROWS = 20_000
-MIN_MODE_HZ = 20.0  # lowest mode frequency searched (Hz)  # samples of the fit per evaluation (records are decimated past it)
+MAX_ROWS = 12_000  # samples of the fit per evaluation (records are decimated past it)
+MIN_MODE_HZ = 20.0  # lowest mode frequency searched (Hz)
 
 Record = tuple[np.ndarray, np.ndarray]
 
@@ -137,9 +138,12 @@ class LinearDynamics:
             "delay_samples": int(self.delay),
             "lag_time_constant_s": float(lag_s),
             "modes": [
-                {"f_hz": wn / (2 * math.pi), "wn": wn, "zeta": z, "below_fs_over_8": bool(
-                    wn / (2 * math.pi) < fs / 8
-                )}
+                {
+                    "f_hz": wn / (2 * math.pi),
+                    "wn": wn,
+                    "zeta": z,
+                    "below_fs_over_8": bool(wn / (2 * math.pi) < fs / 8),
+                }
                 for wn, z in self.modes
             ],
             "mode_shares": list(self.mode_shares()),
@@ -252,14 +256,23 @@ def _dyn(theta: np.ndarray, delay: int, n_modes: int, ts: float) -> LinearDynami
 
 
 def _fit(
-    prob: _Problem, theta0: np.ndarray, delay: int, n_modes: int, scale: float, max_nfev: int = 60
+    prob: _Problem,
+    theta0: np.ndarray,
+    delay: int,
+    n_modes: int,
+    scale: float,
+    max_nfev: int = 60,
+    floor_wn: float = 0.0,
 ):
+    """least_squares on (log wn, zeta per mode, pole); the modes after the first stay
+    above ``floor_wn`` (rad/s): a higher mode of the beam, not a second guess of the first."""
     ts = prob.ts
     wn_max = math.log(0.95 * math.pi / ts)
     lower, upper = [], []
     wn_min = math.log(2 * math.pi * MIN_MODE_HZ)
     for m in range(n_modes):
-        lower += [max(theta0[2 * m] - 1.0, wn_min), 1e-4]
+        floor = wn_min if m == 0 or floor_wn <= 0 else max(wn_min, math.log(floor_wn))
+        lower += [max(theta0[2 * m] - 1.0, floor), 1e-4]
         upper += [min(theta0[2 * m] + 1.0, wn_max), 0.5]
     lower.append(0.0)
     upper.append(MAX_POLE)
@@ -268,9 +281,7 @@ def _fit(
     def res(th: np.ndarray) -> np.ndarray:
         return prob.solve(_dyn(th, delay, n_modes, ts))[0] / scale
 
-    return optimize.least_squares(
-        res, x0, bounds=(lower, upper), x_scale="jac", max_nfev=max_nfev
-    )
+    return optimize.least_squares(res, x0, bounds=(lower, upper), x_scale="jac", max_nfev=max_nfev)
 
 
 def _tau_int(r: np.ndarray, max_lag: int) -> float:
@@ -311,6 +322,21 @@ def fit_linear_dynamics(
             cost = float(r @ r)
             if cost < best[0]:
                 best = (cost, 2 * math.pi * f, zeta)
+    # the ringing's own spectrum: a lightly damped mode rings for many periods, so a
+    # coarse grid can miss it by more than its bandwidth; start beside its peak too
+    r0 = prob.solve(LinearDynamics(ts))[0]
+    step = prob.rows[0][1] - prob.rows[0][0] if prob.rows[0].size > 1 else 1
+    spec = np.abs(np.fft.rfft(r0 * np.hanning(r0.size)))
+    freqs = np.fft.rfftfreq(r0.size, ts * step)
+    band = (freqs >= MIN_MODE_HZ) & (freqs <= 0.45 / (ts * step))
+    if np.any(band):
+        f_peak = float(freqs[band][np.argmax(spec[band])])
+        for f in f_peak * np.linspace(0.95, 1.05, 21):
+            for zeta in (0.005, 0.01, 0.02, 0.05, 0.1):
+                r = prob.solve(LinearDynamics(ts, 0, 0.0, ((2 * math.pi * f, zeta),)))[0]
+                cost = float(r @ r)
+                if cost < best[0]:
+                    best = (cost, 2 * math.pi * f, zeta)
     _, wn0, z0 = best
     fits = []
     for d in range(int(max_delay) + 1):  # a short fit per dead time, then the best refined
@@ -324,14 +350,16 @@ def fit_linear_dynamics(
         r = prob.solve(_dyn(sol1.x, d1, 1, ts))[0]
         wn1 = float(np.exp(sol1.x[0]))
         spec = np.abs(np.fft.rfft(r))
-        freqs = np.fft.rfftfreq(r.size, ts * (prob.rows[0][1] - prob.rows[0][0] if prob.rows[0].size > 1 else 1))
+        freqs = np.fft.rfftfreq(
+            r.size, ts * (prob.rows[0][1] - prob.rows[0][0] if prob.rows[0].size > 1 else 1)
+        )
         away = 2 * math.pi * freqs > 1.3 * wn1  # a higher mode of the beam
         if np.any(away):
             f2 = float(freqs[away][np.argmax(spec[away])])
             wn2 = min(2 * math.pi * max(f2, 1e-3), 0.9 * math.pi / ts)
             th = np.array([sol1.x[0], sol1.x[1], math.log(wn2), 0.02, sol1.x[-1]])
-            sol2 = _fit(prob, th, d1, 2, scale, max_nfev=40)
-            if sol2.cost <= SECOND_MODE_GAIN * cost1:
+            sol2 = _fit(prob, th, d1, 2, scale, max_nfev=40, floor_wn=1.2 * wn1)
+            if sol2.cost <= SECOND_MODE_GAIN * cost1 and sol2.x[3] < MAX_MODE_ZETA:
                 chosen = (float(sol2.cost), d1, 2, sol2)
     _, d, n_modes, sol = chosen
     dyn = _dyn(sol.x, d, n_modes, ts)
@@ -349,11 +377,24 @@ def fit_linear_dynamics(
     order = np.argsort([np.exp(sol.x[2 * m]) for m in range(n_modes)])
     m0 = int(order[0])
     sig_log = float(np.sqrt(max(cov[2 * m0, 2 * m0], 0.0)))
-    dyn.sigmas = {
-        "wn": dyn.modes[0][0] * sig_log,
-        "zeta": float(np.sqrt(max(cov[2 * m0 + 1, 2 * m0 + 1], 0.0))),
-        "rel_wn": sig_log,
-    }
+    sig_zeta = float(np.sqrt(max(cov[2 * m0 + 1, 2 * m0 + 1], 0.0)))
+    # the records one by one: their spread is the part of the error that the model's
+    # structure, not the noise, makes (the Jacobian's 1-sigma knows only the noise)
+    if len(recs) >= 2:
+        per = []
+        for rec in recs:
+            one = _Problem.build([rec], ts)
+            try:
+                s1 = _fit(one, sol.x, d, n_modes, scale, max_nfev=20, floor_wn=0.0)
+            except ValueError:
+                continue
+            per.append((float(np.exp(s1.x[2 * m0])), float(s1.x[2 * m0 + 1])))
+        if len(per) >= 2:
+            w_sd = float(np.std([p[0] for p in per], ddof=1))
+            z_sd = float(np.std([p[1] for p in per], ddof=1))
+            sig_log = max(sig_log, w_sd / dyn.modes[0][0])
+            sig_zeta = max(sig_zeta, z_sd)
+    dyn.sigmas = {"wn": dyn.modes[0][0] * sig_log, "zeta": sig_zeta, "rel_wn": sig_log}
     r_mode = prob.solve(dyn)[0]
     r_static = prob.solve(LinearDynamics(ts))[0]  # the same nuisance columns, no L
     rss, rss_static = float(r_mode @ r_mode), float(r_static @ r_static)

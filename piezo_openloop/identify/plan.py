@@ -51,7 +51,9 @@ SMALL_SIGNAL_S = 2.0
 PRBS_SAMPLES = 2  # samples per PRBS bit: power up to about fs / 4
 
 
-def _ramps(points: Sequence[float], span: float, fs: float, rate: float | None = None) -> np.ndarray:
+def _ramps(
+    points: Sequence[float], span: float, fs: float, rate: float | None = None
+) -> np.ndarray:
     """Piecewise-linear drive through ``points`` (V) at ``rate`` V/s (default
     ``span / SWEEP_S``)."""
     rate = span / SWEEP_S if rate is None else rate
@@ -127,9 +129,16 @@ def planned_drives(
         drives["small_signal"] = (
             "dynamics",
             np.concatenate(
-                [lead, _ramps([rest, mid], span, fs, ramp_rate)[1:], _rest(mid, fs, 0.3), prbs,
-                 _rest(mid, fs, 0.3), _ramps([mid, rest], span, fs, ramp_rate)[1:], lead]
-            ),  # fmt: skip
+                [
+                    lead,
+                    _ramps([rest, mid], span, fs, ramp_rate)[1:],
+                    _rest(mid, fs, 0.3),
+                    prbs,
+                    _rest(mid, fs, 0.3),
+                    _ramps([mid, rest], span, fs, ramp_rate)[1:],
+                    lead,
+                ]
+            ),
         )
     return drives
 

@@ -164,6 +164,16 @@ def _part_summary(part: str, params: Mapping[str, Any], d: Mapping[str, Any]) ->
         if d.get("held_out"):
             out.append("held-out selection (last samples of every record not fitted):")
             out.extend(f"  {line}" for line in format_table(d["held_out"]))
+        if d.get("joint"):
+            out.append("fitted jointly with creep and the linear part; held-out records, "
+                       "largest error in % of stroke:")  # fmt: skip
+            rows = sorted(d["joint"]["candidates"], key=lambda r: r["held_out_max_error_pct"])
+            for row in rows[:10] + [r for r in rows[10:] if r["chosen"]]:
+                mark = "  <- chosen" if row["chosen"] else ""
+                out.append(f"  {row['label']:<44} {row['held_out_max_error_pct']:8.3f}{mark}")
+        if d.get("sensor_offsets_m"):
+            offs = ", ".join(f"{k}: {v * 1e6:.4g}" for k, v in d["sensor_offsets_m"].items())
+            out.append(f"sensor offset (tare) per record, um: {offs}")
     elif part == "creep":
         c = params["creep"]
         gcr = c.get("gcr", {})
@@ -186,6 +196,18 @@ def _part_summary(part: str, params: Mapping[str, Any], d: Mapping[str, Any]) ->
             )
     elif part == "dynamics":
         s = params["shaper"]
+        if "modes" in d:
+            modes = ", ".join(
+                f"{m['f_hz']:.5g} Hz zeta {m['zeta']:.3g} share {sh:.2f}"
+                + ("" if m["below_fs_over_8"] else " (above fs/8: left to the shaper's robustness)")
+                for m, sh in zip(d["modes"], d["mode_shares"], strict=True)
+            )
+            out.append(
+                f"linear part: dead time {d['delay_samples']} samples, lag "
+                f"{d['lag_time_constant_s'] * 1e3:.3g} ms, modes {modes}"
+            )
+            if d.get("note"):
+                out.append(f"note: {d['note']}")
         out.append(
             f"mode {s['wn'] / (2 * np.pi):.5g} Hz (wn {s['wn']:.5g} rad/s), zeta "
             f"{s['zeta']:.4g}; shaper {s['type']}"

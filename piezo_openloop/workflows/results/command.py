@@ -114,6 +114,26 @@ def out_of_sample_section() -> str:
     return f"{heading}\n\n`python -m piezo_openloop.workflows.studies.out_of_sample`\n{body}"
 
 
+IDENTIFICATION_CASES = 20
+IDENTIFICATION_JOBS = 2
+
+
+def identification_section(progress) -> str:
+    """Identification judged on foreign actuators against the simple method (issue 23,
+    :mod:`piezo_openloop.workflows.studies.identification_benchmark`, the report's seed)."""
+    from piezo_openloop.workflows.studies import identification_benchmark as ib
+
+    result = ib.compute(
+        IDENTIFICATION_CASES, ib.REPORT_SEED, jobs=IDENTIFICATION_JOBS, progress=progress
+    )
+    heading, _, body = ib.render(result).partition("\n")
+    command = (
+        "`python -m piezo_openloop.workflows.studies.identification_benchmark "
+        f"--cases {IDENTIFICATION_CASES} --seed {ib.REPORT_SEED} --jobs {IDENTIFICATION_JOBS}`"
+    )
+    return f"{heading}\n\n{command}\n{body}"
+
+
 def generate(out: str | Path, quick: bool = False) -> Path:
     """Compute every figure and write the markdown report to ``out``, saying on stderr
     which stage runs and how long it has taken.
@@ -135,8 +155,10 @@ def generate(out: str | Path, quick: bool = False) -> Path:
     robustness = shaper_robustness_figures()
     studies = thesis = ""
     if not quick:
+        progress("identification on foreign actuators (issue 23)")
+        studies = identification_section(lambda s: progress(f"  {s}")) + "\n"
         progress("out-of-sample study")
-        studies = out_of_sample_section() + "\n"
+        studies += out_of_sample_section() + "\n"
         progress("diagnosis study")
         studies += diagnosis_section(lambda s: progress(f"  {s}")) + "\n"
         progress("thesis PI study")
