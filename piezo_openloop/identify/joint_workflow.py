@@ -184,7 +184,7 @@ def identify_linear_part(
     dyn_recs = [r for r in records if r.name in dynamics_names]
     ts = max(r.ts for r in dyn_recs)
     dyn_recs = [r for r in dyn_recs if r.ts == ts]
-    from piezo_openloop.identify.joint import _with_rest
+    from piezo_openloop.identify.joint_models import _with_rest
 
     pairs = []
     for r in dyn_recs:

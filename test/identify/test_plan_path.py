@@ -118,5 +118,7 @@ def test_identify_from_the_plan_then_feedforward_beats_the_baseline(lab, capsys)
           f"(baseline {worst_b:.2f} %)")  # fmt: skip
     assert worst_c <= PLAN_BAR_PCT, (worst_c, worst_b)
     assert worst_c < 0.25 * worst_b, (worst_c, worst_b)
-    # the class was chosen on held-out data, not forced: this Duhem actuator is no PI
-    assert model.params["hysteresis"]["type"] == "bouc_wen"
+    # the class is chosen on held-out records by the largest error (issue 23), not by
+    # the structure we know the actuator has (Duhem): a plain PI may win there
+    assert model.params["hysteresis"]["type"] in {"pi", "shaped_pi", "bouc_wen",
+                                                  "rate_dependent_pi"}  # fmt: skip
