@@ -16,9 +16,10 @@ fractions of the actuator's stroke S; every one starts at rest (0).  What is sco
   0 -> 0.45 S (raised cosine from rest), minor loops (0, 0.6, 0.2, 0.5, 0.3, 0.45, 0.1,
   0 S at 0.4 S/s);
 - a step train (``STEP_LEVELS`` of S after 0.1 s at rest, ``STEP_HOLD_S`` each):
-  overshoot per step, 100 (peak - m_j) / |m_j - m_{j-1}| with m_j the settled mean (the
-  mean over the last 20 % of level j; m_0 = 0 at rest) and the peak (max for a rise, min
-  for a fall) within ten periods of the actuator's first mode after the step, 0 when the
+  overshoot per step, 100 (peak - m_j) / |r_j - r_{j-1}| with m_j the settled mean (the
+  mean over the last 20 % of level j), r_j - r_{j-1} the reference's step (not the
+  achieved one, which a poor model can make near 0) and the peak (max for a rise, min for
+  a fall) within ten periods of the actuator's first mode after the step, 0 when the
   peak stays short of m_j; the max over the steps (%); residual vibration: the RMS of
   y - y_r, linearly detrended, from max(2 ms, the shaper's span) to ten first-mode
   periods after each step, the max over the steps (um);
@@ -137,17 +138,17 @@ def step_metrics(y, ref, steps, fs, f1, span_s) -> tuple[float, float, list[floa
     n_hold = round(STEP_HOLD_S * fs)
     n10 = max(2, round(10 * fs / f1))
     start = max(1, round(max(0.002, span_s) * fs))
-    prev, over, resid = 0.0, [], []
+    over, resid = [], []
     for k in steps:
         settled = float(np.mean(y[k + n_hold - n_hold // 5 : k + n_hold]))
         win = y[k : k + n10]
-        sign = 1.0 if settled >= prev else -1.0
+        jump = float(ref[k] - ref[k - 1])
+        sign = 1.0 if jump >= 0 else -1.0
         peak = float(np.max(sign * win))
-        over.append(100.0 * max(0.0, peak - sign * settled) / max(abs(settled - prev), 1e-15))
+        over.append(100.0 * max(0.0, peak - sign * settled) / abs(jump))
         seg = (y - ref)[k + min(start, n10 - 2) : k + n10]
         t = np.arange(seg.size)
         resid.append(float(np.sqrt(np.mean((seg - np.polyval(np.polyfit(t, seg, 1), t)) ** 2))))
-        prev = settled
     return max(over), max(resid) * 1e6, [r * 1e6 for r in resid]
 
 
