@@ -14,7 +14,13 @@ import pytest
 
 from piezo_openloop.workflows.studies import identification_benchmark as bench
 from piezo_openloop.workflows.studies.foreign_actuators import ForeignActuator
-from piezo_openloop.workflows.studies.identification_scoring import METRICS, PERIODIC, score
+from piezo_openloop.workflows.studies.identification_scoring import (
+    METRICS,
+    PERIODIC,
+    score,
+    step_metrics,
+    step_train,
+)
 
 
 @pytest.fixture(scope="module")
@@ -83,3 +89,18 @@ def test_a_detuned_shaper_raises_the_residual_vibration():
     r_tuned = score(act, tuned, 1, quick=True)["residual_um"]
     r_detuned = score(act, detuned, 1, quick=True)["residual_um"]
     assert r_detuned > 1.5 * r_tuned
+
+
+def test_overshoot_is_in_percent_of_the_reference_step():
+    """A 10 % spike after the first step reads 10 %; an achieved step of nearly 0 (a model
+    that misses the level) cannot blow the figure up."""
+    fs = 2000.0
+    ref, steps = step_train(1e-4, fs)
+    assert step_metrics(ref.copy(), ref, steps, fs, 200.0, 0.0)[0] < 1e-9
+    y = ref.copy()
+    y[steps[0] + 2] += 0.1 * (ref[steps[0]] - ref[steps[0] - 1])
+    assert abs(step_metrics(y, ref, steps, fs, 200.0, 0.0)[0] - 10.0) < 1e-9
+    flat = ref.copy()
+    flat[steps[1] :] = ref[steps[0]]  # the second level never reached: the achieved step is 0
+    flat[steps[1] + 2] += 1e-7
+    assert step_metrics(flat, ref, steps, fs, 200.0, 0.0)[0] < 100.0
