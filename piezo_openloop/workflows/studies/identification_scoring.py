@@ -19,10 +19,11 @@ fractions of the actuator's stroke S; every one starts at rest (0).  What is sco
   overshoot per step, 100 (peak - m_j) / |r_j - r_{j-1}| with m_j the settled mean (the
   mean over the last 20 % of level j), r_j - r_{j-1} the reference's step (not the
   achieved one, which a poor model can make near 0) and the peak (max for a rise, min for
-  a fall) within ten periods of the actuator's first mode after the step, 0 when the
-  peak stays short of m_j; the max over the steps (%); residual vibration: the RMS of
-  y - y_r, linearly detrended, from max(2 ms, the shaper's span) to ten first-mode
-  periods after each step, the max over the steps (um);
+  a fall) from the step to the shaper's span plus ten periods of the actuator's first
+  mode, 0 when the peak stays short of m_j; the max over the steps (%); residual
+  vibration: the RMS of y - y_r, linearly detrended, from s = max(2 ms, the shaper's
+  span) after each step to s plus ten first-mode periods, the max over the steps (um);
+  both windows end by 80 % of the level's hold (where its settled mean begins);
 - a hold: 0.1 s at rest, a step to ``HOLD_LEVEL`` S held ``HOLD_S`` (quick:
   ``HOLD_S_QUICK``): drift y(end) - y(t_step + 5 s), each a 20 ms mean (um, signed);
 - dynamics: (wn - wn_true) / wn_true and (zeta - zeta_true) / zeta_true of
@@ -136,17 +137,18 @@ def step_metrics(y, ref, steps, fs, f1, span_s) -> tuple[float, float, list[floa
     """(max overshoot %, max residual vibration um, residual per step um) of a step train
     (module docstring); ``f1`` the first mode (Hz), ``span_s`` the shaper's span."""
     n_hold = round(STEP_HOLD_S * fs)
+    n_end = n_hold - n_hold // 5  # the settled mean starts here
     n10 = max(2, round(10 * fs / f1))
-    start = max(1, round(max(0.002, span_s) * fs))
+    start = min(max(1, round(max(0.002, span_s) * fs)), n_end - 8)
     over, resid = [], []
     for k in steps:
-        settled = float(np.mean(y[k + n_hold - n_hold // 5 : k + n_hold]))
-        win = y[k : k + n10]
+        settled = float(np.mean(y[k + n_end : k + n_hold]))
+        win = y[k : k + min(round(span_s * fs) + n10, n_end)]
         jump = float(ref[k] - ref[k - 1])
         sign = 1.0 if jump >= 0 else -1.0
         peak = float(np.max(sign * win))
         over.append(100.0 * max(0.0, peak - sign * settled) / abs(jump))
-        seg = (y - ref)[k + min(start, n10 - 2) : k + n10]
+        seg = (y - ref)[k + start : k + min(start + n10, n_end)]
         t = np.arange(seg.size)
         resid.append(float(np.sqrt(np.mean((seg - np.polyval(np.polyfit(t, seg, 1), t)) ** 2))))
     return max(over), max(resid) * 1e6, [r * 1e6 for r in resid]
