@@ -219,6 +219,41 @@ def identify_linear_part(
     return dyn
 
 
+def _hold_fit(fit, records, dyn, out: dict[str, Any]) -> float:
+    """fit % of the creep after the jump of the creep records (from CREEP_T0_S after it
+    to the end, each side less its value there: the hold's shape, which the joint fit
+    takes from these records; their level is free), with the measured and the modelled
+    drift in ``out``."""
+    from piezo_openloop.core.metrics import fit_percent
+    from piezo_openloop.identify.joint import (
+        CREEP_T0_S,
+        _creep_cols,
+        _hold_jump,
+        _run,
+        _scaled_to_measured,
+    )
+
+    ys, ms = [], []
+    for r in records:
+        j = _hold_jump(r) if r.part == "creep" else None
+        if j is None:
+            continue
+        k0 = min(r.x.size - 1, j + max(1, round(CREEP_T0_S / r.ts)))
+        u = _scaled_to_measured(r, _run(fit.hysteresis, r), j)  # as the fit saw the hold
+        m = u + fit.creep_gains @ _creep_cols(u, fit.creep_taus, r.ts)
+        if dyn is not None:
+            m = dyn.at(r.ts).apply(m[None, :])[0]
+        y, m = r.y[k0:], m[k0:]
+        ys.append(y - y[0])
+        ms.append(m - m[0])
+        out.setdefault("measured_drift_m", float(y[-1] - y[0]))
+        out.setdefault("model_drift_m", float(m[-1] - m[0]))
+        out.setdefault("hold_s", float((r.x.size - k0) * r.ts))
+    if not ys:
+        return float("nan")
+    return float(fit_percent(np.concatenate(ys), np.concatenate(ms)))
+
+
 def identify_joint(
     assigned: Mapping[str, Sequence[tuple[str, RunData]]],
     opts: IdentifyOptions,
@@ -299,7 +334,7 @@ def identify_joint(
             "time_constants_s": [float(v) for v in fit.creep_taus],
             "weights": [float(v) for v in fit.creep_gains],
         }
-        fits["creep"] = fits["hysteresis"]
+        fits["creep"] = _hold_fit(fit, records, dyn, details["creep"])
     if dyn is not None:
         wn, zeta = dyn.modes[0]
         shaper = {"type": shaper_type(opts.shaper, dyn.sigmas, zeta), "wn": float(wn),
