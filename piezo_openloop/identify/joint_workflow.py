@@ -175,6 +175,23 @@ def _score(
     return float(100.0 * np.max(np.abs(e)) / (float(np.ptp(rec.y)) or 1.0))
 
 
+def _dynamics_advice(dyn_recs: Sequence[JointRecord]) -> str:
+    """What to do when the dynamics records did not inform L: never ask for a record the
+    user already gave."""
+    span = max(float(np.ptp(r.x)) for r in dyn_recs) or 1.0
+    has_steps = any(np.max(np.abs(np.diff(r.x))) >= 0.2 * span for r in dyn_recs)
+    has_prbs = any(np.count_nonzero(np.abs(np.diff(r.x)) > 0) > 0.1 * r.x.size for r in dyn_recs)
+    if has_steps and has_prbs:
+        return (
+            "the step train and the small-signal record were given; check that the sensor "
+            "resolves the ringing (its bandwidth above the mode, its noise below the "
+            "ringing) and that the drive reached the actuator (no slew limit or guard "
+            "smoothing the steps), or identify --parts hysteresis,creep and shape by hand"
+        )
+    missing = "a small-signal PRBS or chirp" if has_steps else "a fast step train"
+    return f"record {missing} (the plan's {'small_signal' if has_steps else 'step_train'}.csv)"
+
+
 def identify_linear_part(
     records: Sequence[JointRecord], opts: IdentifyOptions, dynamics_names: set[str]
 ) -> LinearDynamics:
@@ -208,8 +225,7 @@ def identify_linear_part(
         raise IdentificationError(
             f"{names}: not informative for dynamics (the fitted {fd:.4g} Hz mode lowers the "
             f"residual {dyn.info['rss_ratio']:.3g}x, need >= {MIN_RSS_RATIO:g}x; frequency "
-            f"uncertain by {100 * dyn.sigmas['rel_wn']:.3g} %): record the planned "
-            "small-signal PRBS or a fast step train"
+            f"uncertain by {100 * dyn.sigmas['rel_wn']:.3g} %): {_dynamics_advice(dyn_recs)}"
         )
     if 1.0 / ts < MIN_SAMPLES_PER_PERIOD * fd:
         dyn.info["note"] = (

@@ -145,3 +145,15 @@ def test_plan_drives_start_and_end_at_rest_and_respect_the_guard_and_the_mode():
 )
 def test_shaper_auto_takes_zv_only_for_a_mode_known_precisely(option, rel, zeta_sigma, kind):
     assert shaper_type(option, {"rel_wn": rel, "zeta": zeta_sigma}, 0.02) == kind
+
+
+def test_an_uninformative_dynamics_record_never_asks_for_a_record_already_given():
+    from piezo_openloop.identify.joint_workflow import _dynamics_advice
+
+    d = planned_drives(0.0, 100.0, FS)
+    steps = JointRecord("s", d["step_train"][1], d["step_train"][1], TS, "dynamics", 0.0)
+    prbs = JointRecord("p", d["small_signal"][1], d["small_signal"][1], TS, "dynamics", 0.0)
+    both = _dynamics_advice([steps, prbs])
+    assert "record" not in both.split(";")[0] and "were given" in both
+    assert "small_signal" in _dynamics_advice([steps])
+    assert "step_train" in _dynamics_advice([prbs])
