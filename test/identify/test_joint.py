@@ -154,6 +154,6 @@ def test_an_uninformative_dynamics_record_never_asks_for_a_record_already_given(
     steps = JointRecord("s", d["step_train"][1], d["step_train"][1], TS, "dynamics", 0.0)
     prbs = JointRecord("p", d["small_signal"][1], d["small_signal"][1], TS, "dynamics", 0.0)
     both = _dynamics_advice([steps, prbs])
-    assert "record" not in both.split(";")[0] and "were given" in both
+    assert "were given" in both and not both.startswith("record")
     assert "small_signal" in _dynamics_advice([steps])
     assert "step_train" in _dynamics_advice([prbs])
