@@ -46,7 +46,7 @@ from piezo_openloop.identify.joint import (
 )
 from piezo_openloop.identify.linear_fit import LinearDynamics, fit_linear_dynamics
 from piezo_openloop.identify.options import AUTO_ZV_REL_SIGMA, IdentifyOptions
-from piezo_openloop.identify.selection import data_evidence
+from piezo_openloop.identify.selection import data_evidence, reversals
 from piezo_openloop.io.run_data import RunData
 
 PEER = JointCandidate("pi", 10)  # the simple method's structure, always a candidate
@@ -132,8 +132,7 @@ def candidates(
 
 
 def _period_s(rec: JointRecord) -> float:
-    from piezo_openloop.identify.selection import reversals
-
+    """Median time between the voltage reversals of a record (s; 0 with fewer than two)."""
     idx = reversals(rec.x)
     return float(np.median(np.diff(idx)) * rec.ts) if len(idx) >= 2 else 0.0
 
