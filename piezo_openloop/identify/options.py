@@ -33,8 +33,11 @@ class IdentifyOptions:
         "bouc_wen" (a Duhem-class model without return-point memory:
         :class:`~piezo_openloop.core.hysteresis.bouc_wen.BoucWenHysteresis`) or
         "auto" (class and size chosen on held-out data:
-        :mod:`piezo_openloop.identify.selection`).  With "auto" or "rate_dependent_pi"
-        the size (and lag) is chosen on held-out data, not by the Fig. 6 rule.
+        :mod:`piezo_openloop.identify.selection`; with creep or dynamics runs beside the
+        hysteresis runs, the whole forward model is identified as one instead:
+        :mod:`piezo_openloop.identify.joint_workflow`, docs/models.md s.1).  With "auto"
+        or "rate_dependent_pi" the size (and lag) is chosen on held-out data, not by the
+        Fig. 6 rule.
     holdout_fraction: share of every hysteresis record (its last samples) held out for
         that selection.
     selection_tol_pct: the selection takes the smallest candidate whose held-out fit is
