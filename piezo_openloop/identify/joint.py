@@ -6,7 +6,8 @@ y m; hysteresis, creep and dynamics records alike) is modelled as
 
     y_r = L[ H[x_r] + sum_j c_j K_j[H[x_r]] ] + o_r
 
-H the hysteresis (a PI or a shaped PI: linear in its weights), K_j first-order
+H the hysteresis (a PI, a shaped PI, a rate-dependent PI behind a fixed lag, or a
+Bouc-Wen model of fixed shape: each linear in its weights or output map), K_j first-order
 (Kelvin-Voigt) creep elements of fixed time constants ``tau_j`` with gains c_j >= 0, and
 o_r the record's sensor offset (a tare, reported, never part of the model: H is 0 at
 rest, docs/models.md "Reference frame").  For a fixed creep input u0 = H_prev[x] the
@@ -23,7 +24,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -34,7 +35,7 @@ from piezo_openloop.identify.joint_models import (
     _Regressors,
     _with_rest,
 )
-from piezo_openloop.identify.linear_fit import LinearDynamics, settled_lfilter
+from piezo_openloop.identify.linear_fit import LinearDynamics, kelvin_voigt_states
 
 MAX_ROWS_PER_RECORD = 4000
 CREEP_PASSES = 3
@@ -45,14 +46,13 @@ SKIP_S = 0.02  # the first 20 ms of a held-out record are not scored (start tran
 @dataclass
 class JointFit:
     """Result: the hysteresis model (H(rest) = 0), creep gains and time constants (s),
-    the record offsets (m), the residual per record and the fitted candidate."""
+    the record offsets (m) and the fitted candidate."""
 
     candidate: JointCandidate
     hysteresis: Any
     creep_gains: np.ndarray
     creep_taus: np.ndarray
     offsets: dict[str, float]
-    residuals: dict[str, np.ndarray] = field(default_factory=dict)
 
     def creep_params(self, ts: float) -> dict[str, Any]:
         """Linear creep compensator params (a = 1, Gcr = the Kelvin-Voigt bank)."""
@@ -122,11 +122,8 @@ def _keep(n: int) -> np.ndarray:
 
 
 def _creep_cols(u: np.ndarray, taus: np.ndarray, ts: float) -> np.ndarray:
-    out = np.empty((taus.size, u.size))
-    for j, tau in enumerate(taus):
-        q = math.exp(-ts / tau)
-        out[j] = settled_lfilter(np.array([0.0, 1.0 - q]), np.array([1.0, -q]), u)
-    return out - u[0]
+    """Kelvin-Voigt element states less u[0]: 0 at the record's start."""
+    return kelvin_voigt_states(u, taus, ts) - u[0]
 
 
 class JointProblem:
@@ -139,7 +136,6 @@ class JointProblem:
         self.cand = cand
         self.records = list(records)
         self.regs = _Regressors(cand, records)
-        self.regs._ts = records[0].ts
         self.dyn = [None if dynamics is None else dynamics.at(rec.ts) for rec in records]
         self.keeps = [_keep(rec.x.size) for rec in records]
         self.filt = [

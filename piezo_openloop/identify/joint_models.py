@@ -105,10 +105,12 @@ def _thresholds(records: Sequence[JointRecord], n: int, method: str = "uniform")
 
 
 class _Regressors:
-    """The unfiltered hysteresis regressors of every record for one candidate."""
+    """The unfiltered hysteresis regressors of every record for one candidate (the
+    rate-dependent PI's lag at the first record's sample period)."""
 
     def __init__(self, cand: JointCandidate, records: Sequence[JointRecord]) -> None:
         self.cand = cand
+        self.ts = records[0].ts
         self.r = _thresholds(records, cand.n_operators, cand.thresholds)
         self.knots: np.ndarray | None = None
         self.bw: Any = None
@@ -171,13 +173,10 @@ class _Regressors:
             w = np.diff(p[:n], prepend=0.0)
             m = PrandtlIshlinskii(self.r, w, initial_state=np.full(n, rest))
             if self.cand.model == "rate_dependent_pi":
-                ts = self._ts
-                b, a = _lag_ba(self.cand.lag_s, ts, self.cand.delay)
-                m = RateDependentPI(m, DiscreteTransferFunction(b, a, ts), settled=True)
+                b, a = _lag_ba(self.cand.lag_s, self.ts, self.cand.delay)
+                m = RateDependentPI(m, DiscreteTransferFunction(b, a, self.ts), settled=True)
         h0 = _at_rest(m, rest)
         return _with_offset(m, -h0)
-
-    _ts = 1.0
 
 
 BW_FIT_SAMPLES = 5_000  # the Bouc-Wen shape search runs on the hysteresis records thinned

@@ -168,7 +168,6 @@ def _score(
     rec = records[i]
     cut = max(20, round((1.0 - fraction) * rec.x.size))
     fit = prob.solve(taus, creep_cols, cut=(i, cut))
-    fit.offsets[rec.name] = 0.0
     e = rec.y - predict(fit, rec, dyn)
     e = e[cut:] - float(np.median(e[cut:]))
     return float(100.0 * np.max(np.abs(e)) / (float(np.ptp(rec.y)) or 1.0))

@@ -152,8 +152,9 @@ class LinearDynamics:
         }
 
 
-def _lp_columns(u: np.ndarray, taus: Sequence[float], ts: float) -> np.ndarray:
-    """Kelvin-Voigt element states x(k+1) = q x(k) + (1 - q) u(k), from equilibrium at u[0]."""
+def kelvin_voigt_states(u: np.ndarray, taus: Sequence[float], ts: float) -> np.ndarray:
+    """Kelvin-Voigt element states x(k+1) = q x(k) + (1 - q) u(k), q = exp(-Ts / tau), from
+    the equilibrium at u[0] (the elements of ``core.creep.KelvinVoigtCreep``), (n, N)."""
     out = np.empty((len(taus), u.size))
     for j, tau in enumerate(taus):
         q = math.exp(-ts / tau)
@@ -178,7 +179,7 @@ class _Problem:
         taus = tuple(t for t in CREEP_TAUS_S if t < 0.5 * longest)
         base, rows, steps = [], [], []
         for u, _ in records:
-            base.append(np.vstack([u[None, :], _lp_columns(u, taus, ts)]))
+            base.append(np.vstack([u[None, :], kelvin_voigt_states(u, taus, ts)]))
             rows.append(np.arange(0, u.size, step))
             steps.append(_step_columns(u))
         recs = [(np.asarray(u), np.asarray(y)) for u, y in records]
@@ -408,4 +409,10 @@ def fit_linear_dynamics(
     return dyn
 
 
-__all__ = ["LinearDynamics", "fit_linear_dynamics", "mode_filter", "settled_lfilter"]
+__all__ = [
+    "LinearDynamics",
+    "fit_linear_dynamics",
+    "kelvin_voigt_states",
+    "mode_filter",
+    "settled_lfilter",
+]
