@@ -113,6 +113,19 @@ def _node_parameters(probe_node, fqn: str, log: Path) -> tuple[dict[str, object]
         raise
 
 
+def _started_node_parameters(cmd: list[str], fqn: str, ros_env, probe_node, log: Path):
+    """Start the node process ``cmd``, read every parameter of ``fqn`` over its services
+    (:func:`_node_parameters`), stop it; the parameters."""
+    proc = start_process(cmd, ros_env, log)
+    try:
+        node, client, executor = _node_parameters(probe_node, fqn, log)
+        executor.remove_node(probe_node)
+        _destroy(probe_node, client)
+    finally:
+        stop_process(proc)
+    return node
+
+
 def _destroy(probe_node, client) -> None:
     """Destroy the service clients of an AsyncParameterClient (Jazzy's has no destroy)."""
     for name, value in vars(client).items():
@@ -192,13 +205,7 @@ def test_a_p_after_the_default_params_file_wins(ros_env, probe_node, tmp_path):
     cmd = [*NODE, "hysteresis_inverse", "--ros-args"]
     cmd += ["--params-file", str(config_dir() / "default.yaml"), "-p", f"model_file:={other}"]
     cmd += ["-p", "sample_rate_hz:=250.0"]
-    proc = start_process(cmd, ros_env, log)
-    try:
-        node, client, executor = _node_parameters(probe_node, "/piezo/hysteresis_inverse", log)
-        executor.remove_node(probe_node)
-        _destroy(probe_node, client)
-    finally:
-        stop_process(proc)
+    node = _started_node_parameters(cmd, "/piezo/hysteresis_inverse", ros_env, probe_node, log)
     assert node["model_file"] == other
     assert node["sample_rate_hz"] == 250.0
     assert load_params(config_dir() / "default.yaml", "hysteresis_inverse")["model_file"] != other
@@ -247,12 +254,6 @@ def test_run_merges_config_and_scenario_as_rcl_merges_two_params_files(
     log = tmp_path / "driver.log"
     cmd = [*NODE, "actuator_driver", "--ros-args"]
     cmd += ["--params-file", str(config), "--params-file", str(scenario)]
-    proc = start_process(cmd, ros_env, log)
-    try:
-        node, client, executor = _node_parameters(probe_node, "/piezo/actuator_driver", log)
-        executor.remove_node(probe_node)
-        _destroy(probe_node, client)
-    finally:
-        stop_process(proc)
+    node = _started_node_parameters(cmd, "/piezo/actuator_driver", ros_env, probe_node, log)
     for name in ("samples_per_message", "limits.v_max", "sample_rate_hz"):
         assert _same(node[name], offline[name]), (name, node[name], offline[name])
