@@ -140,8 +140,61 @@ def shaper_from_params(params: Mapping[str, Any]) -> Shaper:
 
     Keys: ``type`` in {"zv", "zvd", "zvdd", "n_impulse", "ei", "custom"}; ``wn`` (rad/s)
     and ``zeta`` for the designed ones; ``n_impulses`` for "n_impulse"; ``vtol`` for "ei"
-    (default 0.05); ``amplitudes`` and ``times`` (s) for "custom".
+    (default 0.05); ``amplitudes`` and ``times`` (s) for "custom".  A second mode
+    (``wn2`` rad/s, ``zeta2``, optional ``type2``, default ``type``) gives the convolution
+    of the two designs (Singer and Seering's multi-mode shaper: each factor cancels its
+    own mode, so the product cancels both; its span is the sum of the two spans).
     """
+    modes = shaper_modes(params)
+    if len(modes) > 1:
+        a, t = _one_mode(modes[0])
+        for m in modes[1:]:
+            a2, t2 = _one_mode(m)
+            a, t = np.outer(a, a2).ravel(), np.add.outer(t, t2).ravel()
+        order = np.argsort(t, kind="stable")
+        return a[order], t[order]
+    return _one_mode(params)
+
+
+def shaper_modes(params: Mapping[str, Any]) -> list[dict[str, Any]]:
+    """The shaper params per mode: the primary (``params`` less the second mode's keys)
+    and, when ``wn2`` is given, the second mode (``type2`` or ``type``, ``wn2``, ``zeta2``)."""
+    first = {k: v for k, v in params.items() if k not in SECOND_MODE_KEYS}
+    if "wn2" not in params:
+        return [first]
+    if str(first.get("type", "")) == "custom":
+        raise ValueError("wn2: a second mode needs a designed shaper type, not custom")
+    try:
+        second = {"type": str(params.get("type2", first.get("type", ""))),
+                  "wn": float(params["wn2"]), "zeta": float(params["zeta2"])}  # fmt: skip
+    except KeyError as exc:
+        raise ValueError(f"{exc.args[0]}: missing from shaper parameters") from None
+    if second["type"] == "custom":
+        raise ValueError("type2: the second mode needs a designed shaper type, not custom")
+    return [first, second]
+
+
+def streaming_shaper(params: Mapping[str, Any], sample_period: float) -> InputShaper:
+    """The streaming shaper of ``params`` (:func:`shaper_from_params`) at ``sample_period``
+    (s): each mode's design made exact in discrete time (:class:`InputShaper`), the taps
+    of the modes convolved into one FIR."""
+    parts = []
+    for m in shaper_modes(params):
+        amplitudes, times = _one_mode(m)
+        mode = {k: float(m[k]) for k in ("wn", "zeta") if k in m}
+        parts.append(InputShaper(amplitudes, times, sample_period, **mode))
+    if len(parts) == 1:
+        return parts[0]
+    taps = parts[0].coefficients
+    for sh in parts[1:]:
+        taps = np.convolve(taps, sh.coefficients)
+    return InputShaper(taps, np.arange(taps.size) * sample_period, sample_period)
+
+
+SECOND_MODE_KEYS = ("wn2", "zeta2", "type2")
+
+
+def _one_mode(params: Mapping[str, Any]) -> Shaper:
     kind = str(params.get("type", ""))
     try:
         if kind == "custom":

@@ -68,13 +68,11 @@ def build_input_shaper(p: Mapping[str, Any], channel: int = 0) -> StreamingBlock
     """m -> m.  ``shaper.*``: see :func:`piezo_openloop.core.shaping.shaper_from_params`."""
     if not p["enabled"]:
         return Identity()
-    from piezo_openloop.core.shaping import InputShaper, shaper_from_params
+    from piezo_openloop.core.shaping import streaming_shaper
 
     tree = model_subtree(p, "shaper", channel)
     try:
-        amplitudes, times = shaper_from_params(tree)
-        mode = {k: float(tree[k]) for k in ("wn", "zeta") if k in tree}
-        return InputShaper(amplitudes, times, 1.0 / p["sample_rate_hz"], **mode)
+        return streaming_shaper(tree, 1.0 / p["sample_rate_hz"])
     except (KeyError, ValueError, TypeError) as exc:
         raise _model_error("input_shaper", "shaper", exc) from None
 

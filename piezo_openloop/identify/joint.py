@@ -1,19 +1,21 @@
 """Hysteresis and creep weights fitted as one, through the linear dynamics (issue 23).
 
 docs/models.md s.1 "One forward model".  With the linear part L fitted first
-(:mod:`piezo_openloop.identify.linear_fit`), every record r (drive x V, sensor reading
-y m; hysteresis, creep and dynamics records alike) is modelled as
+(:mod:`piezo_openloop.identify.linear_fit`), every record r it is given (drive x V, sensor
+reading y m; ``identify_joint`` gives the hysteresis and creep records) is modelled as
 
     y_r = L[ H[x_r] + sum_j c_j K_j[H[x_r]] ] + o_r
 
 H the hysteresis (a PI, a shaped PI, a rate-dependent PI behind a fixed lag, or a
 Bouc-Wen model of fixed shape: each linear in its weights or output map), K_j first-order
 (Kelvin-Voigt) creep elements of fixed time constants ``tau_j`` with gains c_j >= 0, and
-o_r the record's sensor offset (a tare, reported, never part of the model: H is 0 at
-rest, docs/models.md "Reference frame").  For a fixed creep input u0 = H_prev[x] the
-model is linear in all weights, so one bounded least-squares problem over every record
-fits them together, each regressor passed through L (L is linear, so L[sum w z] = sum w
-L[z]); u0 is then updated from the new H and the problem solved again
+o_r the record's sensor offset (``JointRecord.tare``, its mean reading at rest before
+the drive moves; free for a record without one; reported, never part of the model),
+while H's level at rest is fitted with its weights (docs/models.md "Reference frame").
+For a fixed creep input u0 = H_prev[x] the model is linear in all weights, so one
+bounded least-squares problem over every record fits them together, each regressor
+passed through L (L is linear, so L[sum w z] = sum w L[z]); u0 is then updated from the
+new H and the problem solved again
 (``CREEP_PASSES`` times: the product of H and creep converges in two or three).
 
 Long records are decimated after filtering (at most ``MAX_ROWS_PER_RECORD`` rows each, so
@@ -186,30 +188,41 @@ class JointProblem:
         use = list(range(len(self.records))) if use is None else list(use)
         n_h = self.filt[0].shape[0]
         n_own = sum(self.own[i].shape[0] for i in use)
+        # offsets: one shared level c of H for the tared records (their readings less
+        # their tare), a free offset for each record that has no rest to tare on
+        free = [i for i in use if not _anchored(self.records[i])]
+        n_off = 1 + len(free)
         at = 0
         blocks, rhs = [], []
-        for j, i in enumerate(use):
+        for i in use:
+            rec = self.records[i]
             k = self.keeps[i]
             sel = slice(None) if cut is None or cut[0] != i else k < cut[1]
             cc = creep_cols[i] if creep_cols is not None else np.zeros((0, k.size))
-            off = np.zeros((len(use), k.size))
-            off[j] = 1.0
+            off = np.zeros((n_off, k.size))
+            off[0 if _anchored(rec) else 1 + free.index(i)] = 1.0
             own = np.zeros((n_own, k.size))
             own[at : at + self.own[i].shape[0]] = self.own[i]
             at += self.own[i].shape[0]
             blocks.append(np.vstack([self.filt[i], cc, off, own])[:, sel])
-            rhs.append(self.records[i].y[k][sel])
+            rhs.append((rec.y[k] - (rec.tare if _anchored(rec) else 0.0))[sel])
         low = np.concatenate(
             [
                 self.regs.lower(self.min_slope),
                 np.zeros(taus.size),
-                np.full(len(use), -np.inf),
+                np.full(n_off, -np.inf),
                 np.full(n_own, -np.inf),
             ]
         )
         p = _solve(np.hstack(blocks), np.concatenate(rhs), low)
-        h = self.regs.model(p[:n_h], self.records[0].rest)
-        offsets = {self.records[i].name: float(p[n_h + taus.size + j]) for j, i in enumerate(use)}
+        o = p[n_h + taus.size : n_h + taus.size + n_off]
+        level = float(o[0]) if len(free) < len(use) else 0.0
+        h = self.regs.model(p[:n_h], self.records[0].rest, level)
+        offsets = {}
+        for i in use:
+            rec = self.records[i]
+            tare = rec.tare if _anchored(rec) else float(o[1 + free.index(i)]) - level
+            offsets[rec.name] = float(tare)
         return JointFit(self.cand, h, np.maximum(p[n_h : n_h + taus.size], 0.0), taus, offsets)
 
     def fit(
@@ -225,6 +238,10 @@ class JointProblem:
         if not creep:
             u = [_run(fit.hysteresis, rec) for rec in self.records]
         return fit, u
+
+
+def _anchored(rec: JointRecord) -> bool:
+    return rec.anchored and rec.tare is not None
 
 
 def _run(h: Any, rec: JointRecord) -> np.ndarray:
@@ -262,12 +279,15 @@ def predict(fit: JointFit, rec: JointRecord, dynamics: LinearDynamics | None) ->
     return y
 
 
-def held_out_error_pct(fit: JointFit, rec: JointRecord, dynamics: LinearDynamics | None) -> float:
+def held_out_error_pct(
+    fit: JointFit, rec: JointRecord, dynamics: LinearDynamics | None, anchored: bool = False
+) -> float:
     """Max |error| (% of the record's stroke) of the prediction of a record the fit did
-    not see, its offset (a tare) taken as the median residual; the first ``SKIP_S``
-    seconds not scored."""
+    not see, its offset taken as the median residual, or (``anchored``, when the record
+    has a tare) as its tare: the displacement from rest, as compensation sees it; the
+    first ``SKIP_S`` seconds not scored."""
     e = rec.y - predict(fit, rec, dynamics)
-    e = e - float(np.median(e))
+    e = e - (rec.tare if anchored and rec.tare is not None else float(np.median(e)))
     skip = min(rec.x.size - 1, round(SKIP_S / rec.ts))
     stroke = float(np.ptp(rec.y)) or 1.0
     return float(100.0 * np.max(np.abs(e[skip:])) / stroke)

@@ -41,6 +41,8 @@ class JointRecord:
     ts: float
     part: str
     rest: float
+    tare: float | None = None  # the reading at rest before the drive moves (m), if any
+    anchored: bool = True  # the fit takes ``tare`` as the offset (else a free offset)
 
 
 @dataclass(frozen=True)
@@ -150,8 +152,9 @@ class _Regressors:
             low[: self.cand.knots - 1] = min_slope
         return low
 
-    def model(self, p: np.ndarray, rest: float) -> Any:
-        """The hysteresis model of the weights ``p``, offset so that H(rest) = 0."""
+    def model(self, p: np.ndarray, rest: float, level: float = 0.0) -> Any:
+        """The hysteresis model of the weights ``p``, offset so that H(rest) = ``level``
+        (m: the loops' level above the tared rest reading, fitted with the weights)."""
         n = self.r.size
         if self.cand.model == "bouc_wen":
             bw = self.bw
@@ -160,7 +163,7 @@ class _Regressors:
             )
             h0 = _at_rest(m, rest)
             return BoucWenHysteresis(
-                bw.b, bw.g, np.concatenate([[-h0], p]), rest, bw.max_step_v, bw.x_range
+                bw.b, bw.g, np.concatenate([[level - h0], p]), rest, bw.max_step_v, bw.x_range
             )
         if self.cand.model == "shaped_pi":
             assert self.knots is not None
@@ -176,7 +179,7 @@ class _Regressors:
                 b, a = _lag_ba(self.cand.lag_s, self.ts, self.cand.delay)
                 m = RateDependentPI(m, DiscreteTransferFunction(b, a, self.ts), settled=True)
         h0 = _at_rest(m, rest)
-        return _with_offset(m, -h0)
+        return _with_offset(m, level - h0)
 
 
 BW_FIT_SAMPLES = 5_000  # the Bouc-Wen shape search runs on the hysteresis records thinned

@@ -7,7 +7,9 @@ docs/models.md s.1 "One forward model".  The order:
 2. the linear part L (dead time, amplifier/sensor lag, one or two modes) on the records
    that excite it (:mod:`piezo_openloop.identify.linear_fit`), driven by that map's
    prediction, so that hysteresis and creep are locally linear there;
-3. hysteresis and creep weights together over every record, each regressor through L
+3. hysteresis and creep weights together over the records and in the frame that
+   :func:`fit_setup` chooses (with or without the dynamics records; the records' tares
+   as offsets or free offsets), each regressor through L
    (:mod:`piezo_openloop.identify.joint`), for every candidate class; the class is chosen
    on held-out records (each hysteresis record left out in turn, or the last
    ``holdout_fraction`` of a single one) by the largest error in % of stroke, the error
@@ -24,6 +26,7 @@ Units: V, m, s.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -55,6 +58,11 @@ LAGS_S = (2e-4, 5e-4, 1e-3, 2e-3, 5e-3)  # rate-dependent lag time constants tri
 LAG_SAMPLES = (0, 1, 2, 4)  # without a linear part: lag time constants (samples)
 MAX_REL_SIGMA_WN = 0.1
 MIN_RSS_RATIO = 1.5
+SECOND_MODE_SHARE = 0.05  # a second mode with this share of the gain or more is shaped too
+SECOND_MODE_MAX_FS = 0.4  # ... when below this fraction of the sample rate,
+SECOND_MODE_MIN_RATIO = 1.5  # ... this many times the first mode or more
+SECOND_MODE_MAX_ZETA = 0.06  # ... and lightly damped
+TARE_S = 0.2  # at most this long at rest before the drive moves is averaged for a tare (s)
 
 
 def _records(
@@ -71,8 +79,64 @@ def _records(
             seen.add(id(run))
             _, x, y = check_signals(run, name)
             start = float(x[0]) if rest is None else float(rest)
-            out.append(JointRecord(name, x, y, 1.0 / float(run.sample_rate_hz), part, start))
+            ts = 1.0 / float(run.sample_rate_hz)
+            out.append(JointRecord(name, x, y, ts, part, start, _tare(x, y, rest, ts)))
     return out
+
+
+def fit_setup(
+    records: Sequence[JointRecord],
+    dyn: LinearDynamics | None,
+    creep: bool,
+    taus: np.ndarray,
+    fraction: float,
+) -> tuple[list[JointRecord], list[np.ndarray] | None, dict[str, Any]]:
+    """Which records the weights are fitted on and in which frame, chosen with the simple
+    method's structure (``PEER``) by its held-out error from rest (each held-out record's
+    offset its tare, as compensation sees it):
+
+    - records: the hysteresis and creep records, or also the dynamics records (the step
+      train and the PRBS: more levels for a rate-independent H, but their jumps are the
+      plan's fastest inputs, where rate-dependent loops are widest);
+    - frame: the records' tares as their offsets with H's level at rest fitted
+      ("rest-anchored"), or a free offset per record with H(rest) = 0 ("free offsets").
+
+    (records, the PEER's creep input per record, the table for the details)."""
+    rows = []
+    best: tuple[float, list[JointRecord], Any] | None = None
+    with_dyn = [list(records)]
+    if any(r.part == "dynamics" for r in records) and any(r.part != "dynamics" for r in records):
+        with_dyn.insert(0, [r for r in records if r.part != "dynamics"])
+    for recs in with_dyn:
+        for anchored in (True, False):
+            use = [replace(r, anchored=anchored) for r in recs]
+            try:
+                _, u = fit_joint(PEER, use, dyn, creep, passes=2)
+                prob = JointProblem(PEER, use, dyn)
+                cc = prob.creep_columns(u, taus) if creep else None
+                score = _score(prob, dyn, taus, cc, fraction, anchored=True)
+            except ValueError:
+                continue
+            rows.append({"records": "all" if len(recs) == len(records) else "no dynamics",
+                         "frame": "rest-anchored" if anchored else "free offsets",
+                         "held_out_from_rest_pct": score})  # fmt: skip
+            if best is None or score < best[0]:
+                best = (score, use, u)
+    if best is None:
+        raise IdentificationError("no hysteresis candidate could be fitted")
+    chosen = rows[[r["held_out_from_rest_pct"] for r in rows].index(best[0])]
+    chosen["chosen"] = True
+    return best[1], best[2], {"setups": rows}
+
+
+def _tare(x: np.ndarray, y: np.ndarray, rest: float | None, ts: float) -> float | None:
+    """The mean reading (m) over the leading samples (at most ``TARE_S``) where the drive
+    is still at rest (V): the record's sensor offset; None without such samples."""
+    if rest is None or not np.isclose(x[0], rest, rtol=0.0, atol=1e-9):
+        return None
+    n = max(1, round(TARE_S / ts))
+    moved = np.flatnonzero(~np.isclose(x[:n], rest, rtol=0.0, atol=1e-9))
+    return float(np.mean(y[: moved[0] if moved.size else n]))
 
 
 def record_start(
@@ -131,6 +195,27 @@ def candidates(
     return out
 
 
+def second_mode(dyn: LinearDynamics, ts: float) -> dict[str, float]:
+    """The shaper's second mode (``wn2`` rad/s, ``zeta2``) when L has one that carries at
+    least ``SECOND_MODE_SHARE`` of the static gain, lies at ``SECOND_MODE_MIN_RATIO`` times
+    the first or more and below ``SECOND_MODE_MAX_FS`` of the sample rate (a ZV factor
+    then spans at least one sample), and is lightly damped (zeta <= ``SECOND_MODE_MAX_ZETA``:
+    a well-damped second "mode" next to the first is the fit trading against the lag, and
+    it would rings out by itself); {} otherwise."""
+    if len(dyn.modes) < 2:
+        return {}
+    share = dyn.mode_shares()[1]
+    (wn1, _), (wn2, zeta2) = dyn.modes[0], dyn.modes[1]
+    if (
+        share < SECOND_MODE_SHARE
+        or wn2 < SECOND_MODE_MIN_RATIO * wn1
+        or zeta2 > SECOND_MODE_MAX_ZETA
+        or wn2 / (2 * np.pi) > SECOND_MODE_MAX_FS / ts
+    ):
+        return {}
+    return {"wn2": float(wn2), "zeta2": float(zeta2)}
+
+
 def _period_s(rec: JointRecord) -> float:
     """Median time between the voltage reversals of a record (s; 0 with fewer than two)."""
     idx = reversals(rec.x)
@@ -152,6 +237,7 @@ def _score(
     taus: np.ndarray,
     creep_cols: list[np.ndarray] | None,
     fraction: float,
+    anchored: bool = False,
 ) -> float:
     """Largest held-out error (% of stroke) over the folds: each hysteresis record left out
     in turn, or with one only, its last ``fraction`` (module docstring)."""
@@ -162,14 +248,15 @@ def _score(
         for i in hyst:
             use = [j for j in range(len(records)) if j != i]
             fit = prob.solve(taus, creep_cols, use=use)
-            worst = max(worst, held_out_error_pct(fit, records[i], dyn))
+            worst = max(worst, held_out_error_pct(fit, records[i], dyn, anchored))
         return worst
     i = hyst[0] if hyst else 0
     rec = records[i]
     cut = max(20, round((1.0 - fraction) * rec.x.size))
     fit = prob.solve(taus, creep_cols, cut=(i, cut))
     e = rec.y - predict(fit, rec, dyn)
-    e = e[cut:] - float(np.median(e[cut:]))
+    anchor = rec.tare if anchored and rec.tare is not None else float(np.median(e[cut:]))
+    e = e[cut:] - anchor
     return float(100.0 * np.max(np.abs(e)) / (float(np.ptp(rec.y)) or 1.0))
 
 
@@ -287,7 +374,7 @@ def identify_joint(
     creep = "creep" in assigned
     say("hysteresis and creep weights, jointly, per candidate (held-out records)")
     taus = creep_time_constants(records) if creep else np.zeros(0)
-    _, u_ref = fit_joint(PEER, records, dyn, creep, passes=2)
+    records, u_ref, setup = fit_setup(records, dyn, creep, taus, float(opts.holdout_fraction))
     rows = []
     problems: dict[JointCandidate, JointProblem] = {}
     cc = None  # the creep columns of u_ref: the same for every candidate, built once
@@ -334,7 +421,7 @@ def identify_joint(
         "runs": [r.name for r in hyst],
         "model": params["hysteresis"]["type"],
         "n_operators": cand.n_operators,
-        "joint": {"candidates": rows, "chosen": cand.label()},
+        "joint": {"candidates": rows, "chosen": cand.label(), **setup},
         "error_range_m": (float(np.min(err)), float(np.max(err))),
         "stroke_m": float(np.ptp(y_all)),
         "record_start": "first sample" if start is None else f"rest at {start:g} V",
@@ -353,6 +440,7 @@ def identify_joint(
         wn, zeta = dyn.modes[0]
         shaper = {"type": shaper_type(opts.shaper, dyn.sigmas, zeta), "wn": float(wn),
                   "zeta": float(zeta)}  # fmt: skip
+        shaper.update(second_mode(dyn, records[0].ts))
         try:
             shaper_from_params(shaper)
         except ValueError as exc:

@@ -95,6 +95,12 @@ def _part_summary(part: str, params: Mapping[str, Any], d: Mapping[str, Any]) ->
             for row in rows[:10] + [r for r in rows[10:] if r["chosen"]]:
                 mark = "  <- chosen" if row["chosen"] else ""
                 out.append(f"  {row['label']:<44} {row['held_out_max_error_pct']:8.3f}{mark}")
+            if d["joint"].get("setups"):
+                out.append("records and frame (the simple method's PI, held-out error from rest):")
+                for row in d["joint"]["setups"]:
+                    mark = "  <- chosen" if row.get("chosen") else ""
+                    what = f"{row['records']}, {row['frame']}"
+                    out.append(f"  {what:<44} {row['held_out_from_rest_pct']:8.3f}{mark}")
         if d.get("sensor_offsets_m"):
             offs = ", ".join(f"{k}: {v * 1e6:.4g}" for k, v in d["sensor_offsets_m"].items())
             out.append(f"sensor offset (tare) per record, um: {offs}")

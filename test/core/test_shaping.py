@@ -202,3 +202,32 @@ def test_input_shaper_params_and_errors():
         InputShaper(a, t, 0.0, wn=WN, zeta=ZETA)
     with pytest.raises(ValueError, match="times"):
         InputShaper([0.5, 0.5], [1e-3, 0.0], 1e-3)
+
+
+def test_two_mode_shaper_cancels_both_sampled_modes_and_one_mode_does_not():
+    from piezo_openloop.core.shaping import shaper_modes, streaming_shaper
+
+    ts = 1.0 / 3322.0  # impulse times off the grid for both modes
+    w1, z1, w2, z2 = 2 * np.pi * 107.0, 0.009, 2 * np.pi * 222.0, 0.005
+    one = {"type": "zv", "wn": w1, "zeta": z1}
+    two = {**one, "wn2": w2, "zeta2": z2}
+    assert len(shaper_modes(one)) == 1 and shaper_modes(two)[1]["wn"] == w2
+    a, t = shaper_from_params(two)  # the continuous design: the product of two ZVs
+    assert a.size == 4 and np.isclose(a.sum(), 1.0)
+    half = [np.pi / (w * np.sqrt(1 - z**2)) for w, z in ((w1, z1), (w2, z2))]
+    assert t[-1] == pytest.approx(sum(half))
+    for w, z in ((w1, z1), (w2, z2)):
+        assert residual_vibration(a, t, w, z) < 1e-9
+    sh2, sh1 = streaming_shaper(two, ts), streaming_shaper(one, ts)
+    u = np.ones(600)
+    x = sh2.process(u)
+    sh2.reset()
+    assert np.allclose([sh2.step(v) for v in u], x)  # step == process
+    assert x[-1] == pytest.approx(1.0)
+    # the discrete taps cancel both sampled modes; the one-mode shaper leaves the second
+    v2 = residual_vibration(sh2.coefficients, sh2.tap_times, w2, z2)
+    v1 = residual_vibration(sh1.coefficients, sh1.tap_times, w2, z2)
+    assert v2 < 1e-9 and v1 > 0.3
+    assert residual_vibration(sh2.coefficients, sh2.tap_times, w1, z1) < 1e-9
+    with pytest.raises(ValueError, match="zeta2"):
+        shaper_from_params({**one, "wn2": w2})

@@ -86,7 +86,7 @@ def joint_model():
     return identify_joint(assigned, opts), runs
 
 
-def test_joint_fit_finds_the_modes_the_offsets_and_a_model_zero_at_rest(joint_model):
+def test_joint_fit_finds_the_modes_the_tares_and_a_model_near_zero_at_rest(joint_model):
     (params, _fits, details), _ = joint_model
     assert abs(params["shaper"]["wn"] / TRUE_L.modes[0][0] - 1) < 0.01
     for name, off in details["hysteresis"]["sensor_offsets_m"].items():
@@ -94,7 +94,10 @@ def test_joint_fit_finds_the_modes_the_offsets_and_a_model_zero_at_rest(joint_mo
     from piezo_openloop.core.hysteresis import hysteresis_from_params
 
     h = hysteresis_from_params(params["hysteresis"])
-    assert abs(float(h.process(np.array([0.0]))[0])) < 1e-12  # H(rest) = 0
+    # H(rest) is the loops' level above the tared rest reading, fitted with the weights:
+    # on this PI plant (0 at rest) it comes out near 0
+    stroke = details["hysteresis"]["stroke_m"]
+    assert abs(float(h.process(np.array([0.0]))[0])) < 1e-3 * stroke
     assert sum(params["creep"]["gcr"]["weights"]) == pytest.approx(0.07, abs=0.02)
 
 
@@ -157,3 +160,30 @@ def test_an_uninformative_dynamics_record_never_asks_for_a_record_already_given(
     assert "were given" in both and not both.startswith("record")
     assert "small_signal" in _dynamics_advice([steps])
     assert "step_train" in _dynamics_advice([prbs])
+
+
+def test_the_shaper_takes_a_second_mode_only_when_it_is_clear():
+    from piezo_openloop.identify.joint_workflow import second_mode
+
+    w1 = 2 * np.pi * 380
+
+    def dyn(ratio=3.0, zeta2=0.01, share=0.2):
+        return LinearDynamics(TS, 0, 0.0, ((w1, 0.02), (ratio * w1, zeta2)), (1 - share, share))
+
+    assert second_mode(dyn(), TS) == {"wn2": 3.0 * w1, "zeta2": 0.01}
+    assert second_mode(dyn(share=0.02), TS) == {}  # too small a share to ring
+    assert second_mode(dyn(zeta2=0.1), TS) == {}  # well damped: the fit trading with the lag
+    assert second_mode(dyn(ratio=1.3), TS) == {}  # next to the first
+    assert second_mode(dyn(ratio=5.5), TS) == {}  # 2090 Hz: above 0.4 fs at 5 kHz
+    assert second_mode(LinearDynamics(TS, 0, 0.0, ((w1, 0.02),), (1.0,)), TS) == {}
+
+
+def test_the_records_and_frame_are_chosen_by_the_held_out_error_from_rest(joint_model):
+    (_, _, details), _ = joint_model
+    setups = details["hysteresis"]["joint"]["setups"]
+    assert {(r["records"], r["frame"]) for r in setups} == {
+        (a, b) for a in ("all", "no dynamics") for b in ("rest-anchored", "free offsets")
+    }
+    chosen = [r for r in setups if r.get("chosen")]
+    assert len(chosen) == 1
+    assert chosen[0]["held_out_from_rest_pct"] == min(r["held_out_from_rest_pct"] for r in setups)

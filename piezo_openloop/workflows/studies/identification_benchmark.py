@@ -57,7 +57,7 @@ QUICK_CASES = 3
 QUICK_FS_HZ = (1000.0, 2000.0)
 METHODS = ("baseline", "peer", "project")
 PROJECT_PARTS = ("hysteresis", "creep", "dynamics")  # the CLI's --parts default
-PROJECT_OPTIONS = {"hysteresis_model": "auto", "creep_form": "auto"}  # the CLI's defaults
+PROJECT_OPTIONS = {"hysteresis_model": "auto", "creep_form": "auto", "shaper": "auto"}  # the CLI's
 
 
 def calibration_records(act: ForeignActuator, seed: int) -> list[tuple[str, RunData]]:
