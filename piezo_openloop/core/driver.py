@@ -25,6 +25,15 @@ Per sample, in this order (each clamping reason has its own counter):
    ``slew_count``.  (A sine of amplitude A at f has peak rate 2 pi f A, so the slew limit
    is itself an amplitude x frequency limit; the guard removes what the slew limit would
    only distort into a triangle wave.)
+5. *Soft start* (``soft_start_s`` > 0): when the driver starts from rest (state "safe"
+   or "watchdog": the first command of a run, or the first after a fault), the output
+   moves towards the target at most (v_max - v_min) * sample_period / soft_start_s per
+   sample (the full range in soft_start_s; never faster than the slew limit) until it
+   first reaches the target; from then on only the slew limit applies --
+   ``soft_start_count``.  A chain output that starts at rest is not touched; one that
+   starts away from it (a reference not at rest, the 1 / (1 - pole) jump of a
+   rate-dependent inverse) is ramped to instead of jumped to (docs/models.md s.1
+   "Soft start").
 
 Watchdog: when no *accepted* command has arrived for ``watchdog_timeout_s`` (checked in
 :meth:`check_watchdog`, :meth:`idle` and on rejected samples), the driver enters state
@@ -36,7 +45,8 @@ non-finite time is itself a fault).  The next accepted command resumes
 safe_voltage.
 
 Guarantees for any input sequence: v_min <= v_out <= v_max and
-|v_out(k) - v_out(k-1)| <= slew_rate_v_per_s * sample_period (to rounding, ~1 ulp).
+|v_out(k) - v_out(k-1)| <= slew_rate_v_per_s * sample_period (to rounding, ~1 ulp); in
+the soft start, <= (v_max - v_min) * sample_period / soft_start_s.
 Times are in s (any clock, e.g. the sample stamps); without ``t`` a call advances the
 driver's own clock by one sample period.
 """
@@ -85,6 +95,8 @@ class DriverLimits:
 
     ``max_frequency_hz`` and ``max_amplitude_v`` enable the frequency/amplitude guard
     together (both None/0 = off); ``guard_hold_s`` defaults to 2 / max_frequency_hz.
+    ``soft_start_s``: the soft start's time for the full range (s; None/0 = off, the
+    default here; the node's default is the parameter schema's).
     """
 
     v_min: float
@@ -95,6 +107,7 @@ class DriverLimits:
     safe_voltage: float = 0.0
     watchdog_timeout_s: float = 0.1
     guard_hold_s: float | None = None
+    soft_start_s: float | None = None
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -126,6 +139,7 @@ class DriverLimits:
         if hold is None and self.max_frequency_hz is not None:
             hold = 2.0 / self.max_frequency_hz
         set_(self, "guard_hold_s", hold)
+        set_(self, "soft_start_s", _optional_positive("soft_start_s", self.soft_start_s))
 
     @property
     def guard_enabled(self) -> bool:
@@ -163,6 +177,10 @@ class SafeDriver:
         self._safe = limits.safe_voltage
         self._timeout = limits.watchdog_timeout_s
         self._guard = limits.guard_enabled
+        soft = limits.soft_start_s
+        # the soft start's step per sample (V), never above the slew limit's
+        span = limits.v_max - limits.v_min
+        self._soft_dv = None if soft is None else min(self._dv, span * self.sample_period / soft)
         if self._guard:
             self._swing_pp = 2.0 * float(limits.max_amplitude_v)
             self._min_half_period = 0.5 / float(limits.max_frequency_hz)
@@ -181,6 +199,8 @@ class SafeDriver:
         self.guard_count = 0
         self.guard_trips = 0
         self.watchdog_count = 0
+        self.soft_start_count = 0
+        self._soft = False  # in the soft start (armed when a command leaves rest)
         self._reset_guard()
 
     def _reset_guard(self) -> None:
@@ -200,6 +220,7 @@ class SafeDriver:
             "guard_samples": self.guard_count,
             "guard_trips": self.guard_trips,
             "watchdog_trips": self.watchdog_count,
+            "soft_start": self.soft_start_count,
         }
 
     def check_watchdog(self, now_s: float) -> bool:
@@ -231,6 +252,20 @@ class SafeDriver:
         v = min(max(v, self._v_min), self._v_max)
         self.v_out = v
         return v
+
+    def _soft_start(self, target: float) -> float:
+        """Step 5 of the module docstring: towards ``target`` at the soft start's rate,
+        until the output first reaches it."""
+        v = self.v_out
+        sdv = self._soft_dv
+        if target - v > sdv:
+            self.soft_start_count += 1
+            return v + sdv
+        if v - target > sdv:
+            self.soft_start_count += 1
+            return v - sdv
+        self._soft = False  # joined: only the slew limit from here on
+        return target
 
     def _frequency_guard(self, v: float, t: float) -> float:
         """Swing detector (module docstring, step 3); returns the guarded target."""
@@ -288,6 +323,8 @@ class SafeDriver:
             self.rejected_count += 1
             return self._to_safe_state()
         self.last_input_t = t
+        if self.state in ("safe", "watchdog"):  # a start from rest (or from a fault)
+            self._soft = self._soft_dv is not None
         if v > self._v_max:
             v = self._v_max
             self.range_count += 1
@@ -298,6 +335,8 @@ class SafeDriver:
             v = self._frequency_guard(v, t)
         else:
             self.state = "running"
+        if self._soft:
+            v = self._soft_start(v)
         return self._slew_to(v)
 
     def idle(self, t: float | None = None) -> float:

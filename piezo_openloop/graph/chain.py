@@ -119,6 +119,7 @@ def build_driver(p: Mapping[str, Any]):
             max_amplitude_v=p["limits.max_amplitude_v"] or None,
             safe_voltage=p["limits.safe_voltage"],
             watchdog_timeout_s=p["watchdog_timeout_s"] or 1e9,
+            soft_start_s=p["soft_start_s"] or None,
         )
     except ValueError as exc:
         raise ParamsError(f"actuator_driver: limits: {exc}") from None

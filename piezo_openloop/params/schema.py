@@ -200,6 +200,17 @@ ACTUATOR_DRIVER = [
         0.0,
         3600.0,
     ),
+    # docs/models.md s.1 "Soft start": a chain output that starts away from rest is
+    # ramped to at the full range per soft_start_s (at 1 kHz and 180 V, 1.8 V a sample),
+    # one that starts at rest is not touched.
+    _f(
+        "soft_start_s",
+        0.1,
+        "soft start from rest: the drive moves at most the full range (v_max - v_min) "
+        "per soft_start_s until it first reaches the chain's output (s), 0 = off",
+        0.0,
+        3600.0,
+    ),
 ]
 
 PLANT_SIMULATOR = [

@@ -237,3 +237,41 @@ def test_bad_driver_arguments():
         SafeDriver(limits(), 0.0)
     with pytest.raises(ValueError, match="unknown"):
         DriverLimits.from_params({**limits().to_params(), "vmax": 1.0})
+
+
+# ---------------------------------------------------------------- soft start
+def test_soft_start_ramps_to_a_target_away_from_rest_then_only_slews():
+    """A command far from rest is ramped to at the full range per soft_start_s; once the
+    output has reached it, only the slew limit acts (a later jump is not softened)."""
+    lim = limits(soft_start_s=0.01)  # 170 V in 10 ms: 1.7 V per sample at 10 kHz
+    d = SafeDriver(lim, TS)
+    sdv = (lim.v_max - lim.v_min) * TS / 0.01
+    out = d.process([16.0] * 30)
+    np.testing.assert_allclose(out[:9], sdv * np.arange(1, 10), rtol=1e-12)
+    assert np.all(out[9:] == 16.0) and d.soft_start_count == 9
+    assert d.step(100.0) == pytest.approx(36.0)  # joined: the slew limit, 20 V a sample
+    assert d.slew_count == 1 and d.soft_start_count == 9
+
+
+def test_soft_start_leaves_a_command_that_starts_at_rest_untouched():
+    on, off = SafeDriver(limits(soft_start_s=0.1), TS), SafeDriver(limits(), TS)
+    x = 60.0 * np.sin(2 * np.pi * 5.0 * TS * np.arange(4000)) ** 2  # from 0 V, 1.9 V/ms
+    np.testing.assert_array_equal(on.process(x), off.process(x))
+    assert on.soft_start_count == 0
+
+
+def test_soft_start_again_after_a_fault_and_bounded_for_any_input():
+    lim = limits(soft_start_s=0.005, slew_rate_v_per_s=1e6)
+    d = SafeDriver(lim, TS)
+    sdv = (lim.v_max - lim.v_min) * TS / 0.005  # 3.4 V per sample, below the slew's 100
+    rng = np.random.default_rng(5)
+    x = rng.uniform(-100.0, 300.0, 50)
+    out = d.process(x)
+    assert np.all(out >= lim.v_min) and np.all(out <= lim.v_max)
+    assert abs(out[0]) <= sdv * (1 + 1e-12)  # from 0 V, not the command's jump
+    d.process([np.nan] + [0.0] * 200)  # a fault: to the safe state, then commands at 0 V
+    assert d.v_out == 0.0
+    d.process([np.nan])
+    while d.state != "safe":
+        d.idle()
+    assert d.step(120.0) == pytest.approx(sdv)  # from rest again: ramped

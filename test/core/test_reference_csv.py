@@ -38,7 +38,7 @@ def test_a_drive_csv_reaches_the_driver_with_the_stages_bypassed(tmp_path):
     run0 = resolve_run("default", None, {s: {"enabled": False} for s in STAGES})
     k = run0["hysteresis_inverse"]["static_gain_m_per_v"]
     t = np.arange(0, 0.5, 1e-3)
-    v = 20.0 + 10.0 * np.sin(2 * np.pi * 2.0 * t)
+    v = 10.0 * (1.0 - np.cos(2 * np.pi * 2.0 * t))  # from rest: the soft start leaves it
     f = _csv(tmp_path / "drive.csv", t, voltage=v)
     scenario = {"type": "csv", "file": f, "column": "voltage", "scale": k}
     over = {s: {"enabled": False} for s in STAGES}
