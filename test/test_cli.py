@@ -54,6 +54,11 @@ def test_identify_refuses_a_run_without_reversal(tmp_path, capsys):
         (["identify", "--data", "x.csv", "--out", "m.yaml", "--option", "knots=3"], "knots"),
         (
             ["feedforward", "--model", "none.yaml", "--reference", "none.csv", "--out", "o.csv"],
+            "--config",
+        ),
+        (
+            ["feedforward", "--reference", "none.csv", "--out", "o.csv", "--default-limits"]
+            + ["--model", "none.yaml"],
             "none.csv",
         ),
     ],
@@ -101,7 +106,7 @@ def test_feedforward_drive_is_the_drive_of_the_simulated_chain(tmp_path, capsys)
     write_reference_csv(ref, sim.time, sim.reference, sample_rate_hz=sim.sample_rate_hz)
     model = Path(__file__).resolve().parents[1] / "config" / "models" / "bimorph.yaml"
     args = ["feedforward", "--model", str(model), "--reference", str(ref), "--out", str(out)]
-    assert cli(args) == 0
+    assert cli([*args, "--default-limits"]) == 0
     assert f"{sim.time.size} samples" in capsys.readouterr().out
     np.testing.assert_array_equal(read_drive_csv(out).voltage, sim.drive_voltage)
 

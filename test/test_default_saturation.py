@@ -62,7 +62,7 @@ def test_feedforward_warns_when_the_drive_sits_at_a_limit(tmp_path, capsys):
     out = capsys.readouterr()
     assert "at driver limits:" in out.out
     assert "warning: drive saturated" in out.err and "v_max = 10 V" in out.err
-    assert main([*args, "--out", str(tmp_path / "b.csv")]) == 0
+    assert main([*args, "--out", str(tmp_path / "b.csv"), "--default-limits"]) == 0
     out = capsys.readouterr()
     assert "0 % at v_min -30 V, 0 % at v_max 150 V" in out.out
     assert "warning" not in out.err

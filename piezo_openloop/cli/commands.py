@@ -335,44 +335,15 @@ def cmd_plan(args: argparse.Namespace) -> int:
 
 # ---------------------------------------------------------------- feedforward
 def register_feedforward(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--model", required=True, help="model YAML written by identify")
-    p.add_argument("--reference", required=True, help="CSV with time (s), reference (m)")
-    p.add_argument("--out", required=True, help="CSV to write: time, reference, voltage")
-    p.add_argument(
-        "--config",
-        default="default",
-        help="run configuration for the driver limits (default: default)",
-    )
-    p.add_argument(
-        "--stages",
-        default="input_shaper,creep_compensator,hysteresis_inverse",
-        help="comma-separated stages to apply, the others bypassed (default: all three, "
-        "input_shaper,creep_compensator,hysteresis_inverse)",
-    )
+    from piezo_openloop.cli.feedforward import register
+
+    register(p)
 
 
 def cmd_feedforward(args: argparse.Namespace) -> int:
-    from piezo_openloop.graph.runconfig import resolve_run
-    from piezo_openloop.graph.simulate import open_loop_chain
-    from piezo_openloop.io import read_reference_csv, write_drive_csv
+    from piezo_openloop.cli.feedforward import handler
 
-    ref = read_reference_csv(args.reference)
-    wanted = {s.strip() for s in args.stages.split(",") if s.strip()}
-    unknown = wanted - set(STAGES)
-    if unknown:
-        raise CommandError(f"--stages: unknown stage(s) {sorted(unknown)}")
-    if not Path(args.model).is_file():
-        raise CommandError(f"--model {args.model}: no such file")
-    overrides = {
-        s: ({"model_file": args.model} if s in wanted else {"enabled": False}) for s in STAGES
-    }
-    overrides["*"] = {"sample_rate_hz": float(ref.sample_rate_hz)}
-    run = resolve_run(args.config, None, overrides)
-    voltage = open_loop_chain(run, ref.reference)["drive_voltage"]
-    write_drive_csv(args.out, ref.time, ref.reference, voltage)
-    print(f"{args.out}: {voltage.size} samples, {voltage.min():.3f} .. {voltage.max():.3f} V")
-    _report_saturation(voltage, run["actuator_driver"])
-    return 0
+    return handler(args)
 
 
 def _report_saturation(voltage, driver: dict) -> dict[str, float]:

@@ -358,3 +358,30 @@ def saturation_warning(shares: dict[str, float], v_min: float, v_max: float) -> 
     if not hit:
         return None
     return "warning: drive saturated: " + "; ".join(hit) + " (widen the driver limits or the range)"
+
+
+def limit_excess(command: ArrayLike, v_min: float, v_max: float) -> dict[str, float]:
+    """How far a command (V, before the driver) leaves the driver's range [v_min, v_max].
+
+    Returns {"samples": n, "count": samples beyond, "share": count / n (0..1),
+    "max_excess_v": the largest distance beyond a limit (V, 0 when none), "index": its
+    sample, "side": +1 above v_max, -1 below v_min, 0 when none}.
+    """
+    c = _vec(command, "command")
+    if not v_min < v_max:
+        raise ValueError(f"v_min {v_min!r} must be below v_max {v_max!r}")
+    over = np.maximum(c - v_max, v_min - c)  # > 0 beyond a limit
+    beyond = over > 0.0
+    count = int(np.count_nonzero(beyond))
+    out: dict[str, float] = {"samples": int(c.size), "count": count, "share": 0.0}
+    if count == 0:
+        return {**out, "max_excess_v": 0.0, "index": -1, "side": 0}
+    k = int(np.argmax(over))
+    side = 1 if c[k] > v_max else -1
+    return {
+        **out,
+        "share": count / c.size,
+        "max_excess_v": float(over[k]),
+        "index": k,
+        "side": side,
+    }

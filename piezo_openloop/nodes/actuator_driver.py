@@ -3,7 +3,8 @@
 Subscribes ``voltage_command`` (effort, V), publishes ``drive_voltage`` (the same
 stamps; per-sample JointState, or blocks of ``samples_per_message``).  Whatever arrives
 (NaN, inf, bursts, values out of range), the output stays within the read-only hardware
-limits ``limits.*`` (voltage range, slew rate, optional frequency/amplitude guard):
+limits ``limits.*`` (voltage range, slew rate, optional frequency/amplitude guard), and
+a run starts from rest (``soft_start_s``, docs/models.md s.1 "Soft start"):
 :class:`piezo_openloop.core.driver.SafeDriver`, one per channel.  Watchdog: when no
 command arrives for ``watchdog_timeout_s`` of wall time, the driver ramps every channel
 to ``limits.safe_voltage`` at the slew limit, publishing the ramp with stamps that
@@ -67,6 +68,7 @@ class ActuatorDriver(PiezoNode):
         lim = self.drivers[0].limits
         self.get_logger().info(
             f"limits {lim.v_min:g}..{lim.v_max:g} V, slew {lim.slew_rate_v_per_s:g} V/s, "
+            f"soft start {lim.soft_start_s or 0.0:g} s, "
             f"watchdog {self.timeout:g} s -> {lim.safe_voltage:g} V"
         )
 

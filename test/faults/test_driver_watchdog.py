@@ -26,6 +26,7 @@ def test_use_sim_time_is_refused_at_run_time_and_the_watchdog_fires(probe, tmp_p
     node, executor = probe
     cmd = [*NODE, "actuator_driver", "--ros-args", "-p", f"sample_rate_hz:={FS}"]
     cmd += ["-p", "watchdog_timeout_s:=0.3", "-p", f"limits.slew_rate_v_per_s:={SLEW}"]
+    cmd += ["-p", "soft_start_s:=0.0"]  # 80 V from the first command, at the slew limit
     log = tmp_path / "driver.log"
     proc = start_process(cmd, dict(__import__("os").environ), log)
     received: list[float] = []

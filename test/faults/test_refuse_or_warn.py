@@ -101,7 +101,7 @@ def test_feedforward_refuses_a_model_with_a_nan_static_gain(tmp_path, capsys):
     )
     out = tmp_path / "drive.csv"
     args = ["feedforward", "--model", str(model), "--reference", str(ref), "--out", str(out)]
-    assert main(args) == 2
+    assert main([*args, "--default-limits"]) == 2
     line = _one_error_line(capsys)
     assert "static_gain_m_per_v" in line and "not finite" in line, line
     assert not out.exists()

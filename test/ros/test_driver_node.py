@@ -49,6 +49,7 @@ def test_garbage_in_safe_drive_out_then_watchdog(ros_env, probe_node, tmp_path):
             f"limits.slew_rate_v_per_s:={SLEW}",
             f"sample_rate_hz:={FS}",
             "watchdog_timeout_s:=0.3",
+            "soft_start_s:=0.0",  # the commands start away from rest: slew limit only
         ),
         ros_env,
         tmp_path / "driver.log",

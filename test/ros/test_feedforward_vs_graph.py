@@ -31,6 +31,7 @@ def test_feedforward_equals_the_graph_drive(tmp_path, staircase_graph):
                 str(ref_csv),
                 "--out",
                 str(drive_csv),
+                "--default-limits",
             ]
         )
         == 0
