@@ -38,6 +38,17 @@ def test_identify_refuses_a_run_without_reversal(tmp_path, capsys):
     )
 
 
+FEEDFORWARD_NONE = [
+    "feedforward",
+    "--model",
+    "none.yaml",
+    "--reference",
+    "none.csv",
+    "--out",
+    "o.csv",
+]
+
+
 @pytest.mark.parametrize(
     "args, fragment",
     [
@@ -52,13 +63,9 @@ def test_identify_refuses_a_run_without_reversal(tmp_path, capsys):
             "hysteresis_model",
         ),
         (["identify", "--data", "x.csv", "--out", "m.yaml", "--option", "knots=3"], "knots"),
+        (FEEDFORWARD_NONE, "--config"),
         (
-            ["feedforward", "--model", "none.yaml", "--reference", "none.csv", "--out", "o.csv"],
-            "--config",
-        ),
-        (
-            ["feedforward", "--reference", "none.csv", "--out", "o.csv", "--default-limits"]
-            + ["--model", "none.yaml"],
+            [*FEEDFORWARD_NONE, "--default-limits"],
             "none.csv",
         ),
     ],
