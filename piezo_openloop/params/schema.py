@@ -243,6 +243,31 @@ RECORDER = [
 ]
 
 
+#: What a lab sets for its own hardware, per node ("*": every node, the ``/**`` section):
+#: ``config/lab_template.yaml`` names each one, commented (test/test_lab_template.py);
+#: everything else keeps its default.  The driver's limits, watchdog and soft start; the
+#: rate, channels and block size of the DAQ; the QoS of the lab's sensor publisher for
+#: the nodes that subscribe ``displacement``; the stages' models once identified.
+LAB_PARAMETERS: dict[str, tuple[str, ...]] = {
+    "*": ("channels", "sample_rate_hz", "samples_per_message"),
+    "actuator_driver": (
+        "limits.v_min",
+        "limits.v_max",
+        "limits.slew_rate_v_per_s",
+        "limits.max_frequency_hz",
+        "limits.max_amplitude_v",
+        "limits.safe_voltage",
+        "watchdog_timeout_s",
+        "soft_start_s",
+    ),
+    "reference_generator": ("pacing", "input_qos"),
+    "recorder": ("input_qos",),
+    "input_shaper": ("enabled", "model_file"),
+    "creep_compensator": ("enabled", "model_file"),
+    "hysteresis_inverse": ("enabled", "model_file", "static_gain_m_per_v"),
+}
+
+
 # The thesis's closed-loop PI baseline (piezo_openloop.graph.closed_loop), in place of the
 # three compensator stages.
 def _float(name: str, default: float, desc: str, lo: float, hi: float) -> ParamSpec:
