@@ -69,3 +69,27 @@ def test_plan_and_feedforward_take_the_template(tmp_path, capsys):
     assert "not at rest" not in capsys.readouterr().err
     v = read_drive_csv(tmp_path / "drive.csv").voltage
     assert v.size == 1000 and 0.0 <= v.min() and v.max() <= 10.0
+
+
+def test_a_planned_drive_plays_through_the_template_as_written(tmp_path, capsys):
+    """docs/interfaces.md "The DAQ path": a drive CSV as a csv scenario (column voltage,
+    scale = the template's static gain) with the stages bypassed reaches the actuator as
+    the CSV's voltage (it starts at rest: the soft start leaves it alone)."""
+    from piezo_openloop.io import load_run
+    from piezo_openloop.io.lab_csv import read_csv_table
+
+    assert main(["plan", "--config", str(TEMPLATE), "--out", str(tmp_path / "plan")]) == 0
+    drive = tmp_path / "plan" / "step_train.csv"
+    gain = load_params(TEMPLATE, "hysteresis_inverse")["static_gain_m_per_v"]
+    scenario = tmp_path / "play.yaml"
+    scenario.write_text(
+        "/**/reference_generator:\n  ros__parameters:\n    scenario:\n      type: csv\n"
+        f"      file: {drive}\n      column: voltage\n      scale: {gain!r}\n",
+        encoding="utf-8",
+    )
+    sim = ["simulate", "--config", str(TEMPLATE), "--scenario", str(scenario)]
+    assert main([*sim, "--out", str(tmp_path / "run.csv")]) == 0
+    planned = read_csv_table(drive, ("time", "voltage"))[0]["voltage"]
+    played = load_run(tmp_path / "run.csv").voltage
+    assert played.size == planned.size and np.ptp(planned) > 5.0
+    np.testing.assert_allclose(played, planned, rtol=0, atol=1e-12)
