@@ -21,19 +21,19 @@ Per sample, in this order (each clamping reason has its own counter):
    the last offending swing, the target is held at the centre of the last swing
    (``guard_count`` counts the held samples, state "frequency_guard").  Oscillations
    smaller than max_amplitude_v or slower than max_frequency_hz pass untouched.
-4. *Slew*: the output moves at most slew_rate_v_per_s * sample_period per sample --
+4. *Soft start* (``soft_start_s`` > 0): when a command arrives in state "safe" or
+   "watchdog" (the first command of a run, from rest, or the first after a fault), the
+   output moves from where it is towards the target at most
+   (v_max - v_min) * sample_period / soft_start_s per sample (the full range in
+   soft_start_s; never faster than the slew limit) until it first reaches the target;
+   from then on only the slew limit applies -- ``soft_start_count``.  A chain output
+   that starts at rest is not touched; one that starts away from it (a reference not at
+   rest, the 1 / (1 - pole) jump of a rate-dependent inverse) is ramped to instead of
+   jumped to (docs/models.md s.1 "Soft start").
+5. *Slew*: the output moves at most slew_rate_v_per_s * sample_period per sample --
    ``slew_count``.  (A sine of amplitude A at f has peak rate 2 pi f A, so the slew limit
    is itself an amplitude x frequency limit; the guard removes what the slew limit would
    only distort into a triangle wave.)
-5. *Soft start* (``soft_start_s`` > 0): when the driver starts from rest (state "safe"
-   or "watchdog": the first command of a run, or the first after a fault), the output
-   moves towards the target at most (v_max - v_min) * sample_period / soft_start_s per
-   sample (the full range in soft_start_s; never faster than the slew limit) until it
-   first reaches the target; from then on only the slew limit applies --
-   ``soft_start_count``.  A chain output that starts at rest is not touched; one that
-   starts away from it (a reference not at rest, the 1 / (1 - pole) jump of a
-   rate-dependent inverse) is ramped to instead of jumped to (docs/models.md s.1
-   "Soft start").
 
 Watchdog: when no *accepted* command has arrived for ``watchdog_timeout_s`` (checked in
 :meth:`check_watchdog`, :meth:`idle` and on rejected samples), the driver enters state
@@ -41,8 +41,8 @@ Watchdog: when no *accepted* command has arrived for ``watchdog_timeout_s`` (che
 The watchdog compares times of one clock: the node calls it on a monotonic clock, so a
 sample clock that stops (``use_sim_time``) or a NaN time cannot keep it from firing (a
 non-finite time is itself a fault).  The next accepted command resumes
-"running" (the slew limit applies to the way back).  Initial state: "safe", output at
-safe_voltage.
+"running" (the soft start, or without it the slew limit, applies to the way back).
+Initial state: "safe", output at safe_voltage.
 
 Guarantees for any input sequence: v_min <= v_out <= v_max and
 |v_out(k) - v_out(k-1)| <= slew_rate_v_per_s * sample_period (to rounding, ~1 ulp); in
@@ -254,7 +254,7 @@ class SafeDriver:
         return v
 
     def _soft_start(self, target: float) -> float:
-        """Step 5 of the module docstring: towards ``target`` at the soft start's rate,
+        """Step 4 of the module docstring: towards ``target`` at the soft start's rate,
         until the output first reaches it."""
         v = self.v_out
         sdv = self._soft_dv
