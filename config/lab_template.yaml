@@ -13,7 +13,8 @@
 # Namespace.  Sections are keyed /**/<node>, so this file applies in any namespace.  The
 # graph's namespace is /piezo unless you start the nodes in another one:
 #   ros2 run piezo_openloop <node> --ros-args -r __ns:=/lab --params-file LAB.yaml
-#   ros2 launch piezo_openloop openloop.launch.py namespace:=/lab config:=LAB.yaml
+#   ros2 launch piezo_openloop openloop.launch.py namespace:=/lab config:=LAB.yaml  (a dry
+#     run: the launch file starts plant_simulator too, so not with your sensor node)
 #   PIEZO_NAMESPACE=/lab python -m piezo_openloop.nodes <node> --ros-args --params-file LAB.yaml
 #
 # Topics of your own nodes (docs/interfaces.md "The DAQ path"): your amplifier node
