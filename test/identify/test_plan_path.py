@@ -105,7 +105,9 @@ def test_identify_from_the_plan_then_feedforward_beats_the_baseline(lab, capsys)
         )
         == 0
     )
-    assert "warning" not in capsys.readouterr().err
+    err = capsys.readouterr().err  # within the limits (it starts at 20 um: warned, ramped to)
+    assert "saturated" not in err and "more than the driver's limits" not in err, err
+    assert "not at rest" in err
     v = _read_csv(drive_csv)["voltage"]
     k = model.params["static_gain_m_per_v"]
     tail = t >= 7.5
