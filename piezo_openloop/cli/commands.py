@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from datetime import datetime
 from pathlib import Path
 
 import yaml
 
+from piezo_openloop.cli.saturation import print_saturation, report_saturation, saturation
 from piezo_openloop.errors import CommandError, ParamsError
 from piezo_openloop.params import rcl_yaml
 from piezo_openloop.registry import STAGES
@@ -112,7 +112,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     recorded = load_run(result.bag)
     if recorded.voltage is not None and recorded.voltage.size:
-        _report_saturation(recorded.voltage, run["actuator_driver"])
+        report_saturation(recorded.voltage, run["actuator_driver"])
     return 0
 
 
@@ -156,7 +156,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             write_lab_csv(path, one)
             print(f"{path}: channel {one.channel}")
         n, voltage = channels[0].time.size, channels[0].voltage
-        shares = _saturation(voltage, run["actuator_driver"])
+        shares = saturation(voltage, run["actuator_driver"])
     else:  # streamed: memory does not grow with the duration; a stop keeps the bag
         result = simulate_to_bag(run, out, storage=args.storage, run_info=run_info)
         n, shares = result.samples, result.saturation_shares()
@@ -166,7 +166,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             raise Interrupted(result.stopped_by)
     names = ", ".join(gen["channels"])
     print(f"{out}: {n} samples at {gen['sample_rate_hz']:g} Hz, channels {names}")
-    _print_saturation(shares, run["actuator_driver"])
+    print_saturation(shares, run["actuator_driver"])
     return 0
 
 
@@ -344,32 +344,6 @@ def cmd_feedforward(args: argparse.Namespace) -> int:
     from piezo_openloop.cli.feedforward import handler
 
     return handler(args)
-
-
-def _report_saturation(voltage, driver: dict) -> dict[str, float]:
-    """Print the share of drive samples at each driver limit, and warn on stderr."""
-    shares = _saturation(voltage, driver)
-    _print_saturation(shares, driver)
-    return shares
-
-
-def _saturation(voltage, driver: dict) -> dict[str, float]:
-    from piezo_openloop.core.metrics import saturation_shares
-
-    return saturation_shares(voltage, float(driver["limits.v_min"]), float(driver["limits.v_max"]))
-
-
-def _print_saturation(shares: dict[str, float], driver: dict) -> None:
-    from piezo_openloop.core.metrics import saturation_warning
-
-    lo, hi = float(driver["limits.v_min"]), float(driver["limits.v_max"])
-    print(
-        f"at driver limits: {100 * shares['v_min']:.3g} % at v_min {lo:g} V, "
-        f"{100 * shares['v_max']:.3g} % at v_max {hi:g} V"
-    )
-    warning = saturation_warning(shares, lo, hi)
-    if warning:
-        print(warning, file=sys.stderr)
 
 
 # ---------------------------------------------------------------- in their own packages

@@ -129,7 +129,7 @@ def excess_warning(command: np.ndarray, v_min: float, v_max: float, fs: float) -
 
 
 def handler(args: argparse.Namespace) -> int:
-    from piezo_openloop.cli.commands import _report_saturation
+    from piezo_openloop.cli.saturation import report_saturation
     from piezo_openloop.graph.runconfig import resolve_run
     from piezo_openloop.graph.simulate import open_loop_chain
     from piezo_openloop.io import read_reference_csv, write_drive_csv
@@ -179,5 +179,5 @@ def handler(args: argparse.Namespace) -> int:
     warning = excess_warning(signals["voltage_command"], lo, hi, float(ref.sample_rate_hz))
     if warning:
         print(warning, file=sys.stderr)
-    _report_saturation(voltage, driver)
+    report_saturation(voltage, driver)
     return 0
