@@ -38,6 +38,17 @@ def test_identify_refuses_a_run_without_reversal(tmp_path, capsys):
     )
 
 
+FEEDFORWARD_NONE = [
+    "feedforward",
+    "--model",
+    "none.yaml",
+    "--reference",
+    "none.csv",
+    "--out",
+    "o.csv",
+]
+
+
 @pytest.mark.parametrize(
     "args, fragment",
     [
@@ -52,8 +63,9 @@ def test_identify_refuses_a_run_without_reversal(tmp_path, capsys):
             "hysteresis_model",
         ),
         (["identify", "--data", "x.csv", "--out", "m.yaml", "--option", "knots=3"], "knots"),
+        (FEEDFORWARD_NONE, "--config"),
         (
-            ["feedforward", "--model", "none.yaml", "--reference", "none.csv", "--out", "o.csv"],
+            [*FEEDFORWARD_NONE, "--default-limits"],
             "none.csv",
         ),
     ],
@@ -101,7 +113,7 @@ def test_feedforward_drive_is_the_drive_of_the_simulated_chain(tmp_path, capsys)
     write_reference_csv(ref, sim.time, sim.reference, sample_rate_hz=sim.sample_rate_hz)
     model = Path(__file__).resolve().parents[1] / "config" / "models" / "bimorph.yaml"
     args = ["feedforward", "--model", str(model), "--reference", str(ref), "--out", str(out)]
-    assert cli(args) == 0
+    assert cli([*args, "--default-limits"]) == 0
     assert f"{sim.time.size} samples" in capsys.readouterr().out
     np.testing.assert_array_equal(read_drive_csv(out).voltage, sim.drive_voltage)
 

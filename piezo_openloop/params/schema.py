@@ -200,6 +200,17 @@ ACTUATOR_DRIVER = [
         0.0,
         3600.0,
     ),
+    # docs/models.md s.1 "Soft start": a chain output that starts away from rest is
+    # ramped to at the full range per soft_start_s (at 1 kHz and 180 V, 1.8 V a sample),
+    # one that starts at rest is not touched.
+    _f(
+        "soft_start_s",
+        0.1,
+        "soft start from rest: the drive moves at most the full range (v_max - v_min) "
+        "per soft_start_s until it first reaches the chain's output (s), 0 = off",
+        0.0,
+        3600.0,
+    ),
 ]
 
 PLANT_SIMULATOR = [
@@ -230,6 +241,31 @@ RECORDER = [
         "topics to record (relative names)",
     ),
 ]
+
+
+#: What a lab sets for its own hardware, per node ("*": every node, the ``/**`` section):
+#: ``config/lab_template.yaml`` names each one, commented (test/test_lab_template.py);
+#: everything else keeps its default.  The driver's limits, watchdog and soft start; the
+#: rate, channels and block size of the DAQ; the QoS of the lab's sensor publisher for
+#: the nodes that subscribe ``displacement``; the stages' models once identified.
+LAB_PARAMETERS: dict[str, tuple[str, ...]] = {
+    "*": ("channels", "sample_rate_hz", "samples_per_message"),
+    "actuator_driver": (
+        "limits.v_min",
+        "limits.v_max",
+        "limits.slew_rate_v_per_s",
+        "limits.max_frequency_hz",
+        "limits.max_amplitude_v",
+        "limits.safe_voltage",
+        "watchdog_timeout_s",
+        "soft_start_s",
+    ),
+    "reference_generator": ("pacing", "input_qos"),
+    "recorder": ("input_qos",),
+    "input_shaper": ("enabled", "model_file"),
+    "creep_compensator": ("enabled", "model_file"),
+    "hysteresis_inverse": ("enabled", "model_file", "static_gain_m_per_v"),
+}
 
 
 # The thesis's closed-loop PI baseline (piezo_openloop.graph.closed_loop), in place of the
