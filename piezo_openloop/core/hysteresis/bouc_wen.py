@@ -24,8 +24,9 @@ equal substeps, each an explicit Euler step of the equation above (rate independ
 output depends on the sequence of x values only).  The inverse
 (:class:`BoucWenHysteresisInverse`) solves the same discrete step for x: within one
 substep w is linear in dx for a given direction, so y is quadratic in dx and the root is
-closed form; larger jumps fall back to Brent's method on a bracket grown from the
-current x.  Identification:
+closed form; larger jumps take a root finder on a bracket grown from the current x
+(:mod:`.bouc_wen_solve`, which runs a whole block in one loop of local floats).
+Identification:
 :func:`piezo_openloop.identify.bouc_wen_fit.fit_bouc_wen_records` (b, g by a search, the
 c_i by least squares).
 """
@@ -37,26 +38,12 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
-from scipy.optimize import brentq
 
 from piezo_openloop.core.block import StreamingBlock
+from piezo_openloop.core.hysteresis.bouc_wen_solve import advance, fast_box, invert_block
 
 ArrayLike = Sequence[float] | np.ndarray
 N_COEFFS = 6
-
-
-def advance(x_prev: float, w_prev: float, x: float, b: float, g: float, max_step: float) -> float:
-    """The state w after the input moves from ``x_prev`` to ``x`` (V), substepped."""
-    dx = x - x_prev
-    if dx == 0.0:
-        return w_prev
-    n = 1 if abs(dx) <= max_step else math.ceil(abs(dx) / max_step)
-    h = dx / n
-    s = 1.0 if h > 0 else -1.0
-    w = w_prev
-    for _ in range(n):
-        w += h * (1.0 - b * s * w - g * abs(w))
-    return w
 
 
 def states(x: np.ndarray, b: float, g: float, max_step: float, x0: float, w0: float = 0.0):
@@ -193,9 +180,10 @@ class BoucWenHysteresisInverse(StreamingBlock):
     """Inverse of :class:`BoucWenHysteresis`: desired y (m) -> x (V).
 
     Each sample finds the x whose discrete model step from the current state gives y
-    (module docstring); without one inside ``x_range`` (a target the model cannot reach)
-    the x in range whose output is closest.  The model state then advances with that x,
-    so the forward model driven by the output reproduces the targets exactly.
+    (module docstring; :func:`.bouc_wen_solve.invert_block`); without one inside
+    ``x_range`` (a target the model cannot reach) the end of the range it lies beyond.
+    The model state then advances with that x, so the forward model driven by the output
+    reproduces the targets exactly.
     """
 
     type_name = "bouc_wen_inverse"
@@ -203,82 +191,28 @@ class BoucWenHysteresisInverse(StreamingBlock):
     def __init__(self, model: BoucWenHysteresis) -> None:
         self.model = model
         self.initial_state = model.state
+        m, x_start = model, self.initial_state[0]
+        self._box = fast_box(m._coef, m.b, m.g, m.max_step_v, m.x_range, x_start)
         self.reset()
 
     def reset(self) -> None:
         self._x, self._w = self.initial_state
 
-    def _y(self, x: float) -> float:
+    def _run(self, targets: list[float]) -> list[float]:
         m = self.model
-        return m.output_at(x, advance(self._x, self._w, x, m.b, m.g, m.max_step_v))
-
-    def _closed_form(self, target: float) -> float | None:
-        m = self.model
-        c, xp, w = m._coef, self._x, self._w
-        y0 = m.output_at(xp, w)
-        best = None
-        for s in (1.0, -1.0):
-            k = 1.0 - m.b * s * w - m.g * abs(w)
-            a2 = c[3] + c[4] * k + c[5] * k * k
-            a1 = c[1] + c[2] * k + 2 * c[3] * xp + c[4] * (xp * k + w) + 2 * c[5] * w * k
-            a0 = y0 - target
-            roots: list[float] = []
-            if abs(a2) * m.max_step_v <= 1e-9 * max(abs(a1), 1e-300):
-                if a1 != 0.0:
-                    roots = [-a0 / a1]
-            else:
-                disc = a1 * a1 - 4 * a2 * a0
-                if disc >= 0:
-                    q = -0.5 * (a1 + math.copysign(math.sqrt(disc), a1))
-                    roots = [q / a2] + ([a0 / q] if q != 0.0 else [])
-            for dx in roots:
-                if (
-                    dx * s >= 0
-                    and abs(dx) <= m.max_step_v
-                    and (best is None or abs(dx) < abs(best))
-                ):
-                    best = dx
-        return None if best is None else xp + best
-
-    def _bisect(self, target: float) -> float:
-        """The x in ``x_range`` whose step gives ``target`` (y increases with x): a
-        bracket grown from the current x in steps doubling from ``max_step_v`` (cheap:
-        each trial substeps only from the current x), then Brent's method on it."""
-        lo_lim, hi_lim = self.model.x_range
-        xp = min(max(self._x, lo_lim), hi_lim)
-        f0 = self._y(xp) - target
-        if f0 == 0.0:
-            return xp
-        step = self.model.max_step_v
-        if f0 < 0.0:  # the target lies above: grow the bracket upwards
-            lo = xp
-            while True:
-                hi = min(xp + step, hi_lim)
-                if self._y(hi) - target >= 0.0:
-                    break
-                if hi >= hi_lim:
-                    return hi_lim
-                lo, step = hi, 2.0 * step
-        else:
-            hi = xp
-            while True:
-                lo = max(xp - step, lo_lim)
-                if self._y(lo) - target <= 0.0:
-                    break
-                if lo <= lo_lim:
-                    return lo_lim
-                hi, step = lo, 2.0 * step
-        return float(brentq(lambda x: self._y(x) - target, lo, hi, xtol=1e-14, rtol=1e-15))
+        xs, self._x, self._w = invert_block(
+            targets, self._x, self._w, m._coef, m.b, m.g, m.max_step_v, m.x_range, self._box
+        )
+        return xs
 
     def step(self, u: float) -> float:
-        target = float(u)
-        x = self._closed_form(target)
-        if x is None:
-            x = self._bisect(target)
-        m = self.model
-        self._w = advance(self._x, self._w, x, m.b, m.g, m.max_step_v)
-        self._x = x
-        return x
+        return self._run([float(u)])[0]
+
+    def process(self, u: ArrayLike) -> np.ndarray:
+        y = np.asarray(u, dtype=float)
+        if y.ndim != 1:
+            raise ValueError(f"process() takes a 1-D array, got shape {y.shape}")
+        return np.array(self._run(y.tolist()), dtype=float)
 
     def to_params(self) -> dict[str, Any]:
         return {**self.model.to_params(), "type": self.type_name}
