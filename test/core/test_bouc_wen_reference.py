@@ -5,7 +5,9 @@ before its inverse got a block loop of its own (commit 40aeabf): substepped expl
 Euler, a closed-form root per substep in both directions, and Brent's method
 (scipy.optimize.brentq) on a bracket grown from the current input for larger jumps.
 The module's ``reset()``, ``step()`` and ``process()`` must give the same values to
-1e-12 relative, whatever the path they take.
+1e-12 relative (of the output's scale), whatever the path they take: bit for bit on the
+closed-form path; after a jump the root finders agree to brentq's own tolerance (about
+1e-14 V), a difference the following samples shrink.
 """
 
 from __future__ import annotations
