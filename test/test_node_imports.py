@@ -16,10 +16,11 @@ import pytest
 from piezo_openloop.registry import executables
 
 # What no node process may import.  scipy.optimize only where the block needs it: the
-# plant's creep model is fitted when it is built (scipy.optimize.nnls), and the default
-# Bouc-Wen inverse searches its roots with scipy.optimize.brentq while it runs.
+# plant's creep model is fitted when it is built (scipy.optimize.nnls).  The Bouc-Wen
+# inverse (the default hysteresis_inverse) finds its roots itself, jumps included (the
+# probe's last block starts with one): about 0.6 s of CPU less at its start.
 NEVER = ("scipy.signal", "scipy.stats", "scipy.interpolate", "scipy.integrate", "matplotlib")
-NEEDS_OPTIMIZE = ("plant_simulator", "hysteresis_inverse")
+NEEDS_OPTIMIZE = ("plant_simulator",)
 # rosbags (piezo_openloop.io.bag, .runinfo) only in the recorder, and where B > 1 (the
 # block layout is checked against the rosbags type store).
 NEEDS_ROSBAGS = ("recorder",)
