@@ -19,6 +19,7 @@ import pytest
 from scipy.optimize import brentq
 
 from piezo_openloop.core.hysteresis.bouc_wen import BoucWenHysteresis
+from piezo_openloop.core.hysteresis.bouc_wen_solve import fast_box
 
 RTOL = 1e-12
 
@@ -197,3 +198,15 @@ def test_forward_process_and_step_match_the_frozen_algorithm(name):
     stepped = np.array([model.step(v) for v in x[:500]])
     np.testing.assert_allclose(stepped, want[:500], rtol=RTOL, atol=RTOL * scale)
     np.testing.assert_allclose(model.process(x[500:]), want[500:], rtol=RTOL, atol=RTOL * scale)
+
+
+def test_the_shipped_model_has_a_box_for_the_one_direction_loop():
+    """The default model runs the one-direction loop (the speed of bench_bouc_wen.py);
+    a softening model (g < 0, the state bound 1 / (b + g) large) takes the general path,
+    which the tests above check against the same reference."""
+    for name, expect in (("bimorph", True), ("bench", True), ("softening", False)):
+        b, g, c, x0, h, rng_ = MODELS[name]
+        box = fast_box(c, b, g, h, rng_, x0)
+        assert (box is not None) is expect, name
+        if box is not None:
+            assert box[0] < rng_[0] and box[1] > rng_[1] and box[2] == pytest.approx(1 / (b + g))
