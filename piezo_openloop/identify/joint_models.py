@@ -45,8 +45,10 @@ class JointRecord:
 
 @dataclass(frozen=True)
 class JointCandidate:
-    """A hysteresis class to fit jointly: ``pi`` (uniform thresholds), ``shaped_pi`` or
-    ``rate_dependent_pi`` (a PI behind a unit-gain lag of ``lag_s`` seconds)."""
+    """A hysteresis class to fit jointly: ``pi`` (uniform thresholds), ``shaped_pi``,
+    ``rate_dependent_pi`` (a PI behind a unit-gain lag of ``lag_s`` seconds),
+    ``bouc_wen`` or ``generalized_pi`` (rising and falling envelopes:
+    :mod:`piezo_openloop.identify.generalized_fit`)."""
 
     model: str
     n_operators: int
@@ -59,7 +61,7 @@ class JointCandidate:
         if self.model == "bouc_wen":
             return "bouc_wen"
         out = f"{self.model} n={self.n_operators}"
-        if self.model == "shaped_pi":
+        if self.model in ("shaped_pi", "generalized_pi"):
             out += f" x {self.knots} knots"
         if self.model == "rate_dependent_pi":
             out += f" delay={self.delay} lag={1e3 * self.lag_s:.3g} ms"
@@ -72,6 +74,8 @@ class JointCandidate:
             return 2 + N_COEFFS - 1
         if self.model == "shaped_pi":
             return self.n_operators * (self.knots - 1)
+        if self.model == "generalized_pi":  # the shapes' slopes and the two curvatures
+            return self.n_operators * (self.knots - 1) + 2
         rate = self.model == "rate_dependent_pi"
         return self.n_operators + int(rate and self.lag_s > 0) + int(rate and self.delay > 0)
 
@@ -114,7 +118,12 @@ class _Regressors:
         self.r = _thresholds(records, cand.n_operators, cand.thresholds)
         self.knots: np.ndarray | None = None
         self.bw: Any = None
-        if cand.model == "bouc_wen":
+        if cand.model == "generalized_pi":
+            from piezo_openloop.identify import generalized_fit as gfit
+
+            self.bw = gfit.envelopes(records, self.r, cand.knots)
+            self.cols = [gfit.columns(rec.x, self.r, self.bw, rec.rest) for rec in records]
+        elif cand.model == "bouc_wen":
             self.bw = _bouc_wen_shape(records)
             self.cols = [
                 basis(rec.x, states(rec.x, self.bw.b, self.bw.g, self.bw.max_step_v, rec.rest))[1:]
@@ -142,6 +151,10 @@ class _Regressors:
             ]
 
     def lower(self, min_slope: float) -> np.ndarray:
+        if self.cand.model == "generalized_pi":
+            from piezo_openloop.identify.generalized_fit import lower
+
+            return lower(self.r.size, self.cand.knots, min_slope)
         if self.cand.model == "bouc_wen":
             return np.full(N_COEFFS - 1, -np.inf)  # the output map is free
         n = self.r.size * (self.cand.knots - 1) if self.cand.model == "shaped_pi" else self.r.size
@@ -153,6 +166,11 @@ class _Regressors:
     def model(self, p: np.ndarray, rest: float) -> Any:
         """The hysteresis model of the weights ``p``, offset so that H(rest) = 0."""
         n = self.r.size
+        if self.cand.model == "generalized_pi":
+            from piezo_openloop.identify.generalized_fit import model
+
+            m = model(p, self.r, self.bw, rest)
+            return _with_offset(m, -_at_rest(m, rest))
         if self.cand.model == "bouc_wen":
             bw = self.bw
             m: Any = BoucWenHysteresis(
@@ -231,3 +249,17 @@ def _with_rest(model: Any, rest: float) -> Any:
     target = params["pi"] if params["type"] == "rate_dependent_pi" else params
     target["initial_state"] = [float(rest)] * len(target["thresholds"])
     return hysteresis_from_params(params)
+
+
+#: classes only the joint path fits: ``hysteresis_model=<one of them>`` takes that path
+#: with that class alone
+JOINT_ONLY = ("generalized_pi",)
+
+
+def forced(cands: Sequence[JointCandidate], opts: Any) -> list[JointCandidate]:
+    """The candidates of ``opts.hysteresis_model`` when it names a class of
+    ``JOINT_ONLY``, else all of ``cands`` (``auto``)."""
+    wanted = getattr(opts, "hysteresis_model", "auto")
+    if wanted not in JOINT_ONLY:
+        return list(cands)
+    return [c for c in cands if c.model == wanted] or [JointCandidate(wanted, 8, 6)]

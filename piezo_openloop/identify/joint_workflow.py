@@ -44,6 +44,7 @@ from piezo_openloop.identify.joint import (
     held_out_error_pct,
     predict,
 )
+from piezo_openloop.identify.joint_models import forced
 from piezo_openloop.identify.linear_fit import LinearDynamics, fit_linear_dynamics
 from piezo_openloop.identify.options import AUTO_ZV_REL_SIGMA, IdentifyOptions
 from piezo_openloop.identify.selection import data_evidence, reversals
@@ -111,6 +112,7 @@ def candidates(
     out.append(JointCandidate("pi", 10, thresholds="partition"))
     out += [JointCandidate("shaped_pi", n, 6) for n in (4, 8)]
     out.append(JointCandidate("bouc_wen", 0))  # a Duhem-class loop without return-point memory
+    out.append(JointCandidate("generalized_pi", 8, 6))  # rising and falling envelopes
     hyst = [r for r in records if r.part == "hysteresis"]
     rates = {round(r.ts, 12) for r in records}
     ev = data_evidence([(r.x, r.y) for r in hyst]) if hyst else {"reversal_lag_samples": 0}
@@ -291,7 +293,7 @@ def identify_joint(
     rows = []
     problems: dict[JointCandidate, JointProblem] = {}
     cc = None  # the creep columns of u_ref: the same for every candidate, built once
-    for cand in candidates(records, dyn, int(opts.max_delay_samples)):
+    for cand in forced(candidates(records, dyn, int(opts.max_delay_samples)), opts):
         try:
             prob = JointProblem(cand, records, dyn)
             if creep and cc is None:

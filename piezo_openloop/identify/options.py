@@ -8,7 +8,15 @@ from dataclasses import asdict, dataclass, fields
 from typing import Any
 
 THRESHOLD_METHODS = ("partition", "uniform")
-HYSTERESIS_MODELS = ("pi", "modified_pi", "shaped_pi", "rate_dependent_pi", "bouc_wen", "auto")
+HYSTERESIS_MODELS = (
+    "pi",
+    "modified_pi",
+    "shaped_pi",
+    "rate_dependent_pi",
+    "bouc_wen",
+    "generalized_pi",
+    "auto",
+)
 RECORD_STARTS = ("auto", "first_sample", "rest")
 CREEP_FORMS = ("linear", "log", "auto")
 AUTO_ZV_REL_SIGMA = 0.01
@@ -31,7 +39,9 @@ class IdentifyOptions:
         :class:`~piezo_openloop.core.hysteresis.ShapedPrandtlIshlinskii`),
         "rate_dependent_pi" (a PI in series with a unit-gain lag, fitted jointly),
         "bouc_wen" (a Duhem-class model without return-point memory:
-        :class:`~piezo_openloop.core.hysteresis.bouc_wen.BoucWenHysteresis`) or
+        :class:`~piezo_openloop.core.hysteresis.bouc_wen.BoucWenHysteresis`),
+        "generalized_pi" (plays with their own rising and falling envelopes, fitted by
+        the joint path whatever the records: :mod:`piezo_openloop.identify.generalized_fit`) or
         "auto" (class and size chosen on held-out data:
         :mod:`piezo_openloop.identify.selection`; with creep or dynamics runs beside the
         hysteresis runs, the whole forward model is identified as one instead:

@@ -61,6 +61,7 @@ from piezo_openloop.identify.hysteresis_part import (  # noqa: F401  (re-exporte
     identify_hysteresis,
     linear_static_gain,
 )
+from piezo_openloop.identify.joint_models import JOINT_ONLY
 from piezo_openloop.identify.options import IdentifyOptions
 from piezo_openloop.identify.result import IdentifiedModel
 from piezo_openloop.io.run_data import RunData
@@ -157,13 +158,13 @@ def identify_model(
     params: dict[str, Any] = {}
     fits: dict[str, float] = {}
     details: dict[str, dict[str, Any]] = {}
-    if (
-        opts.hysteresis_model == "auto"
-        and "hysteresis" in assigned
-        and ("creep" in assigned or "dynamics" in assigned)
+    if "hysteresis" in assigned and (
+        opts.hysteresis_model in JOINT_ONLY
+        or (opts.hysteresis_model == "auto" and ("creep" in assigned or "dynamics" in assigned))
     ):
         # one forward model, identified as one (docs/models.md s.1); hysteresis records
-        # alone have nothing to leak into, and keep the held-out selection below
+        # alone have nothing to leak into, and keep the held-out selection below; a class
+        # only the joint fit has (JOINT_ONLY) takes this path whatever the records
         from piezo_openloop.identify.joint_workflow import identify_joint
 
         params, fits, details = identify_joint(assigned, opts, stage)

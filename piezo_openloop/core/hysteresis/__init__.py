@@ -1,5 +1,5 @@
 """Hysteresis models and compensators (docs/models.md s.2): PI, modified PI, shaped PI,
-rate-dependent PI.
+rate-dependent PI, generalized PI (rising and falling envelopes).
 
 Forward models map drive voltage x (V) to displacement y (m); their ``inverse()`` blocks
 map y (m) to x (V).  The chain's hysteresis-inverse stage uses
@@ -20,6 +20,10 @@ from piezo_openloop.core.hysteresis.compensator import (
     hysteresis_from_params,
     scale_hysteresis,
     static_model,
+)
+from piezo_openloop.core.hysteresis.generalized import (
+    GeneralizedPrandtlIshlinskii,
+    GeneralizedPrandtlIshlinskiiInverse,
 )
 from piezo_openloop.core.hysteresis.identification import (
     extract_loading_curve,
@@ -51,6 +55,8 @@ from piezo_openloop.core.hysteresis.shaped import (
 __all__ = [
     "DeadZoneSuperposition",
     "DiscreteTransferFunction",
+    "GeneralizedPrandtlIshlinskii",
+    "GeneralizedPrandtlIshlinskiiInverse",
     "HysteresisCompensator",
     "ModifiedPrandtlIshlinskii",
     "ModifiedPrandtlIshlinskiiInverse",

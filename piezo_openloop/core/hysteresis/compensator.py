@@ -20,6 +20,10 @@ from piezo_openloop.core.hysteresis.asymmetric import (
     ModifiedPrandtlIshlinskiiInverse,
 )
 from piezo_openloop.core.hysteresis.bouc_wen import BoucWenHysteresis, BoucWenHysteresisInverse
+from piezo_openloop.core.hysteresis.generalized import (
+    GeneralizedPrandtlIshlinskii,
+    GeneralizedPrandtlIshlinskiiInverse,
+)
 from piezo_openloop.core.hysteresis.prandtl_ishlinskii import PrandtlIshlinskii
 from piezo_openloop.core.hysteresis.rate_dependent import RateDependentPI, RateDependentPIInverse
 from piezo_openloop.core.hysteresis.shaped import (
@@ -33,6 +37,7 @@ HysteresisModel = (
     | ShapedPrandtlIshlinskii
     | RateDependentPI
     | BoucWenHysteresis
+    | GeneralizedPrandtlIshlinskii
 )
 FORWARD_MODELS = (
     PrandtlIshlinskii,
@@ -40,6 +45,7 @@ FORWARD_MODELS = (
     ShapedPrandtlIshlinskii,
     RateDependentPI,
     BoucWenHysteresis,
+    GeneralizedPrandtlIshlinskii,
 )
 
 _TYPES: dict[str, Any] = {
@@ -54,6 +60,8 @@ _TYPES: dict[str, Any] = {
         ShapedPrandtlIshlinskiiInverse,
         BoucWenHysteresis,
         BoucWenHysteresisInverse,
+        GeneralizedPrandtlIshlinskii,
+        GeneralizedPrandtlIshlinskiiInverse,
     )
 }
 
@@ -61,9 +69,10 @@ _TYPES: dict[str, Any] = {
 def hysteresis_from_params(params: Mapping[str, Any]) -> StreamingBlock:
     """Build the model named by ``params['type']``.
 
-    Types: "pi", "modified_pi", "shaped_pi", "rate_dependent_pi", "bouc_wen" (forward
-    models) and "modified_pi_inverse", "shaped_pi_inverse", "rate_dependent_pi_inverse",
-    "bouc_wen_inverse" (an inverse of type "pi" is "pi").
+    Types: "pi", "modified_pi", "shaped_pi", "rate_dependent_pi", "bouc_wen",
+    "generalized_pi" (forward models) and "modified_pi_inverse", "shaped_pi_inverse",
+    "rate_dependent_pi_inverse", "bouc_wen_inverse", "generalized_pi_inverse" (an inverse
+    of type "pi" is "pi").
     """
     if not isinstance(params, Mapping):
         raise ValueError(f"hysteresis params must be a mapping, got {type(params).__name__}")
@@ -77,7 +86,7 @@ class HysteresisCompensator(StreamingBlock):
     """Hysteresis-inverse stage: desired displacement y_d (m) -> voltage (V).
 
     ``model`` is a forward model (V -> m: PI, modified PI, shaped PI, rate-dependent
-    PI or Bouc-Wen); the
+    PI, Bouc-Wen or generalized PI); the
     compensator runs ``model.inverse()`` (created when constructed, from the model's
     current state).  ``to_params``/``from_params`` carry the forward model's parameters,
     so the same YAML section serves identification, simulation and compensation.
@@ -87,8 +96,8 @@ class HysteresisCompensator(StreamingBlock):
         if not isinstance(model, FORWARD_MODELS):
             raise ValueError(
                 "model must be a forward hysteresis model (PrandtlIshlinskii, "
-                "ModifiedPrandtlIshlinskii, ShapedPrandtlIshlinskii, RateDependentPI or "
-                "BoucWenHysteresis), "
+                "ModifiedPrandtlIshlinskii, ShapedPrandtlIshlinskii, RateDependentPI, "
+                "BoucWenHysteresis or GeneralizedPrandtlIshlinskii), "
                 f"got {type(model).__name__}"
             )
         self.model = model
@@ -129,9 +138,9 @@ def scale_hysteresis(tree: Mapping[str, Any], factor: float) -> dict[str, Any]:
 
     A deep copy of ``tree`` with: ``pi``: weights and offset scaled; ``modified_pi``: the
     dead-zone weights and the offset (y = offset + S[P[x]] with S linear in its weights);
-    ``shaped_pi``: the segment slopes and the offset; ``rate_dependent_pi`` (y = G[P[x]],
-    G linear): its static ``pi`` part scaled as above; ``bouc_wen``: the output-map
-    coefficients.
+    ``shaped_pi``, ``generalized_pi``: the segment slopes and the offset;
+    ``rate_dependent_pi`` (y = G[P[x]], G linear): its static ``pi`` part scaled as
+    above; ``bouc_wen``: the output-map coefficients.
     """
     k = float(factor)
     out = copy.deepcopy(dict(tree))
@@ -143,7 +152,7 @@ def scale_hysteresis(tree: Mapping[str, Any], factor: float) -> dict[str, Any]:
         out["weights"] = [float(w) * k for w in out["weights"]]
     elif kind == "modified_pi":
         out["dead_zone"]["weights"] = [float(w) * k for w in out["dead_zone"]["weights"]]
-    elif kind == "shaped_pi":
+    elif kind in ("shaped_pi", "generalized_pi"):
         out["slopes"] = [float(w) * k for w in out["slopes"]]
     elif kind == "bouc_wen":
         out["coefficients"] = [float(w) * k for w in out["coefficients"]]
