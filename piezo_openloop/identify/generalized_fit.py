@@ -6,11 +6,11 @@ linear in its shape slopes once the envelopes (the range [lo, hi], the curvature
 c_d and the shape knots) are fixed.  They are chosen here, before the joint least
 squares, as the Bouc-Wen shape is: on the hysteresis records alone (thinned to
 ``SHAPE_SAMPLES`` samples), by the residual of a bounded least-squares fit of the slopes
-(operator 0's >= min_slope, the others' >= 0), Kelvin-Voigt creep gains (>= 0, on the
-voltage from rest: creep the records hold would otherwise pass for a curvature) and one
-free offset per record (the search's own creep, 50 ms to a third of the longest
-record: only there so that the curvature does not absorb it), over a grid of (c_u,
-c_d) (``COARSE``), then a finer grid about the best (``FINE``).  The knots of each shape are spread evenly over the range its
+(operator 0's >= min_slope, the others' >= 0), Kelvin-Voigt creep gains (>= 0, of the
+voltage from rest, ``SEARCH_CREEP_TAUS`` time constants from 50 ms to a third of the
+longest record: only there so that creep does not pass for a curvature) and one free
+offset per record, over a grid of (c_u, c_d) (``COARSE``), then a finer grid about the
+best (``FINE``).  The knots of each shape are spread evenly over the range its
 operator's output covers on the records (as the shaped PI's).  The joint fit then solves
 the slopes with creep and the linear dynamics (:mod:`.joint`).
 
