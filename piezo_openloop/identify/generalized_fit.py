@@ -9,7 +9,7 @@ squares, as the Bouc-Wen shape is: on the hysteresis records alone (thinned to
 (operator 0's >= min_slope, the others' >= 0), Kelvin-Voigt creep gains (>= 0, of the
 voltage from rest, ``SEARCH_CREEP_TAUS`` time constants from 50 ms to a third of the
 longest record: only there so that creep does not pass for a curvature) and one free
-offset per record, over a grid of (c_u, c_d) (``COARSE``), then a finer grid about the
+offset per record, over a grid of (c_u, c_d) (``COARSE``), then finer grids about the
 best (``FINE``).  The knots of each shape are spread evenly over the range its
 operator's output covers on the records (as the shaped PI's).  The joint fit then solves
 the slopes with creep and the linear dynamics (:mod:`.joint`).
@@ -31,7 +31,7 @@ from piezo_openloop.identify.hysteresis_fit import _segment_columns
 
 SHAPE_SAMPLES = 6_000
 COARSE = np.array([-0.5, -0.25, 0.0, 0.25, 0.5])  # curvature grid (each of c_u, c_d)
-FINE = np.array([-0.1, 0.0, 0.1])  # offsets about the coarse optimum
+FINE = (0.1, 0.05)  # then +-0.1, then +-0.05 about the best so far
 SEARCH_CREEP_TAUS = 4  # Kelvin-Voigt time constants of the search's creep (50 ms .. T/3)
 
 
@@ -168,8 +168,9 @@ def envelopes(records: Sequence[Any], r: np.ndarray, n_knots: int) -> Envelopes:
         return scores[key]
 
     best = min(((cu, cd) for cu in COARSE for cd in COARSE), key=lambda c: score(*c))
-    fine = [(best[0] + du, best[1] + dd) for du in FINE for dd in FINE]
-    best = min(fine, key=lambda c: score(*c))
+    for d in FINE:
+        fine = [(best[0] + du, best[1] + dd) for du in (-d, 0.0, d) for dd in (-d, 0.0, d)]
+        best = min(fine, key=lambda c: score(*c))
     if not math.isfinite(score(*best)):
         best = (0.0, 0.0)
     full = [(rec.x, rec.rest) for rec in records]
