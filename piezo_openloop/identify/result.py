@@ -69,8 +69,11 @@ def _part_summary(part: str, params: Mapping[str, Any], d: Mapping[str, Any]) ->
             pi = h.get("pi", h)
             n_ops = len(pi["thresholds"])
             line = f"model {h['type']}, {n_ops} operators"
-            if h["type"] == "shaped_pi":
+            if h["type"] in ("shaped_pi", "generalized_pi"):
                 line += f" x {len(h['knots']) // n_ops} knots"
+            if h["type"] == "generalized_pi":
+                c_u, c_d = h["curvature"]
+                line += f", envelope curvature rising {c_u:.3g}, falling {c_d:.3g}"
             out.append(line)
         if d.get("operator_errors"):
             errs = ", ".join(f"{n}: {e * 1e6:.3g}" for n, e in d["operator_errors"].items())

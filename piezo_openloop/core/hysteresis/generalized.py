@@ -51,6 +51,8 @@ ArrayLike = Sequence[float] | np.ndarray
 
 INVERSE_TOL = 1e-12  # relative to the output scale (sum of the weights times the range)
 MAX_ITER = 200
+NEWTON_STEPS = 8
+_BIG = 1e300  # V: the open ends of the bracket before both sides are found
 _CHUNK = 8192
 
 
@@ -342,23 +344,12 @@ class GeneralizedPrandtlIshlinskiiInverse(StreamingBlock):
         return self.model.state
 
     def _solve(self, t: float) -> float:
+        """x with f(x) = t: Newton from the last x, each evaluation narrowing a bracket;
+        a bisection where Newton leaves the bracket or after ``NEWTON_STEPS`` steps."""
         m = self.model
         x = m._x_last
-        y, s = m.trial(x)
-        if abs(y - t) <= self._tol:
-            return x
-        # bracket [a, b] with f(a) < t < f(b), grown from x by the slope's guess
-        step = max(abs(t - y) / s, 1e-9 * self._span)
-        if y < t:
-            a, b = x, x + step
-            while m.trial(b)[0] < t:
-                a, b = b, b + 2 * (b - a)
-        else:
-            a, b = x - step, x
-            while m.trial(a)[0] > t:
-                a, b = a - 2 * (b - a), a
-        x = 0.5 * (a + b)
-        for _ in range(MAX_ITER):
+        a, b = -_BIG, _BIG
+        for k in range(MAX_ITER):
             y, s = m.trial(x)
             if abs(y - t) <= self._tol:
                 return x
@@ -367,10 +358,15 @@ class GeneralizedPrandtlIshlinskiiInverse(StreamingBlock):
             else:
                 b = x
             nxt = x - (y - t) / s
-            x = nxt if a < nxt < b else 0.5 * (a + b)
+            if k >= NEWTON_STEPS or not a < nxt < b:
+                if a == -_BIG or b == _BIG:  # no bracket yet: step twice as far
+                    nxt = x - 2 * (y - t) / s
+                else:
+                    nxt = 0.5 * (a + b)
             if b - a <= 1e-15 * max(1.0, abs(a), abs(b)):
                 return x
-        return x  # pragma: no cover - the bracket halves at least every other pass
+            x = nxt
+        return x  # pragma: no cover - the bracket halves at every pass after NEWTON_STEPS
 
     def step(self, u: float) -> float:
         """One sample: desired displacement (m) -> voltage (V)."""
