@@ -107,3 +107,24 @@ def test_its_model_file_runs_through_the_offline_chain(curved_model, tmp_path):
     worst = 100 * float(np.max(np.abs(err))) / float(np.ptp(ref))
     print(f"generalized PI, feedforward of an unseen triangle: worst {worst:.2f} % of stroke")
     assert worst <= FEEDFORWARD_BAR_PCT
+
+
+def test_simulate_runs_its_inverse_in_the_hysteresis_inverse_stage(curved_model, tmp_path):
+    """The offline graph (default plant and scenario) with the model file on the
+    hysteresis_inverse stage alone: the drive is the compensator's inverse of the
+    reference, sample for sample but where the driver limits it."""
+    from piezo_openloop.core.hysteresis import HysteresisCompensator
+
+    path, out = tmp_path / "model.yaml", tmp_path / "sim.csv"
+    write_model(curved_model, path)
+    args = ["simulate", "--set", f"hysteresis_inverse:model_file={path}", "--bypass",
+            "input_shaper,creep_compensator", "--out", str(out)]  # fmt: skip
+    assert main(args) == 0
+    lines = [ln for ln in out.read_text(encoding="utf-8").splitlines() if ln[:1] != "#"]
+    names = [n.strip() for n in lines[0].split(",")]
+    data = np.loadtxt(lines[1:], delimiter=",", ndmin=2)
+    ref, volt = data[:, names.index("reference")], data[:, names.index("voltage")]
+    expected = HysteresisCompensator.from_params(curved_model.params["hysteresis"]).process(ref)
+    assert np.ptp(expected) > 50.0  # the scenario moves the drive
+    same = np.abs(volt - expected) <= 1e-9
+    assert same.mean() >= 0.99  # all but the step's first sample (the driver's slew limit)
