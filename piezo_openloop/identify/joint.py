@@ -216,12 +216,16 @@ class JointProblem:
         )
         p = _solve(np.hstack(blocks), np.concatenate(rhs), low)
         o = p[n_h + taus.size : n_h + taus.size + n_off]
-        level = float(o[0]) if len(free) < len(use) else 0.0
-        h = self.regs.model(p[:n_h], self.records[0].rest, level)
+        anchored = len(free) < len(use)
+        level = float(o[0]) if anchored else None
+        h, h0 = self.regs.model(p[:n_h], self.records[0].rest, level)
+        # y = H_raw + o: the sensor offset is o less the level (anchored frame) or o plus
+        # H_raw(rest) (free frame, H(rest) = 0)
+        shift = -float(o[0]) if anchored else h0
         offsets = {}
         for i in use:
             rec = self.records[i]
-            tare = rec.tare if _anchored(rec) else float(o[1 + free.index(i)]) - level
+            tare = rec.tare if _anchored(rec) else float(o[1 + free.index(i)]) + shift
             offsets[rec.name] = float(tare)
         return JointFit(self.cand, h, np.maximum(p[n_h : n_h + taus.size], 0.0), taus, offsets)
 

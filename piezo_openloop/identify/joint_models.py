@@ -165,28 +165,24 @@ class _Regressors:
             low[: self.cand.knots - 1] = min_slope
         return low
 
-    def model(self, p: np.ndarray, rest: float, level: float = 0.0) -> Any:
-        """The hysteresis model of the weights ``p``, offset so that H(rest) = ``level``
-        (m: the loops' level above the tared rest reading, fitted with the weights)."""
+    def model(self, p: np.ndarray, rest: float, level: float | None = None) -> tuple[Any, float]:
+        """(H, h0): the hysteresis model of the weights ``p`` with its regressors' own value
+        at rest h0 = H_raw(rest) (m) removed (``level`` None: H(rest) = 0) or with
+        ``level`` added (H = H_raw + level: the fitted level of the tared records)."""
         n = self.r.size
         if self.cand.model == "generalized_pi":
             from piezo_openloop.identify.generalized_fit import model
 
-            m = model(p, self.r, self.bw, rest)
-            return _with_offset(m, -_at_rest(m, rest))
-        if self.cand.model == "bouc_wen":
+            m: Any = model(p, self.r, self.bw, rest)
+        elif self.cand.model == "bouc_wen":
             bw = self.bw
-            m: Any = BoucWenHysteresis(
+            m = BoucWenHysteresis(
                 bw.b, bw.g, np.concatenate([[0.0], p]), rest, bw.max_step_v, bw.x_range
             )
-            h0 = _at_rest(m, rest)
-            return BoucWenHysteresis(
-                bw.b, bw.g, np.concatenate([[level - h0], p]), rest, bw.max_step_v, bw.x_range
-            )
-        if self.cand.model == "shaped_pi":
+        elif self.cand.model == "shaped_pi":
             assert self.knots is not None
             k = self.cand.knots - 1
-            m: Any = ShapedPrandtlIshlinskii(
+            m = ShapedPrandtlIshlinskii(
                 self.r, self.knots, np.maximum(p, 0.0).reshape(n, k),
                 initial_state=np.full(n, rest),
             )  # fmt: skip
@@ -197,7 +193,12 @@ class _Regressors:
                 b, a = _lag_ba(self.cand.lag_s, self.ts, self.cand.delay)
                 m = RateDependentPI(m, DiscreteTransferFunction(b, a, self.ts), settled=True)
         h0 = _at_rest(m, rest)
-        return _with_offset(m, level - h0)
+        add = -h0 if level is None else float(level)
+        if self.cand.model == "bouc_wen":
+            bw = self.bw
+            coeffs = np.concatenate([[add], p])
+            return BoucWenHysteresis(bw.b, bw.g, coeffs, rest, bw.max_step_v, bw.x_range), h0
+        return _with_offset(m, add), h0
 
 
 BW_FIT_SAMPLES = 5_000  # the Bouc-Wen shape search runs on the hysteresis records thinned
