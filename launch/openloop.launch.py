@@ -8,7 +8,12 @@ hysteresis_inverse, actuator_driver, plant_simulator, recorder), or with
 stages; give ``config:=.../closed_loop_pi.yaml`` for its gains).  Every node reads the same
 ROS 2 params files as ``piezo-openloop run`` (keyed ``/**/<node>``, so any namespace
 works).  The launch shuts down when the reference generator has finished the run; the
-recorder then finalizes the bag.
+recorder then finalizes the bag.  Each node gets ``sigterm_timeout`` = :data:`SIGTERM_TIMEOUT`
+(launch's SIGINT, then SIGTERM after that many seconds): long enough for a node's drain
+until the end-of-stream came through (10 s at most) and its flush (10 s at most).  The
+recorder gets the run's configuration snapshot (RunInfo ``config_yaml``, ``scenario``,
+``plant_preset``), resolved from the same files as ``piezo-openloop run`` does; the
+generator gets ``graph``, so it waits for every node of that graph.
 
 Without a ROS 2 install (no ``launch``), ``piezo-openloop run`` starts the same
 executables as separate processes.
@@ -19,6 +24,8 @@ import os
 from piezo_openloop.registry import GRAPHS, OPEN_LOOP, start_order
 
 PACKAGE = "piezo_openloop"
+#: seconds between launch's SIGINT and SIGTERM to a node (covers drain and flush)
+SIGTERM_TIMEOUT = "30"
 
 
 def node_plan(graph: str) -> list[str]:
@@ -26,6 +33,26 @@ def node_plan(graph: str) -> list[str]:
     if graph not in GRAPHS:
         raise ValueError(f"graph:='{graph}' is not one of {list(GRAPHS)}")
     return list(start_order(graph))
+
+
+def run_info_params(graph: str, config: str, scenario: str) -> dict[str, str]:
+    """The recorder's RunInfo parameters for a launched run: the configuration snapshot
+    (as ``piezo-openloop run`` writes it), the scenario's name, the plant preset.  Empty
+    values where the files do not resolve (the nodes then refuse them by name)."""
+    from pathlib import Path
+
+    from piezo_openloop.errors import UserError
+    from piezo_openloop.graph.runconfig import resolve_run, run_params_yaml
+
+    try:
+        run = resolve_run(config, scenario, graph=graph)
+    except (UserError, ValueError, OSError):
+        return {}
+    out = {"scenario_name": Path(scenario).stem, "config_snapshot": ""}
+    out["plant_preset"] = run["plant_simulator"]["preset"]
+    rec = dict(run["recorder"], **out)
+    out["config_snapshot"] = run_params_yaml({**run, "recorder": rec})
+    return out
 
 
 def _nodes(context, *args, **kwargs):
@@ -39,7 +66,12 @@ def _nodes(context, *args, **kwargs):
     bag = config.get("bag", "")
     actions = []
     for name in node_plan(config["graph"]):
-        extra = [{"bag_path": bag}] if name == "recorder" and bag else []
+        extra = []
+        if name == "recorder":
+            extra = [run_info_params(config["graph"], *params)]
+            extra += [{"bag_path": bag}] if bag else []
+        if name == "reference_generator":
+            extra = [{"graph": config["graph"]}]
         node = Node(
             package=PACKAGE,
             executable=name,
@@ -47,6 +79,7 @@ def _nodes(context, *args, **kwargs):
             namespace=config["namespace"],
             parameters=[*params, *extra],
             output="screen",
+            sigterm_timeout=SIGTERM_TIMEOUT,
         )
         actions.append(node)
         if name == "reference_generator":

@@ -80,6 +80,7 @@ NODE_TABLE: tuple[NodeInfo, ...] = (
         start_rank=6,
         stop_rank=0,
         description="the scenario's reference samples, paced in real time or in lockstep",
+        check=schema.check_generator,
     ),
     NodeInfo(
         name="input_shaper",

@@ -14,6 +14,15 @@ TEMPERATURE_MSGTYPE = "sensor_msgs/msg/Temperature"
 # samples_per_message B > 1: B samples of every JointState signal per message
 # (docs/interfaces.md "Sample messages"; piezo_openloop/io/blocks.py)
 JOINT_TRAJECTORY_MSGTYPE = "trajectory_msgs/msg/JointTrajectory"
+#: ``header.frame_id`` of the end-of-stream message: a message of the signal's type that
+#: holds no sample (JointState: no position, velocity or effort; JointTrajectory: no
+#: points), stamped with the last sample's stamp, sent once after a run's last sample
+#: and forwarded by every node of the chain after its own last sample
+#: (docs/interfaces.md "End of stream")
+END_OF_STREAM = "end_of_stream"
+#: history depth (messages) of every sample topic's QoS: what the chain can buffer is
+#: HISTORY_DEPTH * samples_per_message / sample_rate_hz seconds of samples
+HISTORY_DEPTH = 10000
 
 
 @dataclass(frozen=True)

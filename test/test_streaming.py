@@ -148,18 +148,33 @@ def test_the_pre_start_check_of_a_long_run_holds_no_more_than_its_bound():
     assert long < 64 * CHECK_SAMPLES  # a few float arrays of CHECK_SAMPLES, not 8 GB
 
 
-def test_run_refuses_a_scenario_longer_than_the_generator_holds(tmp_path, capsys):
-    """The generator node computes its scenario whole: ``run`` refuses more than
-    MAX_GENERATOR_SAMPLES before anything starts (no bag); ``simulate`` streams it."""
-    from piezo_openloop.cli.main import main
-    from piezo_openloop.graph.preflight import MAX_GENERATOR_SAMPLES, check_run
+def test_run_accepts_a_scenario_of_any_length_the_generator_streams_it():
+    """The generator node streams its scenario (core/stream.py): ``run``'s pre-start
+    check accepts 1e9 samples, and the stream's memory does not grow with the run."""
+    import tracemalloc
 
-    args = ["run", "--bag", str(tmp_path / "bag")]
-    args += ["--set", "reference_generator:scenario.duration_s=1000000.0"]
-    assert main(args) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and f"at most {MAX_GENERATOR_SAMPLES} samples" in err[0], err
-    assert "1000000000 samples" in err[0]
-    assert not (tmp_path / "bag").exists()
-    long = {"reference_generator": {"scenario": {"duration_s": 1e6}}}
-    check_run(resolve_run("default", None, long), streamed=True)  # simulate: accepted
+    from piezo_openloop.core.reference import reference_signal, sample_times
+    from piezo_openloop.core.stream import ReferenceStream
+    from piezo_openloop.graph.preflight import check_run
+    from piezo_openloop.params.schema import subtree
+
+    long = {"reference_generator": {"scenario": {"type": "sine", "duration_s": 1e6}}}
+    run = resolve_run("default", None, long)
+    check_run(run)  # accepted, no refusal
+    scenario = subtree(run["reference_generator"], "scenario")
+
+    def peak(duration_s: float) -> int:
+        tracemalloc.start()
+        try:
+            stream = ReferenceStream({**scenario, "duration_s": duration_s}, 1000.0)
+            for k in range(0, 20 * 2048, 100):  # messages of 100 samples
+                stream.take(k, k + 100)
+            return tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
+
+    peak(60.0)  # warm-up: imports, caches
+    assert peak(1e6) < 2 * peak(60.0) + 65536
+    stream = ReferenceStream(scenario, 1000.0)
+    got = np.concatenate([stream.take(k, k + 700) for k in range(0, 7000, 700)])
+    np.testing.assert_array_equal(got, reference_signal(scenario, sample_times(7000, 1000.0)))

@@ -137,7 +137,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
     run = resolve_run(args.config, args.scenario, _overrides(args))
     out = Path(args.out) if args.out else _new_folder("sim")
-    check_run(run, streamed=out.suffix != ".csv")
+    check_run(run)
     run_info = {
         "config_yaml": run_params_yaml(run),
         "scenario": str(args.scenario),

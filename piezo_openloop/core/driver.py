@@ -328,6 +328,27 @@ class SafeDriver:
         out = [step(v, tk) for v, tk in zip(x.tolist(), tt.tolist(), strict=True)]
         return np.array(out, dtype=float).reshape(x.shape)
 
+    def end_ramp(self, max_samples: int) -> np.ndarray:
+        """The end of a run by design (not a fault): up to ``max_samples`` drive values
+        (V), one per sample period, from the last output to ``safe_voltage`` at the slew
+        limit.  Call it until it returns an empty array; the driver is then in state
+        "safe" (no counter moves: it is neither a watchdog trip nor a clamp)."""
+        out = []
+        v, safe, dv = self.v_out, self._safe, self._dv
+        while v != safe and len(out) < max_samples:
+            step = safe if abs(safe - v) <= dv else v + math.copysign(dv, safe - v)
+            step = min(max(step, self._v_min), self._v_max)
+            if step == v:  # safe_voltage beyond the range: the nearest limit is the end
+                safe = v
+                break
+            v = step
+            out.append(v)
+        self.v_out = v
+        if v == safe:
+            self.state = "safe"
+            self._reset_guard()
+        return np.asarray(out, dtype=float)
+
     def to_params(self) -> dict[str, Any]:
         return {"sample_period": self.sample_period, "limits": self.limits.to_params()}
 

@@ -26,7 +26,7 @@ from piezo_openloop.graph.procs import start_process, stop_all
 from piezo_openloop.graph.rosenv import LOCALHOST_ENV, DomainLease, lease_for_environment
 from piezo_openloop.graph.runconfig import RunParams, run_params_yaml
 from piezo_openloop.params.schema import subtree
-from piezo_openloop.registry import NODES, stop_order
+from piezo_openloop.registry import CLOSED_LOOP, NODES, OPEN_LOOP, stop_order
 
 
 @dataclass
@@ -93,6 +93,7 @@ def run_graph(
     rec["plant_preset"] = run["plant_simulator"]["preset"]
     gen = run["reference_generator"]
     gen["wait_for_subscribers"] = max(gen["wait_for_subscribers"], 2)  # shaper + recorder
+    gen["graph"] = CLOSED_LOOP if "pi_controller" in run else OPEN_LOOP
     relax_lockstep_watchdog(run)
     rec["config_snapshot"] = ""  # the snapshot is the run without itself
     rec["config_snapshot"] = run_params_yaml(run)
@@ -103,6 +104,7 @@ def run_graph(
     duration = n / gen["sample_rate_hz"]
     if timeout_s is None:
         timeout_s = 60.0 + (duration if gen["pacing"] == "realtime" else 0.0) + n / 200.0
+        timeout_s += gen["start_timeout_s"]
 
     try:
         lease = lease_for_environment()

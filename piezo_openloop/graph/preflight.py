@@ -57,27 +57,12 @@ def check_scenario(gen: Mapping[str, Any]) -> int:
     return n
 
 
-#: most samples of a scenario the ``reference_generator`` node is given: it computes
-#: the whole scenario into memory when it starts (8 bytes a sample, 0.4 GB here, and
-#: about three times that while computing); ``simulate`` streams and has no bound
-MAX_GENERATOR_SAMPLES = 50_000_000
-
-
-def check_run(run: Mapping[str, Mapping[str, Any]], streamed: bool = False) -> None:
-    """Build every block of ``run`` once (ParamsError on the first bad value).  Unless
-    the run is ``streamed`` (``simulate`` to a bag), a scenario of more than
-    :data:`MAX_GENERATOR_SAMPLES` samples is refused (the generator node holds it)."""
+def check_run(run: Mapping[str, Mapping[str, Any]]) -> None:
+    """Build every block of ``run`` once (ParamsError on the first bad value).  A scenario
+    of any length is accepted: the generator node and ``simulate`` both stream it
+    (:class:`piezo_openloop.core.stream.ReferenceStream`), memory does not grow with it."""
     if "reference_generator" in run:
-        gen = run["reference_generator"]
-        n = check_scenario(gen)
-        if n > MAX_GENERATOR_SAMPLES and not streamed:
-            fs = gen["sample_rate_hz"]
-            raise ParamsError(
-                f"reference_generator: the scenario has {n} samples ({n / fs:g} s at "
-                f"{fs:g} Hz); the generator holds a run in memory, at most "
-                f"{MAX_GENERATOR_SAMPLES} samples ({MAX_GENERATOR_SAMPLES / fs:g} s at "
-                f"{fs:g} Hz)"
-            )
+        check_scenario(run["reference_generator"])
     for stage, build in BUILDERS.items():
         if stage in run:
             build(run[stage])

@@ -71,7 +71,14 @@ def start_process(
             out.close()
 
 
-def stop_process(proc: subprocess.Popen, sigint_s: float = 10.0, sigterm_s: float = 5.0) -> int:
+#: how long a node may take after SIGINT: its drain until the end-of-stream came
+#: through (nodes/common.py END_DRAIN_S, 10 s) and its flush (10 s), with margin
+SIGINT_WAIT_S = 25.0
+
+
+def stop_process(
+    proc: subprocess.Popen, sigint_s: float = SIGINT_WAIT_S, sigterm_s: float = 5.0
+) -> int:
     """SIGINT, wait; SIGTERM, wait; SIGKILL.  Returns the exit status."""
     for sig, wait in ((signal.SIGINT, sigint_s), (signal.SIGTERM, sigterm_s)):
         if proc.poll() is not None:

@@ -28,6 +28,7 @@ from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from piezo_openloop.errors import RunDataError
+from piezo_openloop.registry import DRIVER_EVENT
 from piezo_openloop.signals import (
     JOINT_STATE_MSGTYPE,
     JOINT_TRAJECTORY_MSGTYPE,
@@ -550,7 +551,8 @@ def read_bag_run(
                 path, reader, topic_name(signal, ns), SIGNAL_FIELDS[signal][0]
             )
             connections += conns
-        raws = _read_raws(reader, connections)
+        events = [c for c in reader.connections if c.topic == topic_name(DRIVER_EVENT, ns)]
+        raws = _read_raws(reader, connections + events)
         info = _read_run_info(path, reader, topic_name(RUN_INFO_TOPIC, ns))
     except RunDataError:
         raise
@@ -570,6 +572,12 @@ def read_bag_run(
             series[signal] = (stamps, values)
     if not series:
         raise RunDataError(f"{path}: no samples on the run topics under {ns}")
+    end_ns = end_of_run_stamp(raws.get(topic_name(DRIVER_EVENT, ns), []))
+    ramp = 0
+    if end_ns is not None:  # the end-of-run ramp is not the run's samples
+        drive = series.get("drive_voltage")
+        ramp = int(np.count_nonzero(drive[0] > end_ns)) if drive is not None else 0
+        series = {k: (st[st <= end_ns], v[st <= end_ns]) for k, (st, v) in series.items()}
     grid, aligned, missing, duplicates = _align(series)
     if JOINT_TRAJECTORY_MSGTYPE in msgtypes.values() and "temperature" in aligned:
         # block form: one Temperature per message, at its first sample, held over it
@@ -593,7 +601,25 @@ def read_bag_run(
         t0_ns=t0,
         missing_samples={k: v for k, v in missing.items() if v},
         duplicate_samples={k: v for k, v in duplicates.items() if v},
+        end_of_run_samples=ramp,
     )
+
+
+def end_of_run_stamp(event_raws: list[bytes]) -> int | None:
+    """The ``stamp_ns`` of the actuator driver's ``end_of_run`` event (std_msgs/String
+    CDR, JSON), the last sample of the run before the end-of-run ramp; None without one."""
+    import json
+    import struct
+
+    for raw in event_raws:
+        try:
+            (size,) = struct.unpack_from("<I" if raw[1] == 1 else ">I", raw, 4)
+            event = json.loads(bytes(raw[8 : 8 + size - 1]).decode("utf-8"))
+        except (struct.error, ValueError, IndexError):
+            continue
+        if isinstance(event, dict) and event.get("event") == "end_of_run":
+            return int(event.get("stamp_ns", -1))
+    return None
 
 
 __all__ = [

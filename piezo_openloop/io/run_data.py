@@ -63,6 +63,8 @@ class RunData:
         t0_ns: absolute stamp (ns, ROS time) of ``time == 0``.
         missing_samples: signal -> number of grid stamps that signal had no sample for.
         duplicate_samples: signal -> number of repeated stamps dropped (first kept).
+        end_of_run_samples: drive samples of the actuator driver's end-of-run ramp after
+            the run's last sample (in the bag, left out of these arrays).
     """
 
     time: np.ndarray
@@ -80,6 +82,7 @@ class RunData:
     t0_ns: int = 0
     missing_samples: dict[str, int] = field(default_factory=dict)
     duplicate_samples: dict[str, int] = field(default_factory=dict)
+    end_of_run_samples: int = 0
 
     def __post_init__(self) -> None:
         time = np.asarray(self.time, dtype=float)

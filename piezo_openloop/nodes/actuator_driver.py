@@ -13,6 +13,12 @@ moves with /clock) cannot stop them.  Every trip is an event on ``driver_event``
 (std_msgs/String, JSON ``{"event", "stamp_ns", ...}``, recorded in the bag); a trip in
 the middle of a run (commands came again after it) also ends the node with status 4, so
 such a run fails loudly instead of mixing the safe ramp into its samples.
+End of a run (docs/interfaces.md "End of stream"): the end-of-stream on
+``voltage_command`` is the defined end, not a fault: the driver ramps every channel to
+``limits.safe_voltage`` at the slew limit, publishing the ramp (one message of B samples
+per B sample periods, stamps continuing the grid), logs it at INFO, marks it on
+``driver_event`` as ``end_of_run`` and then forwards the end-of-stream on
+``drive_voltage``; the watchdog does not trip after it (the driver is safe).
 In a real set-up this node writes to the DAQ; here it feeds the plant simulator.
 """
 
@@ -56,7 +62,12 @@ class ActuatorDriver(PiezoNode):
         self.event_pub = self.create_publisher(String, DRIVER_EVENT, EVENT_QOS)
         self.tripped_at: int | None = None  # stamp of the last watchdog trip
         self.mid_run_trips: list[int] = []  # trips after which commands came again
-        self.sub = subscribe_samples(self, "voltage_command", b, self.on_command, SAMPLE_QOS)
+        self.per_message = b
+        self.end_timer = None  # the end-of-run ramp, while it runs
+        self.end_ramp_samples = 0
+        self.sub = subscribe_samples(
+            self, "voltage_command", b, self.on_command, SAMPLE_QOS, on_end=self.on_end
+        )
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         if self.timeout > 0.0:
             self.watchdog_timer = self.create_timer(
@@ -71,6 +82,10 @@ class ActuatorDriver(PiezoNode):
         )
 
     def on_command(self, block: SampleBlock) -> None:
+        self.stream_open = True
+        if self.end_timer is not None:  # a new run before the ramp ended: it takes over
+            self.end_timer.cancel()
+            self.end_timer = None
         if self.tripped_at is not None:  # commands again after a trip: it was mid-run
             self.mid_run_trips.append(self.tripped_at)
             self.event("watchdog_mid_run", self.tripped_at, first_command_ns=int(block.stamps[0]))
@@ -104,8 +119,52 @@ class ActuatorDriver(PiezoNode):
             out[:, i] = d.process(values[:, i]) if len(out) > 1 else d.step(float(values[0, i]))
         self.pub.publish(block.stamps, self.names, {"effort": out})
 
+    def on_end(self, stamp: int) -> None:
+        """The run's end-of-stream: ramp to the safe state by design, then forward it."""
+        if self.end_timer is not None:
+            return
+        if self.ramp_timer is not None:  # a watchdog ramp under way: the end ramp goes on
+            self.ramp_timer.cancel()
+            self.ramp_timer = None
+        safe = self.drivers[0].limits.safe_voltage
+        self.get_logger().info(
+            f"end of stream after stamp {max(stamp, self.last_stamp)} ns: ramping to the "
+            f"safe state ({safe:g} V) at the slew limit"
+        )
+        self.event("end_of_run", self.last_stamp, safe_voltage=safe)
+        self.end_ramp_samples = 0
+        self.end_timer = self.create_timer(
+            self.per_message * self.period_ns * 1e-9, self.on_end_ramp, clock=self.steady
+        )
+        self.on_end_ramp()
+
+    def on_end_ramp(self) -> None:
+        """The next B samples of the end-of-run ramp; at the safe state, the end-of-stream."""
+        if self.end_timer is None:
+            return
+        b = self.per_message
+        parts = [d.end_ramp(b) for d in self.drivers]
+        m = max(len(p) for p in parts)
+        if m and self.last_stamp >= 0:
+            ramp = np.empty((m, len(parts)))
+            for i, (d, part) in enumerate(zip(self.drivers, parts, strict=True)):
+                ramp[:, i] = d.v_out  # a channel already safe holds
+                ramp[: len(part), i] = part
+            stamps = self.last_stamp + self.period_ns * np.arange(1, m + 1, dtype=np.int64)
+            self.pub.publish(stamps, self.names, {"effort": ramp})
+            self.last_stamp = int(stamps[-1])
+            self.end_ramp_samples += m
+            return
+        self.end_timer.cancel()
+        self.end_timer = None
+        self.pub.publish_end(self.last_stamp, self.names)
+        self.stream_open = False
+        self.get_logger().info(
+            f"safe state reached: end of run ({self.end_ramp_samples} ramp sample(s))"
+        )
+
     def on_watchdog(self) -> None:
-        if self.ramp_timer is not None or self.last_stamp < 0:
+        if self.ramp_timer is not None or self.end_timer is not None or self.last_stamp < 0:
             return
         if time.monotonic() - self.last_input_wall <= self.timeout:
             return

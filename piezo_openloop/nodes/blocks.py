@@ -8,7 +8,10 @@
 Either way a node sees a :class:`SampleBlock` (stamps, channel names, values per
 JointState field, one row per sample) and publishes one; the last block of a run may be
 shorter than B.  :func:`check_channels` is the one test of a message's channels against
-the node's.
+the node's.  The end of a run is one end-of-stream message (no sample, ``header.frame_id``
+:data:`~piezo_openloop.signals.END_OF_STREAM`; docs/interfaces.md "End of stream"):
+:meth:`SamplePublisher.publish_end` sends it, :func:`subscribe_samples` hands it to its
+``on_end`` callback (and to no sample callback).
 """
 
 from __future__ import annotations
@@ -23,6 +26,9 @@ from sensor_msgs.msg import JointState
 
 from piezo_openloop.io.blocks import decode_block, encode_block
 from piezo_openloop.nodes.common import set_stamp, stamp_ns
+from piezo_openloop.signals import END_OF_STREAM
+
+_END_BYTES = END_OF_STREAM.encode()
 
 _FIELDS = ("position", "velocity", "effort")
 
@@ -74,26 +80,55 @@ def _from_bytes(raw: bytes) -> SampleBlock:
     return SampleBlock(stamps, names, values)
 
 
+def header_of(raw: bytes | memoryview) -> tuple[int, bytes]:
+    """(``header.stamp`` in ns, ``header.frame_id`` bytes) of a serialised message that
+    starts with a std_msgs/Header (JointState, JointTrajectory, Temperature), read
+    without decoding the rest; (-1, b"") for bytes too short to hold one."""
+    import struct
+
+    raw = bytes(raw[:64])
+    if len(raw) < 16:
+        return -1, b""
+    order = "<" if raw[1] == 1 else ">"
+    sec, nanosec, size = struct.unpack_from(order + "iII", raw, 4)
+    return sec * 1_000_000_000 + nanosec, raw[16 : 16 + max(size - 1, 0)]
+
+
+def is_end_of_stream(raw: bytes | memoryview) -> bool:
+    """Whether serialised sample bytes are the end-of-stream message."""
+    return header_of(raw)[1] == _END_BYTES
+
+
 def subscribe_samples(
     node: Node,
     topic: str,
     samples_per_message: int,
     callback: Callable[[SampleBlock], None],
     qos: QoSProfile,
+    on_end: Callable[[int], None] | None = None,
 ):
-    """Subscribe ``topic`` in the form of B; ``callback`` gets each message as a block."""
+    """Subscribe ``topic`` in the form of B; ``callback`` gets each message as a block,
+    ``on_end`` the stamp of the end-of-stream message (without ``on_end`` it is
+    ignored)."""
     if samples_per_message == 1:
-        return _subscribe(
-            node, JointState, topic, lambda msg: callback(_from_joint_state(msg)), qos, False
-        )
-    return _subscribe(
-        node,
-        message_type(samples_per_message),
-        topic,
-        lambda raw: callback(_from_bytes(raw)),
-        qos,
-        True,
-    )
+
+        def on_msg(msg: JointState) -> None:
+            if msg.header.frame_id == END_OF_STREAM:
+                if on_end is not None:
+                    on_end(stamp_ns(msg.header.stamp))
+                return
+            callback(_from_joint_state(msg))
+
+        return _subscribe(node, JointState, topic, on_msg, qos, False)
+
+    def on_raw(raw: bytes) -> None:
+        if is_end_of_stream(raw):
+            if on_end is not None:
+                on_end(header_of(raw)[0])
+            return
+        callback(_from_bytes(raw))
+
+    return _subscribe(node, message_type(samples_per_message), topic, on_raw, qos, True)
 
 
 def _subscribe(node: Node, msg_type: type, topic: str, callback: Callable, qos, raw: bool):
@@ -137,6 +172,18 @@ class SamplePublisher:
             part = {f: np.asarray(v, dtype=float)[start:stop] for f, v in values.items()}
             self.pub.publish(encode_block(stamps[start:stop], names, part))
 
+    def publish_end(self, stamp: int, names: Sequence[str]) -> None:
+        """The end-of-stream message: no sample, ``header.frame_id`` END_OF_STREAM,
+        ``stamp`` the last sample's stamp (ns)."""
+        msg = self.pub.msg_type()
+        set_stamp(msg.header.stamp, max(int(stamp), 0))
+        msg.header.frame_id = END_OF_STREAM
+        if self.samples_per_message == 1:
+            msg.name = list(names)
+        else:
+            msg.joint_names = list(names)
+        self.pub.publish(msg)
+
     def get_subscription_count(self) -> int:
         return self.pub.get_subscription_count()
 
@@ -165,6 +212,8 @@ __all__ = [
     "SampleBlock",
     "SamplePublisher",
     "check_channels",
+    "header_of",
+    "is_end_of_stream",
     "message_type",
     "newer_than",
     "subscribe_samples",

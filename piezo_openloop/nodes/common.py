@@ -31,7 +31,7 @@ from piezo_openloop.nodes.parameters import (
     warn_near_misses,
 )
 from piezo_openloop.params.files import ParamsError
-from piezo_openloop.signals import EXTERNAL_SIGNALS
+from piezo_openloop.signals import EXTERNAL_SIGNALS, HISTORY_DEPTH
 
 
 def ros_environment_defaults() -> None:
@@ -47,7 +47,7 @@ def ros_environment_defaults() -> None:
 SAMPLE_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     history=HistoryPolicy.KEEP_LAST,
-    depth=10000,
+    depth=HISTORY_DEPTH,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
 
@@ -126,6 +126,20 @@ class PiezoNode(Node):
         refused = refuse_fixed(self, parameter_list)
         return refused or super().set_parameters_atomically(parameter_list)
 
+    #: a chain node: True once it took a sample of the run, until it forwarded the
+    #: end-of-stream (docs/interfaces.md "End of stream"); a node that is stopped in
+    #: between keeps spinning until then (bounded: :data:`END_DRAIN_S`), so no sample in
+    #: flight is lost
+    stream_open: bool = False
+
+    def begin_stop(self) -> None:
+        """The first stop signal: the node's part in ending the run (the reference
+        generator stops publishing and sends the end-of-stream)."""
+
+    def awaiting_end(self) -> bool:
+        """Whether the node still waits for the end-of-stream of a run it took part in."""
+        return self.stream_open
+
     def on_stop(self, loop: NodeLoop) -> None:
         """At shutdown, before the node is destroyed: flush what it published."""
         flush_publishers(self)
@@ -200,6 +214,31 @@ class StopFlag:
 
 
 FLUSH_TIMEOUT = Duration(seconds=10.0)
+#: after a stop signal, how long a node waits at most for the end-of-stream of a run it
+#: took part in (s); with the flush, within the launch files' ``sigterm_timeout``
+END_DRAIN_S = 10.0
+
+
+def drain_until_end(loop: NodeLoop, nodes: Sequence[Node], timeout_s: float) -> bool:
+    """Spin until no node :meth:`~PiezoNode.awaiting_end` (every sample in flight went
+    through), at most ``timeout_s``; True if it got there.  A StopNode meanwhile ends
+    the wait."""
+    import time
+
+    deadline = time.monotonic() + timeout_s
+    waiting = [n for n in nodes if getattr(n, "awaiting_end", lambda: False)()]
+    while waiting and time.monotonic() < deadline:
+        try:
+            loop.spin_once(timeout_sec=0.05)
+        except StopNode:
+            break
+        waiting = [n for n in nodes if n.awaiting_end()]
+    for n in waiting:
+        n.get_logger().warning(
+            f"stopping without the end of the stream ({timeout_s:g} s): samples still in "
+            "flight upstream are not processed"
+        )
+    return not waiting
 
 
 def flush_publishers(node: Node, timeout: Duration = FLUSH_TIMEOUT) -> bool:
@@ -286,6 +325,9 @@ def run_nodes(factories: Sequence[Callable[[], Node]], args: list[str] | None = 
                 status = done.status
                 break
         if stop.set:
+            for node in nodes:
+                getattr(node, "begin_stop", lambda: None)()
+            drain_until_end(loop, nodes, max(getattr(n, "drain_s", END_DRAIN_S) for n in nodes))
             status = max([status, *(getattr(n, "stop_status", lambda: 0)() for n in nodes)])
         for node in reversed(nodes):
             on_stop = getattr(node, "on_stop", None)

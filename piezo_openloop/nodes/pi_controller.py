@@ -51,7 +51,10 @@ class PiControllerNode(PiezoNode):
         self.bad_width = 0
         b = p["samples_per_message"]
         self.pub = SamplePublisher(self, "voltage_command", b, SAMPLE_QOS)
-        self.ref_sub = subscribe_samples(self, "reference", b, self.on_reference, SAMPLE_QOS)
+        self.ref_sub = subscribe_samples(
+            self, "reference", b, self.on_reference, SAMPLE_QOS, on_end=self.on_end
+        )
+        self.end_stamp: int | None = None  # the reference's end-of-stream, until forwarded
         self.meas_sub = subscribe_samples(self, "displacement", b, self.on_displacement, SAMPLE_QOS)
         self.get_logger().info(
             f"PI kp {p['kp']:g} V/m, ki {p['ki']:g} V/(m s), feedforward "
@@ -65,7 +68,19 @@ class PiControllerNode(PiezoNode):
         self.bad_width += 1
         return False
 
+    def on_end(self, stamp: int) -> None:
+        """Forwarded on voltage_command once every pending reference has its command."""
+        self.end_stamp = stamp
+        self._forward_end()
+
+    def _forward_end(self) -> None:
+        if self.end_stamp is not None and not self.pending:
+            self.pub.publish_end(self.end_stamp, self.channels)
+            self.end_stamp = None
+            self.stream_open = False
+
     def on_reference(self, block: SampleBlock) -> None:
+        self.stream_open = True
         start = newer_than(block, self.last_reference_stamp)
         if start:
             self.dropped_out_of_order += start
@@ -103,6 +118,7 @@ class PiControllerNode(PiezoNode):
             ns, r = self.pending.popleft()
             ready.append(self._command(ns, r))
         self._publish(ready)
+        self._forward_end()
 
     def _command(self, ns: int, references: list[float]) -> tuple[int, list[float]]:
         self.last_processed_stamp = ns

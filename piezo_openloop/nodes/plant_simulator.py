@@ -7,6 +7,7 @@ temperature on ``temperature`` (sensor_msgs/Temperature, degC) with the same sta
 ``samples_per_message`` B > 1: one per message, the stamp and temperature of its first
 sample).
 Nothing depends on wall-clock time: the plant advances one sample period per message.
+The end-of-stream on ``drive_voltage`` is forwarded on ``displacement``.
 """
 
 from __future__ import annotations
@@ -45,10 +46,17 @@ class PlantSimulator(PiezoNode):
         b = p["samples_per_message"]
         self.pub = SamplePublisher(self, "displacement", b, SAMPLE_QOS)
         self.temp_pub = self.create_publisher(Temperature, "temperature", SAMPLE_QOS)
-        self.sub = subscribe_samples(self, "drive_voltage", b, self.on_drive, SAMPLE_QOS)
+        self.sub = subscribe_samples(
+            self, "drive_voltage", b, self.on_drive, SAMPLE_QOS, on_end=self.on_end
+        )
         self.get_logger().info(f"plant preset '{p['preset']}', seed {p['seed']}")
 
+    def on_end(self, stamp: int) -> None:
+        self.pub.publish_end(stamp, self.channels)
+        self.stream_open = False
+
     def on_drive(self, block: SampleBlock) -> None:
+        self.stream_open = True
         start = newer_than(block, self.last_stamp)
         if start == len(block) or not check_channels(self, block, "effort", self.channels):
             return

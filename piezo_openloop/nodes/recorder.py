@@ -4,8 +4,10 @@ Subscriptions are raw (serialized CDR bytes, no decode on the hot path) and go s
 into the bag through :class:`piezo_openloop.io.BagRecorder`.  One run-information
 record (``msg_defs/RunInfo.msg``: configuration snapshot, package version, stage
 settings, start time) is written when the first reference sample arrives, so a bag says
-how it was made.  On SIGINT/SIGTERM the recorder drains what is still in flight and
-finalizes the bag before it exits.
+how it was made.  The end-of-stream messages (docs/interfaces.md "End of stream") hold
+no sample and are not written; on SIGINT/SIGTERM the recorder keeps recording until the
+end-of-stream has come on every sample topic that carried samples (at most
+``END_DRAIN_S``), drains what is still in flight and finalizes the bag before it exits.
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ from std_msgs.msg import String
 
 from piezo_openloop.io import BagRecorder
 from piezo_openloop.io.blocks import decode_block
-from piezo_openloop.nodes.blocks import message_type
+from piezo_openloop.nodes.blocks import is_end_of_stream, message_type
 from piezo_openloop.nodes.common import EVENT_QOS, NodeLoop, PiezoNode, run_node, stamp_ns
 from piezo_openloop.params.files import ParamsError, parse_params
 from piezo_openloop.registry import EVENT_MSGTYPE, STAGES, event_topics
@@ -49,18 +51,28 @@ class Recorder(PiezoNode):
             topics[full] = TEMPERATURE_MSGTYPE if rel == "temperature" else sample_msgtype
         for rel, msgtype in event_topics().items():  # the nodes' events (watchdog trips)
             topics[self.resolve_topic_name(rel)] = msgtype
-        self.bag = BagRecorder(self.bag_path, storage=p["storage"], topics=topics).open()
+        self.bag = BagRecorder(
+            self.bag_path,
+            storage=p["storage"],
+            topics=topics,
+            run_info_topic=self.resolve_topic_name("run_info"),  # <namespace>/run_info
+        ).open()
         self.received = 0
+        self.open_topics: set[str] = set()  # sample topics with samples and no end yet
         self.run_info_written = False
         self.subs = []
         for full, msgtype in topics.items():
-            writer = self._writer_for(full, full.endswith("/reference"))
             if msgtype == EVENT_MSGTYPE:
+                writer = self._writer_for(full, False)
                 self.subs.append(
                     self.create_subscription(String, full, writer, EVENT_QOS, raw=True)
                 )
                 continue
-            cls = Temperature if msgtype == TEMPERATURE_MSGTYPE else message_type(self.per_message)
+            if msgtype == TEMPERATURE_MSGTYPE:
+                cls, writer = Temperature, self._writer_for(full, False)
+            else:
+                cls = message_type(self.per_message)
+                writer = self._sample_writer_for(full, full.endswith("/reference"))
             self.subs.append(self.subscribe(cls, full, writer, raw=True))
         # on disk every FLUSH_PERIOD_S: a SIGKILL loses at most that (then reindex)
         self.flush_timer = self.create_timer(
@@ -80,6 +92,24 @@ class Recorder(PiezoNode):
             self.received += 1
 
         return on_raw
+
+    def _sample_writer_for(self, topic: str, is_reference: bool):
+        """A sample topic's writer: the end-of-stream closes the topic, unwritten."""
+        write = self._writer_for(topic, is_reference)
+        open_topics = self.open_topics
+
+        def on_raw(data: bytes) -> None:
+            if is_end_of_stream(data):
+                open_topics.discard(topic)
+                return
+            open_topics.add(topic)
+            write(data)
+
+        return on_raw
+
+    def awaiting_end(self) -> bool:
+        """A stop waits until every sample topic that carried samples has ended."""
+        return bool(self.open_topics)
 
     def on_stop(self, loop: NodeLoop, quiet_s: float = 0.5) -> None:
         """Drain: keep taking samples until nothing new has arrived for ``quiet_s``."""

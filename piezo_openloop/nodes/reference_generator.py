@@ -1,15 +1,29 @@
 """reference_generator: publishes the scenario's reference samples on ``reference``.
 
+Start: the first sample goes out only once every node of the graph (parameter ``graph``,
+the registry's) is up and every signal of the chain has its publisher and subscribers
+(:func:`piezo_openloop.nodes.graph_watch.missing_from_graph`), then ``settle_s``; after
+``start_timeout_s`` it gives up naming what is missing (status 1).  With
+``wait_for_subscribers: 0`` it starts at once, alone.  The completion clock starts with
+the first sample.
 Pacing ``realtime``: samples are published on a timer at the sample rate (a late timer
-catches up, so the average rate is exact).  Pacing ``lockstep``: at most ``window``
-samples are in flight; the next ones go out only as ``displacement`` samples come back,
-so long experiments run faster than real time without losing a sample.  Stamps are
-t_start + k / fs exactly.  The node exits (status 0) once every sample has come back as
-displacement.  Before the first sample it refuses to start (status 3, naming them) when
-a run topic has more than one publisher: another graph on the same domain.  Status 1,
-with an error message, if no displacement came back for
+catches up, so the average rate is exact); when ``displacement`` lags real time by more
+than ``max_lag_s`` the run stops with one line (how far behind, which node is slowest),
+status 1.  Pacing ``lockstep``: at most ``window`` samples are in flight; the next ones
+go out only as ``displacement`` samples come back, so long experiments run faster than
+real time without losing a sample.  Stamps are t_start + k / fs exactly.  The scenario is
+generated as it streams (:class:`piezo_openloop.core.stream.ReferenceStream`): memory
+does not grow with the duration.
+End: after the last sample (or when stopped early) the end-of-stream goes down the chain
+(docs/interfaces.md "End of stream"); the node exits (status 0) once it has come back on
+``displacement`` after every sample (with a lab's sensor, which does not forward it:
+once every sample came back).  Before the first sample it refuses to start (status 3,
+naming them) when a run topic has more than one publisher: another graph on the same
+domain.  Status 1, with an error message, if no displacement came back for
 ``completion_timeout_s`` (also in lockstep, where the window then never advances), and
-when stopped by a signal after its first sample and before every sample came back.
+when stopped by a signal (SIGINT, SIGTERM, SIGHUP) after its first sample and before
+every sample came back: it then stops publishing, sends the end-of-stream and waits
+(at most ``END_DRAIN_S``) until it came back, so every sample in flight is recorded.
 """
 
 from __future__ import annotations
@@ -18,14 +32,11 @@ import time
 
 import numpy as np
 
-from piezo_openloop.core.reference import (
-    reference_signal,
-    sample_count,
-    sample_times,
-    stamp_offsets_ns,
-)
+from piezo_openloop.core.reference import stamp_offsets_ns
+from piezo_openloop.core.stream import ReferenceStream
 from piezo_openloop.nodes.blocks import SampleBlock, SamplePublisher, subscribe_samples
-from piezo_openloop.nodes.common import SAMPLE_QOS, PiezoNode, StopNode, run_node
+from piezo_openloop.nodes.common import END_DRAIN_S, SAMPLE_QOS, PiezoNode, StopNode, run_node
+from piezo_openloop.nodes.graph_watch import PLANT, ChainLag, missing_from_graph
 from piezo_openloop.params.schema import subtree
 from piezo_openloop.signals import SIGNALS
 
@@ -41,9 +52,8 @@ class ReferenceGenerator(PiezoNode):
         p = self.params
         self.fs = p["sample_rate_hz"]
         scenario = subtree(p, "scenario")
-        self.n = sample_count(scenario, self.fs)
-        self.values = np.asarray(reference_signal(scenario, sample_times(self.n, self.fs)))
-        self.offsets_ns = np.asarray(stamp_offsets_ns(self.n, self.fs), dtype=np.int64)
+        self.stream = ReferenceStream(scenario, self.fs)
+        self.n = self.stream.n
         self.channels = list(p["channels"])
         self.per_message = p["samples_per_message"]
         self.window = p["window"]
@@ -56,10 +66,26 @@ class ReferenceGenerator(PiezoNode):
         self.n_stop = self.n  # samples to publish at most (less once stopping)
         self.pub = SamplePublisher(self, "reference", self.per_message, SAMPLE_QOS)
         self.sub = subscribe_samples(
-            self, "displacement", self.per_message, self.on_displacement, SAMPLE_QOS
+            self,
+            "displacement",
+            self.per_message,
+            self.on_displacement,
+            SAMPLE_QOS,
+            on_end=self.on_end_back,
+        )
+        self.end_sent = False  # the end-of-stream went out
+        self.end_back = False  # and came back on displacement
+        self.end_forwarded = True  # the displacement publisher forwards it (our plant)
+        self.ending: tuple[int, float] | None = None  # stopping early: (status, deadline)
+        self.last_returned_ns = -1
+        self.lag = (
+            ChainLag(self, p["graph"], self.per_message)
+            if not self.lockstep and p["max_lag_s"] > 0.0
+            else None
         )
         self._matched_at: float | None = None
-        self._not_before = time.monotonic() + p["start_delay_s"]
+        self._created = time.monotonic()
+        self._not_before = self._created + p["start_delay_s"]
         self.wait_timer = self.create_timer(0.05, self.try_start)
         self.get_logger().info(
             f"{scenario.get('type', 'step')} scenario: {self.n} samples at {self.fs:g} Hz, "
@@ -68,10 +94,25 @@ class ReferenceGenerator(PiezoNode):
 
     def try_start(self) -> None:
         now = time.monotonic()
-        if (
-            now < self._not_before
-            or self.pub.get_subscription_count() < self.params["wait_for_subscribers"]
-        ):
+        if now < self._not_before:
+            return
+        wanted = self.params["wait_for_subscribers"]
+        missing = missing_from_graph(self, self.params["graph"]) if wanted else []
+        if self.pub.get_subscription_count() < wanted:
+            missing.append(
+                f"{self.pub.pub.topic_name} has {self.pub.get_subscription_count()} of "
+                f"{wanted} subscriber(s) matched"
+            )
+        if missing:
+            self._matched_at = None
+            waited = now - self._created
+            if waited > self.params["start_timeout_s"]:
+                self.wait_timer.cancel()
+                self.get_logger().error(
+                    f"not started: after {waited:.0f} s (start_timeout_s) the "
+                    f"{self.params['graph']} graph is incomplete: {'; '.join(missing)}"
+                )
+                raise StopNode(1)
             return
         if self._matched_at is None:
             self._matched_at = now
@@ -79,6 +120,8 @@ class ReferenceGenerator(PiezoNode):
             return
         self.wait_timer.cancel()
         self.refuse_foreign("refusing to start")
+        publishers = self.get_publishers_info_by_topic(self.resolve_topic_name("displacement"))
+        self.end_forwarded = any(i.node_name == PLANT for i in publishers)
         self.t0_ns = self.params["t_start_ns"] or self.get_clock().now().nanoseconds
         self.started = True
         self.get_logger().info(f"publishing from t0 = {self.t0_ns} ns")
@@ -141,13 +184,58 @@ class ReferenceGenerator(PiezoNode):
             stop = min(n, start + -(-(k_end - start) // b) * b)
         if stop <= start:
             return
-        column = self.values[start:stop, None]
+        column = self.stream.take(start, stop)[:, None]
+        offsets = stamp_offsets_ns(stop - start, self.fs, first=start)
         self.pub.publish(
-            self.t0_ns + self.offsets_ns[start:stop],
-            self.channels,
-            {"position": np.repeat(column, nch, axis=1)},
+            self.t0_ns + offsets, self.channels, {"position": np.repeat(column, nch, axis=1)}
         )
         self.published = stop
+        if stop >= self.n:
+            self.send_end()
+
+    def last_stamp(self) -> int:
+        """The stamp of the last sample published (-1: none)."""
+        if not self.published:
+            return -1
+        return self.t0_ns + int(stamp_offsets_ns(1, self.fs, first=self.published - 1)[0])
+
+    def send_end(self) -> None:
+        """The end-of-stream after the last sample published (once)."""
+        if not self.end_sent:
+            self.end_sent = True
+            self.pub.publish_end(self.last_stamp(), self.channels)
+
+    def on_end_back(self, stamp: int) -> None:
+        if self.end_sent:
+            self.end_back = True
+            self.progress_at = time.monotonic()
+
+    def stop_early(self, status: int) -> None:
+        """Publish nothing more, send the end-of-stream; :meth:`check_done` ends the node
+        with ``status`` once it came back (or after :data:`END_DRAIN_S`)."""
+        self.n_stop = min(self.published, self.n)
+        timer = getattr(self, "timer", None)
+        if timer is not None:
+            timer.cancel()
+        self.send_end()
+        bound = self.params["max_lag_s"] + END_DRAIN_S
+        self.ending = (status, time.monotonic() + bound)
+
+    def check_lag(self) -> None:
+        """Realtime: stop the run (status 1, one line) when displacement lags real time
+        by more than ``max_lag_s``."""
+        bound = self.params["max_lag_s"]
+        due = min(int((time.monotonic() - self._wall0) * self.fs), self.n)
+        lag_s = (due - self.returned - self.per_message) / self.fs
+        if self.lag is None or lag_s <= bound or self.returned >= self.n:
+            return
+        slowest, behind = self.lag.slowest(self.last_stamp(), self.last_returned_ns)
+        self.get_logger().error(
+            f"stopping the run: displacement is {lag_s:.2f} s behind real time (max_lag_s "
+            f"{bound:g} s; {self.returned} of {self.n} samples back, {self.published} "
+            f"published); slowest node: {slowest} ({behind:.2f} s behind its input)"
+        )
+        self.stop_early(1)
 
     def on_timer(self) -> None:
         due = int((time.monotonic() - self._wall0) * self.fs) + 1
@@ -159,13 +247,32 @@ class ReferenceGenerator(PiezoNode):
         if not self.started:
             return
         self.returned += len(block)
+        self.last_returned_ns = int(block.stamps[-1])
         self.progress_at = time.monotonic()
-        if self.lockstep:
+        if self.lockstep and self.ending is None:
             self.publish_upto(self.returned + self.window)
 
+    def finished(self) -> bool:
+        """Every sample published and back (with our plant: the end-of-stream too)."""
+        if self.published < self.n:
+            return False
+        if not self.params["wait_for_displacement"]:
+            return True
+        return self.returned >= self.n and (self.end_back or not self.end_forwarded)
+
     def check_done(self) -> None:
+        if self.ending is not None:
+            status, deadline = self.ending
+            if self.end_back or not self.end_forwarded or time.monotonic() > deadline:
+                self.watch.cancel()
+                raise StopNode(status)
+            return
+        if not self.lockstep:
+            self.check_lag()
+            if self.ending is not None:
+                return
         waiting = self.params["wait_for_displacement"]
-        if self.published >= self.n and (not waiting or self.returned >= self.n):
+        if self.finished():
             self.get_logger().info(f"done: {self.published} published, {self.returned} returned")
             self.graph_watch.cancel()
             self.watch.cancel()  # in one process with the recorder, the spin goes on a while
@@ -184,6 +291,26 @@ class ReferenceGenerator(PiezoNode):
             self.watch.cancel()
             raise StopNode(1)
 
+    def begin_stop(self) -> None:
+        """A stop signal: publish nothing more; after the first sample, send the
+        end-of-stream (the drain then waits until it came back)."""
+        self.n_stop = min(self.published, self.n)
+        for timer in (getattr(self, name, None) for name in ("timer", "wait_timer")):
+            if timer is not None:
+                timer.cancel()
+        if self.started:
+            self.send_end()
+
+    def awaiting_end(self) -> bool:
+        """Stopping: until the end-of-stream came back (when anything will send it)."""
+        return (
+            self.end_sent
+            and self.end_forwarded
+            and not self.end_back
+            and self.params["wait_for_displacement"]
+            and self.pub.get_subscription_count() > 0
+        )
+
     def on_stop(self, loop) -> None:
         """Publish nothing more (in one process with the recorder, its drain spins this
         node's timers too), then flush."""
@@ -200,6 +327,7 @@ class ReferenceGenerator(PiezoNode):
         complete = self.published >= self.n and (
             self.returned >= self.n or not self.params["wait_for_displacement"]
         )
+        complete = complete and self.ending is None
         if not self.started:
             self.get_logger().info("stopped before the first sample")
             return 0

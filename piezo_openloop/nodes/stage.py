@@ -3,6 +3,8 @@
 Samples are processed strictly in stamp order and republished with the same stamp and
 channel names; a sample whose stamp is not newer than the last one is dropped and
 counted (it would break the sample-for-sample equivalence with the offline chain).
+The end-of-stream is forwarded after the last sample (docs/interfaces.md "End of
+stream").
 """
 
 from __future__ import annotations
@@ -46,9 +48,16 @@ class StageNode(PiezoNode):
         self.bad_width = 0
         b = self.params["samples_per_message"]
         self.pub = SamplePublisher(self, out_topic, b, SAMPLE_QOS)
-        self.sub = subscribe_samples(self, in_topic, b, self.on_block, SAMPLE_QOS)
+        self.sub = subscribe_samples(
+            self, in_topic, b, self.on_block, SAMPLE_QOS, on_end=self.on_end
+        )
+
+    def on_end(self, stamp: int) -> None:
+        self.pub.publish_end(stamp, self.channels)
+        self.stream_open = False
 
     def on_block(self, block: SampleBlock) -> None:
+        self.stream_open = True
         start = newer_than(block, self.last_stamp)
         if start:
             self.dropped_out_of_order += start

@@ -111,6 +111,28 @@ REFERENCE_GENERATOR = [
     _f(
         "completion_timeout_s", 20.0, "give up waiting for displacement after this (s)", 0.0, 3600.0
     ),
+    _s(
+        "graph",
+        "open_loop",
+        "the graph whose every node must be up, and every signal matched, before the first "
+        "sample (the registry's graphs)",
+        ("open_loop", "closed_loop"),
+    ),
+    _f(
+        "start_timeout_s",
+        120.0,
+        "give up waiting for the graph before the first sample after this (s)",
+        0.1,
+        3600.0,
+    ),
+    _f(
+        "max_lag_s",
+        2.0,
+        "realtime: stop the run when displacement lags real time by more (s), 0 = off; "
+        "below what the chain buffers (10000 messages)",
+        0.0,
+        3600.0,
+    ),
     _s("scenario.type", SCENARIO_DEFAULTS["type"], "trajectory", SCENARIO_TYPES),
     _f("scenario.duration_s", SCENARIO_DEFAULTS["duration_s"], "run length (s)", 1e-3, 1e6),
     _f("scenario.amplitude_m", SCENARIO_DEFAULTS["amplitude_m"], "peak excursion (m)", -1e-2, 1e-2),
@@ -360,6 +382,21 @@ def check_driver_limits(p: Mapping[str, Any]) -> None:
     """actuator_driver: the voltage range is not empty."""
     if p["limits.v_min"] >= p["limits.v_max"]:
         raise ParamsError("parameter 'limits.v_min': must be below limits.v_max")
+
+
+def check_generator(p: Mapping[str, Any]) -> None:
+    """reference_generator: ``max_lag_s`` below what the chain can buffer (the history of
+    every sample topic, HISTORY_DEPTH messages of samples_per_message samples), so a run
+    that falls behind stops before a sample is overwritten."""
+    from piezo_openloop.signals import HISTORY_DEPTH
+
+    buffered_s = HISTORY_DEPTH * p["samples_per_message"] / p["sample_rate_hz"]
+    if p["pacing"] == "realtime" and not p["max_lag_s"] < buffered_s:
+        raise ParamsError(
+            f"parameter 'max_lag_s': {p['max_lag_s']:g} s is not below what the chain "
+            f"buffers ({HISTORY_DEPTH} messages of {p['samples_per_message']} samples at "
+            f"{p['sample_rate_hz']:g} Hz = {buffered_s:g} s)"
+        )
 
 
 def check_pi_output_range(p: Mapping[str, Any]) -> None:

@@ -10,6 +10,8 @@
 
 from __future__ import annotations
 
+import json
+
 import math
 from pathlib import Path
 
@@ -229,10 +231,16 @@ def test_bag_opens_with_rosbags_and_says_how_it_was_made(staircase_graph):
     with Reader(result.bag) as reader:
         topics = set(reader.topics)
         assert "/piezo/run_info" in topics and "/piezo/displacement" in topics
-        # the nodes' event topics, from the registry (no trip in this run: none recorded)
+        # the nodes' event topics, from the registry: no trip in this run, only the
+        # driver's end of the run (docs/interfaces.md "End of stream")
         for rel, msgtype in event_topics().items():
             assert reader.topics[f"/piezo/{rel}"].msgtype == msgtype
-            assert reader.topics[f"/piezo/{rel}"].msgcount == 0
+        events = [
+            json.loads(raw[8 : 7 + int.from_bytes(raw[4:8], "little")].decode())["event"]
+            for conn, _, raw in reader.messages()
+            if conn.topic == "/piezo/driver_event"
+        ]
+        assert events == ["end_of_run"]
         assert reader.topics["/piezo/run_info"].msgcount == 1
     info = load_run(result.bag).run_info
     assert info["package_version"]
@@ -240,13 +248,16 @@ def test_bag_opens_with_rosbags_and_says_how_it_was_made(staircase_graph):
     assert "/**/plant_simulator" in info["config_yaml"]
     assert info["sample_rate_hz"] == 1000.0
     # lockstep on the simulated plant: the snapshot shows the driver's watchdog raised to
-    # the generator's completion timeout (docs/interfaces.md), hence no ramp after the run
+    # the generator's completion timeout (docs/interfaces.md), hence no watchdog ramp;
+    # the drive ends with the end-of-run ramp (here one sample), which load_run leaves out
     snapshot = yaml.safe_load(info["config_yaml"])
     driver = snapshot["/**/actuator_driver"]["ros__parameters"]
     generator = snapshot["/**/reference_generator"]["ros__parameters"]
     assert driver["watchdog_timeout_s"] == generator["completion_timeout_s"] == 20.0
     stamps, _ = read_topic_series(result.bag, "/piezo/drive_voltage")
-    assert stamps.size == N_STAIRCASE
+    ramp = load_run(result.bag).end_of_run_samples
+    assert ramp >= 1 and stamps.size == N_STAIRCASE + ramp
+    assert load_run(result.bag).time.size == N_STAIRCASE
 
 
 def test_closed_loop_pi_graph_agrees_with_the_offline_loop(tmp_path, ros_env):
