@@ -40,7 +40,9 @@ def missing_from_graph(node: Node, graph: str) -> list[str]:
         if publishers and not node.get_publishers_info_by_topic(topic):
             missing.append(f"{topic} has no publisher ({' or '.join(publishers)})")
         subscribed = {
-            i.node_name for i in node.get_subscriptions_info_by_topic(topic) if i.node_namespace == ns
+            i.node_name
+            for i in node.get_subscriptions_info_by_topic(topic)
+            if i.node_namespace == ns
         }
         for member in members:
             if member == PLANT and not plant_up:
@@ -67,18 +69,14 @@ class ChainLag:
 
     def __init__(self, node: Node, graph: str, samples_per_message: int) -> None:
         members = graph_nodes(graph)
-        self.publisher = {
-            s: m for s in SIGNALS for m in members if s in NODES[m].publishes
-        }
+        self.publisher = {s: m for s in SIGNALS for m in members if s in NODES[m].publishes}
         self.chain = [s for s in SIGNALS if s not in OPTIONAL_SIGNALS and s in self.publisher]
         self.stamps: dict[str, int] = {s: -1 for s in self.chain}
         self.subs = []
         cls = message_type(samples_per_message)
         for signal in self.chain[1:-1]:  # the generator knows reference and displacement
             self.subs.append(
-                node.create_subscription(
-                    cls, signal, self._on_raw(signal), MONITOR_QOS, raw=True
-                )
+                node.create_subscription(cls, signal, self._on_raw(signal), MONITOR_QOS, raw=True)
             )
 
     def _on_raw(self, signal: str):

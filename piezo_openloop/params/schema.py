@@ -57,12 +57,35 @@ COMMON = [
     _i(
         "samples_per_message",
         1,
-        "B samples per message on every chain topic: 1 = one JointState per sample, "
-        "B > 1 = a JointTrajectory of B points",
-        1,
+        "B samples per message on every chain topic: 0 = chosen from the sample rate "
+        "(MESSAGE_PERIOD_S of samples: 10 at 1 kHz, 100 at 10 kHz), 1 = one JointState per "
+        "sample, B > 1 = a JointTrajectory of B points",
+        0,
         10000,
     ),
 ]
+
+#: the default message period (s): ``samples_per_message: 0`` is round(fs * this), at
+#: least 1 (README "Samples per message")
+MESSAGE_PERIOD_S = 0.01
+#: ``window: 0`` (lockstep samples in flight) is this many messages, at least 50 samples
+WINDOW_MESSAGES = 10
+
+
+def auto_samples_per_message(sample_rate_hz: float) -> int:
+    """B for ``samples_per_message: 0``: :data:`MESSAGE_PERIOD_S` of samples, at least 1."""
+    return max(1, round(float(sample_rate_hz) * MESSAGE_PERIOD_S))
+
+
+def resolve_auto(p: dict[str, Any]) -> dict[str, Any]:
+    """``samples_per_message: 0`` and ``window: 0`` replaced, in place, by what they
+    mean at the node's sample rate (returns ``p``)."""
+    if p.get("samples_per_message") == 0 and "sample_rate_hz" in p:
+        p["samples_per_message"] = auto_samples_per_message(p["sample_rate_hz"])
+    if p.get("window") == 0:
+        p["window"] = max(50, WINDOW_MESSAGES * int(p.get("samples_per_message") or 1))
+    return p
+
 
 INPUT_QOS = _s(
     "input_qos",
@@ -96,7 +119,13 @@ REFERENCE_GENERATOR = [
         "realtime: timer at the sample rate; lockstep: paced by displacement",
         ("realtime", "lockstep"),
     ),
-    _i("window", 50, "lockstep: samples in flight at most", 1, 100000),
+    _i(
+        "window",
+        50,
+        "lockstep: samples in flight at most; 0 = WINDOW_MESSAGES messages (10 B, at least 50)",
+        0,
+        1000000,
+    ),
     _f("start_delay_s", 0.0, "wait before the first sample (s)", 0.0, 3600.0),
     _i("wait_for_subscribers", 1, "publish only once this many subscribers match", 0, 100),
     _f(
@@ -127,7 +156,7 @@ REFERENCE_GENERATOR = [
     ),
     _f(
         "max_lag_s",
-        2.0,
+        5.0,
         "realtime: stop the run when displacement lags real time by more (s), 0 = off; "
         "below what the chain buffers (10000 messages)",
         0.0,
@@ -375,7 +404,7 @@ def validate_params(
             out[name] = value
         else:
             raise ParamsError(f"{node}: unknown parameter '{name}'")
-    return out
+    return resolve_auto(out)
 
 
 def check_driver_limits(p: Mapping[str, Any]) -> None:

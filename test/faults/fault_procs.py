@@ -42,3 +42,29 @@ def environ_of(pid: int) -> dict[str, str]:
 def start_cli(args: Sequence[str], env: dict[str, str], log: Path) -> subprocess.Popen:
     """``piezo-openloop ARGS`` in its own process group, output to ``log``."""
     return start_process([*CLI, *args], env, log)
+
+
+def published_before_stop(log_text: str) -> int:
+    """How many samples the generator published, from its ``stopped before the end: X
+    of N samples published`` or ``X published`` line (-1 when neither is there)."""
+    import re
+
+    found = re.findall(r"(\d+) of \d+ samples published|(\d+) published\)", log_text)
+    if not found:
+        return -1
+    a, b = found[-1]
+    return int(a or b)
+
+
+def assert_every_published_sample_recorded(bag: Path, published: int) -> None:
+    """The bag holds every sample the generator published on every chain topic, and
+    nothing of the run is missing (the end-of-run ramp aside)."""
+    from piezo_openloop.io import load_run
+
+    data = load_run(bag)
+    assert published > 0
+    assert data.time.size == published, (data.time.size, published)
+    assert data.missing_samples == {}, data.missing_samples
+    for name in ("reference", "shaped_reference", "creep_compensated_reference"):
+        assert getattr(data, name) is not None, name
+    assert data.displacement is not None and data.drive_voltage is not None

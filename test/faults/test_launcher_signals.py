@@ -1,7 +1,8 @@
 """Issue 15 item 1: SIGTERM and SIGHUP to ``piezo-openloop run`` stop the graph like
-Ctrl-C (upstream first, bag finalized, a message, status 128 + N); when the launcher is
-killed outright its nodes die with it, and its domain stays reserved until the last of
-them is gone."""
+Ctrl-C (upstream first, bag finalized, a message, status 128 + N, and since issue 26
+item 4 every sample the generator published is in the bag on every chain topic); when
+the launcher is killed outright its nodes die with it, and its domain stays reserved
+until the last of them is gone."""
 
 from __future__ import annotations
 
@@ -10,7 +11,13 @@ import signal
 import subprocess
 
 import pytest
-from fault_procs import environ_of, pids_with, start_cli
+from fault_procs import (
+    assert_every_published_sample_recorded,
+    environ_of,
+    pids_with,
+    published_before_stop,
+    start_cli,
+)
 from rosbags.rosbag2 import Reader
 
 from piezo_openloop.graph.procs import wait_until
@@ -62,6 +69,9 @@ def test_sigterm_and_sighup_stop_the_graph_like_ctrl_c(
     with Reader(bag) as reader:
         counts = {t: i.msgcount for t, i in reader.topics.items()}
     assert counts["/piezo/reference"] > 0
+    # issue 26 item 4: the stop drains, no sample in flight is lost on any chain topic
+    log = tmp_path / "bag_logs" / ("graph.log" if single_process else "reference_generator.log")
+    assert_every_published_sample_recorded(bag, published_before_stop(log.read_text()))
     lease = lock_domain_id(domain)  # released once everything is gone
     assert lease is not None
     lease.release()
