@@ -196,3 +196,22 @@ def test_launch_file_closed_loop_namespace_and_bag(monkeypatch, tmp_path):
 def test_launch_file_refuses_an_unknown_graph(monkeypatch, tmp_path):
     with pytest.raises(ValueError, match="graph:='both'"):
         _launched(monkeypatch, tmp_path, graph="both")
+
+
+def test_launch_file_fills_run_info_waits_for_its_graph_and_covers_the_flush(
+    monkeypatch, tmp_path
+):
+    """Issue 25 item 2: the recorder of a launched run gets the configuration snapshot,
+    the generator its graph, and every node a sigterm_timeout beyond drain and flush."""
+    config = REPO / "config" / "closed_loop_pi.yaml"
+    scenario = REPO / "config" / "scenarios" / "default.yaml"
+    actions = _launched(
+        monkeypatch, tmp_path, graph="closed_loop", config=str(config), scenario=str(scenario)
+    )
+    nodes = {n.kwargs["executable"]: n for n in actions if type(n).__name__ == "Node"}
+    assert {n.kwargs["sigterm_timeout"] for n in nodes.values()} == {"30"}
+    assert {"graph": "closed_loop"} in nodes["reference_generator"].kwargs["parameters"]
+    (info,) = [p for p in nodes["recorder"].kwargs["parameters"] if isinstance(p, dict)]
+    assert info["scenario_name"] == "default" and info["plant_preset"] == "thesis_phs"
+    assert "/**/pi_controller" in info["config_snapshot"]
+    assert "23164" in info["config_snapshot"]  # the config file's gain

@@ -31,7 +31,6 @@ from piezo_openloop.nodes.parameters import (
     warn_near_misses,
 )
 from piezo_openloop.params.files import ParamsError
-from piezo_openloop.params.schema import resolve_auto
 from piezo_openloop.signals import EXTERNAL_SIGNALS, HISTORY_DEPTH
 
 
@@ -110,7 +109,7 @@ class PiezoNode(Node):
         PiezoNode.under_construction = self
         info = registry.node(node_name)
         warn_near_misses(self, node_name)
-        self.params: dict[str, Any] = resolve_auto(declare_parameters(self, info))
+        self.params: dict[str, Any] = declare_parameters(self, info)
         if info.check is not None:
             info.check(self.params)
 

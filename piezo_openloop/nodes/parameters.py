@@ -23,7 +23,13 @@ from rcl_interfaces.msg import (
 from rclpy.node import Node
 
 from piezo_openloop.params.files import ParamsError, near_misses, params_file_args, parse_sections
-from piezo_openloop.params.schema import USE_SIM_TIME, ParamSpec, check_use_sim_time, check_value
+from piezo_openloop.params.schema import (
+    USE_SIM_TIME,
+    ParamSpec,
+    check_use_sim_time,
+    check_value,
+    resolve_auto,
+)
 from piezo_openloop.registry import NodeInfo
 
 #: The reason a ``set_parameters`` call gets for a parameter fixed for the run.
@@ -94,13 +100,15 @@ def declare_parameters(node: Node, info: NodeInfo) -> dict[str, Any]:
         ParameterDescriptor(description="false: the system clock (fixed)", read_only=True),
         ignore_override=True,
     )
-    params: dict[str, Any] = {}
+    params: dict[str, Any] = {
+        spec.name: check_value(spec, given[spec.name]) if spec.name in given else spec.default
+        for spec in info.params
+    }
+    resolve_auto(params)  # samples_per_message / window 0: declared as what they mean
     for spec in info.params:
-        value = check_value(spec, given[spec.name]) if spec.name in given else spec.default
         if spec.name in given:
             node.undeclare_parameter(spec.name)
-        node.declare_parameter(spec.name, value, descriptor(spec), ignore_override=True)
-        params[spec.name] = value
+        node.declare_parameter(spec.name, params[spec.name], descriptor(spec), ignore_override=True)
     for name, value in given.items():
         if name.startswith(info.model_prefixes):
             node.undeclare_parameter(name)

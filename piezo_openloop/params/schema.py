@@ -56,7 +56,7 @@ COMMON = [
     _f("sample_rate_hz", 1000.0, "sample rate of the run (Hz)", 1.0, 100000.0, ro=True),
     _i(
         "samples_per_message",
-        1,
+        0,
         "B samples per message on every chain topic: 0 = chosen from the sample rate "
         "(MESSAGE_PERIOD_S of samples: 10 at 1 kHz, 100 at 10 kHz), 1 = one JointState per "
         "sample, B > 1 = a JointTrajectory of B points",
@@ -121,7 +121,7 @@ REFERENCE_GENERATOR = [
     ),
     _i(
         "window",
-        50,
+        0,
         "lockstep: samples in flight at most; 0 = WINDOW_MESSAGES messages (10 B, at least 50)",
         0,
         1000000,

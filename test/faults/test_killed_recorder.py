@@ -42,6 +42,7 @@ def test_killed_recorder_loses_nothing_flushed_and_reindex_repairs(
     node, _ = probe
     bag = tmp_path / "bag"
     cmd = [*NODE, "recorder", "--ros-args", "-p", f"bag_path:={bag}", "-p", f"storage:={storage}"]
+    cmd += ["-p", "samples_per_message:=1"]  # JointState per sample
     log = tmp_path / "recorder.log"
     proc = start_process(cmd, ros_env, log)
     pubs = {

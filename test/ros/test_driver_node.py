@@ -23,6 +23,7 @@ V_MAX, SLEW, FS = 60.0, 2000.0, 500.0  # V, V/s, Hz: 4 V per sample
 
 def node_cmd(*params: str) -> list[str]:
     cmd = [sys.executable, "-m", "piezo_openloop.nodes", "actuator_driver", "--ros-args"]
+    cmd += ["-p", "samples_per_message:=1"]  # this test speaks JointState per sample
     for p in params:
         cmd += ["-p", p]
     return cmd
@@ -164,6 +165,8 @@ def test_recorder_finalizes_its_bag_on_sigterm(ros_env, tmp_path):
         f"bag_path:={bag}",
         "-p",
         "storage:=sqlite3",
+        "-p",
+        "samples_per_message:=1",
     ]
     proc = start_process(cmd, ros_env, tmp_path / "recorder.log")
     assert wait_until(lambda: (bag / "metadata.yaml").exists() or bag.exists(), 20.0)

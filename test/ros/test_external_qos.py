@@ -25,6 +25,7 @@ def node_cmd(name: str, ns: str, *params: str, files: tuple[Path, ...] = ()) -> 
     cmd = [sys.executable, "-m", "piezo_openloop.nodes", name, "--ros-args", "-r", f"__ns:={ns}"]
     for f in files:
         cmd += ["--params-file", str(f)]
+    cmd += ["-p", "samples_per_message:=1"]  # the lab's publishers here send JointState
     for p in params:
         cmd += ["-p", p]
     return cmd

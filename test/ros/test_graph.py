@@ -90,9 +90,10 @@ def test_graph_and_offline_chain_agree_sample_for_sample(
     tmp_path, ros_env, request, single_process
 ):
     """The default configuration (every stage on, the bimorph models), staircase, lockstep
-    pacing, one sample per message: the bag holds every sample on every topic, in order,
-    and equals the offline chain.  Every node its own process: the run shared with
-    test_bag_opens_with_rosbags... and the feedforward test (conftest.staircase_graph)."""
+    pacing, the default samples per message (10 at 1 kHz): the bag holds every sample on
+    every topic, in order, and equals the offline chain.  Every node its own process: the
+    run shared with test_bag_opens_with_rosbags... and the feedforward test
+    (conftest.staircase_graph)."""
     if single_process:
         overrides = {"reference_generator": {"pacing": "lockstep", "scenario": STAIRCASE}}
         run, result = _run(tmp_path, "staircase", overrides, single_process=True)
@@ -101,7 +102,7 @@ def test_graph_and_offline_chain_agree_sample_for_sample(
     gen = run["reference_generator"]
     assert (gen["scenario.dwell_s"], gen["scenario.duration_s"]) == (0.5, 2.1)
     # lockstep on the simulator: no samples lost or reordered, none missing at the end
-    _assert_complete(result.bag, N_STAIRCASE, 1000.0)
+    _assert_complete(result.bag, N_STAIRCASE, 1000.0, run["recorder"]["samples_per_message"])
     # The driver's watchdog ramp to the safe state after the run adds drive samples
     # past the last reference stamp: the run proper is where the reference exists.
     graph = load_run(result.bag).drop_missing(("reference",))
@@ -194,7 +195,7 @@ def test_realtime_250hz_loses_nothing(tmp_path, ros_env, model_file):
     # a mode the 250 Hz grid can represent (inline parameters override the model file)
     overrides["input_shaper"]["shaper"] = {"wn": 2 * math.pi * 40.0}
     run, result = _run(tmp_path, "default", overrides)
-    _assert_complete(result.bag, 500, 250.0)
+    _assert_complete(result.bag, 500, 250.0, run["recorder"]["samples_per_message"])
     # realtime pacing keeps the configured watchdog (only lockstep on the simulator waits)
     snapshot = yaml.safe_load(load_run(result.bag).run_info["config_yaml"])
     driver = snapshot["/**/actuator_driver"]["ros__parameters"]

@@ -32,6 +32,8 @@ def test_hysteresis_inverse_takes_the_model_file_as_params_file(ros_env, probe_n
         "--ros-args",
         "--params-file",
         str(model),
+        "-p",
+        "samples_per_message:=1",
     ]
     proc = start_process(cmd, ros_env, tmp_path / "node.log")
     received: dict[int, float] = {}
