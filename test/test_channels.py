@@ -41,4 +41,4 @@ def test_nodes_with_other_channels_are_refused_naming_both():
     with pytest.raises(ParamsError, match=r"'channels': plant_simulator has \['a'\] but"):
         resolve_run("default", "default", {"plant_simulator": {"channels": ["a"]}})
     with pytest.raises(ParamsError, match="samples_per_message"):
-        resolve_run("default", "default", {"recorder": {"samples_per_message": 10}})
+        resolve_run("default", "default", {"recorder": {"samples_per_message": 7}})

@@ -198,9 +198,7 @@ def test_launch_file_refuses_an_unknown_graph(monkeypatch, tmp_path):
         _launched(monkeypatch, tmp_path, graph="both")
 
 
-def test_launch_file_fills_run_info_waits_for_its_graph_and_covers_the_flush(
-    monkeypatch, tmp_path
-):
+def test_launch_file_fills_run_info_waits_for_its_graph_and_covers_the_flush(monkeypatch, tmp_path):
     """Issue 25 item 2: the recorder of a launched run gets the configuration snapshot,
     the generator its graph, and every node a sigterm_timeout beyond drain and flush."""
     config = REPO / "config" / "closed_loop_pi.yaml"
