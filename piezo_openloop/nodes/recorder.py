@@ -112,12 +112,14 @@ class Recorder(PiezoNode):
         return bool(self.open_topics)
 
     def on_stop(self, loop: NodeLoop, quiet_s: float = 0.5) -> None:
-        """Drain: keep taking samples until nothing new has arrived for ``quiet_s``."""
+        """Drain: keep taking samples until nothing new has arrived for ``quiet_s``; then
+        the RunInfo record if it still waits for the graph's parameters."""
         last, quiet_since = self.received, time.monotonic()
         while time.monotonic() - quiet_since < quiet_s:
             loop.spin_once(timeout_sec=0.05)
             if self.received != last:
                 last, quiet_since = self.received, time.monotonic()
+        self._poll_graph_params(final=True)
 
     def destroy_node(self) -> None:
         """Finalize the bag (also after an error), then destroy the node."""
@@ -128,7 +130,11 @@ class Recorder(PiezoNode):
         super().destroy_node()
 
     def write_run_info(self, first_reference: bytes) -> None:
-        p = self.params
+        """The RunInfo record, at the first reference sample: with ``config_snapshot``
+        (``run``, the launch file) at once; without one (``ros2 run``) once every node of
+        the graph told its parameters over its parameter services (at most 5 s; what
+        answered by the stop otherwise)."""
+        self.run_info_written = True
         if self.per_message == 1:
             from rclpy.serialization import deserialize_message
             from sensor_msgs.msg import JointState
@@ -136,30 +142,55 @@ class Recorder(PiezoNode):
             start_ns = stamp_ns(deserialize_message(first_reference, JointState).header.stamp)
         else:
             start_ns = int(decode_block(first_reference)[0][0])
-        enabled = []
+        p = self.params
         if p["config_snapshot"]:
+            self._write_info(start_ns, p["config_snapshot"], p["scenario_name"], p["plant_preset"])
+            return
+        from piezo_openloop.nodes.graph_params import GraphParameters
+
+        self.graph_params = GraphParameters(self)
+        self.info_start_ns = start_ns
+        self.info_timer = self.create_timer(0.1, self._poll_graph_params)
+
+    def _poll_graph_params(self, final: bool = False) -> None:
+        gp = getattr(self, "graph_params", None)
+        if gp is None:
+            return
+        gp.poll()
+        if not (gp.done or final):
+            return
+        self.info_timer.cancel()
+        self.graph_params = None
+        from piezo_openloop.graph.runconfig import run_params_yaml
+
+        run = gp.snapshot()
+        run["recorder"] = dict(self.params, config_snapshot="")
+        gen = run.get("reference_generator", {})
+        scenario = self.params["scenario_name"] or str(gen.get("scenario.type", ""))
+        plant = self.params["plant_preset"] or str(run.get("plant_simulator", {}).get("preset", ""))
+        self._write_info(self.info_start_ns, run_params_yaml(run), scenario, plant)
+
+    def _write_info(self, start_ns: int, config_yaml: str, scenario: str, plant: str) -> None:
+        enabled = []
+        if config_yaml:
             try:
                 enabled = [
-                    bool(
-                        parse_params(p["config_snapshot"], s, "config_snapshot").get(
-                            "enabled", True
-                        )
-                    )
+                    bool(parse_params(config_yaml, s, "config_snapshot").get("enabled", True))
                     for s in STAGES
                 ]
             except ParamsError as exc:
                 self.get_logger().warning(f"config_snapshot: {exc}")
+        p = self.params
         self.bag.write_run_info(
             start_time_ns=start_ns,
-            config_yaml=p["config_snapshot"],
-            scenario=p["scenario_name"],
+            config_yaml=config_yaml,
+            scenario=scenario,
             stage_names=list(STAGES) if enabled else [],
             stage_enabled=enabled,
-            plant_preset=p["plant_preset"],
+            plant_preset=plant,
             channel_names=list(p["channels"]),
             sample_rate_hz=p["sample_rate_hz"],
         )
-        self.run_info_written = True
 
 
 def main(args: list[str] | None = None) -> None:

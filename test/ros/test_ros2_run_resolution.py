@@ -196,3 +196,11 @@ def test_whole_graph_from_the_install_space_in_a_namespace(
 
     with Reader(bag) as reader:
         assert "/lab/displacement" in reader.topics and "/piezo/displacement" not in reader.topics
+        # issue 25 items 2-3: RunInfo in the graph's namespace, filled from the nodes'
+        # parameters (the recorder was given no snapshot)
+        assert "/lab/run_info" in reader.topics and "/piezo/run_info" not in reader.topics
+    info = run.run_info
+    assert info["plant_preset"] == "bimorph" and info["scenario"] == "step"
+    assert "/**/hysteresis_inverse" in info["config_yaml"]
+    assert "duration_s: 0.5" in info["config_yaml"]
+    assert info["stage_names"] == ["input_shaper", "creep_compensator", "hysteresis_inverse"]

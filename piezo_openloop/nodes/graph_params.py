@@ -1,0 +1,69 @@
+"""The parameters of every node of a running graph, asked over their parameter services
+(``list_parameters``, ``get_parameters``): the configuration snapshot of the RunInfo
+record when the recorder was given none (a graph started with ``ros2 run``, node by
+node), so a bag says what ran whoever started it."""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+from rclpy.node import Node
+from rclpy.parameter import parameter_value_to_python
+from rclpy.parameter_client import AsyncParameterClient
+
+from piezo_openloop import registry
+
+
+def _plain(value: Any) -> Any:
+    """array.array and tuples as lists (YAML), everything else as it is."""
+    if isinstance(value, str | bool | int | float) or value is None:
+        return value
+    return list(value)
+
+
+class GraphParameters:
+    """Ask every registry node that is up in ``node``'s namespace for its parameters
+    (those of its schema and model subtrees); :meth:`poll` until :attr:`done` or
+    ``timeout_s``, then :meth:`snapshot`."""
+
+    def __init__(self, node: Node, timeout_s: float = 5.0) -> None:
+        self.node = node
+        ns = node.get_namespace().rstrip("/")
+        up = {
+            n for n, space in node.get_node_names_and_namespaces() if space == node.get_namespace()
+        }
+        names = [n for n in registry.NODES if n in up and n != node.get_name()]
+        self.clients = {n: AsyncParameterClient(node, f"{ns}/{n}") for n in names}
+        self.values: dict[str, dict[str, Any]] = {}
+        self.asked: set[str] = set()
+        self.deadline = time.monotonic() + timeout_s
+
+    @property
+    def done(self) -> bool:
+        return len(self.values) == len(self.clients) or time.monotonic() > self.deadline
+
+    def poll(self) -> None:
+        """Send the questions whose services are there (answers arrive on the executor)."""
+        for name, client in self.clients.items():
+            if name not in self.asked and client.services_are_ready():
+                self.asked.add(name)
+                client.list_parameters(callback=lambda f, name=name: self._listed(name, f))
+
+    def _listed(self, name: str, future: Any) -> None:
+        info = registry.NODES[name]
+        own = {spec.name for spec in info.params}
+        listed = [
+            p for p in future.result().result.names if p in own or p.startswith(info.model_prefixes)
+        ]
+        self.clients[name].get_parameters(listed, callback=lambda f: self._got(name, listed, f))
+
+    def _got(self, name: str, names: list[str], future: Any) -> None:
+        values = future.result().values
+        self.values[name] = {
+            n: _plain(parameter_value_to_python(v)) for n, v in zip(names, values, strict=True)
+        }
+
+    def snapshot(self) -> dict[str, dict[str, Any]]:
+        """Node name -> flat parameters, for every node that answered, in registry order."""
+        return {n: self.values[n] for n in registry.NODES if n in self.values}
