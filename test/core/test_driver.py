@@ -237,3 +237,20 @@ def test_bad_driver_arguments():
         SafeDriver(limits(), 0.0)
     with pytest.raises(ValueError, match="unknown"):
         DriverLimits.from_params({**limits().to_params(), "vmax": 1.0})
+
+
+def test_the_end_ramp_reaches_the_safe_state_by_design_not_as_a_fault():
+    """End of a run (docs/interfaces.md "End of stream"): from the last output to
+    safe_voltage at the slew limit, in pieces of at most max_samples; no counter moves."""
+    lim = limits(safe_voltage=10.0)
+    d = SafeDriver(lim, TS)
+    d.process([10.0 + 20.0 * k for k in range(1, 6)])  # up to 110 V, 20 V per sample
+    before = d.counters()
+    first = d.end_ramp(3)
+    rest = d.end_ramp(100)
+    ramp = np.concatenate([first, rest])
+    assert len(first) == 3
+    np.testing.assert_allclose(ramp, [90.0, 70.0, 50.0, 30.0, 10.0])
+    assert_safe_trace(ramp, lim, 110.0)
+    assert d.state == "safe" and d.end_ramp(100).size == 0
+    assert d.counters() == before  # neither a watchdog trip nor a clamp
