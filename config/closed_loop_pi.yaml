@@ -34,6 +34,7 @@
 /**/reference_generator:
   ros__parameters:
     pacing: lockstep
+    graph: closed_loop  # wait for pi_controller, not the three stages (also under ros2 run)
     scenario:
       type: step
       amplitude_m: 70.0e-6
