@@ -26,6 +26,7 @@ from typing import Any
 from piezo_openloop.errors import ParamsError
 from piezo_openloop.params import schema
 from piezo_openloop.params.schema import ParamSpec
+from piezo_openloop.params.streaming import check_generator
 from piezo_openloop.signals import SIGNAL_FIELDS, SIGNALS
 
 OPEN_LOOP = "open_loop"
@@ -80,7 +81,7 @@ NODE_TABLE: tuple[NodeInfo, ...] = (
         start_rank=6,
         stop_rank=0,
         description="the scenario's reference samples, paced in real time or in lockstep",
-        check=schema.check_generator,
+        check=check_generator,
     ),
     NodeInfo(
         name="input_shaper",

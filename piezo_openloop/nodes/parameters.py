@@ -28,8 +28,8 @@ from piezo_openloop.params.schema import (
     ParamSpec,
     check_use_sim_time,
     check_value,
-    resolve_auto,
 )
+from piezo_openloop.params.streaming import resolve_auto
 from piezo_openloop.registry import NodeInfo
 
 #: The reason a ``set_parameters`` call gets for a parameter fixed for the run.

@@ -18,6 +18,7 @@ from typing import Any
 from piezo_openloop.core.pi_design import THESIS_DESIGN2_GAINS
 from piezo_openloop.core.reference import SCENARIO_DEFAULTS, SCENARIO_TYPES
 from piezo_openloop.params.files import ParamsError, flatten, unflatten
+from piezo_openloop.params.streaming import resolve_auto
 from piezo_openloop.signals import SIGNALS
 
 
@@ -58,33 +59,12 @@ COMMON = [
         "samples_per_message",
         0,
         "B samples per message on every chain topic: 0 = chosen from the sample rate "
-        "(MESSAGE_PERIOD_S of samples: 10 at 1 kHz, 100 at 10 kHz), 1 = one JointState per "
+        "(10 ms of samples: 10 at 1 kHz, 100 at 10 kHz), 1 = one JointState per "
         "sample, B > 1 = a JointTrajectory of B points",
         0,
         10000,
     ),
 ]
-
-#: the default message period (s): ``samples_per_message: 0`` is round(fs * this), at
-#: least 1 (README "Samples per message")
-MESSAGE_PERIOD_S = 0.01
-#: ``window: 0`` (lockstep samples in flight) is this many messages, at least 50 samples
-WINDOW_MESSAGES = 10
-
-
-def auto_samples_per_message(sample_rate_hz: float) -> int:
-    """B for ``samples_per_message: 0``: :data:`MESSAGE_PERIOD_S` of samples, at least 1."""
-    return max(1, round(float(sample_rate_hz) * MESSAGE_PERIOD_S))
-
-
-def resolve_auto(p: dict[str, Any]) -> dict[str, Any]:
-    """``samples_per_message: 0`` and ``window: 0`` replaced, in place, by what they
-    mean at the node's sample rate (returns ``p``)."""
-    if p.get("samples_per_message") == 0 and "sample_rate_hz" in p:
-        p["samples_per_message"] = auto_samples_per_message(p["sample_rate_hz"])
-    if p.get("window") == 0:
-        p["window"] = max(50, WINDOW_MESSAGES * int(p.get("samples_per_message") or 1))
-    return p
 
 
 INPUT_QOS = _s(
@@ -122,7 +102,7 @@ REFERENCE_GENERATOR = [
     _i(
         "window",
         0,
-        "lockstep: samples in flight at most; 0 = WINDOW_MESSAGES messages (10 B, at least 50)",
+        "lockstep: samples in flight at most; 0 = 10 messages (10 B, at least 50)",
         0,
         1000000,
     ),
@@ -411,21 +391,6 @@ def check_driver_limits(p: Mapping[str, Any]) -> None:
     """actuator_driver: the voltage range is not empty."""
     if p["limits.v_min"] >= p["limits.v_max"]:
         raise ParamsError("parameter 'limits.v_min': must be below limits.v_max")
-
-
-def check_generator(p: Mapping[str, Any]) -> None:
-    """reference_generator: ``max_lag_s`` below what the chain can buffer (the history of
-    every sample topic, HISTORY_DEPTH messages of samples_per_message samples), so a run
-    that falls behind stops before a sample is overwritten."""
-    from piezo_openloop.signals import HISTORY_DEPTH
-
-    buffered_s = HISTORY_DEPTH * p["samples_per_message"] / p["sample_rate_hz"]
-    if p["pacing"] == "realtime" and not p["max_lag_s"] < buffered_s:
-        raise ParamsError(
-            f"parameter 'max_lag_s': {p['max_lag_s']:g} s is not below what the chain "
-            f"buffers ({HISTORY_DEPTH} messages of {p['samples_per_message']} samples at "
-            f"{p['sample_rate_hz']:g} Hz = {buffered_s:g} s)"
-        )
 
 
 def check_pi_output_range(p: Mapping[str, Any]) -> None:
