@@ -18,6 +18,7 @@ from typing import Any
 from piezo_openloop.core.pi_design import THESIS_DESIGN2_GAINS
 from piezo_openloop.core.reference import SCENARIO_DEFAULTS, SCENARIO_TYPES
 from piezo_openloop.params.files import ParamsError, flatten, unflatten
+from piezo_openloop.params.streaming import resolve_auto
 from piezo_openloop.signals import SIGNALS
 
 
@@ -56,13 +57,15 @@ COMMON = [
     _f("sample_rate_hz", 1000.0, "sample rate of the run (Hz)", 1.0, 100000.0, ro=True),
     _i(
         "samples_per_message",
-        1,
-        "B samples per message on every chain topic: 1 = one JointState per sample, "
-        "B > 1 = a JointTrajectory of B points",
-        1,
+        0,
+        "B samples per message on every chain topic: 0 = chosen from the sample rate "
+        "(10 ms of samples: 10 at 1 kHz, 100 at 10 kHz), 1 = one JointState per "
+        "sample, B > 1 = a JointTrajectory of B points",
+        0,
         10000,
     ),
 ]
+
 
 INPUT_QOS = _s(
     "input_qos",
@@ -96,7 +99,13 @@ REFERENCE_GENERATOR = [
         "realtime: timer at the sample rate; lockstep: paced by displacement",
         ("realtime", "lockstep"),
     ),
-    _i("window", 50, "lockstep: samples in flight at most", 1, 100000),
+    _i(
+        "window",
+        0,
+        "lockstep: samples in flight at most; 0 = 10 messages (10 B, at least 50)",
+        0,
+        1000000,
+    ),
     _f("start_delay_s", 0.0, "wait before the first sample (s)", 0.0, 3600.0),
     _i("wait_for_subscribers", 1, "publish only once this many subscribers match", 0, 100),
     _f(
@@ -110,6 +119,28 @@ REFERENCE_GENERATOR = [
     _b("wait_for_displacement", True, "finish only when every sample came back as displacement"),
     _f(
         "completion_timeout_s", 20.0, "give up waiting for displacement after this (s)", 0.0, 3600.0
+    ),
+    _s(
+        "graph",
+        "open_loop",
+        "the graph whose every node must be up, and every signal matched, before the first "
+        "sample (the registry's graphs)",
+        ("open_loop", "closed_loop"),
+    ),
+    _f(
+        "start_timeout_s",
+        120.0,
+        "give up waiting for the graph before the first sample after this (s)",
+        0.1,
+        3600.0,
+    ),
+    _f(
+        "max_lag_s",
+        5.0,
+        "realtime: stop the run when displacement lags real time by more (s), 0 = off; "
+        "below what the chain buffers (10000 messages)",
+        0.0,
+        3600.0,
     ),
     _s("scenario.type", SCENARIO_DEFAULTS["type"], "trajectory", SCENARIO_TYPES),
     _f("scenario.duration_s", SCENARIO_DEFAULTS["duration_s"], "run length (s)", 1e-3, 1e6),
@@ -389,7 +420,7 @@ def validate_params(
             out[name] = value
         else:
             raise ParamsError(f"{node}: unknown parameter '{name}'")
-    return out
+    return resolve_auto(out)
 
 
 def check_driver_limits(p: Mapping[str, Any]) -> None:

@@ -10,6 +10,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -89,9 +90,10 @@ def test_graph_and_offline_chain_agree_sample_for_sample(
     tmp_path, ros_env, request, single_process
 ):
     """The default configuration (every stage on, the bimorph models), staircase, lockstep
-    pacing, one sample per message: the bag holds every sample on every topic, in order,
-    and equals the offline chain.  Every node its own process: the run shared with
-    test_bag_opens_with_rosbags... and the feedforward test (conftest.staircase_graph)."""
+    pacing, the default samples per message (10 at 1 kHz): the bag holds every sample on
+    every topic, in order, and equals the offline chain.  Every node its own process: the
+    run shared with test_bag_opens_with_rosbags... and the feedforward test
+    (conftest.staircase_graph)."""
     if single_process:
         overrides = {"reference_generator": {"pacing": "lockstep", "scenario": STAIRCASE}}
         run, result = _run(tmp_path, "staircase", overrides, single_process=True)
@@ -100,7 +102,7 @@ def test_graph_and_offline_chain_agree_sample_for_sample(
     gen = run["reference_generator"]
     assert (gen["scenario.dwell_s"], gen["scenario.duration_s"]) == (0.5, 2.1)
     # lockstep on the simulator: no samples lost or reordered, none missing at the end
-    _assert_complete(result.bag, N_STAIRCASE, 1000.0)
+    _assert_complete(result.bag, N_STAIRCASE, 1000.0, run["recorder"]["samples_per_message"])
     # The driver's watchdog ramp to the safe state after the run adds drive samples
     # past the last reference stamp: the run proper is where the reference exists.
     graph = load_run(result.bag).drop_missing(("reference",))
@@ -193,7 +195,7 @@ def test_realtime_250hz_loses_nothing(tmp_path, ros_env, model_file):
     # a mode the 250 Hz grid can represent (inline parameters override the model file)
     overrides["input_shaper"]["shaper"] = {"wn": 2 * math.pi * 40.0}
     run, result = _run(tmp_path, "default", overrides)
-    _assert_complete(result.bag, 500, 250.0)
+    _assert_complete(result.bag, 500, 250.0, run["recorder"]["samples_per_message"])
     # realtime pacing keeps the configured watchdog (only lockstep on the simulator waits)
     snapshot = yaml.safe_load(load_run(result.bag).run_info["config_yaml"])
     driver = snapshot["/**/actuator_driver"]["ros__parameters"]
@@ -229,10 +231,16 @@ def test_bag_opens_with_rosbags_and_says_how_it_was_made(staircase_graph):
     with Reader(result.bag) as reader:
         topics = set(reader.topics)
         assert "/piezo/run_info" in topics and "/piezo/displacement" in topics
-        # the nodes' event topics, from the registry (no trip in this run: none recorded)
+        # the nodes' event topics, from the registry: no trip in this run, only the
+        # driver's end of the run (docs/interfaces.md "End of stream")
         for rel, msgtype in event_topics().items():
             assert reader.topics[f"/piezo/{rel}"].msgtype == msgtype
-            assert reader.topics[f"/piezo/{rel}"].msgcount == 0
+        events = [
+            json.loads(raw[8 : 7 + int.from_bytes(raw[4:8], "little")].decode())["event"]
+            for conn, _, raw in reader.messages()
+            if conn.topic == "/piezo/driver_event"
+        ]
+        assert events == ["end_of_run"]
         assert reader.topics["/piezo/run_info"].msgcount == 1
     info = load_run(result.bag).run_info
     assert info["package_version"]
@@ -240,13 +248,16 @@ def test_bag_opens_with_rosbags_and_says_how_it_was_made(staircase_graph):
     assert "/**/plant_simulator" in info["config_yaml"]
     assert info["sample_rate_hz"] == 1000.0
     # lockstep on the simulated plant: the snapshot shows the driver's watchdog raised to
-    # the generator's completion timeout (docs/interfaces.md), hence no ramp after the run
+    # the generator's completion timeout (docs/interfaces.md), hence no watchdog ramp;
+    # the drive ends with the end-of-run ramp (here one sample), which load_run leaves out
     snapshot = yaml.safe_load(info["config_yaml"])
     driver = snapshot["/**/actuator_driver"]["ros__parameters"]
     generator = snapshot["/**/reference_generator"]["ros__parameters"]
     assert driver["watchdog_timeout_s"] == generator["completion_timeout_s"] == 20.0
     stamps, _ = read_topic_series(result.bag, "/piezo/drive_voltage")
-    assert stamps.size == N_STAIRCASE
+    ramp = load_run(result.bag).end_of_run_samples
+    assert ramp >= 1 and stamps.size == N_STAIRCASE + ramp
+    assert load_run(result.bag).time.size == N_STAIRCASE
 
 
 def test_closed_loop_pi_graph_agrees_with_the_offline_loop(tmp_path, ros_env):
