@@ -427,6 +427,8 @@ COMMANDS = {
     "thesis-pi": _lazy("piezo_openloop.workflows.studies.thesis_pi"),
     "results": _lazy("piezo_openloop.workflows.results"),
     "reindex": _lazy("piezo_openloop.cli.reindex"),
+    "validate": _lazy("piezo_openloop.cli.validate"),
+    "calibrate": _lazy("piezo_openloop.calibrate.cli"),
 }
 HELP = {
     "run": "the node graph for one configuration and scenario, recorded to a bag",
@@ -440,4 +442,6 @@ HELP = {
     "thesis-pi": "the thesis's PI feedback baseline beside the open-loop chain (offline study)",
     "results": "the reproduction report: our figures beside the papers' (docs/results.md)",
     "reindex": "rebuild the index and metadata of a bag whose recorder was killed",
+    "validate": "score a model on records it was not fitted on (fit %, max error, per part)",
+    "calibrate": "plan, record through the graph, identify and validate a lab's actuator",
 }
