@@ -24,10 +24,11 @@ LAYERS = (
     "diagnose",
     "compare",
     "workflows",
+    "calibrate",
     "nodes",
     "cli",
 )
-NO_ROS = ("core", "plant", "params", "registry", "signals", "errors", "io", "graph")
+NO_ROS = ("core", "plant", "params", "registry", "signals", "errors", "io", "graph", "calibrate")
 
 
 @cache  # each file is parsed once for the three tests below

@@ -90,7 +90,8 @@ def run_graph(
     rec["bag_path"] = str(bag)
     rec["storage"] = storage
     rec["scenario_name"] = scenario_name
-    rec["plant_preset"] = run["plant_simulator"]["preset"]
+    # a lab's hardware graph has no plant_simulator: '' in the run-info record
+    rec["plant_preset"] = run["plant_simulator"]["preset"] if "plant_simulator" in run else ""
     gen = run["reference_generator"]
     gen["wait_for_subscribers"] = max(gen["wait_for_subscribers"], 2)  # shaper + recorder
     relax_lockstep_watchdog(run)
