@@ -30,10 +30,15 @@ HELD_OUT_STEPS = 3
 
 
 def _scaled(v: np.ndarray, scale: float) -> np.ndarray:
-    """``v`` resampled at ``scale`` times its length (linear interpolation), first and
-    last samples kept."""
-    n = max(2, round(v.size * scale))
-    return np.interp(np.linspace(0, v.size - 1, n), np.arange(v.size), v)
+    """The piecewise-linear ``v`` with every segment ``scale`` times as long: its corners
+    (and jumps) kept exactly, linear in between."""
+    d2 = np.abs(np.diff(v, 2))
+    tol = 1e-9 * max(1.0, float(np.ptp(v)))
+    corners = np.unique(np.concatenate([[0, v.size - 1], np.flatnonzero(d2 > tol) + 1]))
+    at = np.round(corners * scale).astype(int)
+    for i in range(1, at.size):  # a jump stays a jump: one sample apart
+        at[i] = max(at[i], at[i - 1] + 1)
+    return np.interp(np.arange(at[-1] + 1), at, v[corners])
 
 
 def calibration_drives(

@@ -9,8 +9,9 @@ On the check record (drive v in V, displacement y in m, rest and hold windows fr
   the rest's noise (and below ``MIN_RESPONSE_SHARE`` of |y| there): no response;
 - dy of the sign opposite to the drive's step: wrong sign (a reference is displacement
   that grows with the voltage, docs/models.md s.1);
-- the second half of the ramp moving y less than ``SATURATION_RATIO`` times the first
-  half did, or y pinned at one value over the hold: the sensor saturates.
+- y moving from the ramp's middle (40 to 60 % of the step) to the hold less than
+  ``SATURATION_RATIO`` times it moved from rest to that middle, or y pinned at one
+  value over the hold: the sensor saturates.
 """
 
 from __future__ import annotations
@@ -64,11 +65,10 @@ def check_response(
     ramp = ramp[ok[ramp]]
     if ramp.size >= 4:
         frac = (v[ramp] - np.median(v[rest])) / dv
-        lower = ramp[(frac > 0.05) & (frac <= 0.5)]
-        upper = ramp[frac > 0.5]
-        if lower.size and upper.size:
-            first = float(np.mean(y[lower]) - np.median(y_rest))
-            second = float(np.median(y_hold) - np.mean(y[lower]))
+        half = ramp[(frac >= 0.4) & (frac <= 0.6)]
+        if half.size:
+            first = float(np.median(y[half]) - np.median(y_rest))
+            second = float(np.median(y_hold) - np.median(y[half]))
             pinned = np.ptp(y_hold) == 0 and noise > 0
             if (first * dy > 0 and second < SATURATION_RATIO * first * np.sign(dy)) or pinned:
                 raise CommandError(
