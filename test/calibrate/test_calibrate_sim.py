@@ -92,7 +92,7 @@ def test_the_installed_model_beats_the_baseline_out_of_sample(calibrated, tmp_pa
 
 
 def test_a_second_calibrate_plays_no_drive_again(calibrated, capsys):
-    preset, _, out, args = calibrated
+    preset, _, _, args = calibrated
     if preset != "bimorph":
         pytest.skip("once is enough: the bimorph")
     capsys.readouterr()

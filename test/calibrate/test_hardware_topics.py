@@ -1,0 +1,104 @@
+"""calibrate on "hardware topics": LAB.yaml names no plant preset, so the graph runs
+without the simulator, in real time, and the actuator is a lab's: a stand-in amplifier
+node (standin_amplifier.py) takes ``drive_voltage`` and a stand-in sensor node
+(standin_sensor.py) publishes ``displacement`` with the sensor-data QoS (best effort),
+each a separate plain rclpy process that imports nothing of this package.  And the bad
+labs: a sensor topic nobody publishes, a sensor of the wrong sign: one line, exit 2,
+the actuator driven no further than the check drive."""
+
+from __future__ import annotations
+
+import re
+import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from piezo_openloop.cli.main import main
+from piezo_openloop.graph.procs import start_process, stop_process
+from piezo_openloop.identify import read_model
+from piezo_openloop.io import load_run
+
+pytestmark = pytest.mark.ros
+
+HERE = Path(__file__).resolve().parent
+V_MIN, V_MAX = -10.0, 60.0
+LAB = (
+    f"/**/actuator_driver:\n  ros__parameters:\n    limits:\n      v_min: {V_MIN}\n"
+    f"      v_max: {V_MAX}\n"
+    "/**/reference_generator:\n  ros__parameters:\n    input_qos: sensor_data\n"
+    "/**/recorder:\n  ros__parameters:\n    input_qos: sensor_data\n"
+    "/**:\n  ros__parameters:\n    channels: [tip]\n    sample_rate_hz: 200.0\n"
+)
+
+
+@contextmanager
+def standins(
+    env: dict[str, str], logs: Path, *sensor_args: str, sensor: bool = True
+) -> Iterator[None]:
+    """The stand-in amplifier and (unless not ``sensor``) sensor, running meanwhile."""
+    procs = [start_process([sys.executable, str(HERE / "standin_amplifier.py")], env,
+                           logs / "amplifier.log")]  # fmt: skip
+    if sensor:
+        cmd = [sys.executable, str(HERE / "standin_sensor.py"), *sensor_args]
+        procs.append(start_process(cmd, env, logs / "sensor.log"))
+    try:
+        yield
+    finally:
+        for proc in procs:
+            stop_process(proc)
+
+
+def _lab(root: Path) -> Path:
+    lab = root / "lab.yaml"
+    lab.write_text(LAB, encoding="utf-8")
+    return lab
+
+
+def test_calibrate_on_a_lab_amplifier_and_sensor(ros_env, tmp_path, capsys):
+    lab, out = _lab(tmp_path), tmp_path / "out"
+    with standins(ros_env, tmp_path):
+        rc = main(["calibrate", "--config", str(lab), "--out", str(out), "--time-scale", "0.1"])
+    captured = capsys.readouterr()
+    assert rc == 0, captured.err
+    assert "the lab's hardware, real time" in captured.err
+    model = read_model(out / "model.yaml")
+    assert {"hysteresis", "creep"} <= set(model.params)
+    assert 0.8e-6 < model.params["static_gain_m_per_v"] < 1.6e-6  # the stand-in's 0.8 + 0.4
+    held_out = [ln for ln in captured.out.splitlines() if "(held out)" in ln]
+    assert held_out, captured.out
+    fit, err, base_fit, base_err = (
+        float(x) for x in re.findall(r"(-?[\d.]+) %", held_out[0].split(":", 1)[1])
+    )
+    print(f"hardware topics, held-out minor loops: fit {fit:.2f} %, max error {err:.2f} % "
+          f"of stroke (baseline V = y/k: {base_fit:.2f} %, {base_err:.2f} %)")  # fmt: skip
+    assert fit > base_fit and err < 0.75 * base_err
+    hyst = load_run(out / "bags" / "hysteresis")
+    assert hyst.run_info.get("plant_preset", "") == ""  # no simulator in the graph
+
+
+def _refused(env, tmp_path, capsys, *sensor_args: str, sensor: bool = True) -> tuple[str, Path]:
+    lab, out = _lab(tmp_path), tmp_path / "out"
+    with standins(env, tmp_path, *sensor_args, sensor=sensor):
+        rc = main(["calibrate", "--config", str(lab), "--out", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2
+    line = err[-1]
+    assert line.startswith("piezo-openloop calibrate: error: check drive:")
+    assert not (out / "bags" / "hysteresis").exists()  # no planned drive was played
+    drive = load_run(out / "bags" / "check").voltage
+    assert np.max(np.abs(drive)) <= 0.05 * (V_MAX - V_MIN) + 1e-9  # the check step, no more
+    return line, out
+
+
+def test_a_sensor_topic_nobody_publishes_is_one_line(ros_env, tmp_path, capsys):
+    line, _ = _refused(ros_env, tmp_path, capsys, sensor=False)
+    assert "nobody publishes" in line
+
+
+def test_a_sensor_of_the_wrong_sign_is_one_line(ros_env, tmp_path, capsys):
+    line, _ = _refused(ros_env, tmp_path, capsys, "--sign", "-1")
+    assert "wrong sign" in line
