@@ -207,7 +207,19 @@ def identify_records(rec: Recorded, time_scale: float, say: Callable[[str], None
     try:
         return identify_model(runs, parts, options, progress=say)
     except IdentificationError as exc:
-        raise CommandError(f"identify: {exc}") from None
+        if "dynamics" not in parts or "dynamics" not in str(exc):
+            raise CommandError(f"identify: {exc}") from None
+        # the mode is not identifiable here (e.g. near fs / 2): the rest still is
+        say(f"identify: no dynamics ({exc}); identifying hysteresis and creep without them")
+        rest = [(p, r) for p, r in runs if p != "dynamics"]
+        try:
+            model = identify_model(rest, [p for p in parts if p != "dynamics"], options, say)
+        except IdentificationError as again:
+            raise CommandError(f"identify: {again}") from None
+        model.details.setdefault("notes", {}).setdefault("items", []).append(
+            f"dynamics not identified: {exc}"
+        )
+        return model
 
 
 __all__ = ["Recorded", "checked", "identify_records", "play", "record_plan"]
