@@ -47,36 +47,42 @@ def calibration_drives(
     fs: float,
     max_amplitude_v: float | None = None,
     time_scale: float = 1.0,
+    lead_s: float = 0.0,
 ) -> dict[str, tuple[str, np.ndarray]]:
-    """{name: (part, voltage V)}: the plan (identify/plan.py), ``time_scale`` applied."""
+    """{name: (part, voltage V)}: the plan (identify/plan.py), ``time_scale`` applied,
+    ``lead_s`` (s) more rest before each drive (hardware: the first samples of a
+    best-effort sensor may be lost while its path warms up)."""
     if not 0 < time_scale <= 1:
         raise ValueError(f"time_scale: must be in (0, 1], got {time_scale!r}")
     drives = planned_drives(v_min, v_max, fs, max_amplitude_v)
-    if time_scale == 1:
-        return drives
     out = {}
+    extra = round(lead_s * fs)
     for name, (part, v) in drives.items():
-        if name in SCALED:
+        if name in SCALED and time_scale != 1:
             lead = max(1, round(REST_S * fs))
             v = np.concatenate([v[:lead], _scaled(v[lead:], time_scale)])
-        out[name] = (part, v)
+        out[name] = (part, np.concatenate([np.full(extra, v[0]), v]))
     return out
 
 
-def check_drive(v_min: float, v_max: float, fs: float) -> tuple[np.ndarray, slice, slice]:
-    """The check drive (V): rest, a ramp of ``CHECK_SHARE`` of the range towards the
-    larger side, held, and back; with the rest and the hold windows (slices)."""
+def check_drive(
+    v_min: float, v_max: float, fs: float, lead_s: float = 0.0
+) -> tuple[np.ndarray, slice, slice]:
+    """The check drive (V): rest (``REST_S`` plus ``lead_s``), a ramp of ``CHECK_SHARE``
+    of the range towards the larger side, held, and back; with the rest window (the
+    last ``REST_S`` of the lead) and the hold window (the hold's second half)."""
     rest = min(max(0.0, v_min), v_max)
     span = v_max - v_min
     target = (
         rest + CHECK_SHARE * span if v_max - rest >= rest - v_min else rest - CHECK_SHARE * span
     )
-    lead, ramp, hold = (max(2, round(s * fs)) for s in (REST_S, CHECK_RAMP_S, CHECK_HOLD_S))
+    tail, ramp, hold = (max(2, round(s * fs)) for s in (REST_S, CHECK_RAMP_S, CHECK_HOLD_S))
+    lead = tail + round(lead_s * fs)
     up = rest + (target - rest) * np.arange(1, ramp + 1) / ramp
     v = np.concatenate(
-        [np.full(lead, rest), up, np.full(hold, target), up[::-1], np.full(lead, rest)]
+        [np.full(lead, rest), up, np.full(hold, target), up[::-1], np.full(tail, rest)]
     )
-    return v, slice(0, lead), slice(lead + ramp + hold // 2, lead + ramp + hold)
+    return v, slice(lead - tail, lead), slice(lead + ramp + hold // 2, lead + ramp + hold)
 
 
 def held_out_from(name: str, v: np.ndarray) -> int | None:

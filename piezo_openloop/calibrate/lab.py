@@ -25,6 +25,8 @@ from piezo_openloop.registry import STAGES
 LOCKSTEP_MESSAGES_IN_FLIGHT = 4
 #: hardware: the generator gives up this long (s) after the last displacement
 HARDWARE_COMPLETION_S = 5.0
+#: hardware: wait this long (s) after the graph's subscribers match, before the drive
+HARDWARE_SETTLE_S = 1.5
 
 
 @dataclass(frozen=True)
@@ -124,6 +126,7 @@ def drive_run(lab: Lab, drive_csv: Path) -> RunParams:
         # recorded displacement is checked instead (calibrate.session)
         gen["wait_for_displacement"] = False
         gen["completion_timeout_s"] = HARDWARE_COMPLETION_S
+        gen["settle_s"] = HARDWARE_SETTLE_S  # the lab's nodes match the graph meanwhile
     overrides["reference_generator"] = gen
     run = resolve_run(lab.path, None, overrides)
     if not lab.simulated:

@@ -36,6 +36,13 @@ from piezo_openloop.io.run_data import RunData
 
 #: a hardware record is complete with at least this share of its displacement samples
 MIN_RECEIVED_SHARE = 0.98
+#: hardware: rest (s) before every drive: while a best-effort sensor's path warms up
+HARDWARE_LEAD_S = 1.0
+
+
+def lead_s(lab: Lab) -> float:
+    """More rest before every drive on hardware (drives.calibration_drives)."""
+    return 0.0 if lab.simulated else HARDWARE_LEAD_S
 
 
 def _say(text: str) -> None:
@@ -97,7 +104,7 @@ def to_rest(lab: Lab, bag: Path) -> None:
 
 def checked(lab: Lab, out: Path, say: Callable[[str], None] = _say) -> float:
     """Play the check drive (bags/check, replayed every time) and judge it; its gain m/V."""
-    v, rest, hold = check_drive(lab.v_min, lab.v_max, lab.fs)
+    v, rest, hold = check_drive(lab.v_min, lab.v_max, lab.fs, lead_s(lab))
     path = out / "plan" / "check.csv"
     path.parent.mkdir(parents=True, exist_ok=True)
     write_drive(path, v, lab.fs, "check")
@@ -140,11 +147,17 @@ def _trimmed(run: RunData, n: int, simulated: bool, name: str) -> RunData:
     lost displacement samples dropped; CommandError when too many were lost."""
     run = run.select(slice(0, n))
     y = run.displacement
-    if y is None:
+    if y is None or not np.any(np.isfinite(y)):
         raise CommandError(f"drive {name}: no displacement recorded")
     lost = ~np.isfinite(y) | ~np.isfinite(run.voltage)
     if lost.any():
-        share = 1.0 - lost.mean()
+        # samples lost at the ends while the drive rests there (a sensor driver that
+        # matched late, the last answers after the recorder stopped) are not counted
+        got = np.flatnonzero(~lost)
+        v = run.voltage
+        at_rest = np.all(v[: got[0]] == v[0]) and np.all(v[got[-1] + 1 :] == v[-1])
+        counted = lost[got[0] : got[-1] + 1] if at_rest else lost
+        share = 1.0 - counted.mean()
         if simulated or share < MIN_RECEIVED_SHARE:
             raise CommandError(
                 f"drive {name}: only {100 * share:.1f} % of the displacement samples arrived"
@@ -157,7 +170,9 @@ def record_plan(
     lab: Lab, out: Path, time_scale: float = 1.0, say: Callable[[str], None] = _say
 ) -> Recorded:
     """Plan the drives, play each one not yet recorded; the records."""
-    drives = calibration_drives(lab.v_min, lab.v_max, lab.fs, lab.max_amplitude_v, time_scale)
+    drives = calibration_drives(
+        lab.v_min, lab.v_max, lab.fs, lab.max_amplitude_v, time_scale, lead_s(lab)
+    )
     manifest = write_drives(drives, lab.fs, out / "plan", (lab.v_min, lab.v_max), time_scale)
     rec = Recorded()
     rec.planned_s = sum(v.size for _, v in drives.values()) / lab.fs

@@ -64,6 +64,7 @@ def main() -> None:
     args, _ = parser.parse_known_args()
     rclpy.init()
     node = Sensor(args.namespace, args.sign, args.saturate_m)
+    print("ready", flush=True)
     try:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
