@@ -60,8 +60,9 @@ def handler(args: argparse.Namespace) -> int:
     write_model(model, out / "model.yaml")
     calibrated = write_calibrated(out, lab.path)
     scores = validate_records(model.params, rec)
-    report = write_report(out, lab.path, model, rec, scores, time.monotonic() - started)
-    run_lines, snippet = usage_lines(out, lab.path)
+    wall = time.monotonic() - started
+    report = write_report(out, lab.path, model, rec, scores, wall, lab.simulated)
+    run_lines, snippet = usage_lines(out, lab.path, lab.simulated)
     for s, b in zip(*scores, strict=True):
         print(
             f"{s.name}: fit {s.fit_pct:.2f} %, max error {s.max_error_pct:.2f} % of stroke "

@@ -123,18 +123,24 @@ def _plots(params: dict[str, Any], rec: Recorded, out: Path) -> list[tuple[str, 
     return made
 
 
-def usage_lines(out: Path, lab_path: Path) -> tuple[str, str]:
-    """(the ros2 run / ros2 launch lines, the params snippet) that use DIR/model.yaml."""
+def usage_lines(out: Path, lab_path: Path, simulated: bool = True) -> tuple[str, str]:
+    """(the ros2 run / ros2 launch lines, the params snippet) that use DIR/model.yaml.
+    On hardware (``simulated`` false) every node of the graph but the simulator, each
+    with ``ros2 run`` (the launch file starts ``plant_simulator``)."""
+    from piezo_openloop.registry import OPEN_LOOP, start_order
+
     model = (out / "model.yaml").resolve()
     calibrated = (out / "calibrated.yaml").resolve()
     snippet = "\n".join(
         f"/**/{stage}:\n  ros__parameters:\n    enabled: true\n    model_file: {model}"
         for stage in STAGES
     )
-    lines = [f"ros2 run piezo_openloop {stage} --ros-args --params-file {calibrated}"
-             for stage in STAGES]  # fmt: skip
-    lines.append(f"ros2 launch piezo_openloop openloop.launch.py config:={calibrated}")
-    lines.append(f"piezo-openloop run --config {calibrated} --scenario SCENARIO")
+    nodes = STAGES if simulated else [n for n in start_order(OPEN_LOOP) if n != "plant_simulator"]
+    lines = [f"ros2 run piezo_openloop {node} --ros-args --params-file {calibrated}"
+             for node in nodes]  # fmt: skip
+    if simulated:
+        lines.append(f"ros2 launch piezo_openloop openloop.launch.py config:={calibrated}")
+        lines.append(f"piezo-openloop run --config {calibrated} --scenario SCENARIO")
     return "\n".join(lines), snippet
 
 
@@ -170,10 +176,11 @@ def write_report(
     rec: Recorded,
     scores: tuple[list[Score], list[Score]],
     wall_s: float,
+    simulated: bool = True,
 ) -> Path:
     """DIR/report.md with its plots."""
     plots = _plots(model.params, rec, out)
-    run_lines, snippet = usage_lines(out, lab_path)
+    run_lines, snippet = usage_lines(out, lab_path, simulated)
     text = [
         "# Calibration report",
         "",

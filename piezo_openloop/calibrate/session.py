@@ -36,6 +36,8 @@ from piezo_openloop.io.run_data import RunData
 
 #: a hardware record is complete with at least this share of its displacement samples
 MIN_RECEIVED_SHARE = 0.98
+#: hardware: a gap of lost samples up to this long (s) is interpolated
+MAX_GAP_S = 0.05
 #: hardware: rest (s) before every drive: while a best-effort sensor's path warms up
 HARDWARE_LEAD_S = 1.0
 
@@ -142,27 +144,49 @@ def _complete(bag: Path, samples: int) -> RunData | None:
     return run if info.get("samples") == samples else None
 
 
-def _trimmed(run: RunData, n: int, simulated: bool, name: str) -> RunData:
-    """The planned n samples of a recorded drive (the watchdog's ramp after them cut),
-    lost displacement samples dropped; CommandError when too many were lost."""
+def _gaps(lost: np.ndarray) -> list[tuple[int, int]]:
+    """(start, length) of every run of True in ``lost``."""
+    edges = np.diff(np.concatenate([[0], lost.astype(np.int8), [0]]))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    return list(zip(starts.tolist(), (ends - starts).tolist(), strict=True))
+
+
+def _trimmed(
+    run: RunData, n: int, simulated: bool, name: str, say: Callable[[str], None] = _say
+) -> RunData:
+    """The planned n samples of a recorded drive (the watchdog's ramp after them cut).
+    Hardware (a best-effort sensor): samples lost at the resting ends are dropped, gaps
+    of at most ``MAX_GAP_S`` inside are filled by linear interpolation (said on stderr);
+    a CommandError when longer gaps hold more than 1 - ``MIN_RECEIVED_SHARE`` of the
+    samples.  On the simulator nothing may be lost."""
     run = run.select(slice(0, n))
     y = run.displacement
-    if y is None or not np.any(np.isfinite(y)):
+    if y is None or not np.any(np.isfinite(y)) or run.voltage is None:
         raise CommandError(f"drive {name}: no displacement recorded")
     lost = ~np.isfinite(y) | ~np.isfinite(run.voltage)
+    if not lost.any():
+        return run
+    if simulated:
+        raise CommandError(f"drive {name}: {int(lost.sum())} displacement samples missing")
+    got = np.flatnonzero(~lost)
+    v = run.voltage
+    if np.all(v[: got[0]] == v[0]) and np.all(v[got[-1] + 1 :] == v[-1]):
+        run = run.select(slice(got[0], got[-1] + 1))  # the resting ends
+        lost = lost[got[0] : got[-1] + 1]
+    short = max(1, round(MAX_GAP_S * run.sample_rate_hz))
+    long_lost = sum(length for _, length in _gaps(lost) if length > short)
+    if long_lost > (1.0 - MIN_RECEIVED_SHARE) * lost.size or not np.isfinite(run.voltage).all():
+        share = 100 * (1.0 - lost.mean())
+        raise CommandError(
+            f"drive {name}: only {share:.1f} % of the displacement samples arrived, "
+            f"{long_lost} of them lost in gaps longer than {MAX_GAP_S:g} s"
+        )
     if lost.any():
-        # samples lost at the ends while the drive rests there (a sensor driver that
-        # matched late, the last answers after the recorder stopped) are not counted
-        got = np.flatnonzero(~lost)
-        v = run.voltage
-        at_rest = np.all(v[: got[0]] == v[0]) and np.all(v[got[-1] + 1 :] == v[-1])
-        counted = lost[got[0] : got[-1] + 1] if at_rest else lost
-        share = 1.0 - counted.mean()
-        if simulated or share < MIN_RECEIVED_SHARE:
-            raise CommandError(
-                f"drive {name}: only {100 * share:.1f} % of the displacement samples arrived"
-            )
-        run = run.select(~lost)
+        k = np.arange(lost.size)
+        y = run.displacement.copy()
+        y[lost] = np.interp(k[lost], k[~lost], y[~lost])
+        run.displacement = y
+        say(f"drive {name}: {int(lost.sum())} lost displacement samples interpolated")
     return run
 
 
@@ -200,7 +224,7 @@ def record_plan(
             say(f"{head}: recorded {bag}")
         rec.runs[name] = (
             part,
-            _trimmed(run, v.size, lab.simulated, name),
+            _trimmed(run, v.size, lab.simulated, name, say),
             entries[name]["held_out_from_s"],
         )
     return rec

@@ -132,3 +132,23 @@ def test_the_short_plan_compresses_the_slow_drives_only():
     assert np.max(short["hysteresis"][1]) == np.max(full["hysteresis"][1]) == 150.0
     cut = held_out_from("hysteresis", full["hysteresis"][1])
     assert full["hysteresis"][1][cut - 1] == 150.0 and np.max(full["hysteresis"][1][cut:]) < 150
+
+
+def test_a_hardware_record_fills_short_gaps_and_refuses_long_ones():
+    from piezo_openloop.calibrate.session import _trimmed
+
+    v = np.concatenate([np.zeros(100), np.linspace(0, 50, 800), np.zeros(100)])
+    y = 1e-6 * v
+    y[:30] = np.nan  # the resting start: dropped
+    y[400:405] = np.nan  # 5 ms: filled
+    said: list[str] = []
+    run = _trimmed(_run(v, y), v.size, False, "hysteresis", said.append)
+    assert len(run) == v.size - 30 and np.all(np.isfinite(run.displacement))
+    assert run.displacement[400 - 30] == pytest.approx(1e-6 * v[400], rel=1e-6)
+    assert said and "5 lost" in said[0]
+    long = 1e-6 * v
+    long[300:400] = np.nan  # 0.1 s in the middle of the ramp: 10 % of the record
+    with pytest.raises(CommandError, match="gaps longer than"):
+        _trimmed(_run(v, long), v.size, False, "hysteresis", said.append)
+    with pytest.raises(CommandError, match="missing"):  # the simulator loses nothing
+        _trimmed(_run(v, y), v.size, True, "hysteresis", said.append)
