@@ -3,9 +3,12 @@ this package.  It measures a small actuator of its own (numpy: a play operator a
 linear part for the hysteresis, a first-order creep, a gain) driven by the amplifier's
 output (``/lab/amplifier_output``) and publishes ``displacement`` (JointState,
 position m, one entry per channel, the stamp of the drive sample it answers) with the
-sensor-data QoS (best effort, volatile): another QoS than the package's.
+sensor-data QoS (best effort, volatile; ``--qos sensor_data``, the default) or the
+default QoS (reliable, volatile; ``--qos reliable``): either another QoS than the
+package's (reliable, transient local).
 
     python standin_sensor.py [--namespace /piezo] [--sign -1] [--saturate-m 2e-6]
+                             [--qos sensor_data|reliable]
 """
 
 from __future__ import annotations
@@ -28,14 +31,16 @@ FS = 200.0  # the lab's sample rate (Hz): one sample per drive sample
 
 
 class Sensor(Node):
-    def __init__(self, namespace: str, sign: float, saturate_m: float) -> None:
+    def __init__(self, namespace: str, sign: float, saturate_m: float, qos: str) -> None:
         super().__init__("standin_sensor")
         self.sign, self.saturate = sign, saturate_m
         self.play = 0.0
         self.creep = 0.0
         self.alpha = 1.0 - np.exp(-1.0 / (FS * CREEP_TAU_S))
         self.pub = self.create_publisher(
-            JointState, f"{namespace}/displacement", qos_profile_sensor_data
+            JointState,
+            f"{namespace}/displacement",
+            qos_profile_sensor_data if qos == "sensor_data" else QoSProfile(depth=1000),
         )
         self.create_subscription(
             JointState, "/lab/amplifier_output", self.on_voltage, QoSProfile(depth=1000)
@@ -61,9 +66,10 @@ def main() -> None:
     parser.add_argument("--namespace", default="/piezo")
     parser.add_argument("--sign", type=float, default=1.0)
     parser.add_argument("--saturate-m", type=float, default=0.0)
+    parser.add_argument("--qos", choices=("sensor_data", "reliable"), default="sensor_data")
     args, _ = parser.parse_known_args()
     rclpy.init()
-    node = Sensor(args.namespace, args.sign, args.saturate_m)
+    node = Sensor(args.namespace, args.sign, args.saturate_m, args.qos)
     print("ready", flush=True)
     try:
         rclpy.spin(node)

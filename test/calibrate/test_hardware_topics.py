@@ -1,10 +1,10 @@
 """calibrate on "hardware topics": LAB.yaml names no plant preset, so the graph runs
 without the simulator, in real time, and the actuator is a lab's: a stand-in amplifier
 node (standin_amplifier.py) takes ``drive_voltage`` and a stand-in sensor node
-(standin_sensor.py) publishes ``displacement`` with the sensor-data QoS (best effort),
-each a separate plain rclpy process that imports nothing of this package.  And the bad
+(standin_sensor.py) publishes ``displacement`` with another QoS than the package's (the
+default QoS, or the sensor-data QoS: best effort), each a separate plain rclpy process that imports nothing of this package.  And the bad
 labs: a sensor topic nobody publishes, a sensor of the wrong sign: one line, exit 2,
-the actuator driven no further than the check drive."""
+the actuator driven no further than the check drive (the sensor best effort there)."""
 
 from __future__ import annotations
 
@@ -27,13 +27,18 @@ pytestmark = pytest.mark.ros
 
 HERE = Path(__file__).resolve().parent
 V_MIN, V_MAX = -10.0, 60.0
-LAB = (
-    f"/**/actuator_driver:\n  ros__parameters:\n    limits:\n      v_min: {V_MIN}\n"
-    f"      v_max: {V_MAX}\n"
-    "/**/reference_generator:\n  ros__parameters:\n    input_qos: sensor_data\n"
-    "/**/recorder:\n  ros__parameters:\n    input_qos: sensor_data\n"
-    "/**:\n  ros__parameters:\n    channels: [tip]\n    sample_rate_hz: 200.0\n"
-)
+
+
+def lab_text(input_qos: str) -> str:
+    """LAB.yaml: the driver's limits, 200 Hz, the sensor's QoS for the two nodes that
+    subscribe displacement."""
+    return (
+        f"/**/actuator_driver:\n  ros__parameters:\n    limits:\n      v_min: {V_MIN}\n"
+        f"      v_max: {V_MAX}\n"
+        f"/**/reference_generator:\n  ros__parameters:\n    input_qos: {input_qos}\n"
+        f"/**/recorder:\n  ros__parameters:\n    input_qos: {input_qos}\n"
+        "/**:\n  ros__parameters:\n    channels: [tip]\n    sample_rate_hz: 200.0\n"
+    )
 
 
 @contextmanager
@@ -62,15 +67,19 @@ def _text(path: Path) -> str:
     return path.read_text(encoding="utf-8") if path.is_file() else ""
 
 
-def _lab(root: Path) -> Path:
+def _lab(root: Path, input_qos: str = "sensor_data") -> Path:
     lab = root / "lab.yaml"
-    lab.write_text(LAB, encoding="utf-8")
+    lab.write_text(lab_text(input_qos), encoding="utf-8")
     return lab
 
 
 def test_calibrate_on_a_lab_amplifier_and_sensor(ros_env, tmp_path, capsys):
-    lab, out = _lab(tmp_path), tmp_path / "out"
-    with standins(ros_env, tmp_path):
+    """The sensor with the default QoS (reliable, volatile): with the sensor-data QoS
+    this stand-in lost 35 % of the creep drive's samples at load 10 beside another
+    graph test (more than calibrate accepts); a best-effort sensor is in the tests
+    below."""
+    lab, out = _lab(tmp_path, "reliable"), tmp_path / "out"
+    with standins(ros_env, tmp_path, "--qos", "reliable"):
         rc = main(["calibrate", "--config", str(lab), "--out", str(out), "--time-scale", "0.1"])
     captured = capsys.readouterr()
     assert rc == 0, captured.err
@@ -119,11 +128,11 @@ def test_ctrl_c_leaves_the_actuator_at_rest_and_the_bag_readable(ros_env, tmp_pa
     drive's bag is finalized and readable, not marked complete, the actuator ramped back
     to rest (what the amplifier last output), status 130; the drives before it stay
     complete."""
-    lab, out = _lab(tmp_path), tmp_path / "out"
+    lab, out = _lab(tmp_path, "reliable"), tmp_path / "out"
     cmd = [sys.executable, "-m", "piezo_openloop.cli.main", "calibrate", "--config", str(lab)]
     cmd += ["--out", str(out), "--time-scale", "0.1"]
     log = tmp_path / "calibrate.log"
-    with standins(ros_env, tmp_path):
+    with standins(ros_env, tmp_path, "--qos", "reliable"):
         proc = start_process(cmd, ros_env, log)
 
         def in_creep() -> bool:
