@@ -2,9 +2,10 @@
 without the simulator, in real time, and the actuator is a lab's: a stand-in amplifier
 node (standin_amplifier.py) takes ``drive_voltage`` and a stand-in sensor node
 (standin_sensor.py) publishes ``displacement`` with another QoS than the package's (the
-default QoS, or the sensor-data QoS: best effort), each a separate plain rclpy process that imports nothing of this package.  And the bad
-labs: a sensor topic nobody publishes, a sensor of the wrong sign: one line, exit 2,
-the actuator driven no further than the check drive (the sensor best effort there)."""
+default QoS, or the sensor-data QoS: best effort), each a separate plain rclpy process
+that imports nothing of this package.  And the bad labs: a sensor topic nobody
+publishes, a sensor of the wrong sign: one line, exit 2, the actuator driven no further
+than the check drive (the sensor best effort there)."""
 
 from __future__ import annotations
 
