@@ -76,10 +76,14 @@ def descriptor(spec: ParamSpec) -> ParameterDescriptor:
     return d
 
 
+# parameters rclpy declares on every node itself (Jazzy: the type description service)
+RCLPY_OWN = (USE_SIM_TIME, "start_type_description_service")
+
+
 def given_names(node: Node) -> list[str]:
     """Names of the parameters given to ``node`` (declared from its overrides)."""
     declared = node.list_parameters([], 0).names
-    return [n for n in declared if n != USE_SIM_TIME and not n.startswith("qos_overrides.")]
+    return [n for n in declared if n not in RCLPY_OWN and not n.startswith("qos_overrides.")]
 
 
 def declare_parameters(node: Node, info: NodeInfo) -> dict[str, Any]:

@@ -194,6 +194,7 @@ def test_a_node_on_awkward_scalars_has_the_offline_loaders_parameters(
     assert "section '/**/actuator_drivr' does not apply to this node" in text, text
     assert "camera_driver" not in text
     assert "parameter 'extra.a' is not a parameter of this node" in text
+    assert "start_type_description_service" not in text  # rclpy's own: no warning
 
 
 def test_a_p_after_the_default_params_file_wins(ros_env, probe_node, tmp_path):
