@@ -165,40 +165,17 @@ def saturation_signature(
     return _result("flat output beyond the drive limit", ratio, 0.0, ratio <= FLAT_RATIO)
 
 
-def signature(
-    name: str,
-    t: np.ndarray,
-    v: np.ndarray,
-    r: np.ndarray,
-    y_hat: np.ndarray,
-    change: np.ndarray,
-    temperature: np.ndarray | None,
-    params: dict[str, Any] | None,
-    fs: float,
-) -> dict[str, Any]:
-    """The signature test of effect ``name`` on residual r = measured - y_hat (m),
-    ``change`` the candidate's contribution (m); see the module docstring."""
-    if name == "creep":
-        out = creep_signature(t, v, r)
-        lam = float((params or {}).get("lambda_per_decade", 0.0))
-        sign = float(np.sign(lam))  # the drift goes the fit's way
-        out["present"] = bool(
-            out["z"] * sign >= Z_PRESENT or out["statistic"] * sign >= CORR_PRESENT
-        )
-        return out
-    if name == "vibration" and params:
-        wn, zeta = float(params["wn"]), float(params["zeta"])
-        return vibration_signature(v, r, y_hat, fs, wn / (2 * np.pi), zeta)
-    if name == "thermal_drift" and temperature is not None:
-        c, z = _z(r, change)  # change = (g y + o) dT: the temperature-driven term
-        return _result("correlation with the temperature term", c, z)
-    if name == "saturation" and params:
-        return saturation_signature(v, r, y_hat, params)
-    if name in ("rate_dependence", "time_delay"):
-        c, z = _z(r, -np.gradient(y_hat))
-        return _result("lag against the input rate", c, z)
-    c, z = _z(r, change)
-    return _result("correlation with its contribution", c, z)
+def lag_signature(r: np.ndarray, y_hat: np.ndarray) -> dict[str, Any]:
+    """Correlation of residual r with the rate of the prediction -d y_hat (a lag)."""
+    c, z = _z(r, -np.gradient(y_hat))
+    return _result("lag against the input rate", c, z)
 
 
-__all__ = ["CATCH_ALL", "correlation_signature", "signature"]
+__all__ = [
+    "CATCH_ALL",
+    "correlation_signature",
+    "creep_signature",
+    "lag_signature",
+    "saturation_signature",
+    "vibration_signature",
+]
