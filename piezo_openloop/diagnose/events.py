@@ -62,12 +62,14 @@ def event_units(n: int, steps: np.ndarray) -> np.ndarray:
     return units
 
 
-def validation_masks(v: np.ndarray, n_blocks: int):
+def validation_masks(v: np.ndarray, n_blocks: int, steps: np.ndarray | None = None):
     """(train, holdout, scheme, units): boolean masks over the samples of drive ``v``
     (V); scheme is ``events``, ``single_event`` or ``blocks`` (module docstring); units
-    the event unit of each sample (:func:`event_units`), None for ``blocks``."""
+    the event unit of each sample (:func:`event_units`), None for ``blocks``.  ``steps``:
+    the event indices (default :func:`find_steps` of v; :func:`.local.find_events` adds
+    smeared edges and the output's fast changes)."""
     n = int(np.asarray(v).size)
-    steps = find_steps(v)
+    steps = find_steps(v) if steps is None else np.asarray(steps, dtype=int)
     units = event_units(n, steps) if steps.size else None
     if steps.size >= MIN_EVENTS:
         hold = np.zeros(n, dtype=bool)

@@ -29,6 +29,7 @@ from piezo_openloop.diagnose.effects import (
     CATALOGUE,
     STAGES,
     Record,
+    event_gains,
     fastest_creep_time_constant,
 )
 from piezo_openloop.diagnose.events import validation_masks
@@ -40,6 +41,7 @@ from piezo_openloop.diagnose.residual import rms
 from piezo_openloop.io.run_data import RunData
 
 PAIR_WIDTH = 3  # candidates paired by the one-effect look-ahead
+MIN_EVENT_SAMPLES = 16  # samples of each set inside the event windows to judge there
 
 
 def reference_anchor(
@@ -133,8 +135,14 @@ def _candidates(
             continue
         tail = aug.tail(name)
         project = bool(eff.beyond_static and rec.nuisance is not None)
-        rec_e = dataclasses.replace(rec, local=eff.local, project=project)
-        rec_f = dataclasses.replace(rec, local=eff.fit_local, project=project)
+        train, hold_e = _event_masks(rec, eff, hold)
+        gain = train is not rec.train  # inside the events' windows: its size per event free
+        rec_e = dataclasses.replace(
+            rec, local=eff.local, project=project, train=train, event_gain=gain
+        )
+        rec_f = dataclasses.replace(
+            rec, local=eff.fit_local, project=project, train=train, event_gain=gain
+        )
         try:
             with np.errstate(all="ignore"):
                 params = eff.fit(inputs[name], tail, rec_f)
@@ -145,15 +153,32 @@ def _candidates(
         if params is None or y_new is None or not np.all(np.isfinite(y_new)):
             tried.append(Candidate(name, None, note="no fit"))
             continue
+        n_params = eff.n_params(params)
+        if gain:
+            y_new, n_gains = event_gains(rec_f, y_cur, y_new)
+            n_params += n_gains
         cand = Candidate(name, params)
-        _judge(cand, rec.y, y_cur, y_new, rec.train, hold, eff.n_params(params), rec_e)
+        _judge(cand, rec.y, y_cur, y_new, train, hold_e, n_params, rec_e)
         # judged on a shape (within event units, or beyond the static refit): its size
         # is its contribution (_gate)
         cand.local = bool((rec_e.local and rec_e.units is not None) or project)
-        cand.size_rms = rms(y_new - y_cur, hold)
+        cand.size_rms = rms(y_new - y_cur, hold_e)
         cand._y = y_new  # type: ignore[attr-defined]
         tried.append(cand)
     return tried
+
+
+def _event_masks(rec: Record, eff: Any, hold: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(train, held-out) masks of effect ``eff``: for an ``event_local`` effect on a
+    record with event windows (:mod:`.local`), only the samples inside them (the event
+    is the validation unit), when both sets keep ``MIN_EVENT_SAMPLES``; else as given."""
+    m = rec.event_mask if getattr(eff, "event_local", False) else None
+    if m is None:
+        return rec.train, hold
+    train, hold_e = rec.train & m, hold & m
+    if min(int(train.sum()), int(hold_e.sum())) < MIN_EVENT_SAMPLES:
+        return rec.train, hold
+    return train, hold_e
 
 
 def _best_pair(
@@ -245,6 +270,7 @@ def _refit(rec: Record, accepted: dict[str, dict[str, Any]], y: np.ndarray) -> n
                         rec,
                         local=eff.fit_local,
                         project=bool(eff.beyond_static and rec.nuisance is not None),
+                        train=_event_masks(rec, eff, rec.train)[0],
                     ),
                 )
         except (ValueError, np.linalg.LinAlgError, FloatingPointError):

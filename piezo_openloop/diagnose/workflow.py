@@ -82,6 +82,7 @@ from piezo_openloop.diagnose.gates import (
     _rank,
     _ratio,
 )
+from piezo_openloop.diagnose.local import event_windows, find_events, window_mask
 from piezo_openloop.diagnose.options import DiagnoseOptions
 from piezo_openloop.diagnose.predictor import ModelPredictor
 from piezo_openloop.diagnose.residual import (
@@ -205,7 +206,8 @@ def diagnose(
         if anchor:
             allowance["anchor"] = anchor
     predictor = ModelPredictor(nominal, ts)
-    train, hold, scheme, units = validation_masks(v, opts.n_blocks)
+    events = find_events(v, y, fs)
+    train, hold, scheme, units = validation_masks(v, opts.n_blocks, events)
     valid = v_ok & y_ok
     train &= valid
     hold &= valid
@@ -229,6 +231,9 @@ def diagnose(
         return c._y  # type: ignore[attr-defined]
 
     y_before = AugmentedModel(rec, {}).predict()
+    windows = event_windows(y - y_before, events, fs, v)
+    if windows:  # the local events' windows: the validation units of a ringing
+        rec = dataclasses.replace(rec, event_mask=window_mask(v.size, windows) & valid)
     # the sensor noise from the residual's second differences: the prediction takes the
     # drive's own curvature out (a fast drive would inflate an estimate from y alone)
     floor = noise_floor((y - y_before)[valid])

@@ -24,7 +24,9 @@ from piezo_openloop.diagnose.effects.base import (
     Tail,
     _sse,
     centre_units,
+    event_gains,
     fastest_creep_time_constant,
+    window_labels,
 )
 from piezo_openloop.diagnose.effects.creep import ELEMENTS_PER_DECADE, Creep
 from piezo_openloop.diagnose.effects.hysteresis import Hysteresis, _nominal_pi, _pi_plus
@@ -90,7 +92,9 @@ __all__ = [
     "_sse",
     "centre_units",
     "dead_zone_output",
+    "event_gains",
     "fastest_creep_time_constant",
     "piecewise_linear",
     "signature",
+    "window_labels",
 ]

@@ -74,6 +74,8 @@ class Record:
     local: bool = False
     nuisance: np.ndarray | None = None
     project: bool = False
+    event_mask: np.ndarray | None = None  # samples inside the events' windows (.local)
+    event_gain: bool = False  # a local effect's size free per event window (event_gains)
     _bases: dict = field(default_factory=dict, repr=False, compare=False)
 
     @property
@@ -130,6 +132,42 @@ def centre_units(a: np.ndarray, labels: np.ndarray) -> np.ndarray:
 Tail = Callable[[np.ndarray], np.ndarray]
 
 
+def window_labels(mask: np.ndarray) -> np.ndarray:
+    """Label per sample: 0 outside ``mask``, k >= 1 inside its k-th contiguous run."""
+    mask = np.asarray(mask, dtype=bool)
+    starts = mask & ~np.concatenate([[False], mask[:-1]])
+    return np.cumsum(starts) * mask
+
+
+def event_gains(rec: Record, base: np.ndarray, y_hat: np.ndarray) -> tuple[np.ndarray, int]:
+    """(base + g_k (y_hat - base) + c_k inside each event window k, the count of gains) (m).
+
+    g_k >= 0 and c_k are the least-squares gain of the change y_hat - base and the level
+    on the training samples of window k: a ringing's amplitude follows the measured
+    jump, whose size and level are the static model's (a level error of the model at
+    the event is not the mode's), so a local effect is judged on its shape (frequency,
+    damping, decay), its size per event free.  Outside the windows: y_hat."""
+    if rec.event_mask is None:
+        return y_hat, 0
+    labels = window_labels(rec.event_mask)
+    d = y_hat - base
+    r = rec.y - base
+    out = np.array(y_hat, dtype=float)
+    count = 0
+    for k in range(1, int(labels.max()) + 1):
+        sel = labels == k
+        fit = sel & rec.train
+        if fit.sum() < 2:
+            continue
+        dk, rk = d[fit] - d[fit].mean(), r[fit] - r[fit].mean()
+        den = float(dk @ dk)
+        g = max(0.0, float(dk @ rk) / den) if den > 0 else 0.0
+        level = float(r[fit].mean()) - g * float(d[fit].mean())  # the window's own level
+        out[sel] = base[sel] + g * d[sel] + level
+        count += 1
+    return out, count
+
+
 def fastest_creep_time_constant(
     model: Mapping[str, Any], effects: Mapping[str, Mapping[str, Any]], sample_period: float
 ) -> float:
@@ -163,7 +201,11 @@ def fastest_creep_time_constant(
     return float(max(scales))
 
 
-def _sse(y_hat: np.ndarray, rec: Record) -> float:
+def _sse(y_hat: np.ndarray, rec: Record, base: np.ndarray | None = None) -> float:
+    """Training SSE of prediction y_hat (m^2); with ``base`` (the prediction without the
+    effect) and ``rec.event_gain``, the effect's size free per event (:func:`event_gains`)."""
+    if base is not None and rec.event_gain:
+        y_hat = event_gains(rec, base, y_hat)[0]
     e = rec.centred(rec.y - y_hat)
     return float(e @ e)
 
@@ -179,6 +221,8 @@ class Effect:
     # a time- or rate-dependent effect: with a nuisance basis (reference records given),
     # fitted and judged beyond what a refit of the static model draws (Record.centred)
     beyond_static = False
+    # a local event's effect: fitted and judged inside the events' windows (.local)
+    event_local = False
     not_compensable = "no stage reads it"  # why, when written under diagnosed.<name>
     action = ""  # what to record, measure or identify when no stage compensates it
 
