@@ -76,8 +76,13 @@ def handler(args: argparse.Namespace) -> int:
         write_json(d, args.json, args.out_model)
     if args.plots:
         write_plots(d, args.plots)
-    names = ", ".join(d.names) or "none (the model explains the record)"
+    explains = "none (the model explains the record)"
+    if d.unexplained:  # never said while a window disagrees and nothing explains it
+        explains = "none named, but the model does not explain the record"
+    names = ", ".join(d.names) or explains
     print(f"missing effects: {names}")
+    for text in d.unexplained:
+        print(f"  {text}")
     print(
         f"residual rms {d.residual_rms_before * 1e6:.4g} -> {d.residual_rms_after * 1e6:.4g} um;"
         f" held out {d.holdout_rms_before * 1e6:.4g} -> {d.holdout_rms_after * 1e6:.4g} um"
@@ -88,5 +93,13 @@ def handler(args: argparse.Namespace) -> int:
             f"  {e['name']}: score {e['score']:.3f}, written to {e['written_to']} "
             f"({e['compensated_by']}); evidence: {ev.get('test', '-')} "
             f"{ev.get('statistic', 0.0):.3g}"
+        )
+        print(f"    action: {e['action']}")
+    again = d.rerun
+    if d.effects and again:
+        verdict = "halved" if again["halved"] else "not halved: " + "; ".join(again["why_not"])
+        print(
+            f"rerun with the augmented model: held out {again['holdout_rms_before_m'] * 1e6:.4g}"
+            f" -> {again['holdout_rms_written_m'] * 1e6:.4g} um ({verdict})"
         )
     return 0

@@ -3,7 +3,9 @@
 JSON: ``effects`` (most important first, [] when nothing is missing: name, score =
 fraction of the held-out residual power the effect explains, where, parameters,
 written_to), residual and held-out RMS before/after (m), per-window RMS, the
-disagreement maps, the candidates tried per iteration, ``model_out``.
+disagreement maps, the candidates tried per iteration, ``model_out``, the flagged
+windows (``disagreement_windows``, ``unexplained``) and the ``rerun`` with the model as
+written (:mod:`.disagreement`).
 """
 
 from __future__ import annotations
@@ -77,6 +79,9 @@ def report_dict(d: Diagnosis, model_out: str | None = None) -> dict[str, Any]:
         "disagreement_before": plain_values(d.disagreement_before),
         "disagreement_after": plain_values(d.disagreement_after),
         "iterations": its,
+        "disagreement_windows": plain_values(d.disagreement),
+        "unexplained": list(d.unexplained),
+        "rerun": plain_values(d.rerun),
     }
     return finite_json(out)  # numpy scalars -> float; NaN/inf -> null (valid JSON)
 
@@ -98,7 +103,8 @@ def write_model_out(d: Diagnosis, path: str | Path) -> Path:
 
 
 def write_plots(d: Diagnosis, folder: str | Path) -> list[Path]:
-    """residual.png (before/after over time), spectrum.png, loop.png; returns the paths."""
+    """residual.png (before/after over time), spectrum.png, loop.png, disagreement.png
+    (the flagged windows, :mod:`.disagreement`); returns the paths."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -143,4 +149,25 @@ def write_plots(d: Diagnosis, folder: str | Path) -> list[Path]:
     paths.append(folder / "loop.png")
     fig.savefig(paths[-1], dpi=110)
     plt.close(fig)
+    paths.append(_disagreement_plot(d, folder / "disagreement.png", plt))
     return paths
+
+
+def _disagreement_plot(d: Diagnosis, path: Path, plt) -> Path:
+    """disagreement.png: the residual after the named effects over time, every flagged
+    window shaded (red: unexplained, green: explained by a named effect) and labelled."""
+    fig, ax = plt.subplots(figsize=(8, 3.5))
+    ax.plot(d.time, (d.measured - d.predicted_after) * 1e6, lw=0.8, color="0.3")
+    for w in d.disagreement:
+        bad = w["explained_by"] is None
+        ax.axvspan(w["t_start"], w["t_end"], color="tab:red" if bad else "tab:green", alpha=0.2)
+        label = f"{w['times_the_rest']:.1f}x" if bad else str(w["explained_by"])
+        ax.text(w["t_start"], ax.get_ylim()[1], label, va="top", fontsize=8)
+    title = "; ".join(d.unexplained) or "no unexplained disagreement"
+    ax.set_title(title if len(title) < 90 else title[:87] + "...", fontsize=9)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("residual after the effects (um)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -70,6 +70,7 @@ from piezo_openloop.diagnose.augmented import (
     block_masks,
     static_refit_basis,
 )
+from piezo_openloop.diagnose.disagreement import action, flag_windows, rerun
 from piezo_openloop.diagnose.effects import CATALOGUE, STAGES, Record
 from piezo_openloop.diagnose.events import validation_masks, where_windows
 from piezo_openloop.diagnose.evidence import CATCH_ALL
@@ -154,6 +155,14 @@ class Diagnosis:
     validation: str = "blocks"
     model_error: dict[str, Any] = field(default_factory=dict)
     nuisance: list[dict[str, Any]] = field(default_factory=list)
+    disagreement: list[dict[str, Any]] = field(default_factory=list)  # .disagreement
+    rerun: dict[str, Any] = field(default_factory=dict)  # .disagreement.rerun
+
+    @property
+    def unexplained(self) -> list[str]:
+        """ "unexplained disagreement at t1-t2 s, N times the rest" for every flagged
+        window no named effect explains (:func:`.disagreement.flag_windows`)."""
+        return [w["text"] for w in self.disagreement if w["explained_by"] is None]
 
     @property
     def names(self) -> list[str]:
@@ -310,6 +319,7 @@ def diagnose(
             "summary": CATALOGUE[name].summary,
             "evidence": dict(scores[name].evidence),
             "removed_rms_m": scores[name].removed_rms,
+            "action": action(name, compensation(name, written[name])),
         }
 
     effects = [entry(name) for name in order]
@@ -326,6 +336,13 @@ def diagnose(
         )
         for yh in (y_before, y_after)
     ]
+    flagged = flag_windows(t, y, y_before, y_after, valid, opts.n_windows, effects)
+    # judged where the named effects were: inside the events' windows when every one is
+    # a local event's effect (a ringing after a jump), else the whole held-out record
+    local = bool(order) and all(CATALOGUE[n].event_local for n in order)
+    scope = hold & rec.event_mask if local and rec.event_mask is not None else hold
+    again = rerun(model_out, v, y, y_before, y_after, scope, ts, effects, floor)
+    again["scope"] = "events" if scope is not hold else "record"
     return Diagnosis(
         effects=effects,
         time=t,
@@ -346,6 +363,8 @@ def diagnose(
         validation=scheme,
         model_error=allowance or {},
         nuisance=[entry(name) for name in nuisance],
+        disagreement=flagged,
+        rerun=again,
     )
 
 
