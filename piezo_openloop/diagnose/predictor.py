@@ -110,9 +110,17 @@ class ModelPredictor:
         if not self.has_mode:
             return np.asarray(c, dtype=float)
         s = self.params["shaper"]
-        return second_order_response(
+        y = second_order_response(
             np.asarray(c, dtype=float), float(s["wn"]), float(s["zeta"]), self.sample_period
         )
+        # a mode's latency that diagnose wrote (diagnosed.vibration.delay_s, s)
+        delay = float(
+            ((self.params.get("diagnosed") or {}).get("vibration") or {}).get("delay_s", 0)
+        )
+        if delay > 0:
+            t = np.arange(y.size) * self.sample_period
+            y = np.interp(t - delay, t, y)
+        return y
 
     def predict(self, v: np.ndarray) -> np.ndarray:
         """Displacement (m) the model predicts for the drive voltage ``v`` (V)."""

@@ -6,7 +6,13 @@ import numpy as np
 from scipy import optimize
 
 from piezo_openloop.core.shaping import shaper_from_params
-from piezo_openloop.diagnose.effects.base import Effect, Record, _sse, event_gains
+from piezo_openloop.diagnose.effects.base import (
+    DIAGNOSED_KEY,
+    Effect,
+    Record,
+    _sse,
+    event_gains,
+)
 from piezo_openloop.diagnose.evidence import vibration_signature
 from piezo_openloop.diagnose.local import local_events
 from piezo_openloop.diagnose.predictor import second_order_response
@@ -161,6 +167,9 @@ class Vibration(Effect):
         except ValueError:
             return super().write(model, params, rec)
         model["shaper"] = shaper
+        if float(params.get("delay_s", 0.0)) > 0:  # the latency: no stage needs it, the
+            # forward prediction does (predictor.ModelPredictor reads it back)
+            model.setdefault(DIAGNOSED_KEY, {})[self.name] = {"delay_s": float(params["delay_s"])}
         return "shaper"
 
     def signature(self, t, v, r, y_hat, change, temperature, params, fs):

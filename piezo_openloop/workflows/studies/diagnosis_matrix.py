@@ -1,7 +1,8 @@
 """Confusion matrix of ``diagnose`` on foreign plants (issue 17): hidden effect x first named.
 
 For every row of :data:`.foreign_plants.ROWS` (``none`` = the null: the same actuator,
-a new signal), ``cases_per_row`` random cases (:func:`.foreign_plants.make_case`, seeds
+a new signal) and the ringing row (:func:`.foreign_plants.make_ringing_case`, issue 28),
+``cases_per_row`` random cases (:func:`.foreign_plants.make_case`, seeds
 [seed, row index, case index]): the nominal model is ``identify --parts hysteresis`` on
 the case's calibration triangles, then ``diagnose`` runs on the measured run with the
 case's reference records (calibration-like runs the model was not fitted to).  The
@@ -30,14 +31,71 @@ import numpy as np
 
 from piezo_openloop.diagnose import diagnose
 from piezo_openloop.identify import identify_model
-from piezo_openloop.workflows.studies.foreign_plants import ROWS, identify_nominal, make_case
+from piezo_openloop.workflows.studies.foreign_plants import (
+    RINGING_ROW,
+    ROWS,
+    identify_nominal,
+    make_case,
+    make_ringing_case,
+)
 
 COLUMNS = (*ROWS[1:], "hysteresis", "none")
+MATRIX_ROWS = (*ROWS, RINGING_ROW)  # the issue-28 ringing record after the nine rows
+EXPECTED = {RINGING_ROW: "vibration"}  # the name a row's hidden effect should get
+
+
+def expected(row: str) -> str:
+    """The column that is a hit on ``row`` (the row itself, ``vibration`` for ringing)."""
+    return EXPECTED.get(row, row)
+
+
+def run_ringing_case(seed: int, index: int) -> dict[str, Any]:
+    """One ringing case (:func:`.foreign_plants.make_ringing_case`, seeds [seed, 9,
+    index]): the model ``identify --parts hysteresis`` on the steady part (the sine),
+    ``diagnose`` on the whole record without references, as the issue's record was."""
+    rng = np.random.default_rng([seed, len(ROWS), index])
+    case = make_ringing_case(rng)
+    model = identify_model([("hysteresis", case.steady)], ["hysteresis"]).params
+    d = diagnose(case.measured, model)
+    steady = np.asarray(case.measured.time) >= float(case.steady.time[0])
+    stroke = float(np.ptp(d.measured))
+    own = float(np.sqrt(np.mean((d.measured - d.predicted_before)[steady] ** 2)))
+    return {
+        "row": RINGING_ROW,
+        "first": d.names[0] if d.names else "none",
+        "names": list(d.names),
+        "plant": case.plant.kind,
+        "effect_rms_m": case.ring_peak_m,
+        "noise_m": case.plant.noise_m,
+        "holdout_rms_before_m": d.holdout_rms_before,
+        "holdout_rms_after_m": d.holdout_rms_after,
+        "model_error_fraction": own / stroke if stroke > 0 else 0.0,
+        "stroke_m": stroke,
+        **_rerun_figures(d, RINGING_ROW),
+    }
+
+
+def _rerun_figures(d, row: str) -> dict[str, Any]:
+    """The rerun with the model as written (:func:`piezo_openloop.diagnose.disagreement.
+    rerun`) and the fitted augmentation, held-out RMS over the nominal model's."""
+    again = d.rerun or {}
+    before = float(again.get("holdout_rms_before_m", 0.0))
+    fitted = float(again.get("holdout_rms_fitted_m", 0.0))
+    return {
+        "right": bool(d.names[:1] == [expected(row)]),
+        "rerun_ratio": float(again.get("ratio", float("nan"))),
+        "fitted_ratio": fitted / before if before > 0 else float("nan"),
+        "halved": bool(again.get("halved", False)),
+        "unexplained": len(d.unexplained),
+    }
 
 
 def run_case(row: str, seed: int, index: int, anchor: bool = False) -> dict[str, Any]:
-    """One case: {row, first, names, plant, effect_rms_m, noise_m, holdout before/after};
-    ``anchor``: diagnose's ``anchor`` option (start from the reference-anchored model)."""
+    """One case: {row, first, names, plant, effect_rms_m, noise_m, holdout before/after,
+    the rerun}; ``anchor``: diagnose's ``anchor`` option (start from the
+    reference-anchored model).  The ringing row: :func:`run_ringing_case`."""
+    if row == RINGING_ROW:
+        return run_ringing_case(seed, index)
     rng = np.random.default_rng([seed, ROWS.index(row), index])
     case = make_case(row, rng)
     model = identify_nominal(case, identify_model)
@@ -54,6 +112,7 @@ def run_case(row: str, seed: int, index: int, anchor: bool = False) -> dict[str,
         "holdout_rms_after_m": d.holdout_rms_after,
         "model_error_fraction": float(d.model_error.get("holdout_rms_fraction", 0.0)),
         "stroke_m": float(np.ptp(d.measured)),
+        **_rerun_figures(d, row),
     }
 
 
@@ -131,7 +190,7 @@ def render_anchor(figures: dict) -> list[str]:
 def compute(
     cases_per_row: int,
     seed: int,
-    rows: tuple[str, ...] = ROWS,
+    rows: tuple[str, ...] = MATRIX_ROWS,
     progress=None,
     anchor: bool = False,
 ) -> dict:
@@ -146,7 +205,7 @@ def compute(
             cases.append(c)
             if progress:
                 progress(f"{row} {i + 1}/{cases_per_row}: {c['first']} ({c['plant']})")
-    hit = {r: counts[r][r] / max(1, int(cases_per_row)) for r in rows}
+    hit = {r: counts[r][expected(r)] / max(1, int(cases_per_row)) for r in rows}
     return {
         "cases_per_row": int(cases_per_row),
         "seed": int(seed),
@@ -311,7 +370,7 @@ def render(figures: dict) -> str:
     ]
     for r in figures["rows"]:
         c = figures["counts"][r]
-        cells = [f"**{c[k]}**" if k == r else str(c[k]) for k in cols]
+        cells = [f"**{c[k]}**" if k == expected(r) else str(c[k]) for k in cols]
         lines.append(f"| {r} | " + " | ".join(cells) + f" | {figures['hit_rate'][r]:.0%} |")
     lag = ("rate_dependence", "time_delay")
     if all(r in figures["rows"] for r in lag):
@@ -324,7 +383,17 @@ def render(figures: dict) -> str:
             "first-order lag from a delay, (omega tau)^2 / 2, is below the noise.  Either name "
             f"first: rate_dependence row {got[lag[0]]}/{n}, time_delay row {got[lag[1]]}/{n}.",
         ]
+    if RINGING_ROW in figures["rows"]:
+        lines += [
+            "",
+            "Row `ringing` (issue 28): a 5 kHz record whose voltage jump is not a clean step "
+            "(a raised cosine of 0.6..1.6 ms) rings a mode at 900..1050 Hz decaying to 5 % in "
+            "8..12 ms, then a 1 Hz sine; the model is `identify --parts hysteresis` on the "
+            "sine only, `diagnose` runs on the whole record without references; the ring's "
+            "peak after the edge is 10..150 x the sensor noise; a hit names `vibration` first.",
+        ]
     lines += ["", *render_by(figures, "plant", "plant kind"), "", *render_detectability(figures)]
+    lines += ["", *render_rerun(figures)]
     anchor = render_anchor(figures)
     if anchor:
         lines += ["", *anchor]
@@ -335,7 +404,41 @@ def _hits(cases: list[dict], row: str) -> str:
     """ "hits/cases" of ``row`` among ``cases`` (for the null: nothing named), or "-"."""
     if not cases:
         return "-"
-    return f"{sum(c['first'] == row for c in cases)}/{len(cases)}"
+    return f"{sum(c['first'] == expected(row) for c in cases)}/{len(cases)}"
+
+
+def render_rerun(figures: dict) -> list[str]:
+    """Markdown lines: per row, of the cases whose first name is right, how many have
+    the held-out residual halved by the rerun with the model as written (and by the
+    fitted augmentation), the median ratios; and the cases with an unexplained
+    disagreement window."""
+    lines = [
+        "Rerun with the augmented model (issue 28: a name shrinks the gap), cases whose "
+        "first name is right: held-out RMS (on the events' windows when every named effect "
+        "is a local event's, else the record) at most half the nominal model's, with the "
+        "model as written (`--out-model`) and with the fitted augmentation; medians of the "
+        "ratio; cases with an unexplained disagreement window (any row).",
+        "",
+        "| hidden | right | halved, as written | halved, fitted | median ratio, written / "
+        "fitted | unexplained windows |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in figures["rows"]:
+        cs = [c for c in figures["cases"] if c["row"] == r]
+        right = [c for c in cs if c.get("right")] if r != "none" else []
+        unexplained = sum(1 for c in cs if c.get("unexplained"))
+        if not right:
+            lines.append(f"| {r} | 0 | - | - | - | {unexplained}/{len(cs)} |")
+            continue
+        w = sum(c["halved"] for c in right)
+        f = sum(c["fitted_ratio"] <= 0.5 for c in right)
+        mw = np.nanmedian([c["rerun_ratio"] for c in right])
+        mf = np.nanmedian([c["fitted_ratio"] for c in right])
+        lines.append(
+            f"| {r} | {len(right)} | {w}/{len(right)} | {f}/{len(right)} | "
+            f"{mw:.2f} / {mf:.2f} | {unexplained}/{len(cs)} |"
+        )
+    return lines
 
 
 def render_by(figures: dict, key: str, title: str) -> list[str]:
