@@ -382,6 +382,7 @@ def test_cli_writes_report_model_and_plots(nominal, tmp_path):
         "residual.png",
         "spectrum.png",
         "loop.png",
+        "disagreement.png",
     }
 
 
