@@ -27,6 +27,7 @@ LOCKSTEP_MESSAGES_IN_FLIGHT = 4
 HARDWARE_COMPLETION_S = 5.0
 #: hardware: wait this long (s) after the graph's subscribers match, before the drive
 HARDWARE_SETTLE_S = 1.5
+HARDWARE_START_TIMEOUT_S = 60.0  # the generator waits this long for the lab's sensor (s)
 
 
 @dataclass(frozen=True)
@@ -127,6 +128,7 @@ def drive_run(lab: Lab, drive_csv: Path) -> RunParams:
         gen["wait_for_displacement"] = False
         gen["completion_timeout_s"] = HARDWARE_COMPLETION_S
         gen["settle_s"] = HARDWARE_SETTLE_S  # the lab's nodes match the graph meanwhile
+        gen["start_timeout_s"] = HARDWARE_START_TIMEOUT_S  # a sensor nobody started: say so
     overrides["reference_generator"] = gen
     run = resolve_run(lab.path, None, overrides)
     if not lab.simulated:

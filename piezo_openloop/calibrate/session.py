@@ -115,7 +115,14 @@ def checked(lab: Lab, out: Path, say: Callable[[str], None] = _say) -> float:
     shutil.rmtree(bag.parent / "check_logs", ignore_errors=True)
     bag.parent.mkdir(parents=True, exist_ok=True)
     say(f"check drive: {np.max(np.abs(v - lab.v_rest)):.3g} V from rest, {v.size / lab.fs:.2f} s")
-    run = play(lab, path, bag, "check")
+    try:
+        run = play(lab, path, bag, "check")
+    except (GraphError, RunDataError):
+        log = bag.parent / "check_logs" / "reference_generator.log"
+        text = log.read_text("utf-8", errors="replace") if log.is_file() else ""
+        if "displacement has no publisher" in text:  # the generator waited for the sensor
+            check_response(v, None, rest, hold, "displacement")  # the one-line verdict
+        raise
     y = None if run.displacement is None else _on_grid(run, v.size)
     gain = check_response(v, y, rest, hold, "displacement")
     say(f"check drive: the sensor answers, {gain * 1e6:.4g} um/V")

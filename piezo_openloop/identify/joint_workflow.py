@@ -63,6 +63,7 @@ SECOND_MODE_SHARE = 0.05  # a second mode with this share of the gain or more is
 SECOND_MODE_MAX_FS = 0.4  # ... when below this fraction of the sample rate,
 SECOND_MODE_MIN_RATIO = 1.5  # ... this many times the first mode or more
 SECOND_MODE_MAX_ZETA = 0.06  # ... and lightly damped
+TARE_SPREAD_SHARE = 0.005  # tares that agree to this share of the stroke: relaxed starts
 TARE_S = 0.2  # at most this long at rest before the drive moves is averaged for a tare (s)
 
 
@@ -85,6 +86,18 @@ def _records(
     return out
 
 
+def relaxed_starts(records: Sequence[JointRecord]) -> bool:
+    """True when the records' tares agree to ``TARE_SPREAD_SHARE`` of the stroke: each
+    record then started from the same relaxed rest, and its tare is the sensor offset.
+    Scattered tares (records played one after another on an actuator that was not
+    relaxed in between: its remanence differs per record) leave only the free offsets."""
+    tares = [r.tare for r in records if r.tare is not None]
+    if len(tares) < 2:
+        return bool(tares)
+    stroke = float(np.ptp(np.concatenate([r.y for r in records]))) or 1.0
+    return (max(tares) - min(tares)) <= TARE_SPREAD_SHARE * stroke
+
+
 def fit_setup(
     records: Sequence[JointRecord],
     dyn: LinearDynamics | None,
@@ -105,11 +118,12 @@ def fit_setup(
     (records, the PEER's creep input per record, the table for the details)."""
     rows = []
     best: tuple[float, list[JointRecord], Any] | None = None
+    frames = (True, False) if relaxed_starts(records) else (False,)
     with_dyn = [list(records)]
     if any(r.part == "dynamics" for r in records) and any(r.part != "dynamics" for r in records):
         with_dyn.insert(0, [r for r in records if r.part != "dynamics"])
     for recs in with_dyn:
-        for anchored in (True, False):
+        for anchored in frames:
             use = [replace(r, anchored=anchored) for r in recs]
             try:
                 _, u = fit_joint(PEER, use, dyn, creep, passes=2)

@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 
 from piezo_openloop.cli.main import main
+from piezo_openloop.errors import RunDataError
 from piezo_openloop.graph.procs import start_process, stop_process, wait_until
 from piezo_openloop.identify import read_model
 from piezo_openloop.io import load_run
@@ -39,6 +40,7 @@ def lab_text(input_qos: str) -> str:
         f"/**/reference_generator:\n  ros__parameters:\n    input_qos: {input_qos}\n"
         f"/**/recorder:\n  ros__parameters:\n    input_qos: {input_qos}\n"
         "/**:\n  ros__parameters:\n    channels: [tip]\n    sample_rate_hz: 200.0\n"
+        "    samples_per_message: 1\n"  # the stand-ins speak JointState per sample
     )
 
 
@@ -109,7 +111,10 @@ def _refused(env, tmp_path, capsys, *sensor_args: str, sensor: bool = True) -> t
     line = err[-1]
     assert line.startswith("piezo-openloop calibrate: error: check drive:")
     assert not (out / "bags" / "hysteresis").exists()  # no planned drive was played
-    drive = load_run(out / "bags" / "check").voltage
+    try:
+        drive = load_run(out / "bags" / "check").voltage
+    except RunDataError:  # nothing was recorded: the graph waited for the sensor, no drive
+        drive = np.zeros(1)
     assert np.max(np.abs(drive)) <= 0.05 * (V_MAX - V_MIN) + 1e-9  # the check step, no more
     return line, out
 

@@ -98,7 +98,8 @@ def test_its_model_file_runs_through_the_offline_chain(curved_model, tmp_path):
     np.savetxt(ref_csv, np.column_stack([t, ref]), delimiter=",", header="time,reference",
                comments="")  # fmt: skip
     args = ["feedforward", "--model", str(path), "--reference", str(ref_csv), "--out",
-            str(drive_csv), "--stages", "creep_compensator,hysteresis_inverse"]  # fmt: skip
+            str(drive_csv), "--stages", "creep_compensator,hysteresis_inverse",
+            "--default-limits"]  # fmt: skip
     assert main(args) == 0
     lines = [ln for ln in drive_csv.read_text(encoding="utf-8").splitlines() if ln[:1] != "#"]
     names = [n.strip() for n in lines[0].split(",")]

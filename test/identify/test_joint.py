@@ -187,3 +187,18 @@ def test_the_records_and_frame_are_chosen_by_the_held_out_error_from_rest(joint_
     chosen = [r for r in setups if r.get("chosen")]
     assert len(chosen) == 1
     assert chosen[0]["held_out_from_rest_pct"] == min(r["held_out_from_rest_pct"] for r in setups)
+
+
+def test_scattered_tares_leave_only_the_free_offsets():
+    """Records played one after another on an actuator that was not relaxed in between
+    (its remanence differs per record) have tares that disagree: no rest-anchored frame."""
+    from piezo_openloop.identify.joint_workflow import relaxed_starts
+
+    y = np.linspace(0.0, 50e-6, 100)
+
+    def rec(tare):
+        return JointRecord("r", np.zeros(100), y, TS, "hysteresis", 0.0, tare)
+
+    assert relaxed_starts([rec(2.50e-6), rec(2.49e-6), rec(2.52e-6)])  # one sensor offset
+    assert not relaxed_starts([rec(0.66e-6), rec(1.97e-6), rec(-0.30e-6)])  # 4.5 % apart
+    assert not relaxed_starts([rec(None), rec(None)])  # nothing to anchor on

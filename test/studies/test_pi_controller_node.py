@@ -43,7 +43,7 @@ def test_node_closes_the_loop_like_the_offline_loop(ros_env):
 
     kp, ki = THESIS_DESIGN1_GAINS
     args = ["--ros-args", "-p", f"sample_rate_hz:={FS}", "-p", f"kp:={kp}", "-p", f"ki:={ki}"]
-    args += ["-p", "u_min:=-150.0"]
+    args += ["-p", "u_min:=-150.0", "-p", "samples_per_message:=1"]  # JointState per sample
     reference = np.where(np.arange(N) >= 20, 50e-6, 0.0)
     commands: dict[int, float] = {}
     rclpy.init(args=args)  # PiezoNode uses the default context; -p applies to it
