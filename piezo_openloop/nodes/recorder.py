@@ -151,6 +151,8 @@ class Recorder(PiezoNode):
         self.graph_params = GraphParameters(self)
         self.info_start_ns = start_ns
         self.info_timer = self.create_timer(0.1, self._poll_graph_params)
+        if self.graph_params.done:  # no other node of the graph is up: nothing to wait for
+            self._poll_graph_params(final=True)
 
     def _poll_graph_params(self, final: bool = False) -> None:
         gp = getattr(self, "graph_params", None)
