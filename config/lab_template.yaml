@@ -79,4 +79,7 @@
   ros__parameters:
     channels: [tip]         # LAB: one name per actuator channel (JointState name order)
     sample_rate_hz: 1000.0  # LAB: the DAQ's sample rate (Hz), the same on every node
-    samples_per_message: 1  # LAB: 1 below about 500 Hz; fs / 100 above (README "B")
+    # B = 1: sensor_msgs/JointState per sample, what a lab's own amplifier and sensor
+    # nodes usually speak; B > 1: JointTrajectory blocks (0 = chosen from the rate, 10 ms
+    # of samples: cheaper, but the lab's nodes must read and write blocks)
+    samples_per_message: 1  # LAB: samples per message B (README "B")
