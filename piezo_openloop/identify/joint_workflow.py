@@ -126,8 +126,8 @@ def fit_setup(
         for anchored in frames:
             use = [replace(r, anchored=anchored) for r in recs]
             try:
-                _, u = fit_joint(PEER, use, dyn, creep, passes=2)
-                prob = JointProblem(PEER, use, dyn)
+                prob = JointProblem(PEER, use, dyn)  # built once: the fit and the folds
+                _, u = prob.fit(creep, None, passes=2)
                 cc = prob.creep_columns(u, taus) if creep else None
                 score = _score(prob, dyn, taus, cc, fraction, anchored=True)
             except ValueError:
