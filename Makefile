@@ -37,8 +37,9 @@ export AMENT_PREFIX_PATH := $(abspath $(VENV))$(if $(AMENT_PREFIX_PATH),:$(AMENT
 # fixtures (a graph run, a study) are computed once.  One worker per CPU, at most 8 (each
 # worker and each run it starts hold a ROS_DOMAIN_ID of the 91 in rosenv.DOMAIN_RANGE).
 # TEST_WORKERS=0 runs them in one process; the value is pytest's -n.
+# --durations lists the slowest tests at the end of every run (CI time is watched).
 TEST_WORKERS ?= $(shell n=$$(nproc 2>/dev/null || echo 2); echo $$(( n < 8 ? n : 8 )))
-PYTEST := $(PY) -m pytest -n $(TEST_WORKERS) --dist loadfile
+PYTEST := $(PY) -m pytest -n $(TEST_WORKERS) --dist loadfile --durations=25
 
 .PHONY: install demo test test-ros lint bench results models clean
 
