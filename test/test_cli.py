@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pytest
 
+from piezo_openloop.cli.commands import COMMANDS
 from piezo_openloop.cli.main import main as cli
 from piezo_openloop.io import RunData, write_lab_csv
 
@@ -164,3 +165,15 @@ def test_help_and_an_unknown_command_still_list_every_command(capsys):
     assert exc.value.code == 2
     err = capsys.readouterr().err
     assert "invalid choice" in err and "diagnose" in err and "reindex" in err
+
+
+@pytest.mark.parametrize("command", [None, *COMMANDS])
+def test_every_help_renders(command, capsys):
+    """argparse expands ``%`` in help strings: a bare ``%`` crashed ``--help`` (it did for
+    the top level and ``identify``)."""
+    argv = ["--help"] if command is None else [command, "--help"]
+    with pytest.raises(SystemExit) as exc:
+        cli(argv)
+    assert exc.value.code == 0
+    out = capsys.readouterr().out
+    assert "usage:" in out and (command is None or command in out)

@@ -224,7 +224,7 @@ def register_identify(p: argparse.ArgumentParser) -> None:
         help="an identification option (IdentifyOptions field), e.g. "
         "hysteresis_model=shaped_pi, creep_elements=6, shaper=zv (repeatable); "
         "hysteresis_model, creep_form and shaper default to auto (chosen on held-out data; "
-        "shaper: zv when the mode is known to 1 %, else zvd)",
+        "shaper: zv when the mode is known to 1 %%, else zvd)",
     )
 
 

@@ -32,7 +32,9 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name, (register, _) in commands.COMMANDS.items():
-        p = sub.add_parser(name, help=commands.HELP[name], description=commands.HELP[name])
+        p = sub.add_parser(
+            name, help=commands.HELP[name].replace("%", "%%"), description=commands.HELP[name]
+        )
         if command is None or name == command:
             register(p)
     return parser
