@@ -15,8 +15,10 @@ held by every node process until the last is gone.
 from __future__ import annotations
 
 import os
+import subprocess
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -52,19 +54,6 @@ def start_names(run: RunParams) -> list[str]:
     return sorted(run, key=lambda name: NODES[name].start_rank)
 
 
-def node_command(name: str, params_file: Path) -> list[str]:
-    """The same interpreter, the same package: python -m piezo_openloop.nodes NAME."""
-    return [
-        sys.executable,
-        "-m",
-        "piezo_openloop.nodes",
-        name,
-        "--ros-args",
-        "--params-file",
-        str(params_file),
-    ]
-
-
 def run_graph(
     run: RunParams,
     bag: str | Path,
@@ -75,6 +64,40 @@ def run_graph(
     timeout_s: float | None = None,
 ) -> GraphResult:
     """Run the resolved configuration through the node graph into ``bag``."""
+    graph = GraphProcesses(
+        prepare_graph(run, bag, scenario_name, storage, log_dir, timeout_s), single_process
+    )
+    try:
+        graph.start()
+        graph.wait()
+    finally:
+        graph.stop()
+    graph.check_statuses()
+    return graph.result
+
+
+@dataclass
+class PreparedGraph:
+    """A run made ready for its node processes: ``run`` as the nodes get it (the bag,
+    the run-information record, the generator's graph; :func:`prepare_graph`), written
+    to ``params_file`` in ``log_dir``; ``timeout_s`` bounds the whole run (s)."""
+
+    run: RunParams
+    bag: Path
+    log_dir: Path
+    params_file: Path
+    timeout_s: float
+
+
+def prepare_graph(
+    run: RunParams,
+    bag: str | Path,
+    scenario_name: str = "",
+    storage: str = "mcap",
+    log_dir: str | Path | None = None,
+    timeout_s: float | None = None,
+) -> PreparedGraph:
+    """Check ``run`` and write its params file: what :func:`run_graph` starts from."""
     from piezo_openloop.graph.preflight import check_run, protection_warnings
 
     check_run(run)  # a bad value is refused here, by name, before any bag exists
@@ -106,75 +129,104 @@ def run_graph(
     if timeout_s is None:
         timeout_s = 60.0 + (duration if gen["pacing"] == "realtime" else 0.0) + n / 200.0
         timeout_s += gen["start_timeout_s"]
+    return PreparedGraph(run, bag, log_dir, params_file, timeout_s)
 
-    try:
-        lease = lease_for_environment()
-    except RuntimeError as exc:
-        raise GraphError(str(exc)) from None
-    env = ros_child_env(lease)
-    keep_fds = () if lease is None else (lease.fileno(),)
-    procs = {}
-    result = GraphResult(bag=bag, log_dir=log_dir)
-    t_start = time.monotonic()
-    try:
-        if single_process:
-            procs["graph"] = start_process(
-                [
-                    sys.executable,
-                    "-m",
-                    "piezo_openloop.nodes",
-                    "all",
-                    ",".join(start_names(run)),
-                    "--ros-args",
-                    "--params-file",
-                    str(params_file),
-                ],
-                env,
-                log_dir / "graph.log",
-                pass_fds=keep_fds,
-            )
-            generator = procs["graph"]
-        else:
-            for name in start_names(run):
-                procs[name] = start_process(
-                    node_command(name, params_file),
-                    env,
-                    log_dir / f"{name}.log",
-                    pass_fds=keep_fds,
-                )
-                time.sleep(0.05)
-            generator = procs["reference_generator"]
+
+class GraphProcesses:
+    """The node processes of a prepared run: :meth:`start` (all of the run's nodes, or
+    ``names``, in start order), :meth:`wait` for the generator, :meth:`stop` (stop
+    order, always call it: ``finally``), :meth:`check_statuses`.  The domain lease is
+    taken at :meth:`start` and released at :meth:`stop`."""
+
+    def __init__(
+        self,
+        prepared: PreparedGraph,
+        single_process: bool = False,
+        names: Sequence[str] | None = None,
+    ) -> None:
+        self.prepared = prepared
+        self.single_process = single_process
+        self.names = start_names(prepared.run) if names is None else list(names)
+        self.procs: dict[str, subprocess.Popen] = {}
+        self.result = GraphResult(bag=prepared.bag, log_dir=prepared.log_dir)
+        self._lease: DomainLease | None = None
+        self._env: dict[str, str] | None = None
+        self._t_start = 0.0
+
+    def start(self) -> None:
+        """Take the domain lease and start the nodes (GraphError if the domain is taken)."""
+        try:
+            self._lease = lease_for_environment()
+        except RuntimeError as exc:
+            raise GraphError(str(exc)) from None
+        self._env = ros_child_env(self._lease)
+        self._t_start = time.monotonic()
+        if self.single_process:
+            self.procs["graph"] = self._start(["all", ",".join(self.names)], "graph")
+            return
+        for name in self.names:
+            self.start_node(name)
+            time.sleep(0.05)
+
+    def start_node(self, name: str) -> subprocess.Popen:
+        """Start node ``name`` of the run (after :meth:`start`), log ``<name>.log``."""
+        if self._env is None:
+            raise RuntimeError("start() first")
+        self.procs[name] = self._start([name], name)
+        return self.procs[name]
+
+    def _start(self, args: list[str], log: str) -> subprocess.Popen:
+        cmd = [sys.executable, "-m", "piezo_openloop.nodes", *args, "--ros-args"]
+        cmd += ["--params-file", str(self.prepared.params_file)]
+        keep_fds = () if self._lease is None else (self._lease.fileno(),)
+        assert self._env is not None
+        return start_process(cmd, self._env, self.prepared.log_dir / f"{log}.log", keep_fds)
+
+    def wait(self) -> None:
+        """Until the generator exits with 0; GraphError when it fails, another node
+        exits first, or the run outlasts ``timeout_s``."""
+        log_dir = self.prepared.log_dir
+        name = "graph" if self.single_process else "reference_generator"
+        generator = self.procs[name]
         status = None
-        deadline = time.monotonic() + timeout_s
+        deadline = time.monotonic() + self.prepared.timeout_s
         while time.monotonic() < deadline:
             status = generator.poll()
             if status is not None:
                 break
-            for name, proc in procs.items():
+            for other, proc in self.procs.items():
                 if proc is not generator and proc.poll() is not None:
-                    raise GraphError(_failure(name, proc.returncode, log_dir))
+                    raise GraphError(_failure(other, proc.returncode, log_dir))
             time.sleep(0.1)
         if status is None:
+            timeout_s = self.prepared.timeout_s
             raise GraphError(f"the run did not finish within {timeout_s:.0f} s; logs in {log_dir}")
         if status != 0:
-            name = "graph" if single_process else "reference_generator"
             raise GraphError(_failure(name, status, log_dir))
-    finally:
-        # Upstream first: every node flushes what it published (acknowledged by the
-        # recorder) as it exits; the recorder last drains and finalizes the bag.
-        # An interruption meanwhile does not cut this short (stop_all).
-        order = stop_order(list(procs)) if not single_process else list(procs)
+
+    def stop(self) -> dict[str, int]:
+        """Stop every node, upstream first: each flushes what it published (acknowledged
+        by the recorder) as it exits; the recorder last drains and finalizes the bag.
+        An interruption meanwhile does not cut this short (stop_all).  Idempotent."""
+        procs = self.procs
+        order = list(procs) if self.single_process else stop_order(list(procs))
         try:
-            result.statuses.update(stop_all({name: procs[name] for name in order}))
+            pending = {name: procs[name] for name in order if name not in self.result.statuses}
+            self.result.statuses.update(stop_all(pending))
         finally:
-            if lease is not None:
-                lease.release()
-            result.wall_s = time.monotonic() - t_start
-    bad = {k: v for k, v in result.statuses.items() if v not in (0, -2)}
-    if bad:
-        name, code = next(iter(bad.items()))
-        raise GraphError(_failure(name, code, log_dir))
-    return result
+            if self._lease is not None:
+                self._lease.release()
+                self._lease = None
+            self.result.wall_s = time.monotonic() - self._t_start
+        return self.result.statuses
+
+    def check_statuses(self) -> None:
+        """GraphError naming the first node that exited with another status than 0 or
+        -2 (SIGINT)."""
+        bad = {k: v for k, v in self.result.statuses.items() if v not in (0, -2)}
+        if bad:
+            name, code = next(iter(bad.items()))
+            raise GraphError(_failure(name, code, self.prepared.log_dir))
 
 
 def relax_lockstep_watchdog(run: RunParams) -> None:
@@ -199,4 +251,12 @@ def _failure(name: str, status: int, log_dir: Path) -> str:
     return f"node {name} exited with status {status}{tail} (log: {log})"
 
 
-__all__ = ["GraphError", "GraphResult", "run_graph", "start_names"]
+__all__ = [
+    "GraphError",
+    "GraphProcesses",
+    "GraphResult",
+    "PreparedGraph",
+    "prepare_graph",
+    "run_graph",
+    "start_names",
+]
