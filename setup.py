@@ -59,5 +59,7 @@ setup(
     entry_points={
         "console_scripts": [f"{n} = {entry}" for n, entry in node_executables().items()]
         + [f"piezo-openloop = {PACKAGE}.cli.main:main"],
+        # the pytest plugin of piezo_openloop.testing: fixtures for users' integration tests
+        "pytest11": [f"{PACKAGE} = {PACKAGE}.testing.plugin"],
     },
 )

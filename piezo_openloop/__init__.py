@@ -18,6 +18,7 @@ those before it, checked by test/test_layers.py):
 - ``piezo_openloop.workflows`` the papers' experiments, the demo, the results report.
 - ``piezo_openloop.nodes``     thin rclpy adapters, one executable per node.
 - ``piezo_openloop.cli``       the ``piezo-openloop`` user command.
+- ``piezo_openloop.testing``   the pytest plugin: fixtures for integration tests of a stack.
 
 The models are written out in docs/models.md, the interfaces in docs/interfaces.md.
 """

@@ -1,16 +1,15 @@
 """Test-session fixtures.  Every test that touches DDS depends on ``ros_env``: loopback
 discovery and a ROS_DOMAIN_ID private to this test session, for this process and every
-child process it starts (they inherit os.environ).  BLAS runs one thread (below)."""
+child process it starts (they inherit os.environ).  ``ros_env``, ``piezo_graph`` and
+``ros_probe`` come from the package's pytest plugin (piezo_openloop/testing, registered
+by the editable install), the fixtures users get.  BLAS runs one thread (below)."""
 
 from __future__ import annotations
 
 import os
-from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-
-from piezo_openloop.graph.rosenv import LEASED_ENV, apply_to_environ, reserve_domain_id
 
 # One BLAS thread for the tests and every process they start (they inherit os.environ),
 # set before numpy is first imported (nothing above imports it): on a loaded machine with
@@ -29,25 +28,6 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
     the other has finished."""
     ros_files = {item.path for item in items if item.get_closest_marker("ros")}
     items.sort(key=lambda item: item.path not in ros_files)
-
-
-@pytest.fixture(scope="session")
-def ros_env() -> Iterator[dict[str, str]]:
-    """Reserve a private domain id; yield the environment for child processes."""
-    lease = reserve_domain_id()
-    saved = {
-        k: os.environ.get(k) for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID", LEASED_ENV)
-    }
-    apply_to_environ(lease)
-    try:
-        yield dict(os.environ)
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
-        lease.release()
 
 
 @pytest.fixture(scope="session")

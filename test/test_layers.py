@@ -27,6 +27,7 @@ LAYERS = (
     "calibrate",
     "nodes",
     "cli",
+    "testing",
 )
 NO_ROS = ("core", "plant", "params", "registry", "signals", "errors", "io", "graph", "calibrate")
 

@@ -19,17 +19,7 @@ def own_domain_env(ros_env: dict[str, str]) -> dict[str, str]:
 @pytest.fixture(scope="module")
 def probe(ros_env: dict[str, str]):
     """An rclpy node in the test process, with its own executor, to talk to nodes."""
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
+    from piezo_openloop.testing.ros import ros_context
 
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    node = rclpy.create_node("fault_probe", namespace="/test", context=context)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    try:
-        yield node, executor
-    finally:
-        executor.remove_node(node)
-        node.destroy_node()
-        rclpy.try_shutdown(context=context)
+    with ros_context("fault_probe") as pair:
+        yield pair

@@ -21,9 +21,7 @@ from fault_procs import (
 )
 from rosbags.rosbag2 import Reader
 
-from piezo_openloop.graph.procs import start_process, stop_all, wait_until
-from piezo_openloop.graph.runconfig import resolve_run, write_run_params
-from piezo_openloop.registry import start_order
+from piezo_openloop.graph.procs import wait_until
 
 pytestmark = pytest.mark.ros
 
@@ -116,32 +114,20 @@ def test_a_run_that_falls_behind_stops_naming_the_slowest_node(tmp_path, ros_env
     assert driver_events(bag) == ["end_of_run"]
 
 
-def test_the_generator_waits_for_every_node_of_the_graph(tmp_path, ros_env):
+def test_the_generator_waits_for_every_node_of_the_graph(piezo_graph):
     """The plant starts last, long after the rest: nothing goes out before it is up,
-    and then the whole run is recorded (issue 25: voltage_command 348, displacement 0)."""
+    and then the whole run is recorded (issue 25: voltage_command 348, displacement 0).
+    The graph less the plant, then the plant: the piezo_graph fixture (its teardown
+    stops every node also when an assertion here fails)."""
     overrides = {"reference_generator": {"pacing": "realtime", "scenario": {"duration_s": 0.3}}}
-    run = resolve_run("default", None, overrides)
-    run["recorder"]["bag_path"] = str(tmp_path / "bag")
-    params = write_run_params(run, tmp_path / "run_params.yaml")
-    procs = {}
-
-    def start(name: str) -> None:
-        cmd = [*NODE, name, "--ros-args", "--params-file", str(params)]
-        procs[name] = start_process(cmd, ros_env, tmp_path / f"{name}.log")
-
-    try:
-        for name in start_order("open_loop"):
-            if name != "plant_simulator":
-                start(name)
-        gen_log = tmp_path / "reference_generator.log"
-        assert wait_until(lambda: "scenario:" in gen_log.read_text(), 120)
-        wait_until(lambda: False, 3.0)  # the rest of the graph has time to match
-        assert "publishing from" not in gen_log.read_text()
-        start("plant_simulator")
-        assert procs["reference_generator"].wait(timeout=300) == 0, gen_log.read_text()
-    finally:
-        stop_all(procs)
-    assert_every_published_sample_recorded(tmp_path / "bag", 300)
+    graph = piezo_graph.start("default", None, overrides, without=["plant_simulator"])
+    assert wait_until(lambda: "scenario:" in graph.log("reference_generator"), 120)
+    wait_until(lambda: False, 3.0)  # the rest of the graph has time to match
+    assert "publishing from" not in graph.log("reference_generator")
+    graph.start_node("plant_simulator")
+    graph.wait()  # GraphError unless the generator finished with 0
+    assert graph.result.statuses["reference_generator"] == 0
+    assert_every_published_sample_recorded(graph.bag, 300)
 
 
 def test_without_its_graph_the_generator_names_what_is_missing(ros_env):

@@ -10,14 +10,8 @@ import pytest
 
 @pytest.fixture(scope="session")
 def probe_node(ros_env: dict[str, str]) -> Iterator[object]:
-    """An rclpy node in the test process, to look at the ROS graph."""
-    import rclpy
+    """An rclpy node in the test process, to look at the ROS graph (not spun)."""
+    from piezo_openloop.testing.ros import ros_context
 
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    node = rclpy.create_node("test_probe", namespace="/test", context=context)
-    try:
+    with ros_context("test_probe") as (node, _):
         yield node
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown(context=context)

@@ -20,7 +20,6 @@ import yaml
 
 from piezo_openloop.core.creep import KelvinVoigtCreep, LinearCreepCompensator
 from piezo_openloop.core.hysteresis import HysteresisCompensator, PrandtlIshlinskii
-from piezo_openloop.graph.launcher import run_graph
 from piezo_openloop.graph.runconfig import resolve_run
 from piezo_openloop.graph.simulate import simulate_run
 from piezo_openloop.io import SIGNALS, load_run, read_topic_series
@@ -61,10 +60,11 @@ def _with_models(model_file: Path, overrides: dict) -> dict:
     return out
 
 
-def _run(tmp_path: Path, scenario: str, overrides: dict, **kw):
-    run = resolve_run("default", scenario, overrides)
-    result = run_graph(run, tmp_path / "bag", scenario_name=scenario, **kw)
-    return run, result
+def _run(piezo_graph, scenario: str, overrides: dict, **kw):
+    """A finished run of the default configuration (the piezo_graph fixture of
+    piezo_openloop.testing, the plugin users get)."""
+    graph = piezo_graph.run("default", scenario, overrides, scenario_name=scenario, **kw)
+    return graph.run, graph.result
 
 
 def _assert_complete(bag: Path, n: int, fs: float, per_message: int = 1):
@@ -86,9 +86,7 @@ def _assert_complete(bag: Path, n: int, fs: float, per_message: int = 1):
 
 
 @pytest.mark.parametrize("single_process", [False, True], ids=["processes", "one_process"])
-def test_graph_and_offline_chain_agree_sample_for_sample(
-    tmp_path, ros_env, request, single_process
-):
+def test_graph_and_offline_chain_agree_sample_for_sample(piezo_graph, request, single_process):
     """The default configuration (every stage on, the bimorph models), staircase, lockstep
     pacing, the default samples per message (10 at 1 kHz): the bag holds every sample on
     every topic, in order, and equals the offline chain.  Every node its own process: the
@@ -96,7 +94,7 @@ def test_graph_and_offline_chain_agree_sample_for_sample(
     (conftest.staircase_graph)."""
     if single_process:
         overrides = {"reference_generator": {"pacing": "lockstep", "scenario": STAIRCASE}}
-        run, result = _run(tmp_path, "staircase", overrides, single_process=True)
+        run, result = _run(piezo_graph, "staircase", overrides, single_process=True)
     else:
         run, result = request.getfixturevalue("staircase_graph")
     gen = run["reference_generator"]
@@ -134,7 +132,7 @@ BLOCK_RUNS = {
 
 
 @pytest.mark.parametrize("case", list(BLOCK_RUNS))
-def test_graph_in_blocks_agrees_with_the_offline_chain(tmp_path, ros_env, model_file, case):
+def test_graph_in_blocks_agrees_with_the_offline_chain(piezo_graph, model_file, case):
     """samples_per_message B: B samples per JointTrajectory on every chain topic, each
     stage's process() on the block; the same samples as the offline chain, none lost or
     reordered (also over 50 000 samples in lockstep)."""
@@ -151,7 +149,7 @@ def test_graph_in_blocks_agrees_with_the_offline_chain(tmp_path, ros_env, model_
             "actuator_driver": {"watchdog_timeout_s": 20.0},
         },
     )
-    run, result = _run(tmp_path, scenario_file, overrides)
+    run, result = _run(piezo_graph, scenario_file, overrides)
     _assert_complete(result.bag, n, 1000.0, per_message)
     graph = load_run(result.bag).drop_missing(("reference",))
     offline = simulate_run(run, t0_ns=graph.t0_ns)
@@ -172,7 +170,7 @@ def test_graph_in_blocks_agrees_with_the_offline_chain(tmp_path, ros_env, model_
         assert ref.msgcount == -(-n // per_message)
 
 
-def test_realtime_250hz_loses_nothing(tmp_path, ros_env, model_file):
+def test_realtime_250hz_loses_nothing(piezo_graph, model_file):
     """Realtime pacing (the generator on a timer, nothing waits for the chain): 500
     samples (2 s) at 250 Hz, every one on every topic in order.  What can lose a sample
     here is the start (subscriptions that match after the first samples: transient local)
@@ -194,7 +192,7 @@ def test_realtime_250hz_loses_nothing(tmp_path, ros_env, model_file):
     overrides = _with_models(model_file, overrides)
     # a mode the 250 Hz grid can represent (inline parameters override the model file)
     overrides["input_shaper"]["shaper"] = {"wn": 2 * math.pi * 40.0}
-    run, result = _run(tmp_path, "default", overrides)
+    run, result = _run(piezo_graph, "default", overrides)
     _assert_complete(result.bag, 500, 250.0, run["recorder"]["samples_per_message"])
     # realtime pacing keeps the configured watchdog (only lockstep on the simulator waits)
     snapshot = yaml.safe_load(load_run(result.bag).run_info["config_yaml"])
@@ -202,7 +200,7 @@ def test_realtime_250hz_loses_nothing(tmp_path, ros_env, model_file):
     assert driver["watchdog_timeout_s"] == run["actuator_driver"]["watchdog_timeout_s"] == 1.0
 
 
-def test_bypassing_every_stage_is_the_open_loop_baseline(tmp_path, ros_env):
+def test_bypassing_every_stage_is_the_open_loop_baseline(piezo_graph):
     """Every node in one process (what this asserts, each bypassed stage's pass-through
     and the run-information record, does not depend on the process layout; one process
     costs half the start-up of seven)."""
@@ -210,7 +208,7 @@ def test_bypassing_every_stage_is_the_open_loop_baseline(tmp_path, ros_env):
     overrides = {s: off for s in STAGES}
     # the default 60 um step, 0.5 s of it: the stages pass every sample through
     overrides["reference_generator"] = {"pacing": "lockstep", "scenario": {"duration_s": 0.5}}
-    run, result = _run(tmp_path, "default", overrides, single_process=True)
+    run, result = _run(piezo_graph, "default", overrides, single_process=True)
     data = load_run(result.bag)
     assert data.time.size == 500
     k = run["hysteresis_inverse"]["static_gain_m_per_v"]
@@ -260,19 +258,14 @@ def test_bag_opens_with_rosbags_and_says_how_it_was_made(staircase_graph):
     assert load_run(result.bag).time.size == N_STAIRCASE
 
 
-def test_closed_loop_pi_graph_agrees_with_the_offline_loop(tmp_path, ros_env):
+def test_closed_loop_pi_graph_agrees_with_the_offline_loop(piezo_graph):
     """config/closed_loop_pi.yaml: pi_controller in place of the three stages."""
     # 500 samples at 10 kHz: the loop is within 1 um of the step from 0.025 s on
     scenario = {"type": "step", "amplitude_m": 70e-6, "start_time_s": 0.01, "duration_s": 0.05}
     run = resolve_run("closed_loop_pi", None, {"reference_generator": {"scenario": scenario}})
     assert "pi_controller" in run and "input_shaper" not in run
-    result = run_graph(run, tmp_path / "bag")
-    graph = load_run(result.bag).drop_missing(("reference",))
-    offline = simulate_run(run, t0_ns=graph.t0_ns)
-    np.testing.assert_array_equal(graph.time, offline.time)
-    for name in ("voltage_command", "drive_voltage", "displacement"):
-        np.testing.assert_allclose(
-            getattr(graph, name), getattr(offline, name), rtol=1e-12, atol=1e-18, err_msg=name
-        )
+    finished = piezo_graph.run(run=run)
+    finished.assert_matches_offline(("voltage_command", "drive_voltage", "displacement"))
+    graph = finished.data()
     assert graph.shaped_reference is None
     assert abs(graph.displacement[-1] - 70e-6) < 1e-6  # the loop holds the step
