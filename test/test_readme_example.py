@@ -28,7 +28,7 @@ def readme_example() -> str:
 
 def test_the_readme_example_is_short_and_a_test():
     code = readme_example()
-    assert len(code.strip().splitlines()) <= 12
+    assert len([line for line in code.splitlines() if line.strip()]) <= 10
     assert re.search(r"^def test_\w+\(piezo_graph, ros_probe\):", code, flags=re.M)
 
 
