@@ -66,13 +66,13 @@ class GraphRun:
         path = self.log_dir / f"{name}.log"
         return path.read_text(errors="replace") if path.is_file() else ""
 
-    def data(self, run_only: bool = True) -> Any:
+    def data(self, run_only: bool = True, channel: str | None = None) -> Any:
         """The bag as :class:`piezo_openloop.io.RunData` (after :meth:`wait` or
-        :meth:`stop`); ``run_only``: the samples where the reference exists (without the
-        driver's end-of-run ramp)."""
+        :meth:`stop`) of ``channel`` (default the first); ``run_only``: the samples
+        where the reference exists (without the driver's end-of-run ramp)."""
         from piezo_openloop.io import load_run
 
-        data = load_run(self.bag)
+        data = load_run(self.bag, channel)
         return data.drop_missing(("reference",)) if run_only else data
 
     def offline(self, t0_ns: int | None = None) -> Any:

@@ -9,29 +9,32 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from piezo_openloop.graph.launcher import run_graph
-from piezo_openloop.graph.runconfig import resolve_run
 from piezo_openloop.graph.simulate import simulate_channels
 from piezo_openloop.io import SIGNALS, load_run
 
 pytestmark = pytest.mark.ros
 
 
-def test_two_finger_gripper_graph_agrees_with_offline_per_channel(tmp_path, ros_env):
+def test_two_finger_gripper_graph_agrees_with_offline_per_channel(piezo_graph):
     overrides = {
         "reference_generator": {"pacing": "lockstep", "window": 1000},
         # the driver's watchdog is wall-clock: a stall of 1 s on a loaded machine would
         # ramp to the safe state mid-run; here it only guards the end of the run
         "actuator_driver": {"watchdog_timeout_s": 20.0},
     }
-    run = resolve_run("gripper_two_finger", "gripper_step", overrides)
+    graph = piezo_graph.run(
+        "gripper_two_finger",
+        "gripper_step",
+        overrides,
+        scenario_name="gripper_step",
+        single_process=True,
+    )
+    run = graph.run
     assert run["plant_simulator"]["channel_presets"] == ["bimorph", "cantilever"]
-    result = run_graph(run, tmp_path / "bag", scenario_name="gripper_step", single_process=True)
-    assert load_run(result.bag).run_info["channel_names"] == ["left", "right"]
-    graph_first = load_run(result.bag, "left").drop_missing(("reference",))
-    offline = simulate_channels(run, t0_ns=graph_first.t0_ns)
+    assert load_run(graph.bag).run_info["channel_names"] == ["left", "right"]
+    offline = simulate_channels(run, t0_ns=graph.data(channel="left").t0_ns)
     for channel, want in zip(["left", "right"], offline, strict=True):
-        got = load_run(result.bag, channel).drop_missing(("reference",))
+        got = graph.data(channel=channel)
         assert want.channel == channel and got.time.size == want.time.size == 4000
         np.testing.assert_array_equal(got.time, want.time)
         for name in SIGNALS:

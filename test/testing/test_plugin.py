@@ -51,6 +51,10 @@ def test_a_stand_in_sensor_in_the_test_in_place_of_the_simulator(piezo_graph, ro
     assert len(commands) == 200
     assert commands.stamps[0] == data.t0_ns and np.all(np.diff(commands.stamps) == 1_000_000)
     np.testing.assert_allclose(commands.values[:, 0], data.voltage_command, rtol=1e-15)
+    # the chain up to the driver is the offline chain's; the stand-in is not the simulator
+    run.assert_matches_offline(("reference", "voltage_command", "drive_voltage"))
+    with pytest.raises(AssertionError, match="displacement"):
+        run.assert_matches_offline(("displacement",))
 
 
 INNER = """
