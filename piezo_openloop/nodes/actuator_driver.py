@@ -20,6 +20,16 @@ End of a run (docs/interfaces.md "End of stream"): the end-of-stream on
 per B sample periods, stamps continuing the grid), logs it at INFO, marks it on
 ``driver_event`` as ``end_of_run`` and then forwards the end-of-stream on
 ``drive_voltage``; the watchdog does not trip after it (the driver is safe).
+Managed (lifecycle) node (docs/interfaces.md "Actuator driver: lifecycle"):
+``configure`` reads and checks the parameters (limits fixed from then on; an invalid one
+fails the transition, the reason logged, the node stays unconfigured) and creates the
+topics; ``activate`` enables the output (before it, and while inactive, every command is
+dropped and nothing is published on ``drive_voltage``); ``deactivate`` ramps every
+channel to the safe state at the slew limit (the ramp published at once, stamps
+continuing the grid), then the output is silent; ``cleanup`` removes the topics;
+``shutdown`` from any state and ``on_error`` leave the drive in the safe state (ramping
+first when active).  ``autostart`` (default true) configures and activates at start, as
+an unmanaged node; false waits unconfigured for a lifecycle manager.
 In a real set-up this node writes to the DAQ; here it feeds the plant simulator.
 """
 
@@ -31,6 +41,7 @@ import time
 
 import numpy as np
 from rclpy.clock import Clock, ClockType
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from std_msgs.msg import String
 
 from piezo_openloop.graph.chain import build_driver
@@ -43,33 +54,70 @@ from piezo_openloop.nodes.blocks import (
     subscribe_samples,
 )
 from piezo_openloop.nodes.common import EVENT_QOS, SAMPLE_QOS, PiezoNode, run_node
+from piezo_openloop.params.files import ParamsError
+from piezo_openloop.params.schema import ACTUATOR_DRIVER, check_value
 from piezo_openloop.registry import DRIVER_EVENT
 
+#: the schema entry of parameter ``autostart`` (read at construction, before configure)
+AUTOSTART = next(spec for spec in ACTUATOR_DRIVER if spec.name == "autostart")
 
-class ActuatorDriver(PiezoNode):
+
+class ActuatorDriver(PiezoNode, LifecycleNode):
     def __init__(self, node_name: str = "actuator_driver") -> None:
-        super().__init__(node_name)
-        p = self.params
-        self.drivers = [build_driver(p) for _ in p["channels"]]
-        self.period_ns = round(1e9 / p["sample_rate_hz"])
-        self.timeout = p["watchdog_timeout_s"]
+        super().__init__(node_name, load_parameters=False)  # read at configure
+        self.active = False  # the output gate: open only in state "active"
+        self.dropped_inactive = 0  # commands that arrived while not active
+        self.configure_error: Exception | None = None
+        self.drivers: list = []
+        self.names: list[str] = []
+        self.pub: SamplePublisher | None = None
+        self.sub = None
+        self.watchdog_timer = None
+        self.ramp_timer = None
+        self.end_timer = None  # the end-of-run ramp, while it runs
         self.last_stamp = -1
         self.late_count = 0
-        self.last_input_wall = time.monotonic()
-        self.names = list(p["channels"])
-        self.ramp_timer = None
-        b = p["samples_per_message"]
-        self.pub = SamplePublisher(self, "drive_voltage", b, SAMPLE_QOS)
-        self.event_pub = self.create_publisher(String, DRIVER_EVENT, EVENT_QOS)
         self.tripped_at: int | None = None  # stamp of the last watchdog trip
         self.mid_run_trips: list[int] = []  # trips after which commands came again
-        self.per_message = b
-        self.end_timer = None  # the end-of-run ramp, while it runs
         self.end_ramp_samples = 0
+        self.steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.event_pub = self.create_publisher(String, DRIVER_EVENT, EVENT_QOS)
+        given = self.get_parameter("autostart").value if self.has_parameter("autostart") else True
+        self.autostart = check_value(AUTOSTART, given)
+        if not self.autostart:
+            self.get_logger().info(
+                "autostart false: unconfigured, waiting for a lifecycle manager "
+                f"({self.get_fully_qualified_name()}/change_state)"
+            )
+            return
+        self.trigger_configure()
+        if self.configure_error is not None:
+            raise self.configure_error  # one line, exit status 2 (run_nodes)
+        self.trigger_activate()
+
+    # ---- lifecycle transitions (rclpy calls them; an exception would be an ERROR) ----
+
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Read and check the parameters, build the drivers, create the topics."""
+        self.configure_error = None
+        try:
+            self.load_parameters()
+            p = self.params
+            drivers = [build_driver(p) for _ in p["channels"]]
+        except (ParamsError, ValueError, TypeError) as exc:
+            self.configure_error = exc
+            if not self.autostart:  # with autostart, run_nodes says it and exits 2
+                self.get_logger().error(f"configure failed: {exc}")
+            return TransitionCallbackReturn.FAILURE
+        self.drivers = drivers
+        self.names = list(p["channels"])
+        self.period_ns = round(1e9 / p["sample_rate_hz"])
+        self.timeout = p["watchdog_timeout_s"]
+        self.per_message = b = p["samples_per_message"]
+        self.pub = SamplePublisher(self, "drive_voltage", b, SAMPLE_QOS)
         self.sub = subscribe_samples(
             self, "voltage_command", b, self.on_command, SAMPLE_QOS, on_end=self.on_end
         )
-        self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         if self.timeout > 0.0:
             self.watchdog_timer = self.create_timer(
                 min(0.05, self.timeout / 2), self.on_watchdog, clock=self.steady
@@ -78,12 +126,115 @@ class ActuatorDriver(PiezoNode):
             self.get_logger().warning(warning)
         lim = self.drivers[0].limits
         self.get_logger().info(
-            f"limits {lim.v_min:g}..{lim.v_max:g} V, slew {lim.slew_rate_v_per_s:g} V/s, "
-            f"soft start {lim.soft_start_s or 0.0:g} s, "
+            f"configured: limits {lim.v_min:g}..{lim.v_max:g} V, slew "
+            f"{lim.slew_rate_v_per_s:g} V/s, soft start {lim.soft_start_s or 0.0:g} s, "
             f"watchdog {self.timeout:g} s -> {lim.safe_voltage:g} V"
         )
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Open the output: commands are driven from now on (from the safe state: with
+        the soft start)."""
+        self.last_input_wall = time.monotonic()
+        self.active = True
+        self.event("activate", self.last_stamp)
+        self.get_logger().info("active: output enabled")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Ramp to the safe state at the slew limit (published), then close the output."""
+        self.to_safe_state("deactivate")
+        self.get_logger().info("inactive: output disabled")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Back to unconfigured: the topics and timers go (the drive is already safe)."""
+        self.release()
+        self.get_logger().info("unconfigured")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """From any state: the safe state (ramped when active), then nothing more."""
+        self.to_safe_state("shutdown")
+        self.release()
+        self.get_logger().info("finalized: the drive is at the safe state")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """A transition raised: the safe state, then unconfigured."""
+        self.get_logger().error(f"error in a lifecycle transition from '{state.label}'")
+        try:
+            self.to_safe_state("error")
+        finally:
+            self.release()
+        return TransitionCallbackReturn.SUCCESS
+
+    def to_safe_state(self, reason: str) -> None:
+        """Active: ramp every channel to ``limits.safe_voltage`` at the slew limit now
+        (any watchdog or end-of-run ramp under way is taken over), publish it in messages
+        of B samples with stamps continuing the grid, mark it on ``driver_event``; then
+        close the output gate.  Not active: nothing to do (the output never left safe)."""
+        if not self.active:
+            return
+        ending = self.end_timer is not None
+        for timer in (self.ramp_timer, self.end_timer):
+            if timer is not None:
+                timer.cancel()
+        self.ramp_timer = self.end_timer = None
+        samples = 0
+        while self.last_stamp >= 0 and (block := self.ramp_block()) is not None:
+            samples += len(block)
+        safe = self.drivers[0].limits.safe_voltage
+        self.event(reason, self.last_stamp, safe_voltage=safe, ramp_samples=samples)
+        self.get_logger().info(
+            f"{reason}: ramped to the safe state ({safe:g} V) at the slew limit in "
+            f"{samples} sample(s)"
+        )
+        if ending:  # the run had ended: its end-of-stream still goes down the chain
+            self.pub.publish_end(self.last_stamp, self.names)
+        self.tripped_at = None  # a watchdog ramp under way ended here, by design
+        self.active = False
+        self.stream_open = False
+
+    def ramp_block(self) -> np.ndarray | None:
+        """Publish the next B samples of the ramp to the safe state (None: all safe)."""
+        parts = [d.end_ramp(self.per_message) for d in self.drivers]
+        m = max(len(p) for p in parts)
+        if not m:
+            return None
+        ramp = np.empty((m, len(parts)))
+        for i, (d, part) in enumerate(zip(self.drivers, parts, strict=True)):
+            ramp[:, i] = d.v_out  # a channel already safe holds
+            ramp[: len(part), i] = part
+        stamps = self.last_stamp + self.period_ns * np.arange(1, m + 1, dtype=np.int64)
+        self.pub.publish(stamps, self.names, {"effort": ramp})
+        self.last_stamp = int(stamps[-1])
+        return ramp
+
+    def release(self) -> None:
+        """Destroy what ``configure`` created (topics, timers)."""
+        for timer in (self.watchdog_timer, self.ramp_timer, self.end_timer):
+            if timer is not None:
+                self.destroy_timer(timer)
+        self.watchdog_timer = self.ramp_timer = self.end_timer = None
+        if self.sub is not None:
+            self.destroy_subscription(self.sub)
+        if self.pub is not None:
+            self.destroy_publisher(self.pub.pub)
+        self.sub = self.pub = None
+        self.active = False
+        self.stream_open = False
+
+    # ---- the sample stream (state "active") ----
 
     def on_command(self, block: SampleBlock) -> None:
+        if not self.active:  # the gate: nothing reaches the amplifier unless active
+            self.dropped_inactive += len(block)
+            self.get_logger().warning(
+                f"not active: {self.dropped_inactive} command(s) dropped",
+                throttle_duration_sec=5.0,
+            )
+            return
         self.stream_open = True
         if self.end_timer is not None:  # a new run before the ramp ended: it takes over
             self.end_timer.cancel()
@@ -123,7 +274,7 @@ class ActuatorDriver(PiezoNode):
 
     def on_end(self, stamp: int) -> None:
         """The run's end-of-stream: ramp to the safe state by design, then forward it."""
-        if self.end_timer is not None:
+        if self.end_timer is not None or not self.active:
             return
         if self.ramp_timer is not None:  # a watchdog ramp under way: the end ramp goes on
             self.ramp_timer.cancel()
@@ -144,18 +295,8 @@ class ActuatorDriver(PiezoNode):
         """The next B samples of the end-of-run ramp; at the safe state, the end-of-stream."""
         if self.end_timer is None:
             return
-        b = self.per_message
-        parts = [d.end_ramp(b) for d in self.drivers]
-        m = max(len(p) for p in parts)
-        if m and self.last_stamp >= 0:
-            ramp = np.empty((m, len(parts)))
-            for i, (d, part) in enumerate(zip(self.drivers, parts, strict=True)):
-                ramp[:, i] = d.v_out  # a channel already safe holds
-                ramp[: len(part), i] = part
-            stamps = self.last_stamp + self.period_ns * np.arange(1, m + 1, dtype=np.int64)
-            self.pub.publish(stamps, self.names, {"effort": ramp})
-            self.last_stamp = int(stamps[-1])
-            self.end_ramp_samples += m
+        if self.last_stamp >= 0 and (block := self.ramp_block()) is not None:
+            self.end_ramp_samples += len(block)
             return
         self.end_timer.cancel()
         self.end_timer = None
@@ -167,6 +308,8 @@ class ActuatorDriver(PiezoNode):
 
     def on_watchdog(self) -> None:
         if self.ramp_timer is not None or self.end_timer is not None or self.last_stamp < 0:
+            return
+        if not self.active:
             return
         if time.monotonic() - self.last_input_wall <= self.timeout:
             return
@@ -187,6 +330,7 @@ class ActuatorDriver(PiezoNode):
         self.pub.publish([self.last_stamp], self.names, {"effort": ramp})
         if all(d.state == "safe" for d in self.drivers):
             self.ramp_timer.cancel()
+            self.ramp_timer = None
             self.get_logger().info("safe state reached")
 
     def event(self, name: str, stamp: int, **fields: object) -> None:

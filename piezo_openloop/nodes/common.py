@@ -100,18 +100,26 @@ class PiezoNode(Node):
     # (console, ROS log file and /rosout), see run_nodes.
     under_construction: Node | None = None
 
-    def __init__(self, node_name: str) -> None:
+    def __init__(self, node_name: str, load_parameters: bool = True) -> None:
         super().__init__(
             node_name,
             namespace=os.environ.get("PIEZO_NAMESPACE", "/piezo"),
             automatically_declare_parameters_from_overrides=True,
         )
         PiezoNode.under_construction = self
-        info = registry.node(node_name)
+        self.registry_info = registry.node(node_name)
         warn_near_misses(self, node_name)
-        self.params: dict[str, Any] = declare_parameters(self, info)
-        if info.check is not None:
-            info.check(self.params)
+        self.params: dict[str, Any] = {}
+        if load_parameters:
+            self.load_parameters()
+
+    def load_parameters(self) -> None:
+        """Declare the parameters (read-only from then on) and check them: a ParamsError
+        naming a bad value.  At construction, or (a managed node) at ``configure``."""
+        params = declare_parameters(self, self.registry_info)
+        if self.registry_info.check is not None:
+            self.registry_info.check(params)
+        self.params = params
 
     def set_parameters(self, parameter_list: list[Any]) -> list[SetParametersResult]:
         """rclpy's, but a read-only parameter is refused with :data:`FIXED_FOR_THE_RUN`."""

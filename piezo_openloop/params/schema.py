@@ -242,6 +242,13 @@ ACTUATOR_DRIVER = [
         0.0,
         3600.0,
     ),
+    # issue 25 item 6, docs/interfaces.md "Actuator driver: lifecycle"
+    _b(
+        "autostart",
+        True,
+        "true: configure and activate at start; false: wait unconfigured for a "
+        "lifecycle manager (change_state service)",
+    ),
 ]
 
 PLANT_SIMULATOR = [
