@@ -53,7 +53,13 @@ from piezo_openloop.nodes.blocks import (
     newer_than,
     subscribe_samples,
 )
-from piezo_openloop.nodes.common import EVENT_QOS, SAMPLE_QOS, PiezoNode, run_node
+from piezo_openloop.nodes.common import (
+    EVENT_QOS,
+    FLUSH_TIMEOUT,
+    SAMPLE_QOS,
+    PiezoNode,
+    run_node,
+)
 from piezo_openloop.params.files import ParamsError
 from piezo_openloop.params.schema import ACTUATOR_DRIVER, check_value
 from piezo_openloop.registry import DRIVER_EVENT
@@ -98,10 +104,12 @@ class ActuatorDriver(PiezoNode, LifecycleNode):
     # ---- lifecycle transitions (rclpy calls them; an exception would be an ERROR) ----
 
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
-        """Read and check the parameters, build the drivers, create the topics."""
+        """Read and check the parameters (once: fixed from the first successful
+        configure on, also across cleanup), build the drivers, create the topics."""
         self.configure_error = None
         try:
-            self.load_parameters()
+            if not self.params:
+                self.load_parameters()
             p = self.params
             drivers = [build_driver(p) for _ in p["channels"]]
         except (ParamsError, ValueError, TypeError) as exc:
@@ -109,6 +117,9 @@ class ActuatorDriver(PiezoNode, LifecycleNode):
             if not self.autostart:  # with autostart, run_nodes says it and exits 2
                 self.get_logger().error(f"configure failed: {exc}")
             return TransitionCallbackReturn.FAILURE
+        except Exception as exc:  # rclpy would turn it into an ERROR without a word
+            self.get_logger().error(f"configure: {type(exc).__name__}: {exc}")
+            return TransitionCallbackReturn.ERROR
         self.drivers = drivers
         self.names = list(p["channels"])
         self.period_ns = round(1e9 / p["sample_rate_hz"])
@@ -220,6 +231,9 @@ class ActuatorDriver(PiezoNode, LifecycleNode):
         if self.sub is not None:
             self.destroy_subscription(self.sub)
         if self.pub is not None:
+            # what it published (a ramp) reaches every matched subscriber first
+            if not self.pub.pub.wait_for_all_acked(FLUSH_TIMEOUT):
+                self.get_logger().warning("drive_voltage: samples not acknowledged by all")
             self.destroy_publisher(self.pub.pub)
         self.sub = self.pub = None
         self.active = False
@@ -345,7 +359,10 @@ class ActuatorDriver(PiezoNode, LifecycleNode):
 
     def destroy_node(self) -> None:
         counts = [d.counters() for d in getattr(self, "drivers", [])]  # [] if __init__ failed
-        self.get_logger().info(f"driver counters per channel: {counts}")
+        self.get_logger().info(
+            f"driver counters per channel: {counts}; "
+            f"{getattr(self, 'dropped_inactive', 0)} command(s) dropped while not active"
+        )
         if getattr(self, "mid_run_trips", None):
             self.get_logger().error(
                 f"the watchdog tripped during the run (no command for {self.timeout:g} s "

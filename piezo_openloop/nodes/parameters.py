@@ -97,13 +97,14 @@ def declare_parameters(node: Node, info: NodeInfo) -> dict[str, Any]:
     (a typo, or another node's parameter in a shared ``/**`` section) and has no effect."""
     given = {name: node.get_parameter(name).value for name in given_names(node)}
     check_use_sim_time(node.get_parameter(USE_SIM_TIME).value)
-    node.undeclare_parameter(USE_SIM_TIME)
-    node.declare_parameter(
-        USE_SIM_TIME,
-        False,
-        ParameterDescriptor(description="false: the system clock (fixed)", read_only=True),
-        ignore_override=True,
-    )
+    if not node.describe_parameter(USE_SIM_TIME).read_only:  # a configure after a failed one
+        node.undeclare_parameter(USE_SIM_TIME)
+        node.declare_parameter(
+            USE_SIM_TIME,
+            False,
+            ParameterDescriptor(description="false: the system clock (fixed)", read_only=True),
+            ignore_override=True,
+        )
     params: dict[str, Any] = {
         spec.name: check_value(spec, given[spec.name]) if spec.name in given else spec.default
         for spec in info.params
