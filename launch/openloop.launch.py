@@ -1,5 +1,6 @@
 """ros2 launch piezo_openloop openloop.launch.py [graph:=open_loop|closed_loop]
     [config:=FILE] [scenario:=FILE] [bag:=DIR] [namespace:=NS]
+    [lifecycle:=autostart|launch|external]
 
 The nodes of one graph of the registry (piezo_openloop/registry.py), in its start order:
 by default the open-loop chain (reference_generator, input_shaper, creep_compensator,
@@ -15,6 +16,14 @@ recorder gets the run's configuration snapshot (RunInfo ``config_yaml``, ``scena
 ``plant_preset``), resolved from the same files as ``piezo-openloop run`` does; the
 generator gets ``graph``, so it waits for every node of that graph.
 
+The actuator driver is a managed (lifecycle) node (docs/interfaces.md "Actuator driver:
+lifecycle"); ``lifecycle`` says who brings it up: ``autostart`` (default) it configures
+and activates itself; ``launch``: it is a launch_ros ``LifecycleNode`` started with
+``autostart: false``, and this file asks ``configure`` at start and ``activate`` once
+the transition event says it is ``inactive``; ``external``: ``autostart: false``, it
+waits unconfigured for the user's lifecycle manager.  The generator starts only once
+the driver is active.
+
 Without a ROS 2 install (no ``launch``), ``piezo-openloop run`` starts the same
 executables as separate processes.
 """
@@ -26,6 +35,9 @@ from piezo_openloop.registry import GRAPHS, OPEN_LOOP, start_order
 PACKAGE = "piezo_openloop"
 #: seconds between launch's SIGINT and SIGTERM to a node (covers drain and flush)
 SIGTERM_TIMEOUT = "30"
+#: values of the ``lifecycle`` argument: who drives the driver's transitions
+LIFECYCLE = ("autostart", "launch", "external")
+DRIVER = "actuator_driver"
 
 
 def node_plan(graph: str) -> list[str]:
@@ -55,6 +67,31 @@ def run_info_params(graph: str, config: str, scenario: str) -> dict[str, str]:
     return out
 
 
+def managed_driver(driver) -> list:
+    """``lifecycle:=launch``: ask ``configure`` now, ``activate`` once the driver's
+    transition event says configuring -> inactive (a later deactivate is not undone)."""
+    from launch.actions import EmitEvent, RegisterEventHandler
+    from launch.events import matches_action
+    from launch_ros.event_handlers import OnStateTransition
+    from launch_ros.events.lifecycle import ChangeState
+    from lifecycle_msgs.msg import Transition
+
+    def change(transition_id: int):
+        return EmitEvent(
+            event=ChangeState(
+                lifecycle_node_matcher=matches_action(driver), transition_id=transition_id
+            )
+        )
+
+    activate = OnStateTransition(
+        target_lifecycle_node=driver,
+        start_state="configuring",
+        goal_state="inactive",
+        entities=[change(Transition.TRANSITION_ACTIVATE)],
+    )
+    return [RegisterEventHandler(activate), change(Transition.TRANSITION_CONFIGURE)]
+
+
 def _nodes(context, *args, **kwargs):
     from launch.actions import EmitEvent, RegisterEventHandler
     from launch.event_handlers import OnProcessExit
@@ -64,15 +101,23 @@ def _nodes(context, *args, **kwargs):
     config = context.launch_configurations
     params = [config["config"], config["scenario"]]
     bag = config.get("bag", "")
+    lifecycle = config.get("lifecycle", "autostart")
+    if lifecycle not in LIFECYCLE:
+        raise ValueError(f"lifecycle:='{lifecycle}' is not one of {list(LIFECYCLE)}")
     actions = []
     for name in node_plan(config["graph"]):
         extra = []
+        node_class = Node
         if name == "recorder":
             extra = [run_info_params(config["graph"], *params)]
             extra += [{"bag_path": bag}] if bag else []
         if name == "reference_generator":
             extra = [{"graph": config["graph"]}]
-        node = Node(
+        if name == DRIVER and lifecycle != "autostart":
+            extra = [{"autostart": False}]
+            if lifecycle == "launch":
+                from launch_ros.actions import LifecycleNode as node_class
+        node = node_class(
             package=PACKAGE,
             executable=name,
             name=name,
@@ -82,6 +127,8 @@ def _nodes(context, *args, **kwargs):
             sigterm_timeout=SIGTERM_TIMEOUT,
         )
         actions.append(node)
+        if name == DRIVER and lifecycle == "launch":
+            actions += managed_driver(node)
         if name == "reference_generator":
             # The run is over when the generator exits: shut the launch down (SIGINT to
             # every node; the recorder drains and finalizes its bag).
@@ -127,6 +174,13 @@ def generate_launch_description():
             ),
             DeclareLaunchArgument(
                 "namespace", default_value="/piezo", description="namespace of every node"
+            ),
+            DeclareLaunchArgument(
+                "lifecycle",
+                default_value="autostart",
+                description="who configures and activates actuator_driver: autostart (it "
+                "does), launch (this file, over its lifecycle services) or external (a "
+                "lifecycle manager of yours)",
             ),
             OpaqueFunction(function=_nodes),
         ]

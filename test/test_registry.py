@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from piezo_openloop import registry
-from piezo_openloop.graph.launcher import start_names
+from piezo_openloop.graph.launcher import MANAGER, start_names, stop_names
 from piezo_openloop.graph.runconfig import resolve_run
 from piezo_openloop.signals import SIGNAL_FIELDS, SIGNALS
 
@@ -87,6 +87,16 @@ def test_the_launcher_starts_the_resolved_graph_in_registry_order():
     assert start_names(closed) == list(registry.start_order(registry.CLOSED_LOOP))
 
 
+def test_the_lifecycle_manager_stops_right_after_the_generator():
+    """`run`: once the generator has drained, the manager deactivates and shuts down the
+    driver, before the driver and the nodes downstream are stopped."""
+    names = [*start_names(resolve_run()), MANAGER]
+    order = stop_names(names)
+    assert order[:2] == ["reference_generator", MANAGER]
+    assert [n for n in order if n != MANAGER] == registry.stop_order(names[:-1])
+    assert stop_names(names[:-1]) == registry.stop_order(names[:-1])
+
+
 def test_stage_io_follows_the_signal_table():
     for name in registry.STAGES:
         src, src_field, dst, dst_field = registry.stage_io(name)
@@ -136,8 +146,10 @@ def _fake_launch_modules(monkeypatch, share: Path) -> None:
             "RegisterEventHandler",
         ],
         "launch.event_handlers": ["OnProcessExit"],
-        "launch.events": ["Shutdown"],
-        "launch_ros.actions": ["Node"],
+        "launch.events": ["Shutdown", "matches_action"],
+        "launch_ros.actions": ["Node", "LifecycleNode"],
+        "launch_ros.event_handlers": ["OnStateTransition"],
+        "launch_ros.events.lifecycle": ["ChangeState"],
     }
     for module, classes in names.items():
         mod = types.ModuleType(module)
@@ -160,7 +172,8 @@ def _launched(monkeypatch, tmp_path, **arguments) -> list:
         for a in entities
         if type(a).__name__ == "DeclareLaunchArgument"
     }
-    assert set(declared) == {"graph", "config", "scenario", "bag", "namespace"}
+    assert set(declared) == {"graph", "config", "scenario", "bag", "namespace", "lifecycle"}
+    assert declared["lifecycle"] == "autostart"
     assert declared["config"] == str(tmp_path / "config" / "default.yaml")
     (opaque,) = [a for a in entities if type(a).__name__ == "OpaqueFunction"]
     context = types.SimpleNamespace(launch_configurations={**declared, **arguments})
@@ -191,6 +204,51 @@ def test_launch_file_closed_loop_namespace_and_bag(monkeypatch, tmp_path):
     assert {n.kwargs["namespace"] for n in nodes} == {"/lab"}
     recorder = nodes[names.index("recorder")]
     assert {"bag_path": str(tmp_path / "b")} in recorder.kwargs["parameters"]
+
+
+def test_launch_file_lifecycle_argument_says_who_activates_the_driver(monkeypatch, tmp_path):
+    """Issue 25 item 6: by default the driver activates itself (a plain Node, no
+    transition actions); lifecycle:=launch makes it a LifecycleNode with autostart false
+    that the file configures at start and activates on configuring -> inactive;
+    lifecycle:=external leaves it unconfigured for the user's lifecycle manager."""
+    from lifecycle_msgs.msg import Transition
+
+    def driver_and_rest(actions):
+        (driver,) = [a for a in actions if a.kwargs.get("executable") == "actuator_driver"]
+        return driver, [a for a in actions if "executable" not in a.kwargs]
+
+    driver, rest = driver_and_rest(_launched(monkeypatch, tmp_path))
+    assert type(driver).__name__ == "Node"
+    assert {"autostart": False} not in driver.kwargs["parameters"]
+    assert [type(a).__name__ for a in rest] == ["RegisterEventHandler"]  # the run's end
+
+    actions = _launched(monkeypatch, tmp_path, lifecycle="launch")
+    driver, rest = driver_and_rest(actions)
+    assert type(driver).__name__ == "LifecycleNode"
+    assert driver.kwargs["parameters"][-1] == {"autostart": False}
+    assert [n.kwargs["executable"] for n in actions if "executable" in n.kwargs] == list(
+        registry.start_order("open_loop")
+    )
+    handlers = [a.args[0] for a in rest if type(a).__name__ == "RegisterEventHandler"]
+    (on_inactive,) = [h for h in handlers if type(h).__name__ == "OnStateTransition"]
+    assert on_inactive.kwargs["target_lifecycle_node"] is driver
+    assert (on_inactive.kwargs["start_state"], on_inactive.kwargs["goal_state"]) == (
+        "configuring",
+        "inactive",
+    )
+    (activate,) = on_inactive.kwargs["entities"]
+    assert activate.kwargs["event"].kwargs["transition_id"] == Transition.TRANSITION_ACTIVATE
+    (configure,) = [a for a in rest if type(a).__name__ == "EmitEvent"]
+    change = configure.kwargs["event"]
+    assert change.kwargs["transition_id"] == Transition.TRANSITION_CONFIGURE
+    assert change.kwargs["lifecycle_node_matcher"].args == (driver,)
+
+    driver, rest = driver_and_rest(_launched(monkeypatch, tmp_path, lifecycle="external"))
+    assert type(driver).__name__ == "Node"
+    assert driver.kwargs["parameters"][-1] == {"autostart": False}
+    assert [type(a).__name__ for a in rest] == ["RegisterEventHandler"]
+    with pytest.raises(ValueError, match="lifecycle:='manual'"):
+        _launched(monkeypatch, tmp_path, lifecycle="manual")
 
 
 def test_launch_file_refuses_an_unknown_graph(monkeypatch, tmp_path):

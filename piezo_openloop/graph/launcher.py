@@ -10,6 +10,13 @@ flushing what it published, and the recorder last, which drains and finalizes th
 interrupted (Ctrl-C, SIGTERM, SIGHUP: :func:`piezo_openloop.graph.procs.signals_interrupt`
 in the CLI); the nodes die with the launcher if it is killed, and the domain lease is
 held by every node process until the last is gone.
+
+The actuator driver is a managed (lifecycle) node: with every node its own process it
+starts with ``autostart: false`` and a lifecycle manager process
+(:data:`MANAGER`, ``python -m piezo_openloop.nodes.lifecycle_manager``) configures and
+activates it over its lifecycle services (the generator starts only once it is active),
+and at the stop, right after the generator, deactivates it and shuts it down.  With
+``single_process`` the driver configures and activates itself (``autostart``).
 """
 
 from __future__ import annotations
@@ -27,6 +34,9 @@ from piezo_openloop.graph.rosenv import LOCALHOST_ENV, DomainLease, lease_for_en
 from piezo_openloop.graph.runconfig import RunParams, run_params_yaml
 from piezo_openloop.params.schema import subtree
 from piezo_openloop.registry import CLOSED_LOOP, NODES, OPEN_LOOP, stop_order
+
+#: the process that drives the actuator driver's lifecycle transitions in ``run``
+MANAGER = "lifecycle_manager"
 
 
 @dataclass
@@ -96,6 +106,9 @@ def run_graph(
     gen["wait_for_subscribers"] = max(gen["wait_for_subscribers"], 2)  # shaper + recorder
     gen["graph"] = CLOSED_LOOP if "pi_controller" in run else OPEN_LOOP
     relax_lockstep_watchdog(run)
+    managed = not single_process and "actuator_driver" in run
+    if managed:
+        run["actuator_driver"]["autostart"] = False  # the lifecycle manager brings it up
     rec["config_snapshot"] = ""  # the snapshot is the run without itself
     rec["config_snapshot"] = run_params_yaml(run)
     params_file = log_dir / "run_params.yaml"
@@ -142,6 +155,13 @@ def run_graph(
                     log_dir / f"{name}.log",
                     pass_fds=keep_fds,
                 )
+                if name == "actuator_driver" and managed:
+                    procs[MANAGER] = start_process(
+                        manager_command(gen["start_timeout_s"]),
+                        env,
+                        log_dir / f"{MANAGER}.log",
+                        pass_fds=keep_fds,
+                    )
                 time.sleep(0.05)
             generator = procs["reference_generator"]
         status = None
@@ -163,7 +183,7 @@ def run_graph(
         # Upstream first: every node flushes what it published (acknowledged by the
         # recorder) as it exits; the recorder last drains and finalizes the bag.
         # An interruption meanwhile does not cut this short (stop_all).
-        order = stop_order(list(procs)) if not single_process else list(procs)
+        order = stop_names(list(procs)) if not single_process else list(procs)
         try:
             result.statuses.update(stop_all({name: procs[name] for name in order}))
         finally:
@@ -175,6 +195,29 @@ def run_graph(
         name, code = next(iter(bad.items()))
         raise GraphError(_failure(name, code, log_dir))
     return result
+
+
+def manager_command(timeout_s: float) -> list[str]:
+    """The lifecycle manager of the actuator driver (same interpreter, same package)."""
+    return [
+        sys.executable,
+        "-m",
+        "piezo_openloop.nodes.lifecycle_manager",
+        "--timeout",
+        f"{timeout_s:g}",
+    ]
+
+
+def stop_names(names: list[str]) -> list[str]:
+    """The processes in stop order (:func:`piezo_openloop.registry.stop_order`), the
+    lifecycle manager right after the reference generator: once the generator has
+    drained (the end-of-stream came back, the driver ramped to safe) the manager
+    deactivates the driver and shuts it down, before it is stopped."""
+    order = stop_order([n for n in names if n != MANAGER])
+    if MANAGER in names:
+        at = order.index("reference_generator") + 1 if "reference_generator" in order else 0
+        order.insert(at, MANAGER)
+    return order
 
 
 def relax_lockstep_watchdog(run: RunParams) -> None:
@@ -199,4 +242,4 @@ def _failure(name: str, status: int, log_dir: Path) -> str:
     return f"node {name} exited with status {status}{tail} (log: {log})"
 
 
-__all__ = ["GraphError", "GraphResult", "run_graph", "start_names"]
+__all__ = ["MANAGER", "GraphError", "GraphResult", "run_graph", "start_names", "stop_names"]

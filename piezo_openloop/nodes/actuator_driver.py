@@ -183,27 +183,27 @@ class ActuatorDriver(PiezoNode, LifecycleNode):
     def to_safe_state(self, reason: str) -> None:
         """Active: ramp every channel to ``limits.safe_voltage`` at the slew limit now
         (any watchdog or end-of-run ramp under way is taken over), publish it in messages
-        of B samples with stamps continuing the grid, mark it on ``driver_event``; then
-        close the output gate.  Not active: nothing to do (the output never left safe)."""
-        if not self.active:
-            return
-        ending = self.end_timer is not None
-        for timer in (self.ramp_timer, self.end_timer):
-            if timer is not None:
-                timer.cancel()
-        self.ramp_timer = self.end_timer = None
-        samples = 0
-        while self.last_stamp >= 0 and (block := self.ramp_block()) is not None:
-            samples += len(block)
-        safe = self.drivers[0].limits.safe_voltage
-        self.event(reason, self.last_stamp, safe_voltage=safe, ramp_samples=samples)
-        self.get_logger().info(
-            f"{reason}: ramped to the safe state ({safe:g} V) at the slew limit in "
-            f"{samples} sample(s)"
-        )
-        if ending:  # the run had ended: its end-of-stream still goes down the chain
-            self.pub.publish_end(self.last_stamp, self.names)
-        self.tripped_at = None  # a watchdog ramp under way ended here, by design
+        of B samples with stamps continuing the grid, then close the output gate.  Not
+        active: no ramp (the output never left the safe state).  Marked on
+        ``driver_event`` as ``reason`` (``stamp_ns``: the last sample before the ramp)."""
+        safe = self.drivers[0].limits.safe_voltage if self.drivers else None
+        before, samples = self.last_stamp, 0
+        if self.active:
+            ending = self.end_timer is not None
+            for timer in (self.ramp_timer, self.end_timer):
+                if timer is not None:
+                    timer.cancel()
+            self.ramp_timer = self.end_timer = None
+            while self.last_stamp >= 0 and (block := self.ramp_block()) is not None:
+                samples += len(block)
+            self.get_logger().info(
+                f"{reason}: ramped to the safe state ({safe:g} V) at the slew limit in "
+                f"{samples} sample(s)"
+            )
+            if ending:  # the run had ended: its end-of-stream still goes down the chain
+                self.pub.publish_end(self.last_stamp, self.names)
+            self.tripped_at = None  # a watchdog ramp under way ended here, by design
+        self.event(reason, before, safe_voltage=safe, ramp_samples=samples)
         self.active = False
         self.stream_open = False
 

@@ -5,10 +5,14 @@ sample), and how far each signal of the chain lags (during a realtime run).
 Start-up (docs/interfaces.md "Reference generator"): the nodes are those of the graph in
 the registry (:func:`piezo_openloop.registry.graph_nodes`), in the generator's
 namespace; a lab's sensor in place of ``plant_simulator`` counts as that node when it
-publishes ``displacement``.  ``temperature`` is optional.
+publishes ``displacement``.  ``temperature`` is optional.  The actuator driver is a
+managed node: the graph is complete only once it is ``active`` (its ``get_state``
+service, :class:`DriverState`); before that it drops every command.
 """
 
 from __future__ import annotations
+
+import time
 
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -18,11 +22,50 @@ from piezo_openloop.registry import NODES, graph_nodes
 from piezo_openloop.signals import SIGNALS
 
 PLANT = "plant_simulator"
+DRIVER = "actuator_driver"
 OPTIONAL_SIGNALS = ("temperature",)
+#: a get_state request unanswered this long is sent again (s): one sent before the
+#: reply path matched is lost
+STATE_RESEND_S = 2.0
 
 
-def missing_from_graph(node: Node, graph: str) -> list[str]:
-    """What is not there yet, one phrase each (empty: the graph is complete)."""
+class DriverState:
+    """The actuator driver's lifecycle state, asked over its ``get_state`` service
+    (``<namespace>/actuator_driver/get_state``) whenever :meth:`label` is called and no
+    request is in flight; '' until the first answer."""
+
+    def __init__(self, node: Node) -> None:
+        from lifecycle_msgs.srv import GetState
+
+        self.request = GetState.Request()
+        ns = node.get_namespace().rstrip("/")
+        self.client = node.create_client(GetState, f"{ns}/{DRIVER}/get_state")
+        self.future = None
+        self.sent_at = 0.0
+        self.last = ""
+
+    def label(self) -> str:
+        """The last state label answered (asking again for the next call)."""
+        now = time.monotonic()
+        if self.future is not None and self.future.done():
+            result = self.future.result()
+            self.last = result.current_state.label if result is not None else self.last
+            self.future = None
+        elif self.future is not None and now - self.sent_at > STATE_RESEND_S:
+            self.client.remove_pending_request(self.future)
+            self.future = None
+        if self.future is None and self.client.service_is_ready():
+            self.future = self.client.call_async(self.request)
+            self.sent_at = now
+        return self.last
+
+    def destroy(self, node: Node) -> None:
+        node.destroy_client(self.client)
+
+
+def missing_from_graph(node: Node, graph: str, driver: DriverState | None = None) -> list[str]:
+    """What is not there yet, one phrase each (empty: the graph is complete).  With
+    ``driver``, also until the actuator driver is ``active``."""
     ns = node.get_namespace()
     members = graph_nodes(graph)
     up = {name for name, space in node.get_node_names_and_namespaces() if space == ns}
@@ -50,6 +93,11 @@ def missing_from_graph(node: Node, graph: str) -> list[str]:
             if signal in NODES[member].subscribes and member not in subscribed:
                 if member != node.get_name():
                     missing.append(f"{topic} is not subscribed by {member}")
+    if driver is not None and DRIVER in members and DRIVER in up:
+        label = driver.label()
+        if label != "active":
+            state = f"lifecycle state '{label}'" if label else "no answer from get_state yet"
+            missing.append(f"node {ns.rstrip('/')}/{DRIVER} is not active ({state})")
     return missing
 
 

@@ -2,6 +2,7 @@
 
 Start: the first sample goes out only once every node of the graph (parameter ``graph``,
 the registry's) is up and every signal of the chain has its publisher and subscribers
+and the actuator driver is ``active`` (a managed node: its ``get_state`` service)
 (:func:`piezo_openloop.nodes.graph_watch.missing_from_graph`), then ``settle_s``; after
 ``start_timeout_s`` it gives up naming what is missing (status 1).  With
 ``wait_for_subscribers: 0`` it starts at once, alone.  The completion clock starts with
@@ -36,7 +37,7 @@ from piezo_openloop.core.reference import stamp_offsets_ns
 from piezo_openloop.core.stream import ReferenceStream
 from piezo_openloop.nodes.blocks import SampleBlock, SamplePublisher, subscribe_samples
 from piezo_openloop.nodes.common import END_DRAIN_S, SAMPLE_QOS, PiezoNode, StopNode, run_node
-from piezo_openloop.nodes.graph_watch import PLANT, ChainLag, missing_from_graph
+from piezo_openloop.nodes.graph_watch import PLANT, ChainLag, DriverState, missing_from_graph
 from piezo_openloop.params.schema import subtree
 from piezo_openloop.signals import SIGNALS
 
@@ -86,6 +87,7 @@ class ReferenceGenerator(PiezoNode):
         self._matched_at: float | None = None
         self._created = time.monotonic()
         self._not_before = self._created + p["start_delay_s"]
+        self.driver_state: DriverState | None = None  # asked while waiting to start
         self.wait_timer = self.create_timer(0.05, self.try_start)
         self.get_logger().info(
             f"{scenario.get('type', 'step')} scenario: {self.n} samples at {self.fs:g} Hz, "
@@ -97,7 +99,11 @@ class ReferenceGenerator(PiezoNode):
         if now < self._not_before:
             return
         wanted = self.params["wait_for_subscribers"]
-        missing = missing_from_graph(self, self.params["graph"]) if wanted else []
+        if wanted and self.driver_state is None:
+            self.driver_state = DriverState(self)
+        missing = (
+            missing_from_graph(self, self.params["graph"], self.driver_state) if wanted else []
+        )
         if self.pub.get_subscription_count() < wanted:
             missing.append(
                 f"{self.pub.pub.topic_name} has {self.pub.get_subscription_count()} of "
@@ -119,6 +125,9 @@ class ReferenceGenerator(PiezoNode):
         if now - self._matched_at < self.params["settle_s"]:
             return
         self.wait_timer.cancel()
+        if self.driver_state is not None:
+            self.driver_state.destroy(self)
+            self.driver_state = None
         self.refuse_foreign("refusing to start")
         publishers = self.get_publishers_info_by_topic(self.resolve_topic_name("displacement"))
         self.end_forwarded = any(i.node_name == PLANT for i in publishers)

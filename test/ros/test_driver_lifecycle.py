@@ -242,3 +242,23 @@ def test_invalid_limit_fails_configure_and_the_node_stays_unconfigured(
         status = stop_process(proc)
     assert status == 0, log_path.read_text()
     assert "Traceback" not in log_path.read_text()
+
+
+def test_the_generator_does_not_start_before_the_driver_is_active(ros_env, tmp_path):
+    """The graph's start-up wait (nodes/graph_watch.py): a driver left unconfigured
+    (autostart false, no lifecycle manager) holds the reference back, and the timeout
+    names it.  Every node in one process (where `run` does not manage the driver)."""
+    from piezo_openloop.errors import GraphError
+    from piezo_openloop.graph.launcher import run_graph
+    from piezo_openloop.graph.runconfig import resolve_run
+
+    gen = {"pacing": "lockstep", "scenario": {"duration_s": 0.2}, "start_timeout_s": 30.0}
+    run = resolve_run("default", "default", {"reference_generator": gen})
+    run["actuator_driver"]["autostart"] = False
+    with pytest.raises(GraphError) as failed:
+        run_graph(run, tmp_path / "bag", single_process=True, storage="sqlite3")
+    log = (tmp_path / "bag_logs" / "graph.log").read_text()
+    assert "exited with status 1" in str(failed.value), log
+    (line,) = [ln for ln in log.splitlines() if "not started" in ln]
+    assert "node /piezo/actuator_driver is not active (lifecycle state 'unconfigured')" in line
+    assert "publishing from t0" not in log

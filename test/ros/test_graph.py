@@ -232,16 +232,23 @@ def test_bag_opens_with_rosbags_and_says_how_it_was_made(staircase_graph):
         topics = set(reader.topics)
         assert "/piezo/run_info" in topics and "/piezo/displacement" in topics
         # the nodes' event topics, from the registry: no trip in this run, only the
-        # driver's end of the run (docs/interfaces.md "End of stream")
+        # driver's end of the run (docs/interfaces.md "End of stream") between the
+        # lifecycle transitions `run` drove (docs/interfaces.md "Actuator driver:
+        # lifecycle"): activate before the first sample, deactivate and shutdown after
+        # the end-of-run ramp (nothing left to ramp: 0 samples)
         for rel, msgtype in event_topics().items():
             assert reader.topics[f"/piezo/{rel}"].msgtype == msgtype
         events = [
-            json.loads(raw[8 : 7 + int.from_bytes(raw[4:8], "little")].decode())["event"]
+            json.loads(raw[8 : 7 + int.from_bytes(raw[4:8], "little")].decode())
             for conn, _, raw in reader.messages()
             if conn.topic == "/piezo/driver_event"
         ]
-        assert events == ["end_of_run"]
+        assert [e["event"] for e in events] == ["activate", "end_of_run", "deactivate", "shutdown"]
+        assert events[2]["ramp_samples"] == events[3]["ramp_samples"] == 0
         assert reader.topics["/piezo/run_info"].msgcount == 1
+    assert result.statuses["lifecycle_manager"] == 0
+    manager_log = (result.log_dir / "lifecycle_manager.log").read_text()
+    assert "/piezo/actuator_driver is deactivated and finalized" in manager_log
     info = load_run(result.bag).run_info
     assert info["package_version"]
     assert info["scenario"] == "staircase"
