@@ -96,9 +96,9 @@ class ActuatorDriver(PiezoNode, LifecycleNode):
                 f"({self.get_fully_qualified_name()}/change_state)"
             )
             return
-        self.trigger_configure()
-        if self.configure_error is not None:
-            raise self.configure_error  # one line, exit status 2 (run_nodes)
+        if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
+            # one line, exit status 2 (run_nodes)
+            raise self.configure_error or ValueError("configure failed (the log says why)")
         self.trigger_activate()
 
     # ---- lifecycle transitions (rclpy calls them; an exception would be an ERROR) ----

@@ -116,10 +116,7 @@ class PiezoNode(Node):
     def load_parameters(self) -> None:
         """Declare the parameters (read-only from then on) and check them: a ParamsError
         naming a bad value.  At construction, or (a managed node) at ``configure``."""
-        params = declare_parameters(self, self.registry_info)
-        if self.registry_info.check is not None:
-            self.registry_info.check(params)
-        self.params = params
+        self.params = declare_parameters(self, self.registry_info)
 
     def set_parameters(self, parameter_list: list[Any]) -> list[SetParametersResult]:
         """rclpy's, but a read-only parameter is refused with :data:`FIXED_FOR_THE_RUN`."""

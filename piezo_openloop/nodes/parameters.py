@@ -92,7 +92,8 @@ def declare_parameters(node: Node, info: NodeInfo) -> dict[str, Any]:
 
     A value is checked against the schema (a ParamsError naming it otherwise), so an
     integer given to a float parameter is that float, as the offline tools read it.
-    ``use_sim_time`` must be false.  Overrides below the node's model prefixes are
+    ``use_sim_time`` must be false.  The registry's check of the whole (``info.check``)
+    runs before anything is declared read-only.  Overrides below the node's model prefixes are
     passed on as given (the model classes check them); any other name is warned about
     (a typo, or another node's parameter in a shared ``/**`` section) and has no effect."""
     given = {name: node.get_parameter(name).value for name in given_names(node)}
@@ -110,6 +111,8 @@ def declare_parameters(node: Node, info: NodeInfo) -> dict[str, Any]:
         for spec in info.params
     }
     resolve_auto(params)  # samples_per_message / window 0: declared as what they mean
+    if info.check is not None:  # before any is fixed: a managed node may be corrected
+        info.check(params)
     for spec in info.params:
         if spec.name in given:
             node.undeclare_parameter(spec.name)

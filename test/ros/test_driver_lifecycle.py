@@ -214,34 +214,49 @@ def test_invalid_limit_fails_configure_and_the_node_stays_unconfigured(
     from rclpy.parameter_client import AsyncParameterClient
 
     log_path = tmp_path / "driver.log"
-    proc = start_process(driver_cmd("limits.v_max:=5000.0"), ros_env, log_path)
+    proc = start_process(
+        driver_cmd("limits.v_min:=70.0", "limits.v_max:=5000.0"), ros_env, log_path
+    )
     executor = rclpy.executors.SingleThreadedExecutor(context=probe_node.context)
     executor.add_node(probe_node)
+    params = AsyncParameterClient(probe_node, DRIVER)
+
+    def set_param(name: str, value: float):
+        future = params.set_parameters([Parameter(name, value=value)])
+        executor.spin_until_future_complete(future, timeout_sec=HANG_GUARD_S)
+        return future.result().results[0]
+
+    def failures() -> list[str]:
+        return [ln for ln in log_path.read_text().splitlines() if "configure failed" in ln]
+
     try:
         lc = Lifecycle(probe_node, executor)
         assert lc.state() == "unconfigured"
+        # out of its range: configure fails, the node stays unconfigured, without topics
         assert not lc.transition("configure", "inactive")
         assert lc.state() == "unconfigured"
         assert probe_node.get_publishers_info_by_topic("/piezo/drive_voltage") == []
-        assert wait_until(lambda: "configure failed" in log_path.read_text(), HANG_GUARD_S)
-        line = next(ln for ln in log_path.read_text().splitlines() if "configure failed" in ln)
-        assert "limits.v_max" in line and "5000" in line
-        # unconfigured, the limit may still be corrected; configure then fixes it
-        params = AsyncParameterClient(probe_node, DRIVER)
+        assert wait_until(lambda: len(failures()) == 1, HANG_GUARD_S)
+        assert "limits.v_max" in failures()[0] and "5000" in failures()[0]
+        # unconfigured, a limit may still be corrected: now an empty range (the
+        # registry's check of the whole) fails configure in turn
         assert params.wait_for_services(timeout_sec=HANG_GUARD_S)
-        future = params.set_parameters([Parameter("limits.v_max", value=V_MAX)])
-        executor.spin_until_future_complete(future, timeout_sec=HANG_GUARD_S)
-        assert future.result().results[0].successful
+        assert set_param("limits.v_max", V_MAX).successful
+        assert not lc.transition("configure", "inactive")
+        assert lc.state() == "unconfigured"
+        assert wait_until(lambda: len(failures()) == 2, HANG_GUARD_S)
+        assert "limits.v_min" in failures()[1] and "below limits.v_max" in failures()[1]
+        # corrected, configure succeeds and fixes the limits for the run
+        assert set_param("limits.v_min", 0.0).successful
         assert lc.transition("configure", "inactive"), log_path.read_text()
-        future = params.set_parameters([Parameter("limits.v_max", value=100.0)])
-        executor.spin_until_future_complete(future, timeout_sec=HANG_GUARD_S)
-        result = future.result().results[0]
+        result = set_param("limits.v_max", 100.0)
         assert not result.successful and "fixed for the run" in result.reason
     finally:
         executor.remove_node(probe_node)
         status = stop_process(proc)
-    assert status == 0, log_path.read_text()
-    assert "Traceback" not in log_path.read_text()
+    log = log_path.read_text()
+    assert status == 0, log
+    assert "configured: limits 0..60 V" in log and "Traceback" not in log
 
 
 def test_the_generator_does_not_start_before_the_driver_is_active(ros_env, tmp_path):
