@@ -39,6 +39,15 @@ def driver_events(bag: Path) -> list[str]:
         ]
 
 
+def assert_ended_by_design(events: list[str]) -> None:
+    """The driver's events of a `run` stopped early: activated by `run`'s lifecycle
+    manager, the end of the run by design (no watchdog trip), and then, if the driver
+    was still up when the manager was stopped, its deactivate and shutdown
+    (docs/interfaces.md "Actuator driver: lifecycle")."""
+    assert events[:2] == ["activate", "end_of_run"], events
+    assert events[2:] in ([], ["deactivate"], ["deactivate", "shutdown"]), events
+
+
 def start_run(tmp_path: Path, env: dict[str, str], *sets: str) -> tuple[subprocess.Popen, Path]:
     """``run`` of a long realtime scenario at 1 kHz, once the generator publishes."""
     bag = tmp_path / "bag"
@@ -79,7 +88,7 @@ def test_sigint_to_every_node_at_once_records_every_sample_in_flight(tmp_path, r
     log = (tmp_path / "bag_logs" / "reference_generator.log").read_text()
     assert "stopped before the end" in log
     assert_every_published_sample_recorded(bag, published_before_stop(log))
-    assert driver_events(bag) == ["end_of_run"]  # the end by design, no watchdog trip
+    assert_ended_by_design(driver_events(bag))
     assert (
         "safe state reached: end of run"
         in (tmp_path / "bag_logs" / "actuator_driver.log").read_text()
@@ -113,7 +122,7 @@ def test_a_run_that_falls_behind_stops_naming_the_slowest_node(tmp_path, ros_env
     assert status == 2  # run: the generator's status 1 is a failed run
     assert "reference_generator exited with status 1" in (tmp_path / "cli.log").read_text()
     assert_every_published_sample_recorded(bag, published_before_stop(line))
-    assert driver_events(bag) == ["end_of_run"]
+    assert_ended_by_design(driver_events(bag))
 
 
 def test_the_generator_waits_for_every_node_of_the_graph(tmp_path, ros_env):
