@@ -28,6 +28,9 @@ from piezo_openloop.nodes.graph_watch import DRIVER
 
 #: how long one request waits for its answer before the state is asked (s)
 ANSWER_WAIT_S = 10.0
+#: at the stop, how long the driver's services may be missing before it counts as
+#: gone (stopped with the rest, as launch's Ctrl-C does) (s)
+GONE_WAIT_S = 2.0
 
 
 class Interrupted(Exception):
@@ -115,7 +118,8 @@ def manage(client: LifecycleClient, stop: StopFlag, timeout_s: float) -> int:
     except Interrupted:
         log.info("stopped while bringing the driver up")
     # stopping: the safe state, then finalized (not interruptible: the alarm bounds it)
-    state = client.state(ANSWER_WAIT_S, interruptible=False)
+    gone = not client.wait_for_services(GONE_WAIT_S, interruptible=False)
+    state = "" if gone else client.state(ANSWER_WAIT_S, interruptible=False)
     if state == "":
         log.warning(f"{client.target} did not answer: not deactivated")
         return 0
