@@ -10,6 +10,13 @@ flushing what it published, and the recorder last, which drains and finalizes th
 interrupted (Ctrl-C, SIGTERM, SIGHUP: :func:`piezo_openloop.graph.procs.signals_interrupt`
 in the CLI); the nodes die with the launcher if it is killed, and the domain lease is
 held by every node process until the last is gone.
+
+The actuator driver is a managed (lifecycle) node: with every node its own process it
+starts with ``autostart: false`` and a lifecycle manager process
+(:data:`MANAGER`, ``python -m piezo_openloop.nodes.lifecycle_manager``) configures and
+activates it over its lifecycle services (the generator starts only once it is active),
+and at the stop, right after the generator, deactivates it and shuts it down.  With
+``single_process`` the driver configures and activates itself (``autostart``).
 """
 
 from __future__ import annotations
@@ -29,6 +36,9 @@ from piezo_openloop.graph.rosenv import LOCALHOST_ENV, DomainLease, lease_for_en
 from piezo_openloop.graph.runconfig import RunParams, run_params_yaml
 from piezo_openloop.params.schema import subtree
 from piezo_openloop.registry import CLOSED_LOOP, NODES, OPEN_LOOP, stop_order
+
+#: the process that drives the actuator driver's lifecycle transitions in ``run``
+MANAGER = "lifecycle_manager"
 
 
 @dataclass
@@ -64,9 +74,8 @@ def run_graph(
     timeout_s: float | None = None,
 ) -> GraphResult:
     """Run the resolved configuration through the node graph into ``bag``."""
-    graph = GraphProcesses(
-        prepare_graph(run, bag, scenario_name, storage, log_dir, timeout_s), single_process
-    )
+    prepared = prepare_graph(run, bag, scenario_name, storage, log_dir, timeout_s, single_process)
+    graph = GraphProcesses(prepared, single_process)
     try:
         graph.start()
         graph.wait()
@@ -80,13 +89,15 @@ def run_graph(
 class PreparedGraph:
     """A run made ready for its node processes: ``run`` as the nodes get it (the bag,
     the run-information record, the generator's graph; :func:`prepare_graph`), written
-    to ``params_file`` in ``log_dir``; ``timeout_s`` bounds the whole run (s)."""
+    to ``params_file`` in ``log_dir``; ``timeout_s`` bounds the whole run (s);
+    ``managed``: the driver waits for the lifecycle manager (:data:`MANAGER`)."""
 
     run: RunParams
     bag: Path
     log_dir: Path
     params_file: Path
     timeout_s: float
+    managed: bool = False
 
 
 def prepare_graph(
@@ -96,8 +107,10 @@ def prepare_graph(
     storage: str = "mcap",
     log_dir: str | Path | None = None,
     timeout_s: float | None = None,
+    single_process: bool = False,
 ) -> PreparedGraph:
-    """Check ``run`` and write its params file: what :func:`run_graph` starts from."""
+    """Check ``run`` and write its params file: what :func:`run_graph` starts from
+    (``single_process``: the driver activates itself; else the manager does)."""
     from piezo_openloop.graph.preflight import check_run, protection_warnings
 
     check_run(run)  # a bad value is refused here, by name, before any bag exists
@@ -119,6 +132,9 @@ def prepare_graph(
     gen["wait_for_subscribers"] = max(gen["wait_for_subscribers"], 2)  # shaper + recorder
     gen["graph"] = CLOSED_LOOP if "pi_controller" in run else OPEN_LOOP
     relax_lockstep_watchdog(run)
+    managed = not single_process and "actuator_driver" in run
+    if managed:
+        run["actuator_driver"]["autostart"] = False  # the lifecycle manager brings it up
     rec["config_snapshot"] = ""  # the snapshot is the run without itself
     rec["config_snapshot"] = run_params_yaml(run)
     params_file = log_dir / "run_params.yaml"
@@ -129,7 +145,7 @@ def prepare_graph(
     if timeout_s is None:
         timeout_s = 60.0 + (duration if gen["pacing"] == "realtime" else 0.0) + n / 200.0
         timeout_s += gen["start_timeout_s"]
-    return PreparedGraph(run, bag, log_dir, params_file, timeout_s)
+    return PreparedGraph(run, bag, log_dir, params_file, timeout_s, managed)
 
 
 class GraphProcesses:
@@ -173,11 +189,16 @@ class GraphProcesses:
         if self._env is None:
             raise RuntimeError("start() first")
         self.procs[name] = self._start([name], name)
+        if name == "actuator_driver" and self.prepared.managed:
+            gen = self.prepared.run.get("reference_generator", {})
+            timeout = float(gen.get("start_timeout_s", 120.0))
+            self.procs[MANAGER] = self._start([], MANAGER, manager_command(timeout))
         return self.procs[name]
 
-    def _start(self, args: list[str], log: str) -> subprocess.Popen:
-        cmd = [sys.executable, "-m", "piezo_openloop.nodes", *args, "--ros-args"]
-        cmd += ["--params-file", str(self.prepared.params_file)]
+    def _start(self, args: list[str], log: str, cmd: list[str] | None = None) -> subprocess.Popen:
+        if cmd is None:
+            cmd = [sys.executable, "-m", "piezo_openloop.nodes", *args, "--ros-args"]
+            cmd += ["--params-file", str(self.prepared.params_file)]
         keep_fds = () if self._lease is None else (self._lease.fileno(),)
         assert self._env is not None
         return start_process(cmd, self._env, self.prepared.log_dir / f"{log}.log", keep_fds)
@@ -209,7 +230,7 @@ class GraphProcesses:
         by the recorder) as it exits; the recorder last drains and finalizes the bag.
         An interruption meanwhile does not cut this short (stop_all).  Idempotent."""
         procs = self.procs
-        order = list(procs) if self.single_process else stop_order(list(procs))
+        order = list(procs) if self.single_process else stop_names(list(procs))
         try:
             pending = {name: procs[name] for name in order if name not in self.result.statuses}
             self.result.statuses.update(stop_all(pending))
@@ -227,6 +248,29 @@ class GraphProcesses:
         if bad:
             name, code = next(iter(bad.items()))
             raise GraphError(_failure(name, code, self.prepared.log_dir))
+
+
+def manager_command(timeout_s: float) -> list[str]:
+    """The lifecycle manager of the actuator driver (same interpreter, same package)."""
+    return [
+        sys.executable,
+        "-m",
+        "piezo_openloop.nodes.lifecycle_manager",
+        "--timeout",
+        f"{timeout_s:g}",
+    ]
+
+
+def stop_names(names: list[str]) -> list[str]:
+    """The processes in stop order (:func:`piezo_openloop.registry.stop_order`), the
+    lifecycle manager right after the reference generator: once the generator has
+    drained (the end-of-stream came back, the driver ramped to safe) the manager
+    deactivates the driver and shuts it down, before it is stopped."""
+    order = stop_order([n for n in names if n != MANAGER])
+    if MANAGER in names:
+        at = order.index("reference_generator") + 1 if "reference_generator" in order else 0
+        order.insert(at, MANAGER)
+    return order
 
 
 def relax_lockstep_watchdog(run: RunParams) -> None:
@@ -252,6 +296,7 @@ def _failure(name: str, status: int, log_dir: Path) -> str:
 
 
 __all__ = [
+    "MANAGER",
     "GraphError",
     "GraphProcesses",
     "GraphResult",
@@ -259,4 +304,5 @@ __all__ = [
     "prepare_graph",
     "run_graph",
     "start_names",
+    "stop_names",
 ]

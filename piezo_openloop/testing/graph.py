@@ -134,7 +134,9 @@ class PiezoGraphs:
         if run is None:
             run = resolve_run(config, scenario, overrides)
         folder = self.root / f"run{len(self.runs)}"
-        prepared = prepare_graph(run, folder / "bag", scenario_name, storage, None, timeout_s)
+        prepared = prepare_graph(
+            run, folder / "bag", scenario_name, storage, None, timeout_s, single_process
+        )
         unknown = sorted((set(nodes or ()) | set(without)) - set(run))
         if unknown:
             raise ValueError(f"nodes {unknown} are not in the run: {sorted(run)}")
