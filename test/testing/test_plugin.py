@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from piezo_openloop.graph.launcher import MANAGER
 from piezo_openloop.graph.procs import wait_until
 from piezo_openloop.registry import start_order
 
@@ -43,7 +44,9 @@ def test_a_stand_in_sensor_in_the_test_in_place_of_the_simulator(piezo_graph, ro
     commands = ros_probe.reader("voltage_command")
     run = piezo_graph.run("default", None, SHORT, without=["plant_simulator"])
     assert "plant_simulator" not in run.processes.procs
-    assert set(run.result.statuses) == set(start_order("open_loop")) - {"plant_simulator"}
+    # the managed driver's lifecycle manager is a process of the run too
+    expected = set(start_order("open_loop")) - {"plant_simulator"} | {MANAGER}
+    assert set(run.result.statuses) == expected
     data = run.data()
     assert data.time.size == 200
     np.testing.assert_allclose(data.displacement, 2e-6 * data.drive_voltage, rtol=1e-15)
@@ -76,8 +79,8 @@ def test_inner(piezo_graph):
     ids=["failed_assertion", "keyboard_interrupt"],
 )
 def test_every_process_is_stopped_when_a_test_fails(ros_env, tmp_path, ending, status):
-    """A test that started two nodes ends with a failing assertion or Ctrl-C (pytest's
-    exit status 1 or 2): no process of it is left."""
+    """A test that started two nodes (and the driver's lifecycle manager) ends with a
+    failing assertion or Ctrl-C (pytest's exit status 1 or 2): no process of it is left."""
     pids = tmp_path / "pids.txt"
     test_file = tmp_path / "test_inner.py"
     test_file.write_text(INNER.format(pids=str(pids), ending=ending), encoding="utf-8")
@@ -91,7 +94,7 @@ def test_every_process_is_stopped_when_a_test_fails(ros_env, tmp_path, ending, s
     )
     assert out.returncode == status, out.stdout + out.stderr
     started = [int(p) for p in pids.read_text().split()]
-    assert len(started) == 2
+    assert len(started) == 3
     assert wait_until(lambda: not any(_alive(p) for p in started), 30.0), started
 
 
