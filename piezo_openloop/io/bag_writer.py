@@ -33,13 +33,8 @@ from piezo_openloop.signals import (
 )
 
 from .. import __version__
-from .bag import (
-    DEFAULT_NAMESPACE,
-    RUN_INFO_TOPIC,
-    BagRecorder,
-    _storage_plugin,
-    topic_name,
-)
+from .bag import DEFAULT_NAMESPACE, RUN_INFO_TOPIC, BagRecorder, topic_name
+from .bag.names import _storage_plugin
 from .blocks import encode_block, split_blocks
 from .cdr import encode_joint_states, encode_temperatures, temperature_cdr
 from .run_data import NS_PER_S, RunData
