@@ -35,6 +35,7 @@ from piezo_openloop.signals import (
 from .. import __version__
 from .bag import DEFAULT_NAMESPACE, RUN_INFO_TOPIC, BagRecorder, topic_name
 from .bag.names import _storage_plugin
+from .bag.qos import graph_offer
 from .blocks import encode_block, split_blocks
 from .cdr import encode_joint_states, encode_temperatures, temperature_cdr
 from .run_data import NS_PER_S, RunData
@@ -114,7 +115,10 @@ class RunBagWriter:
                 for t, m in topics.items()
             }
         run_info_topic = topic_name(RUN_INFO_TOPIC, self.namespace)
-        rec = BagRecorder(self.path, self.storage, topics, run_info_topic=run_info_topic).open()
+        offers = {t: [graph_offer(t)] for t in topics}  # what the graph's publishers offer
+        rec = BagRecorder(
+            self.path, self.storage, topics, run_info_topic=run_info_topic, offered_qos=offers
+        ).open()
         self._rec = rec  # from here on the bag is ours (abort() may remove it)
         rec.write_run_info(info, timestamp_ns=run.t0_ns)
         self.messages += 1

@@ -37,7 +37,9 @@ def missing_from_graph(node: Node, graph: str) -> list[str]:
             continue
         topic = node.resolve_topic_name(signal)
         publishers = [m for m in members if signal in NODES[m].publishes]
-        if publishers and not node.get_publishers_info_by_topic(topic):
+        if not publishers:
+            continue  # no node of this graph publishes it: no one to wait for
+        if not node.get_publishers_info_by_topic(topic):
             missing.append(f"{topic} has no publisher ({' or '.join(publishers)})")
         subscribed = {
             i.node_name

@@ -1,7 +1,12 @@
 """recorder: writes every topic of the run to a rosbag2 bag (mcap default, or sqlite3).
 
 Subscriptions are raw (serialized CDR bytes, no decode on the hot path) and go straight
-into the bag through :class:`piezo_openloop.io.BagRecorder`.  One run-information
+into the bag through :class:`piezo_openloop.io.BagRecorder`.  With ``input_qos: adapt``
+(the default) each topic is subscribed once its publishers are discovered, with the QoS
+that takes all their offers (:mod:`piezo_openloop.nodes.recorder_qos`, as ``ros2 bag
+record``); set to another value, the subscriptions are the other nodes' (``subscribe``).
+Either way each topic's ``offered_qos_profiles`` (what its publishers offered) goes into
+the bag's metadata.  One run-information
 record (``msg_defs/RunInfo.msg``: configuration snapshot, package version, stage
 settings, start time) is written when the first reference sample arrives, so a bag says
 how it was made.  The end-of-stream messages (docs/interfaces.md "End of stream") hold
@@ -22,8 +27,16 @@ from std_msgs.msg import String
 
 from piezo_openloop.io import BagRecorder
 from piezo_openloop.io.blocks import decode_block
+from piezo_openloop.nodes.bag_qos import offer_of
 from piezo_openloop.nodes.blocks import is_end_of_stream, message_type
-from piezo_openloop.nodes.common import EVENT_QOS, NodeLoop, PiezoNode, run_node, stamp_ns
+from piezo_openloop.nodes.common import (
+    EVENT_QOS,
+    SAMPLE_QOS,
+    NodeLoop,
+    PiezoNode,
+    run_node,
+    stamp_ns,
+)
 from piezo_openloop.params.files import ParamsError, parse_params
 from piezo_openloop.registry import EVENT_MSGTYPE, STAGES, event_topics
 from piezo_openloop.signals import (
@@ -56,24 +69,32 @@ class Recorder(PiezoNode):
             storage=p["storage"],
             topics=topics,
             run_info_topic=self.resolve_topic_name("run_info"),  # <namespace>/run_info
+            deferred=True,  # each topic registered with its publishers' offers
         ).open()
         self.received = 0
         self.open_topics: set[str] = set()  # sample topics with samples and no end yet
         self.run_info_written = False
         self.subs = []
+        wanted = {}
         for full, msgtype in topics.items():
             if msgtype == EVENT_MSGTYPE:
-                writer = self._writer_for(full, False)
-                self.subs.append(
-                    self.create_subscription(String, full, writer, EVENT_QOS, raw=True)
-                )
-                continue
-            if msgtype == TEMPERATURE_MSGTYPE:
-                cls, writer = Temperature, self._writer_for(full, False)
+                wanted[full] = (String, self._writer_for(full, False), EVENT_QOS.depth)
+            elif msgtype == TEMPERATURE_MSGTYPE:
+                wanted[full] = (Temperature, self._writer_for(full, False), SAMPLE_QOS.depth)
             else:
-                cls = message_type(self.per_message)
                 writer = self._sample_writer_for(full, full.endswith("/reference"))
-            self.subs.append(self.subscribe(cls, full, writer, raw=True))
+                wanted[full] = (message_type(self.per_message), writer, SAMPLE_QOS.depth)
+        if p["input_qos"] == "adapt":
+            from piezo_openloop.nodes.recorder_qos import OfferFollower
+
+            self.follower = OfferFollower(self, wanted, self.bag.connect)
+        else:  # as the other nodes subscribe; the offers are looked up at the first message
+            for full, (cls, writer, _) in wanted.items():
+                if cls is String:
+                    sub = self.create_subscription(cls, full, writer, EVENT_QOS, raw=True)
+                else:
+                    sub = self.subscribe(cls, full, writer, raw=True)
+                self.subs.append(sub)
         # on disk every FLUSH_PERIOD_S: a SIGKILL loses at most that (then reindex)
         self.flush_timer = self.create_timer(
             BagRecorder.FLUSH_PERIOD_S,
@@ -84,10 +105,14 @@ class Recorder(PiezoNode):
 
     def _writer_for(self, topic: str, is_reference: bool):
         write = self.bag.write_raw
+        bag, registered = self.bag, self.bag.connected
 
         def on_raw(data: bytes) -> None:
             if is_reference and not self.run_info_written:
                 self.write_run_info(data)
+            if topic not in registered:  # input_qos set: the offers of now
+                infos = self.get_publishers_info_by_topic(topic)
+                bag.connect(topic, [offer_of(i.qos_profile) for i in infos])
             write(topic, data, time.time_ns())
             self.received += 1
 

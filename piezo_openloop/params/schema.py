@@ -257,9 +257,21 @@ PLANT_SIMULATOR = [
     _b("publish_velocity", False, "fill JointState.velocity (m/s)"),
 ]
 
+#: The recorder's: by default each subscription follows the offers of the topic's
+#: publishers, as ``ros2 bag record`` does (nodes/recorder.py); set, it is INPUT_QOS's.
+RECORDER_INPUT_QOS = _s(
+    "input_qos",
+    "adapt",
+    "QoS of the recorder's subscriptions: adapt (each topic subscribed once its publishers "
+    "are discovered, RELIABLE only if all offer it, TRANSIENT_LOCAL only if all offer it, "
+    "as ros2 bag record does), or as the other nodes: lossless, reliable, sensor_data for "
+    "reference/displacement/temperature and the package's QoS for the others",
+    ("adapt", *INPUT_QOS.choices),
+)
+
 RECORDER = [
     *COMMON,
-    INPUT_QOS,
+    RECORDER_INPUT_QOS,
     _s("bag_path", "", "output bag directory ('' = bags/run_<time>)"),
     _s("storage", "mcap", "rosbag2 storage", ("mcap", "sqlite3")),
     _s("config_snapshot", "", "run configuration as YAML text, stored in the run-info record"),

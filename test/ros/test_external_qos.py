@@ -99,8 +99,10 @@ def test_mismatched_qos_is_an_error_naming_the_fix(probe_node, ros_env, tmp_path
     ns = "/qos_mismatch"
     log = tmp_path / "recorder.log"
     proc = start_process(
-        node_cmd("recorder", ns, f"bag_path:={tmp_path / 'bag'}"), ros_env, log
-    )  # input_qos: lossless (default)
+        node_cmd("recorder", ns, f"bag_path:={tmp_path / 'bag'}", "input_qos:=lossless"),
+        ros_env,
+        log,
+    )  # input_qos set (the recorder's default, adapt, follows the offer)
     pub = probe_node.create_publisher(JointState, f"{ns}/displacement", qos_profile("sensor_data"))
     try:
         seen = wait_until(lambda: "incompatible QoS" in log.read_text(errors="replace"), 60.0)

@@ -8,6 +8,7 @@
   (:mod:`.read`); :func:`check_bag_folder` tells a finalized bag from what a killed
   recorder leaves (:mod:`.folder`).
 - :mod:`.names`: the topic layout, message type names, storage plugins.
+- :mod:`.qos`: each topic's ``offered_qos_profiles`` (what its publishers offered).
 
 Topic layout (docs/interfaces.md): ``<namespace>/<signal>`` for the signals in
 :data:`~piezo_openloop.io.run_data.SIGNALS`, plus ``<namespace>/run_info``; the default
@@ -35,23 +36,28 @@ from .names import (
     run_topics,
     topic_name,
 )
-from .read import end_of_run_stamp, hold_last, read_bag_run, read_topic_series
+from .qos import GRAPH_OFFERS, adapt_to_offers, read_offered_qos
+from .read import end_of_run_stamp, hold_last, read_bag_run, read_raw_topic, read_topic_series
 from .recorder import BagRecorder
 
 __all__ = [
     "BAG_VERSION",
     "DEFAULT_NAMESPACE",
+    "GRAPH_OFFERS",
     "MCAP_MAGIC",
     "RUN_INFO_TOPIC",
     "SIGNAL_FIELDS",
     "STORAGES",
     "BagRecorder",
+    "adapt_to_offers",
     "check_bag_folder",
     "end_of_run_stamp",
     "hold_last",
     "joint_state_cdr",
     "normalize_msgtype",
     "read_bag_run",
+    "read_offered_qos",
+    "read_raw_topic",
     "read_topic_series",
     "run_topics",
     "storage_files",

@@ -126,6 +126,24 @@ def read_topic_series(
     return stamps, values
 
 
+def read_raw_topic(bag: str | Path, topic: str) -> tuple[str, list[Any], list[tuple[int, bytes]]]:
+    """(message type, offered QoS profiles, [(bag time ns, CDR bytes)] in bag order) of
+    one topic: what a player needs to publish it again as it was recorded."""
+    path = Path(bag)
+    reader = _open_reader(path)
+    try:
+        connections, msgtype = _topic_connections(path, reader, topic)
+        offers = list(getattr(connections[0].ext, "offered_qos_profiles", []) or [])
+        messages = [(int(t), bytes(raw)) for _, t, raw in reader.messages(connections=connections)]
+    except RunDataError:
+        raise
+    except Exception as exc:  # rosbags on a corrupt file
+        raise _unreadable(path, exc) from None
+    finally:
+        reader.close()
+    return msgtype, offers, messages
+
+
 def _read_run_info(path: Path, reader: Reader, topic: str) -> RunInfo | None:
     connections = [c for c in reader.connections if c.msgtype == RUN_INFO_MSGTYPE]
     preferred = [c for c in connections if c.topic == topic] or connections

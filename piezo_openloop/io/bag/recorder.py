@@ -5,11 +5,12 @@ from __future__ import annotations
 
 import threading
 import time as _time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from types import TracebackType
 from typing import Any
 
+from rosbags.interfaces import Qos
 from rosbags.rosbag2 import Writer
 
 from piezo_openloop.errors import RunDataError
@@ -25,6 +26,7 @@ from .names import (
     run_topics,
     topic_name,
 )
+from .qos import graph_offer
 
 
 class BagRecorder:
@@ -32,7 +34,12 @@ class BagRecorder:
 
         ``topics`` maps fully qualified topic names to message types (default:
         :func:`run_topics` for ``/piezo``); the RunInfo topic ``run_info_topic`` is always
-        added.  Every connection carries the message definition and its RIHS01 hash.
+        added.  Every connection carries the message definition and its RIHS01 hash, and
+        its ``offered_qos_profiles`` (rosbag2's metadata): ``offered_qos[topic]`` (default:
+        none known; the RunInfo topic: :data:`~.qos.GRAPH_OFFERS` ``run_info``).  With
+        ``deferred``, ``open()`` registers only the RunInfo topic and each other topic is
+        registered by :meth:`connect` (the recorder node, once it discovered the topic's
+        publishers and their offers), else at its first message or at ``close()``.
 
         Thread safety: ``write_raw`` and ``close`` take one re-entrant lock, so executor
         threads and a shutdown path may call them concurrently.  A ``close()`` that
@@ -52,6 +59,8 @@ class BagRecorder:
         topics: Mapping[str, str] | None = None,
         *,
         run_info_topic: str = topic_name(RUN_INFO_TOPIC),
+        offered_qos: Mapping[str, Sequence[Qos]] | None = None,
+        deferred: bool = False,
     ) -> None:
         self.path = Path(path)
         self.storage = storage
@@ -70,6 +79,12 @@ class BagRecorder:
         if self.topics[run_info_topic] != RUN_INFO_MSGTYPE:
             raise ValueError(f"run_info_topic: {run_info_topic!r} is not of type RunInfo")
         self.run_info_topic = run_info_topic
+        self.offered_qos: dict[str, list[Qos]] = {
+            t: list(q) for t, q in (offered_qos or {}).items()
+        }
+        self.offered_qos.setdefault(run_info_topic, [graph_offer(run_info_topic)])
+        self.deferred = deferred
+        self._store = typestore()
         _refuse_existing(self.path)
         self._writer: Writer | None = None
         self._connections: dict[str, Any] = {}
@@ -86,16 +101,42 @@ class BagRecorder:
         if self._writer is not None or self._closed:
             raise RunDataError(f"{self.path}: recorder already opened")
         _refuse_existing(self.path)
-        store = typestore()
         writer = Writer(self.path, version=BAG_VERSION, storage_plugin=self._plugin)
         try:
             writer.open()
         except Exception as exc:
             raise RunDataError(f"{self.path}: cannot create bag ({exc})") from None
-        for topic, msgtype in self.topics.items():
-            self._connections[topic] = writer.add_connection(topic, msgtype, typestore=store)
         self._writer = writer
+        for topic in self.topics:
+            if not self.deferred or topic == self.run_info_topic:
+                self._connect(topic)
         return self
+
+    def connect(self, topic: str, offered_qos: Sequence[Qos] | None = None) -> None:
+        """Register a declared ``topic`` in the bag with the profiles its publishers
+        offer (default: ``offered_qos`` given at construction).  A topic already
+        registered keeps what it has."""
+        with self._lock:
+            if self._writer is None:
+                raise RunDataError(f"{self.path}: connect before open()")
+            if topic not in self.topics:
+                raise RunDataError(f"{self.path}: topic {topic!r} was not declared")
+            if offered_qos is not None and topic not in self._connections:
+                self.offered_qos[topic] = list(offered_qos)
+            self._connect(topic)
+
+    def _connect(self, topic: str, writer: Writer | None = None) -> Any:
+        connection = self._connections.get(topic)
+        writer = writer or self._writer
+        if connection is None and writer is not None:
+            connection = writer.add_connection(
+                topic,
+                self.topics[topic],
+                typestore=self._store,
+                offered_qos_profiles=self.offered_qos.get(topic, ()),
+            )
+            self._connections[topic] = connection
+        return connection
 
     def close(self) -> None:
         """Finalise the bag (index, metadata.yaml).  Idempotent; never raises twice."""
@@ -111,6 +152,8 @@ class BagRecorder:
         self._close_pending = False
         if writer is None:
             return
+        for topic in self.topics:  # every declared topic is in the bag, messages or not
+            self._connect(topic, writer)
         self._counts = {c.topic: writer.counts[c.id] for c in writer.connections}
         try:
             writer.close()
@@ -148,6 +191,11 @@ class BagRecorder:
                 storage.conn.commit()
 
     @property
+    def connected(self) -> dict[str, Any]:
+        """Topic -> its bag connection, for the topics registered so far."""
+        return self._connections
+
+    @property
     def is_open(self) -> bool:
         return self._writer is not None
 
@@ -176,10 +224,11 @@ class BagRecorder:
                         self.dropped_after_close += 1
                         return
                     raise RunDataError(f"{self.path}: write before open()")
-                try:
-                    connection = self._connections[topic]
-                except KeyError:
-                    raise RunDataError(f"{self.path}: topic {topic!r} was not declared") from None
+                connection = self._connections.get(topic)
+                if connection is None:
+                    if topic not in self.topics:
+                        raise RunDataError(f"{self.path}: topic {topic!r} was not declared")
+                    connection = self._connect(topic)
                 writer.write(connection, timestamp_ns, data)
             finally:
                 self._writing = False
