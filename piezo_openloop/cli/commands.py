@@ -372,6 +372,7 @@ COMMANDS = {
     "thesis-pi": _lazy("piezo_openloop.workflows.studies.thesis_pi"),
     "results": _lazy("piezo_openloop.workflows.results"),
     "reindex": _lazy("piezo_openloop.cli.reindex"),
+    "replay": _lazy("piezo_openloop.cli.replay"),
     "validate": _lazy("piezo_openloop.cli.validate"),
     "calibrate": _lazy("piezo_openloop.calibrate.cli"),
 }
@@ -387,6 +388,7 @@ HELP = {
     "thesis-pi": "the thesis's PI feedback baseline beside the open-loop chain (offline study)",
     "results": "the reproduction report: our figures beside the papers' (docs/results.md)",
     "reindex": "rebuild the index and metadata of a bag whose recorder was killed",
+    "replay": "a recorded reference (or drive) through the chain again, compared with the bag",
     "validate": "score a model on records it was not fitted on (fit %, max error, per part)",
     "calibrate": "plan, record through the graph, identify and validate a lab's actuator",
 }
