@@ -91,6 +91,8 @@ class McapScan:
     def __init__(self, path: Path) -> None:
         self.path = path
         self.topics: dict[str, str] = {}
+        #: topic -> its channel's ``offered_qos_profiles`` metadata (rosbag2 YAML)
+        self.offers: dict[str, str] = {}
         self.truncated_bytes = 0
 
     def messages(self, want: bool = True) -> Iterator[tuple[str, int, bytes]]:
@@ -110,9 +112,12 @@ class McapScan:
                     schemas[sid], _ = _string(body, 2)
                 elif op == OP_CHANNEL:
                     cid, sid = struct.unpack_from("<HH", body, 0)
-                    topic, _ = _string(body, 4)
+                    topic, pos = _string(body, 4)
                     channels[cid] = (topic, schemas.get(sid, ""))
                     self.topics.setdefault(topic, schemas.get(sid, ""))
+                    offers = _channel_offers(body, pos)
+                    if offers:
+                        self.offers.setdefault(topic, offers)
 
             unpack = struct.unpack_from
             for op, raw, end in _file_records(f, consumed, length):
@@ -138,6 +143,23 @@ class McapScan:
                         declare(iop, ibody)
                 consumed = end
         self.truncated_bytes = length - consumed
+
+
+def _channel_offers(body: memoryview, pos: int) -> str:
+    """The ``offered_qos_profiles`` entry of an mcap channel record's metadata (after
+    its topic at ``pos``: the message encoding, then a map of strings); '' without."""
+    try:
+        _, pos = _string(body, pos)  # message encoding
+        (size,) = struct.unpack_from("<I", body, pos)
+        pos, end = pos + 4, pos + 4 + size
+        while pos < end:
+            key, pos = _string(body, pos)
+            value, pos = _string(body, pos)
+            if key == "offered_qos_profiles":
+                return value
+    except (struct.error, UnicodeDecodeError, ValueError):
+        pass
+    return ""
 
 
 def read_mcap_records(path: Path) -> Recovered:
@@ -195,29 +217,39 @@ def _storage_file(bag: Path) -> Path:
     return files[0]
 
 
-def _source(path: Path, storage: str) -> tuple[dict[str, str], Iterator[tuple[str, int, bytes]]]:
-    """(topic -> type, the messages as they are read) of a storage file: an mcap in two
-    passes (the topics, then the messages); a sqlite3 file streamed by SQLite (which
-    may raise sqlite3.DatabaseError on the way: :func:`_pages_source` then)."""
+Source = tuple[dict[str, str], dict[str, str], Iterator[tuple[str, int, bytes]]]
+
+
+def _source(path: Path, storage: str) -> Source:
+    """(topic -> type, topic -> offered QoS YAML, the messages as they are read) of a
+    storage file: an mcap in two passes (the topics, then the messages); a sqlite3 file
+    streamed by SQLite (which may raise sqlite3.DatabaseError on the way:
+    :func:`_pages_source` then)."""
     if storage == "mcap":
         first = McapScan(path)
         for _ in first.messages(want=False):
             pass
-        return first.topics, McapScan(path).messages()
+        return first.topics, first.offers, McapScan(path).messages()
     con = sqlite3.connect(f"file:{path}?mode=ro", uri=True)
     try:
         topics = {name: msgtype for name, msgtype in _sqlite_topics(con).values()}
+        try:
+            rows = con.execute("SELECT name, offered_qos_profiles FROM topics")
+            offers = {name: str(text or "") for name, text in rows}
+        except sqlite3.OperationalError:  # a schema without the column
+            offers = {}
     finally:
         con.close()
-    return topics, _sqlite_messages(path)
+    return topics, offers, _sqlite_messages(path)
 
 
-def _pages_source(path: Path) -> tuple[dict[str, str], Iterator[tuple[str, int, bytes]]]:
-    """A sqlite3 file SQLite will not read (cut short): its pages' rows (in memory)."""
+def _pages_source(path: Path) -> Source:
+    """A sqlite3 file SQLite will not read (cut short): its pages' rows (in memory); the
+    offered QoS is not recovered there."""
     from .sqlite_pages import read_sqlite_pages
 
     found, messages = read_sqlite_pages(path)
-    return found, iter(messages)
+    return found, {}, iter(messages)
 
 
 def _rebuild(
@@ -225,6 +257,7 @@ def _rebuild(
     source: Path,
     storage: str,
     found: dict[str, str],
+    offers: dict[str, str],
     messages: Iterator[tuple[str, int, bytes]],
 ) -> dict[str, int]:
     """Copy ``messages`` into a new bag of ``storage`` and put it in place of ``source``
@@ -237,7 +270,9 @@ def _rebuild(
     shutil.rmtree(work, ignore_errors=True)
     work.mkdir()
     try:
-        kwargs = {"run_info_topic": run_info[0]} if run_info else {}
+        kwargs: dict = {"run_info_topic": run_info[0]} if run_info else {}
+        parsed = {t: _parsed_offers(offers.get(t, "")) for t in topics}
+        kwargs["offered_qos"] = {t: q for t, q in parsed.items() if q}
         try:
             writer = BagRecorder(work / bag.name, storage, topics, **kwargs).open()
         except ValueError as exc:
@@ -255,6 +290,16 @@ def _rebuild(
     finally:
         shutil.rmtree(work, ignore_errors=True)
     return counts
+
+
+def _parsed_offers(text: str) -> list:
+    """rosbag2's ``offered_qos_profiles`` YAML as rosbags profiles ([] if unreadable)."""
+    from rosbags.rosbag2.metadata import parse_qos
+
+    try:
+        return parse_qos(text) if text.strip() else []
+    except Exception:  # a damaged entry: the profiles are not known
+        return []
 
 
 def reindex_bag(bag: str | Path) -> dict[str, int]:

@@ -101,3 +101,22 @@ def test_adaptation_is_rosbag2s():
     )
     assert np.isclose(mixed.depth, 100)
     assert playback_profile([], "/piezo/driver_event") == GRAPH_OFFERS["event"]
+
+
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_reindex_keeps_the_offers(tmp_path, storage):
+    """A bag whose metadata.yaml is gone (a killed recorder's): reindex rebuilds it with
+    the offers its storage file holds (mcap channel metadata, sqlite3 topics table)."""
+    from piezo_openloop.io.reindex import reindex_bag
+
+    best_effort = profile(False, False, 10)
+    bag = tmp_path / "bag"
+    rec = BagRecorder(bag, storage=storage, topics=run_topics(), deferred=True).open()
+    rec.connect("/piezo/displacement", [best_effort])
+    rec.write_raw("/piezo/displacement", joint_state_cdr(1000, ["tip"], position=[1e-6]), 1)
+    rec.close()
+    (bag / "metadata.yaml").unlink()
+    reindex_bag(bag)
+    offers = read_offered_qos(bag)
+    assert offers["/piezo/displacement"] == [best_effort]
+    assert offers["/piezo/run_info"] == [GRAPH_OFFERS["run_info"]]
