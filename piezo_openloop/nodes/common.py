@@ -156,8 +156,7 @@ class PiezoNode(Node):
         def on_incompatible(info: Any) -> None:
             policy = getattr(info.last_policy_kind, "name", info.last_policy_kind)
             hint = (
-                f"set parameter input_qos (now '{choice}') to 'reliable' for a publisher "
-                "with the default QoS, or 'sensor_data' for any publisher"
+                input_qos_hint(choice, str(policy), self.get_name() == "recorder")
                 if choice
                 else "this topic is the package's own; publish it reliable, transient local"
             )
@@ -191,6 +190,22 @@ class PiezoNode(Node):
                 return None
 
         return super().create_timer(timer_period_sec, deferring_stop, *args, **kwargs)
+
+
+def input_qos_hint(choice: str, policy: str, recorder: bool = False) -> str:
+    """What to set ``input_qos`` to for a publisher whose offer fails on ``policy``
+    (RELIABILITY: it is best effort; DURABILITY: it is volatile), never the value set."""
+    if "RELIABILITY" in policy:
+        values = ["'sensor_data' (best effort: any publisher, samples may be lost)"]
+    else:
+        values = [
+            "'reliable' for a publisher with the default QoS",
+            "'sensor_data' for any publisher",
+        ]
+    values = [v for v in values if not v.startswith(f"'{choice}'")]
+    if recorder:
+        values.insert(0, "'adapt' (follow the publishers' offers)")
+    return f"set parameter input_qos (now '{choice}') to " + ", or ".join(values)
 
 
 class StopFlag:

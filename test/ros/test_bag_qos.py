@@ -173,3 +173,16 @@ def test_recorded_reference_played_back_feeds_the_stages(probe_node, ros_env, tm
     got = np.array([shaped[T0 + k * PERIOD_NS] for k in range(n)])
     np.testing.assert_allclose(got, offline, rtol=1e-12, atol=1e-18)
     assert not np.allclose(got, values)  # shaped, not passed through
+
+
+def test_the_qos_hint_never_names_the_value_already_set():
+    """Issue 25, what fails 7: a best-effort publisher against input_qos 'reliable' was
+    told to set 'reliable'."""
+    from piezo_openloop.nodes.common import input_qos_hint
+
+    hint = input_qos_hint("reliable", "RELIABILITY")
+    assert "to 'sensor_data'" in hint and "'reliable' for" not in hint
+    hint = input_qos_hint("lossless", "DURABILITY")
+    assert "'reliable'" in hint and "'sensor_data'" in hint and "to 'lossless'" not in hint
+    assert "'adapt'" in input_qos_hint("lossless", "RELIABILITY", recorder=True)
+    assert "'adapt'" not in input_qos_hint("lossless", "RELIABILITY")
