@@ -44,10 +44,10 @@ setup(
         (f"share/{PACKAGE}/config/plants", glob("config/plants/*.yaml")),
         (f"share/{PACKAGE}/config/scenarios", glob("config/scenarios/*.yaml")),
         (f"share/{PACKAGE}/config/models", glob("config/models/*.yaml")),
-        (f"share/{PACKAGE}/msg_defs", glob("msg_defs/*.msg")),
         (f"share/{PACKAGE}/launch", glob("launch/*.py")),
     ],
-    package_data={PACKAGE: ["data/*.yaml"]},
+    # io/RunInfo.msg: a link to piezo_openloop_interfaces/msg/RunInfo.msg (copied on install)
+    package_data={PACKAGE: ["data/*.yaml", "io/RunInfo.msg"]},
     include_package_data=False,
     install_requires=["setuptools", "numpy", "scipy", "PyYAML", "rosbags", "matplotlib"],
     zip_safe=True,

@@ -48,6 +48,7 @@ from .cdr import (
 from .run_data import DEFAULT_CHANNEL, RunData, ns_to_seconds
 from .runinfo import (
     RUN_INFO_MSGTYPE,
+    RUN_INFO_MSGTYPES,
     RunInfo,
     deserialize_run_info,
     serialize_run_info,
@@ -135,7 +136,7 @@ class BagRecorder:
             if full not in store.types:
                 raise ValueError(f"topics[{topic!r}]: unknown message type {msgtype!r}")
             self.topics[topic] = full
-        if self.topics[run_info_topic] != RUN_INFO_MSGTYPE:
+        if self.topics[run_info_topic] not in RUN_INFO_MSGTYPES:  # reindex keeps the old name
             raise ValueError(f"run_info_topic: {run_info_topic!r} is not of type RunInfo")
         self.run_info_topic = run_info_topic
         _refuse_existing(self.path)
@@ -479,19 +480,20 @@ def read_topic_series(
 
 
 def _read_run_info(path: Path, reader: Reader, topic: str) -> RunInfo | None:
-    connections = [c for c in reader.connections if c.msgtype == RUN_INFO_MSGTYPE]
+    # the type's name, or the name of bags written before piezo_openloop_interfaces
+    connections = [c for c in reader.connections if c.msgtype in RUN_INFO_MSGTYPES]
     preferred = [c for c in connections if c.topic == topic] or connections
     if not preferred:
         return None
     conn = preferred[0]
     store = typestore()
-    if conn.digest and conn.digest != store.hash_rihs01(RUN_INFO_MSGTYPE) and conn.msgdef.data:
+    if conn.digest and conn.digest != store.hash_rihs01(conn.msgtype) and conn.msgdef.data:
         # Another version of RunInfo: decode with the definition stored in the bag.
         store = get_typestore(Stores.EMPTY)
-        store.register(get_types_from_msg(conn.msgdef.data, RUN_INFO_MSGTYPE))
+        store.register(get_types_from_msg(conn.msgdef.data, conn.msgtype))
     for _, _, raw in reader.messages(connections=[conn]):
         try:
-            return deserialize_run_info(raw, store)
+            return deserialize_run_info(raw, store, conn.msgtype)
         except RunDataError as exc:
             raise RunDataError(f"{path}: topic {conn.topic!r}: {exc}") from None
     return None

@@ -23,7 +23,7 @@ from typing import BinaryIO
 from piezo_openloop.errors import RunDataError
 
 from .bag import MCAP_MAGIC, BagRecorder, normalize_msgtype
-from .runinfo import RUN_INFO_MSGTYPE
+from .runinfo import RUN_INFO_MSGTYPES
 
 OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x03, 0x04, 0x05, 0x06
 
@@ -230,7 +230,7 @@ def _rebuild(
     """Copy ``messages`` into a new bag of ``storage`` and put it in place of ``source``
     (kept as ``<file>.orig``); nothing changes if the copy fails."""
     topics = {t: normalize_msgtype(m) for t, m in found.items() if m}
-    run_info = [t for t, m in topics.items() if m == RUN_INFO_MSGTYPE]
+    run_info = [t for t, m in topics.items() if m in RUN_INFO_MSGTYPES]
     if not topics:
         raise RunDataError(f"{source}: no topics recovered: nothing to reindex")
     work = bag.parent / f".{bag.name}.reindex"

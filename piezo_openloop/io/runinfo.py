@@ -1,16 +1,23 @@
-"""The ``piezo_openloop/msg/RunInfo`` message: how a run was made, one per bag.
+"""The ``piezo_openloop_interfaces/msg/RunInfo`` message: how a run was made, one per bag.
 
-The type is defined in ``msg_defs/RunInfo.msg``; :data:`RUN_INFO_MSGDEF` is the same
-text (a test keeps the two equal), so the type is available without a rosidl build or a
-data-file lookup.  It is registered with rosbags' type system on top of the ROS 2 Kilted
-store (:data:`ROS_STORE`) and serialised with rosbags, never with rclpy.
+The type is defined once, in ``piezo_openloop_interfaces/msg/RunInfo.msg`` (the sibling
+ament_cmake package that rosidl generates the ROS 2 interface from).  This package reads
+the same file (``io/RunInfo.msg`` is a link to it, installed as package data) and
+registers it with rosbags' type system on top of the ROS 2 Kilted store
+(:data:`ROS_STORE`); messages are serialised with rosbags, never with rclpy, so no rosidl
+build is needed to write or read a bag.
+
+Bags written before the interfaces package existed name the same definition
+``piezo_openloop/msg/RunInfo`` (:data:`LEGACY_RUN_INFO_MSGTYPE`): it is registered too, and
+readers accept both names (:data:`RUN_INFO_MSGTYPES`).
 
 Why Kilted: the ROS 2 wheels of this project are Kilted, and rosbags 0.11 ships
 ``Stores.ROS2_KILTED``.  ``sensor_msgs/msg/JointState``, ``sensor_msgs/msg/Temperature``,
 ``std_msgs/msg/Header`` and ``builtin_interfaces/msg/Time`` have identical field lists in
 the Humble, Jazzy and Kilted stores, so the CDR bytes are the same for all three
 distributions, and the RIHS01 type hashes rosbags computes equal the ``hash_string`` in the
-wheels' ``share/sensor_msgs/msg/*.json`` (checked by a test when those files exist).
+wheels' ``share/sensor_msgs/msg/*.json`` (checked by a test when those files exist; for
+RunInfo, against the ``RunInfo.json`` of the colcon-built interfaces package).
 """
 
 from __future__ import annotations
@@ -18,6 +25,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field, fields
 from functools import cache
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -27,32 +35,33 @@ from rosbags.typesys.store import Typestore
 from piezo_openloop.errors import RunDataError
 
 ROS_STORE = Stores.ROS2_KILTED
-RUN_INFO_MSGTYPE = "piezo_openloop/msg/RunInfo"
+RUN_INFO_MSGTYPE = "piezo_openloop_interfaces/msg/RunInfo"
+LEGACY_RUN_INFO_MSGTYPE = "piezo_openloop/msg/RunInfo"  # bags of piezo_openloop 0.1
+RUN_INFO_MSGTYPES = (RUN_INFO_MSGTYPE, LEGACY_RUN_INFO_MSGTYPE)
+# piezo_openloop_interfaces/msg/RunInfo.msg (a link in the source tree, a copy once installed)
+RUN_INFO_MSG_FILE = Path(__file__).with_name("RunInfo.msg")
 
-RUN_INFO_MSGDEF = """\
-# piezo_openloop/msg/RunInfo: how a run was made.
-# The recorder writes one on <namespace>/run_info (default /piezo/run_info) at the start
-# of every bag; offline tools write one too.  Serialised with rosbags (no rosidl build).
-builtin_interfaces/Time start_time  # header stamp of sample k = 0 (t_start of the run)
-string package_version              # piezo_openloop.__version__ that made the run
-string config_yaml                  # full configuration snapshot (ROS 2 params YAML)
-string scenario                     # reference scenario name
-string[] stage_names                # compensator stages in chain order
-bool[] stage_enabled                # one entry per stage_names entry
-string plant_preset                 # simulated plant preset, "" for real hardware
-string[] channel_names              # actuator channels, as in JointState.name
-float64 sample_rate_hz              # Hz
-string notes                        # free text
-"""
+
+@cache
+def run_info_msgdef() -> str:
+    """The text of ``RunInfo.msg`` (the one definition of the type)."""
+    try:
+        return RUN_INFO_MSG_FILE.read_text(encoding="utf-8")
+    except OSError as exc:  # an install without its package data
+        raise RunDataError(f"RunInfo definition missing: {RUN_INFO_MSG_FILE} ({exc})") from None
+
 
 _NS_PER_S = 1_000_000_000
 
 
 @cache
 def typestore() -> Typestore:
-    """The shared rosbags type store: ROS 2 Kilted messages plus RunInfo."""
+    """The shared rosbags type store: ROS 2 Kilted messages plus RunInfo, under its name
+    and under the legacy name (one definition)."""
     store = get_typestore(ROS_STORE)
-    store.register(get_types_from_msg(RUN_INFO_MSGDEF, RUN_INFO_MSGTYPE))
+    msgdef = run_info_msgdef()
+    for name in RUN_INFO_MSGTYPES:
+        store.register(get_types_from_msg(msgdef, name))
     return store
 
 
@@ -64,7 +73,7 @@ def _str_list(value: Any, name: str) -> list[str]:
 
 @dataclass
 class RunInfo:
-    """The fields of one RunInfo message (see ``msg_defs/RunInfo.msg``).
+    """The fields of one RunInfo message (see ``piezo_openloop_interfaces/msg/RunInfo.msg``).
 
     ``start_time_ns`` is the header stamp of sample k = 0 as integer nanoseconds since the
     stamp epoch (ROS time); the message carries it as ``builtin_interfaces/Time``.
@@ -151,11 +160,16 @@ def run_info_from_message(msg: Any) -> RunInfo:
     return RunInfo(**values)
 
 
-def deserialize_run_info(data: bytes | memoryview, store: Typestore | None = None) -> RunInfo:
-    """CDR bytes -> :class:`RunInfo`; ``store`` may carry the definition found in a bag."""
+def deserialize_run_info(
+    data: bytes | memoryview,
+    store: Typestore | None = None,
+    msgtype: str = RUN_INFO_MSGTYPE,
+) -> RunInfo:
+    """CDR bytes -> :class:`RunInfo`; ``store`` may carry the definition found in a bag,
+    ``msgtype`` the name the bag gives it (:data:`RUN_INFO_MSGTYPES`)."""
     store = store or typestore()
     try:
-        msg = store.deserialize_cdr(data, RUN_INFO_MSGTYPE)
+        msg = store.deserialize_cdr(data, msgtype)
     except Exception as exc:  # rosbags raises several types for corrupt data
-        raise RunDataError(f"cannot decode {RUN_INFO_MSGTYPE}: {exc}") from None
+        raise RunDataError(f"cannot decode {msgtype}: {exc}") from None
     return run_info_from_message(msg)

@@ -2,7 +2,7 @@
 
 Subscriptions are raw (serialized CDR bytes, no decode on the hot path) and go straight
 into the bag through :class:`piezo_openloop.io.BagRecorder`.  One run-information
-record (``msg_defs/RunInfo.msg``: configuration snapshot, package version, stage
+record (``RunInfo`` of piezo_openloop_interfaces: configuration snapshot, package version, stage
 settings, start time) is written when the first reference sample arrives, so a bag says
 how it was made.  The end-of-stream messages (docs/interfaces.md "End of stream") hold
 no sample and are not written; on SIGINT/SIGTERM the recorder keeps recording until the
@@ -24,6 +24,7 @@ from piezo_openloop.io import BagRecorder
 from piezo_openloop.io.blocks import decode_block
 from piezo_openloop.nodes.blocks import is_end_of_stream, message_type
 from piezo_openloop.nodes.common import EVENT_QOS, NodeLoop, PiezoNode, run_node, stamp_ns
+from piezo_openloop.nodes.run_info import run_info_publisher
 from piezo_openloop.params.files import ParamsError, parse_params
 from piezo_openloop.registry import EVENT_MSGTYPE, STAGES, event_topics
 from piezo_openloop.signals import (
@@ -60,6 +61,8 @@ class Recorder(PiezoNode):
         self.received = 0
         self.open_topics: set[str] = set()  # sample topics with samples and no end yet
         self.run_info_written = False
+        # <namespace>/run_info where piezo_openloop_interfaces is built (nodes/run_info.py)
+        self.publish_run_info = run_info_publisher(self)  # None: into the bag only
         self.subs = []
         for full, msgtype in topics.items():
             if msgtype == EVENT_MSGTYPE:
@@ -183,7 +186,7 @@ class Recorder(PiezoNode):
             except ParamsError as exc:
                 self.get_logger().warning(f"config_snapshot: {exc}")
         p = self.params
-        self.bag.write_run_info(
+        info = self.bag.write_run_info(
             start_time_ns=start_ns,
             config_yaml=config_yaml,
             scenario=scenario,
@@ -193,6 +196,8 @@ class Recorder(PiezoNode):
             channel_names=list(p["channels"]),
             sample_rate_hz=p["sample_rate_hz"],
         )
+        if self.publish_run_info is not None:
+            self.publish_run_info(info)
 
 
 def main(args: list[str] | None = None) -> None:

@@ -94,7 +94,7 @@ def test_alignment_by_stamp_reordered_duplicated_and_missing(tmp_path):
 def test_recorder_life_cycle_and_errors(tmp_path):
     path = tmp_path / "r"
     rec = BagRecorder(path, topics={"/piezo/displacement": "sensor_msgs/JointState"})
-    assert rec.topics["/piezo/run_info"] == "piezo_openloop/msg/RunInfo"
+    assert rec.topics["/piezo/run_info"] == "piezo_openloop_interfaces/msg/RunInfo"
     with pytest.raises(RunDataError, match="before open"):
         rec.write_raw("/piezo/displacement", b"", 0)
     rec.open()

@@ -107,7 +107,7 @@ def test_connections_carry_definitions_for_foxglove(tmp_path):
     data = next((tmp_path / "c").glob("*.mcap")).read_bytes()
     assert data.startswith(b"\x89MCAP0\r\n") and data.endswith(b"\x89MCAP0\r\n")
     # schema encoding and message encoding Foxglove expects for ROS 2
-    assert b"ros2msg" in data and b"cdr" in data and b"piezo_openloop/msg/RunInfo" in data
+    assert b"ros2msg" in data and b"cdr" in data and RUN_INFO_MSGTYPE.encode() in data
 
 
 def test_header_stamps_and_bag_times_are_exact(tmp_path):

@@ -9,20 +9,28 @@ from pathlib import Path
 import pytest
 
 from piezo_openloop.io.runinfo import (
+    LEGACY_RUN_INFO_MSGTYPE,
     ROS_STORE,
-    RUN_INFO_MSGDEF,
+    RUN_INFO_MSG_FILE,
     RUN_INFO_MSGTYPE,
     RunInfo,
     deserialize_run_info,
+    run_info_msgdef,
     serialize_run_info,
     typestore,
 )
 
 REPO = Path(__file__).resolve().parents[2]
+INTERFACE_MSG = REPO / "piezo_openloop_interfaces" / "msg" / "RunInfo.msg"
 
 
-def test_embedded_definition_equals_msg_file():
-    assert (REPO / "msg_defs" / "RunInfo.msg").read_text(encoding="utf-8") == RUN_INFO_MSGDEF
+def test_the_one_definition_is_the_interfaces_package_msg_file():
+    """rosbags reads the file rosidl generates the interface from (io/RunInfo.msg links
+    to it), and the type name is that package's."""
+    assert RUN_INFO_MSGTYPE == "piezo_openloop_interfaces/msg/RunInfo"
+    assert RUN_INFO_MSG_FILE.resolve() == INTERFACE_MSG.resolve()
+    assert run_info_msgdef() == INTERFACE_MSG.read_text(encoding="utf-8")
+    assert not (REPO / "msg_defs").exists()
 
 
 def test_registered_on_a_ros2_store():
@@ -31,6 +39,9 @@ def test_registered_on_a_ros2_store():
     assert RUN_INFO_MSGTYPE in store.types
     names = [name for name, _ in store.fielddefs[RUN_INFO_MSGTYPE][1]]
     assert names[0] == "start_time" and "config_yaml" in names and "stage_enabled" in names
+    # the name of bags written before piezo_openloop_interfaces: the same fields
+    assert store.fielddefs[LEGACY_RUN_INFO_MSGTYPE] == store.fielddefs[RUN_INFO_MSGTYPE]
+    assert store.hash_rihs01(LEGACY_RUN_INFO_MSGTYPE) != store.hash_rihs01(RUN_INFO_MSGTYPE)
 
 
 @pytest.mark.parametrize("msg", ["JointState", "Temperature"])

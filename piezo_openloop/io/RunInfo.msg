@@ -1,0 +1,1 @@
+../../piezo_openloop_interfaces/msg/RunInfo.msg
