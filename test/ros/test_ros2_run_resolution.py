@@ -1,9 +1,13 @@
 """Build the package with real colcon, resolve every executable exactly as `ros2 run`
 does (ament_index get_package_prefix + lib/piezo_openloop/<name>), start one node from
-the install space as its own process and see it on the ROS graph."""
+the install space as its own process and see it on the ROS graph.  colcon builds the
+sibling interfaces package too (rosidl: RunInfo), found with a second base path as the
+README says; its generated module imports from the install space and carries RunInfo
+over DDS."""
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import subprocess
@@ -33,6 +37,9 @@ IGNORE = shutil.ignore_patterns(
     "bags",
 )
 
+INTERFACES = "piezo_openloop_interfaces"
+PY_SITE = Path("lib") / f"python{sys.version_info[0]}.{sys.version_info[1]}" / "site-packages"
+
 pytestmark = pytest.mark.ros
 
 
@@ -48,8 +55,9 @@ def workspace(tmp_path_factory: pytest.TempPathFactory, ros_env: dict[str, str])
         [
             str(colcon),
             "build",
-            "--base-paths",
+            "--base-paths",  # colcon does not look inside a package: the nested one is named
             "src",
+            f"src/piezo_openloop/{INTERFACES}",
             "--build-base",
             "build",
             "--install-base",
@@ -59,20 +67,24 @@ def workspace(tmp_path_factory: pytest.TempPathFactory, ros_env: dict[str, str])
         env=env,
         capture_output=True,
         text=True,
-        timeout=300,
+        timeout=900,  # measured: README "ROS 2 interfaces"
     )
     assert result.returncode == 0, result.stdout + result.stderr
     return ws
 
 
 def install_env(ws: Path, base: dict[str, str]) -> dict[str, str]:
-    """What `source install/setup.bash` gives: the package on AMENT_PREFIX_PATH and
-    PYTHONPATH, the wheels' venv behind it."""
-    prefix = ws / "install" / "piezo_openloop"
-    site = prefix / "lib" / f"python{sys.version_info[0]}.{sys.version_info[1]}" / "site-packages"
+    """What `source install/setup.bash` gives: both packages on AMENT_PREFIX_PATH and
+    PYTHONPATH, the interfaces' libraries on LD_LIBRARY_PATH, the wheels' venv behind."""
+    prefixes = [ws / "install" / "piezo_openloop", ws / "install" / INTERFACES]
     env = dict(base)
-    env["AMENT_PREFIX_PATH"] = f"{prefix}{os.pathsep}{sys.prefix}"
-    env["PYTHONPATH"] = os.pathsep.join(p for p in (str(site), env.get("PYTHONPATH")) if p)
+
+    def path(*parts: object) -> str:
+        return os.pathsep.join(str(p) for p in parts if p)
+
+    env["AMENT_PREFIX_PATH"] = path(*prefixes, sys.prefix)
+    env["PYTHONPATH"] = path(*(p / PY_SITE for p in prefixes), env.get("PYTHONPATH"))
+    env["LD_LIBRARY_PATH"] = path(prefixes[1] / "lib", env.get("LD_LIBRARY_PATH"))
     return env
 
 
@@ -180,6 +192,8 @@ def test_whole_graph_from_the_install_space_in_a_namespace(
         assert status == 0, logs
         for name, proc in procs.items():
             assert proc.poll() is None or name == "reference_generator", (name, logs[name])
+        # the recorder publishes the bag's RunInfo (the interfaces package is built here)
+        published = listen(env, "/lab/run_info")
     finally:
         for name in stop_order(list(procs)):
             stop_process(procs[name])
@@ -204,3 +218,123 @@ def test_whole_graph_from_the_install_space_in_a_namespace(
     assert "/**/hysteresis_inverse" in info["config_yaml"]
     assert "duration_s: 0.5" in info["config_yaml"]
     assert info["stage_names"] == ["input_shaper", "creep_compensator", "hysteresis_inverse"]
+    assert published["scenario"] == "step" and published["start_ns"] == run.t0_ns
+    assert published["stage_names"] == info["stage_names"]
+
+
+# -- piezo_openloop_interfaces: the generated RunInfo (issue 25, "What to build" item 5)
+
+LISTEN = """
+import json, sys, time
+import rclpy
+from piezo_openloop.nodes.run_info import RUN_INFO_QOS
+from piezo_openloop_interfaces.msg import RunInfo
+rclpy.init()
+node = rclpy.create_node('run_info_listener', namespace='/test')
+got = []
+node.create_subscription(RunInfo, sys.argv[1], got.append, RUN_INFO_QOS)
+deadline = time.monotonic() + float(sys.argv[2])
+while not got and time.monotonic() < deadline:
+    rclpy.spin_once(node, timeout_sec=0.1)
+if not got:
+    sys.exit('no RunInfo on ' + sys.argv[1])
+m = got[0]
+print(json.dumps({'module': type(m).__module__, 'scenario': m.scenario,
+    'stage_names': list(m.stage_names), 'stage_enabled': [bool(v) for v in m.stage_enabled],
+    'start_ns': m.start_time.sec * 10**9 + m.start_time.nanosec}))
+"""
+
+TALK = """
+import sys
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from piezo_openloop.io.runinfo import RunInfo
+from piezo_openloop.nodes.run_info import run_info_publisher
+rclpy.init()
+node = rclpy.create_node('run_info_talker', namespace='/lab')
+publish = run_info_publisher(node)
+if publish is None:
+    sys.exit('piezo_openloop_interfaces is not importable')
+publish(RunInfo(start_time_ns=1_700_000_000_123_456_789, scenario='staircase',
+    stage_names=['input_shaper', 'hysteresis_inverse'], stage_enabled=[False, True]))
+try:
+    rclpy.spin(node)  # transient local: kept for late subscribers until stopped
+except (KeyboardInterrupt, ExternalShutdownException):
+    pass
+"""
+
+
+def listen(env: dict[str, str], topic: str, timeout_s: float = 60.0) -> dict:
+    """One RunInfo received on ``topic`` by a process of the install space, as a dict."""
+    out = subprocess.run(
+        [sys.executable, "-c", LISTEN, topic, str(timeout_s)],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout_s + 60,
+    )
+    assert out.returncode == 0, out.stdout + out.stderr
+    return json.loads(out.stdout.splitlines()[-1])
+
+
+def test_interfaces_package_is_installed_with_index_and_idl(workspace: Path):
+    from piezo_openloop.io.runinfo import RUN_INFO_MSGTYPE, typestore
+
+    prefix = workspace / "install" / INTERFACES
+    index = prefix / "share" / "ament_index" / "resource_index" / "rosidl_interfaces" / INTERFACES
+    assert "msg/RunInfo.idl" in index.read_text().split()
+    share = prefix / "share" / INTERFACES / "msg"
+    assert (share / "RunInfo.idl").is_file()
+    source = REPO / INTERFACES / "msg" / "RunInfo.msg"
+    assert (share / "RunInfo.msg").read_text() == source.read_text()
+    # the type hash rosidl computed is the one rosbags writes into every bag
+    description = json.loads((share / "RunInfo.json").read_text())
+    hashes = {h["type_name"]: h["hash_string"] for h in description["type_hashes"]}
+    assert hashes[RUN_INFO_MSGTYPE] == typestore().hash_rihs01(RUN_INFO_MSGTYPE)
+
+
+CROSS = """
+import json
+from rclpy.serialization import deserialize_message, serialize_message
+from piezo_openloop.io.runinfo import RunInfo, deserialize_run_info, serialize_run_info
+from piezo_openloop_interfaces.msg import RunInfo as Msg
+info = RunInfo(start_time_ns=5 * 10**9 + 7, config_yaml='a: 1  # \\u00b5m', scenario='step',
+    stage_names=['s'], stage_enabled=[True], channel_names=['x', 'y'], sample_rate_hz=1e4)
+m = deserialize_message(serialize_run_info(info), Msg)   # rosbags' bytes -> rclpy
+back = deserialize_run_info(serialize_message(m))         # rclpy's bytes -> rosbags
+print(json.dumps({'module': Msg.__module__, 'rclpy': [m.config_yaml, m.sample_rate_hz,
+    list(m.channel_names), m.start_time.nanosec], 'same': back == info}))
+"""
+
+
+def test_generated_module_imports_and_speaks_the_bags_bytes(
+    workspace: Path, ros_env: dict[str, str]
+):
+    """From the install space: the generated class and rosbags' type are one wire type."""
+    out = subprocess.run(
+        [sys.executable, "-c", CROSS],
+        env=install_env(workspace, ros_env),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert out.returncode == 0, out.stdout + out.stderr
+    got = json.loads(out.stdout.splitlines()[-1])
+    assert got["module"].startswith(f"{INTERFACES}.msg")
+    assert got["rclpy"] == ["a: 1  # µm", 1e4, ["x", "y"], 7]
+    assert got["same"] is True
+
+
+def test_run_info_over_dds_between_install_space_processes(
+    workspace: Path, ros_env: dict[str, str], tmp_path: Path
+):
+    env = install_env(workspace, ros_env)
+    talker = start_process([sys.executable, "-c", TALK], env, tmp_path / "talker.log")
+    try:
+        got = listen(env, "/lab/run_info")
+    finally:
+        stop_process(talker)
+    assert got["module"].startswith(f"{INTERFACES}.msg"), got
+    assert got["scenario"] == "staircase" and got["start_ns"] == 1_700_000_000_123_456_789
+    assert got["stage_names"] == ["input_shaper", "hysteresis_inverse"]
+    assert got["stage_enabled"] == [False, True]
