@@ -36,7 +36,7 @@ from piezo_openloop.errors import RunDataError
 
 ROS_STORE = Stores.ROS2_KILTED
 RUN_INFO_MSGTYPE = "piezo_openloop_interfaces/msg/RunInfo"
-LEGACY_RUN_INFO_MSGTYPE = "piezo_openloop/msg/RunInfo"  # bags of piezo_openloop 0.1
+LEGACY_RUN_INFO_MSGTYPE = "piezo_openloop/msg/RunInfo"  # bags from before the interfaces
 RUN_INFO_MSGTYPES = (RUN_INFO_MSGTYPE, LEGACY_RUN_INFO_MSGTYPE)
 # piezo_openloop_interfaces/msg/RunInfo.msg (a link in the source tree, a copy once installed)
 RUN_INFO_MSG_FILE = Path(__file__).with_name("RunInfo.msg")

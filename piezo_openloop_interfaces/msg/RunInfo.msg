@@ -1,7 +1,7 @@
 # piezo_openloop_interfaces/msg/RunInfo: how a run was made.
 # The recorder writes one on <namespace>/run_info (default /piezo/run_info) at the start
-# of every bag; offline tools write one too.  Bags of piezo_openloop 0.1 name the same
-# definition piezo_openloop/msg/RunInfo (still read).
+# of every bag; offline tools write one too.  Bags written before this package existed
+# name the same definition piezo_openloop/msg/RunInfo (still read).
 builtin_interfaces/Time start_time  # header stamp of sample k = 0 (t_start of the run)
 string package_version              # piezo_openloop.__version__ that made the run
 string config_yaml                  # full configuration snapshot (ROS 2 params YAML)

@@ -17,7 +17,7 @@ from piezo_openloop.io.reindex import reindex_bag
 from piezo_openloop.io.runinfo import LEGACY_RUN_INFO_MSGTYPE, RUN_INFO_MSGTYPE, typestore
 
 T0 = 7_000_000_000
-# msg_defs/RunInfo.msg of piezo_openloop 0.1 (before piezo_openloop_interfaces), verbatim
+# msg_defs/RunInfo.msg as it was before piezo_openloop_interfaces, verbatim
 OLD_MSGDEF = """\
 # piezo_openloop/msg/RunInfo: how a run was made.
 # The recorder writes one on <namespace>/run_info (default /piezo/run_info) at the start
@@ -36,7 +36,7 @@ string notes                        # free text
 
 
 def write_old_bag(path, storage: str) -> None:
-    """A bag as piezo_openloop 0.1 wrote it: RunInfo under the old name, its own store."""
+    """A bag as piezo_openloop wrote it before: RunInfo under the old name, its own store."""
     import numpy as np
 
     old = get_typestore(Stores.ROS2_KILTED)
