@@ -302,8 +302,13 @@ info = RunInfo(start_time_ns=5 * 10**9 + 7, config_yaml='a: 1  # \\u00b5m', scen
     stage_names=['s'], stage_enabled=[True], channel_names=['x', 'y'], sample_rate_hz=1e4)
 m = deserialize_message(serialize_run_info(info), Msg)   # rosbags' bytes -> rclpy
 back = deserialize_run_info(serialize_message(m))         # rclpy's bytes -> rosbags
+# what `ros2 interface list/show` read (rosidl_runtime_py: get_interfaces, get_interface_path)
+from ament_index_python import get_package_share_directory, get_resource
+listed = get_resource('rosidl_interfaces', 'piezo_openloop_interfaces')[0].split()
+shown = get_package_share_directory('piezo_openloop_interfaces') + '/msg/RunInfo.msg'
 print(json.dumps({'module': Msg.__module__, 'rclpy': [m.config_yaml, m.sample_rate_hz,
-    list(m.channel_names), m.start_time.nanosec], 'same': back == info}))
+    list(m.channel_names), m.start_time.nanosec], 'same': back == info,
+    'listed': listed, 'shown': open(shown).read()}))
 """
 
 
@@ -323,6 +328,8 @@ def test_generated_module_imports_and_speaks_the_bags_bytes(
     assert got["module"].startswith(f"{INTERFACES}.msg")
     assert got["rclpy"] == ["a: 1  # µm", 1e4, ["x", "y"], 7]
     assert got["same"] is True
+    assert "msg/RunInfo.msg" in got["listed"]
+    assert got["shown"] == (REPO / INTERFACES / "msg" / "RunInfo.msg").read_text()
 
 
 def test_run_info_over_dds_between_install_space_processes(
