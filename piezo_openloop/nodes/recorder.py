@@ -7,7 +7,7 @@ that takes all their offers (:mod:`piezo_openloop.nodes.recorder_qos`, as ``ros2
 record``); set to another value, the subscriptions are the other nodes' (``subscribe``).
 Either way each topic's ``offered_qos_profiles`` (what its publishers offered) goes into
 the bag's metadata.  One run-information
-record (``msg_defs/RunInfo.msg``: configuration snapshot, package version, stage
+record (``RunInfo`` of piezo_openloop_interfaces: configuration snapshot, package version, stage
 settings, start time) is written when the first reference sample arrives, so a bag says
 how it was made.  The end-of-stream messages (docs/interfaces.md "End of stream") hold
 no sample and are not written; on SIGINT/SIGTERM the recorder keeps recording until the
@@ -37,6 +37,7 @@ from piezo_openloop.nodes.common import (
     run_node,
     stamp_ns,
 )
+from piezo_openloop.nodes.run_info import run_info_publisher
 from piezo_openloop.params.files import ParamsError, parse_params
 from piezo_openloop.registry import EVENT_MSGTYPE, STAGES, event_topics
 from piezo_openloop.signals import (
@@ -74,6 +75,8 @@ class Recorder(PiezoNode):
         self.received = 0
         self.open_topics: set[str] = set()  # sample topics with samples and no end yet
         self.run_info_written = False
+        # <namespace>/run_info where piezo_openloop_interfaces is built (nodes/run_info.py)
+        self.publish_run_info = run_info_publisher(self)  # None: into the bag only
         self.subs = []
         wanted = {}
         for full, msgtype in topics.items():
@@ -208,7 +211,7 @@ class Recorder(PiezoNode):
             except ParamsError as exc:
                 self.get_logger().warning(f"config_snapshot: {exc}")
         p = self.params
-        self.bag.write_run_info(
+        info = self.bag.write_run_info(
             start_time_ns=start_ns,
             config_yaml=config_yaml,
             scenario=scenario,
@@ -218,6 +221,8 @@ class Recorder(PiezoNode):
             channel_names=list(p["channels"]),
             sample_rate_hz=p["sample_rate_hz"],
         )
+        if self.publish_run_info is not None:
+            self.publish_run_info(info)
 
 
 def main(args: list[str] | None = None) -> None:

@@ -24,7 +24,7 @@ from piezo_openloop.signals import (
 from ..blocks import decode_block_series
 from ..cdr import decode_joint_states, decode_temperatures
 from ..run_data import DEFAULT_CHANNEL, RunData, ns_to_seconds
-from ..runinfo import RUN_INFO_MSGTYPE, RunInfo, deserialize_run_info, typestore
+from ..runinfo import RUN_INFO_MSGTYPES, RunInfo, deserialize_run_info, typestore
 from .folder import _open_reader, _unreadable
 from .names import DEFAULT_NAMESPACE, RUN_INFO_TOPIC, topic_name
 
@@ -145,19 +145,20 @@ def read_raw_topic(bag: str | Path, topic: str) -> tuple[str, list[Any], list[tu
 
 
 def _read_run_info(path: Path, reader: Reader, topic: str) -> RunInfo | None:
-    connections = [c for c in reader.connections if c.msgtype == RUN_INFO_MSGTYPE]
+    # the type's name, or the name of bags written before piezo_openloop_interfaces
+    connections = [c for c in reader.connections if c.msgtype in RUN_INFO_MSGTYPES]
     preferred = [c for c in connections if c.topic == topic] or connections
     if not preferred:
         return None
     conn = preferred[0]
     store = typestore()
-    if conn.digest and conn.digest != store.hash_rihs01(RUN_INFO_MSGTYPE) and conn.msgdef.data:
+    if conn.digest and conn.digest != store.hash_rihs01(conn.msgtype) and conn.msgdef.data:
         # Another version of RunInfo: decode with the definition stored in the bag.
         store = get_typestore(Stores.EMPTY)
-        store.register(get_types_from_msg(conn.msgdef.data, RUN_INFO_MSGTYPE))
+        store.register(get_types_from_msg(conn.msgdef.data, conn.msgtype))
     for _, _, raw in reader.messages(connections=[conn]):
         try:
-            return deserialize_run_info(raw, store)
+            return deserialize_run_info(raw, store, conn.msgtype)
         except RunDataError as exc:
             raise RunDataError(f"{path}: topic {conn.topic!r}: {exc}") from None
     return None

@@ -16,7 +16,7 @@ from rosbags.rosbag2 import Writer
 from piezo_openloop.errors import RunDataError
 
 from ... import __version__
-from ..runinfo import RUN_INFO_MSGTYPE, RunInfo, serialize_run_info, typestore
+from ..runinfo import RUN_INFO_MSGTYPE, RUN_INFO_MSGTYPES, RunInfo, serialize_run_info, typestore
 from .names import (
     BAG_VERSION,
     RUN_INFO_TOPIC,
@@ -76,7 +76,7 @@ class BagRecorder:
             if full not in store.types:
                 raise ValueError(f"topics[{topic!r}]: unknown message type {msgtype!r}")
             self.topics[topic] = full
-        if self.topics[run_info_topic] != RUN_INFO_MSGTYPE:
+        if self.topics[run_info_topic] not in RUN_INFO_MSGTYPES:  # reindex keeps the old name
             raise ValueError(f"run_info_topic: {run_info_topic!r} is not of type RunInfo")
         self.run_info_topic = run_info_topic
         self.offered_qos: dict[str, list[Qos]] = {
