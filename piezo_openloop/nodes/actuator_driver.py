@@ -43,6 +43,7 @@ from piezo_openloop.nodes.blocks import (
     subscribe_samples,
 )
 from piezo_openloop.nodes.common import EVENT_QOS, SAMPLE_QOS, PiezoNode, run_node
+from piezo_openloop.nodes.diagnostics import Health, driver_health
 from piezo_openloop.registry import DRIVER_EVENT
 
 
@@ -55,6 +56,8 @@ class ActuatorDriver(PiezoNode):
         self.timeout = p["watchdog_timeout_s"]
         self.last_stamp = -1
         self.late_count = 0
+        self.samples = 0  # commands taken (per channel)
+        self.foreign_refused = False  # the guard refused voltage_command: safe for good
         self.last_input_wall = time.monotonic()
         self.names = list(p["channels"])
         self.ramp_timer = None
@@ -106,6 +109,7 @@ class ActuatorDriver(PiezoNode):
                 return
             block = block.tail(start)
         self.last_stamp = int(block.stamps[-1])
+        self.samples += len(block)
         self.last_input_wall = time.monotonic()
         if self.ramp_timer is not None:
             self.ramp_timer.cancel()
@@ -121,19 +125,40 @@ class ActuatorDriver(PiezoNode):
             out[:, i] = d.process(values[:, i]) if len(out) > 1 else d.step(float(values[0, i]))
         self.pub.publish(block.stamps, self.names, {"effort": out})
 
-    def on_end(self, stamp: int) -> None:
-        """The run's end-of-stream: ramp to the safe state by design, then forward it."""
+    diagnostic_role = "driver"
+
+    def diagnostic_status(self) -> Health:
+        """docs/interfaces.md "/diagnostics": ERROR for a refused input or a mid-run
+        watchdog trip; WARN for a watchdog or guard trip, rejected commands, or
+        :data:`AT_LIMITS_WARN` of the samples at the voltage limits."""
+        return driver_health(self, super().diagnostic_status())
+
+    def on_foreign_input(self, topic: str, publishers: list[str]) -> None:
+        """The guard refused ``voltage_command``: an event, and the ramp to the safe
+        state at the slew limit (published, stamps continuing the grid), after which the
+        end-of-stream goes downstream; the driver stays there (latched)."""
+        self.foreign_refused = True
+        self.event("foreign_publisher", self.last_stamp, topic=topic, publishers=publishers)
+        if self.last_stamp < 0 or not self.stream_open:
+            return  # nothing driven, or the run already ended: the output is safe
+        self.get_logger().info("input refused: ramping to the safe state at the slew limit")
+        self.on_end(self.last_stamp, reason="foreign_publisher")
+
+    def on_end(self, stamp: int, reason: str = "end_of_run") -> None:
+        """The run's end-of-stream: ramp to the safe state by design, then forward it
+        (``reason`` foreign_publisher: the same ramp, when the guard refused the input)."""
         if self.end_timer is not None:
             return
         if self.ramp_timer is not None:  # a watchdog ramp under way: the end ramp goes on
             self.ramp_timer.cancel()
             self.ramp_timer = None
         safe = self.drivers[0].limits.safe_voltage
-        self.get_logger().info(
-            f"end of stream after stamp {max(stamp, self.last_stamp)} ns: ramping to the "
-            f"safe state ({safe:g} V) at the slew limit"
-        )
-        self.event("end_of_run", self.last_stamp, safe_voltage=safe)
+        if reason == "end_of_run":
+            self.get_logger().info(
+                f"end of stream after stamp {max(stamp, self.last_stamp)} ns: ramping to "
+                f"the safe state ({safe:g} V) at the slew limit"
+            )
+            self.event("end_of_run", self.last_stamp, safe_voltage=safe)
         self.end_ramp_samples = 0
         self.end_timer = self.create_timer(
             self.per_message * self.period_ns * 1e-9, self.on_end_ramp, clock=self.steady

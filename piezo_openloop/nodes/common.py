@@ -24,6 +24,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 
 from piezo_openloop import registry
+from piezo_openloop.nodes.diagnostics import Health, NodeDiagnostics, input_health
+from piezo_openloop.nodes.input_guard import InputGuard
 from piezo_openloop.nodes.parameters import (
     NODE_ARGS,
     declare_parameters,
@@ -112,6 +114,21 @@ class PiezoNode(Node):
         self.params: dict[str, Any] = declare_parameters(self, info)
         if info.check is not None:
             info.check(self.params)
+        # issue 25 items 7 and 9: /diagnostics at 1 Hz; only the graph's nodes feed it
+        self.qos_incompatible = 0
+        self.guard = InputGuard(self, self.params["upstream_node"], self.on_foreign_input)
+        self.diagnostics = NodeDiagnostics(self, self.diagnostic_role, self.diagnostic_status)
+
+    #: the role in the node's /diagnostics status name, ``<node name>: <role>``
+    diagnostic_role = "node"
+
+    def diagnostic_status(self) -> Health:
+        """The node's /diagnostics status (nodes/diagnostics.py); nodes add their own."""
+        return input_health(self)
+
+    def on_foreign_input(self, topic: str, publishers: list[str]) -> None:
+        """The guard refused input ``topic`` (nodes/input_guard.py): the node's reaction
+        besides the ERROR already logged (the driver goes to its safe state)."""
 
     def set_parameters(self, parameter_list: list[Any]) -> list[SetParametersResult]:
         """rclpy's, but a read-only parameter is refused with :data:`FIXED_FOR_THE_RUN`."""
@@ -148,7 +165,8 @@ class PiezoNode(Node):
         """A subscription to a sample topic: lossless (:data:`SAMPLE_QOS`) between the
         package's own nodes; for a signal that other people's nodes may publish, the QoS
         that parameter ``input_qos`` chooses, and an error naming the fix when a
-        publisher with an incompatible QoS turns up."""
+        publisher with an incompatible QoS turns up.  Behind the foreign-publisher
+        guard (nodes/input_guard.py)."""
         base = topic.rstrip("/").rpartition("/")[2]
         choice = self.params.get("input_qos", "lossless") if base in EXTERNAL_SIGNALS else None
         qos = INPUT_QOS[choice] if choice else SAMPLE_QOS
@@ -161,6 +179,7 @@ class PiezoNode(Node):
                 if choice
                 else "this topic is the package's own; publish it reliable, transient local"
             )
+            self.qos_incompatible += 1
             self.get_logger().error(
                 f"a publisher of {self.resolve_topic_name(topic)} offers an incompatible QoS "
                 f"({policy}): its samples are not received; {hint}",
@@ -168,6 +187,7 @@ class PiezoNode(Node):
             )
 
         events = SubscriptionEventCallbacks(incompatible_qos=on_incompatible)
+        callback = self.guard.wrap(self.resolve_topic_name(topic), base, callback)
         return self.create_subscription(
             msg_type, topic, callback, qos, event_callbacks=events, raw=raw
         )

@@ -33,6 +33,7 @@ from piezo_openloop.nodes.blocks import (
     subscribe_samples,
 )
 from piezo_openloop.nodes.common import SAMPLE_QOS, PiezoNode, run_node
+from piezo_openloop.nodes.diagnostics import Health, stream_health
 
 
 class PiControllerNode(PiezoNode):
@@ -60,6 +61,18 @@ class PiControllerNode(PiezoNode):
             f"PI kp {p['kp']:g} V/m, ki {p['ki']:g} V/(m s), feedforward "
             f"{p['feedforward_gain']:g} V/m, output {p['u_min']:g}..{p['u_max']:g} V, "
             f"pairing {p['pairing']}"
+        )
+
+    diagnostic_role = "controller"
+
+    def diagnostic_status(self) -> Health:
+        """Inputs (common), the references waiting for their measurement, dropped samples
+        and how far behind real time the last command is (docs/interfaces.md
+        "/diagnostics")."""
+        health = super().diagnostic_status()
+        health.update({"pending_references": len(self.pending)})
+        return stream_health(
+            self, health, self.last_processed_stamp, self.dropped_out_of_order, self.bad_width
         )
 
     def _width_ok(self, block: SampleBlock) -> bool:

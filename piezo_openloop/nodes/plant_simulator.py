@@ -24,6 +24,7 @@ from piezo_openloop.nodes.blocks import (
     subscribe_samples,
 )
 from piezo_openloop.nodes.common import SAMPLE_QOS, PiezoNode, run_node, set_stamp
+from piezo_openloop.nodes.diagnostics import Health, stream_health
 
 
 class PlantSimulator(PiezoNode):
@@ -50,6 +51,13 @@ class PlantSimulator(PiezoNode):
             self, "drive_voltage", b, self.on_drive, SAMPLE_QOS, on_end=self.on_end
         )
         self.get_logger().info(f"plant preset '{p['preset']}', seed {p['seed']}")
+
+    diagnostic_role = "simulator"
+
+    def diagnostic_status(self) -> Health:
+        """Inputs (common), the newest drive sample stepped and how far behind real time
+        it is (docs/interfaces.md "/diagnostics")."""
+        return stream_health(self, super().diagnostic_status(), self.last_stamp)
 
     def on_end(self, stamp: int) -> None:
         self.pub.publish_end(stamp, self.channels)

@@ -22,8 +22,9 @@ from std_msgs.msg import String
 
 from piezo_openloop.io import BagRecorder
 from piezo_openloop.io.blocks import decode_block
-from piezo_openloop.nodes.blocks import is_end_of_stream, message_type
+from piezo_openloop.nodes.blocks import header_of, is_end_of_stream, message_type
 from piezo_openloop.nodes.common import EVENT_QOS, NodeLoop, PiezoNode, run_node, stamp_ns
+from piezo_openloop.nodes.diagnostics import Health, behind_real_time_s
 from piezo_openloop.params.files import ParamsError, parse_params
 from piezo_openloop.registry import EVENT_MSGTYPE, STAGES, event_topics
 from piezo_openloop.signals import (
@@ -58,6 +59,8 @@ class Recorder(PiezoNode):
             run_info_topic=self.resolve_topic_name("run_info"),  # <namespace>/run_info
         ).open()
         self.received = 0
+        self.counts: dict[str, int] = {}  # messages written per topic
+        self.last_raw: dict[str, bytes] = {}  # the newest message per topic
         self.open_topics: set[str] = set()  # sample topics with samples and no end yet
         self.run_info_written = False
         self.subs = []
@@ -82,14 +85,38 @@ class Recorder(PiezoNode):
         )
         self.get_logger().info(f"recording {len(topics)} topics to {self.bag_path}")
 
+    diagnostic_role = "recorder"
+
+    def diagnostic_status(self) -> Health:
+        """Inputs (common: refused inputs, QoS mismatches), messages written per topic,
+        how far behind real time the newest reference is (docs/interfaces.md
+        "/diagnostics")."""
+        health = super().diagnostic_status()
+        last = self.last_raw.get(self.resolve_topic_name("reference"))
+        stamp = header_of(last)[0] if last is not None else -1  # the message's header
+        health.update(
+            {
+                "bag": self.bag_path,
+                "messages_written": self.received,
+                **{f"messages {t}": n for t, n in sorted(self.counts.items())},
+                "reference_behind_real_time_s": behind_real_time_s(self, stamp),
+                "topics_open": len(self.open_topics),
+            }
+        )
+        return health
+
     def _writer_for(self, topic: str, is_reference: bool):
         write = self.bag.write_raw
+        counts, last_raw = self.counts, self.last_raw
+        counts.setdefault(topic, 0)
 
         def on_raw(data: bytes) -> None:
             if is_reference and not self.run_info_written:
                 self.write_run_info(data)
             write(topic, data, time.time_ns())
             self.received += 1
+            counts[topic] += 1
+            last_raw[topic] = data
 
         return on_raw
 

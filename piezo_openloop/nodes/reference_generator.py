@@ -36,6 +36,7 @@ from piezo_openloop.core.reference import stamp_offsets_ns
 from piezo_openloop.core.stream import ReferenceStream
 from piezo_openloop.nodes.blocks import SampleBlock, SamplePublisher, subscribe_samples
 from piezo_openloop.nodes.common import END_DRAIN_S, SAMPLE_QOS, PiezoNode, StopNode, run_node
+from piezo_openloop.nodes.diagnostics import Health, generator_health
 from piezo_openloop.nodes.graph_watch import PLANT, ChainLag, missing_from_graph
 from piezo_openloop.params.schema import subtree
 from piezo_openloop.signals import SIGNALS
@@ -84,6 +85,7 @@ class ReferenceGenerator(PiezoNode):
             else None
         )
         self._matched_at: float | None = None
+        self.stopped_for_lag = ""  # why check_lag stopped the run
         self._created = time.monotonic()
         self._not_before = self._created + p["start_delay_s"]
         self.wait_timer = self.create_timer(0.05, self.try_start)
@@ -91,6 +93,19 @@ class ReferenceGenerator(PiezoNode):
             f"{scenario.get('type', 'step')} scenario: {self.n} samples at {self.fs:g} Hz, "
             f"{p['pacing']} pacing"
         )
+
+    diagnostic_role = "reference"
+
+    def diagnostic_status(self) -> Health:
+        """The run's progress and, in realtime pacing, how far the chain's output
+        (displacement) lags real time (docs/interfaces.md "/diagnostics")."""
+        return generator_health(self, super().diagnostic_status())
+
+    def lag_behind_real_time_s(self) -> float:
+        """Realtime pacing: how far the displacement that came back lags real time (s),
+        as the ``max_lag_s`` bound measures it (:meth:`check_lag`)."""
+        due = min(int((time.monotonic() - self._wall0) * self.fs), self.n)
+        return (due - self.returned - self.per_message) / self.fs
 
     def try_start(self) -> None:
         now = time.monotonic()
@@ -225,11 +240,11 @@ class ReferenceGenerator(PiezoNode):
         """Realtime: stop the run (status 1, one line) when displacement lags real time
         by more than ``max_lag_s``."""
         bound = self.params["max_lag_s"]
-        due = min(int((time.monotonic() - self._wall0) * self.fs), self.n)
-        lag_s = (due - self.returned - self.per_message) / self.fs
+        lag_s = self.lag_behind_real_time_s()
         if self.lag is None or lag_s <= bound or self.returned >= self.n:
             return
         slowest, behind = self.lag.slowest(self.last_stamp(), self.last_returned_ns)
+        self.stopped_for_lag = f"{lag_s:.2f} s behind real time, slowest node {slowest}"
         self.get_logger().error(
             f"stopping the run: displacement is {lag_s:.2f} s behind real time (max_lag_s "
             f"{bound:g} s; {self.returned} of {self.n} samples back, {self.published} "

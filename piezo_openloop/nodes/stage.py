@@ -20,6 +20,7 @@ from piezo_openloop.nodes.blocks import (
     subscribe_samples,
 )
 from piezo_openloop.nodes.common import SAMPLE_QOS, PiezoNode, run_node
+from piezo_openloop.nodes.diagnostics import Health, stream_health
 from piezo_openloop.registry import stage_io
 
 
@@ -46,10 +47,22 @@ class StageNode(PiezoNode):
         self.last_stamp = -1
         self.dropped_out_of_order = 0
         self.bad_width = 0
+        self.samples = 0
         b = self.params["samples_per_message"]
         self.pub = SamplePublisher(self, out_topic, b, SAMPLE_QOS)
         self.sub = subscribe_samples(
             self, in_topic, b, self.on_block, SAMPLE_QOS, on_end=self.on_end
+        )
+
+    diagnostic_role = "stage"
+
+    def diagnostic_status(self) -> Health:
+        """Inputs (common), samples processed and dropped, how far behind real time the
+        newest sample is (docs/interfaces.md "/diagnostics")."""
+        health = super().diagnostic_status()
+        health.update({"samples": self.samples})
+        return stream_health(
+            self, health, self.last_stamp, self.dropped_out_of_order, self.bad_width
         )
 
     def on_end(self, stamp: int) -> None:
@@ -72,6 +85,7 @@ class StageNode(PiezoNode):
             self.bad_width += 1
             return
         self.last_stamp = int(block.stamps[-1])
+        self.samples += len(block)
         x = block.values[self.in_field]
         y = np.empty_like(x)
         for i, b in enumerate(self.blocks):

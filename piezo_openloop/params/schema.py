@@ -64,6 +64,14 @@ COMMON = [
         0,
         10000,
     ),
+    _s(
+        "upstream_node",
+        "",
+        "nodes accepted as publishers on this node's inputs besides the graph's own "
+        "(comma-separated, e.g. a lab's sensor driver /lab/sensor; a name without '/' is "
+        "in the node's namespace); '*' accepts any publisher (the foreign-publisher "
+        "guard off)",
+    ),
 ]
 
 

@@ -26,6 +26,7 @@ def test_use_sim_time_is_refused_at_run_time_and_the_watchdog_fires(probe, tmp_p
     node, executor = probe
     cmd = [*NODE, "actuator_driver", "--ros-args", "-p", f"sample_rate_hz:={FS}"]
     cmd += ["-p", "samples_per_message:=1"]  # JointState per sample
+    cmd += ["-p", "upstream_node:=/test/fault_probe"]  # the probe feeds voltage_command
     cmd += ["-p", "watchdog_timeout_s:=0.3", "-p", f"limits.slew_rate_v_per_s:={SLEW}"]
     cmd += ["-p", "soft_start_s:=0.0"]  # 80 V from the first command, at the slew limit
     log = tmp_path / "driver.log"
@@ -79,6 +80,7 @@ def test_a_mid_run_trip_is_an_event_and_fails_the_node(probe, tmp_path):
     node, executor = probe
     cmd = [*NODE, "actuator_driver", "--ros-args", "-p", f"sample_rate_hz:={FS}"]
     cmd += ["-p", "samples_per_message:=1"]  # JointState per sample
+    cmd += ["-p", "upstream_node:=/test/fault_probe"]  # the probe feeds voltage_command
     cmd += ["-p", "watchdog_timeout_s:=0.2"]
     log = tmp_path / "driver.log"
     proc = start_process(cmd, dict(os.environ), log)

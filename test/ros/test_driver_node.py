@@ -24,6 +24,7 @@ V_MAX, SLEW, FS = 60.0, 2000.0, 500.0  # V, V/s, Hz: 4 V per sample
 def node_cmd(*params: str) -> list[str]:
     cmd = [sys.executable, "-m", "piezo_openloop.nodes", "actuator_driver", "--ros-args"]
     cmd += ["-p", "samples_per_message:=1"]  # this test speaks JointState per sample
+    cmd += ["-p", "upstream_node:=/test/test_probe"]  # the probe feeds voltage_command
     for p in params:
         cmd += ["-p", p]
     return cmd

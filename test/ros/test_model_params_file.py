@@ -34,6 +34,8 @@ def test_hysteresis_inverse_takes_the_model_file_as_params_file(ros_env, probe_n
         str(model),
         "-p",
         "samples_per_message:=1",
+        "-p",
+        "upstream_node:=/test/test_probe",  # the probe feeds creep_compensated_reference
     ]
     proc = start_process(cmd, ros_env, tmp_path / "node.log")
     received: dict[int, float] = {}
