@@ -130,7 +130,7 @@ class ActuatorDriver(PiezoNode):
     def diagnostic_status(self) -> Health:
         """docs/interfaces.md "/diagnostics": ERROR for a refused input or a mid-run
         watchdog trip; WARN for a watchdog or guard trip, rejected commands, or
-        :data:`AT_LIMITS_WARN` of the samples at the voltage limits."""
+        samples clamped to the voltage limits (:data:`AT_LIMITS_WARN`)."""
         return driver_health(self, super().diagnostic_status())
 
     def on_foreign_input(self, topic: str, publishers: list[str]) -> None:

@@ -24,8 +24,9 @@ PERIOD_S = 1.0
 #: the levels as ints (rclpy's DiagnosticStatus.OK etc. are ``bytes``, the msg's ``byte``)
 OK, WARN, ERROR = 0, 1, 2
 LEVEL_NAMES = {OK: "OK", WARN: "WARN", ERROR: "ERROR"}
-#: the driver: share of the samples clamped to the voltage range from which it WARNs
-AT_LIMITS_WARN = 0.01
+#: the driver WARNs when more than this share of its samples were clamped to the voltage
+#: range: none, as ``run`` warns ("at driver limits") when the share is not zero
+AT_LIMITS_WARN = 0.0
 #: the generator (realtime pacing): WARN once the chain's output lags real time by more
 #: than this share of ``max_lag_s`` (at ``max_lag_s`` the run stops: ERROR)
 LAG_WARN_SHARE = 0.5
@@ -165,8 +166,8 @@ def driver_health(driver, health: Health) -> Health:
         health.raise_to(WARN, f"frequency/amplitude guard tripped {guard_trips}x")
     if rejected:
         health.raise_to(WARN, f"{rejected} non-finite command(s) rejected")
-    if at_limits >= AT_LIMITS_WARN:
-        health.raise_to(WARN, f"{at_limits:.1%} of the samples at the voltage limits")
+    if at_limits > AT_LIMITS_WARN:
+        health.raise_to(WARN, f"{at_limits:.3g} of the samples clamped to the voltage limits")
     return health
 
 

@@ -138,6 +138,9 @@ class InputGuard:
                 "node; a lab's own node is accepted with parameter upstream_node)"
             )
             self.on_foreign(topic, foreign)
+            diagnostics = getattr(self.node, "diagnostics", None)
+            if diagnostics is not None:  # the ERROR on /diagnostics now, not in up to 1 s
+                diagnostics.publish()
 
     def summary(self) -> str:
         """The refused inputs and their foreign publishers, for /diagnostics."""

@@ -134,6 +134,10 @@ class Recorder(PiezoNode):
 
         return on_raw
 
+    def on_foreign_input(self, topic: str, publishers: list[str]) -> None:
+        """A refused topic is recorded no further: a stop does not wait for its end."""
+        self.open_topics.discard(topic)
+
     def awaiting_end(self) -> bool:
         """A stop waits until every sample topic that carried samples has ended."""
         return bool(self.open_topics)

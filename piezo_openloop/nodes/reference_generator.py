@@ -170,6 +170,9 @@ class ReferenceGenerator(PiezoNode):
             for timer in (getattr(self, "timer", None), getattr(self, "watch", None)):
                 if timer is not None:
                     timer.cancel()
+            if self.started:  # the end-of-stream lets the chain stop without waiting
+                self.n_stop = min(self.published, self.n)
+                self.send_end()
             raise StopNode(3)
 
     def foreign_publishers(self) -> list[str]:
