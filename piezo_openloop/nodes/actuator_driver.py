@@ -20,6 +20,10 @@ End of a run (docs/interfaces.md "End of stream"): the end-of-stream on
 per B sample periods, stamps continuing the grid), logs it at INFO, marks it on
 ``driver_event`` as ``end_of_run`` and then forwards the end-of-stream on
 ``drive_voltage``; the watchdog does not trip after it (the driver is safe).
+A foreign publisher on ``voltage_command`` (docs/interfaces.md "Foreign-publisher
+guard") is refused: ``foreign_publisher`` on ``driver_event``, the same ramp to the safe
+state, then the end-of-stream; the driver stays safe.  Its status on /diagnostics:
+nodes/diagnostics.py ``driver_health``.
 In a real set-up this node writes to the DAQ; here it feeds the plant simulator.
 """
 

@@ -235,3 +235,17 @@ def test_a_foreign_publisher_beside_a_running_graph_is_refused(probe_node, ros_e
     after = [v for stamp, v in listen.drive if stamp > event["stamp_ns"]]
     assert listen.drive[-1][1] == 0.0, listen.drive[-5:]
     assert all(v <= at_refusal for v in after) and 80.0 not in after
+
+
+def test_every_node_has_a_role_and_the_guard_reads_the_registry():
+    from piezo_openloop.nodes.input_guard import parse_upstream, registry_publishers
+
+    roles = {name: role_of(name) for name in NODES}
+    assert "node" not in roles.values(), roles  # each class names its role
+    assert roles["actuator_driver"] == "driver" and roles["input_shaper"] == "stage"
+    assert registry_publishers("voltage_command") == ("hysteresis_inverse", "pi_controller")
+    assert registry_publishers("displacement") == ("plant_simulator",)
+    assert registry_publishers("driver_event") == ("actuator_driver",)
+    assert parse_upstream("sensor, /lab/planner", "/piezo") == {"/piezo/sensor", "/lab/planner"}
+    assert parse_upstream("", "/") == set()
+    assert parse_upstream("*", "/piezo") is None
