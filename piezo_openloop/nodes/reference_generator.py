@@ -38,13 +38,9 @@ from piezo_openloop.nodes.blocks import SampleBlock, SamplePublisher, subscribe_
 from piezo_openloop.nodes.common import END_DRAIN_S, SAMPLE_QOS, PiezoNode, StopNode, run_node
 from piezo_openloop.nodes.diagnostics import Health, generator_health
 from piezo_openloop.nodes.graph_watch import PLANT, ChainLag, missing_from_graph
+from piezo_openloop.nodes.input_guard import NAME_WAIT_S, UNKNOWN_NODE
 from piezo_openloop.params.schema import subtree
 from piezo_openloop.signals import SIGNALS
-
-#: how rmw names a publisher's node before the node's name has been discovered
-UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"
-#: how long a refusal waits for an unknown foreign node's name (s)
-NAME_WAIT_S = 3.0
 
 
 class ReferenceGenerator(PiezoNode):
