@@ -99,8 +99,9 @@ class ReferenceGenerator(PiezoNode):
 
     def lag_behind_real_time_s(self) -> float:
         """Realtime pacing: how far the displacement that came back lags real time (s),
-        as the ``max_lag_s`` bound measures it (:meth:`check_lag`)."""
-        due = min(int((time.monotonic() - self._wall0) * self.fs), self.n)
+        as the ``max_lag_s`` bound measures it (:meth:`check_lag`); once stopping, of
+        the samples published (what is still in flight)."""
+        due = min(int((time.monotonic() - self._wall0) * self.fs), self.n, self.n_stop)
         return (due - self.returned - self.per_message) / self.fs
 
     def try_start(self) -> None:
