@@ -30,6 +30,10 @@ continuing the grid), then the output is silent; ``cleanup`` removes the topics;
 ``shutdown`` from any state and ``on_error`` leave the drive in the safe state (ramping
 first when active).  ``autostart`` (default true) configures and activates at start, as
 an unmanaged node; false waits unconfigured for a lifecycle manager.
+A foreign publisher on ``voltage_command`` (docs/interfaces.md "Foreign-publisher
+guard") is refused: ``foreign_publisher`` on ``driver_event``, the same ramp to the safe
+state, then the end-of-stream; the driver stays safe.  Its status on /diagnostics:
+nodes/diagnostics.py ``driver_health``.
 In a real set-up this node writes to the DAQ; here it feeds the plant simulator.
 """
 
@@ -60,6 +64,7 @@ from piezo_openloop.nodes.common import (
     PiezoNode,
     run_node,
 )
+from piezo_openloop.nodes.diagnostics import Health, driver_health
 from piezo_openloop.params.files import ParamsError
 from piezo_openloop.params.schema import ACTUATOR_DRIVER, check_value
 from piezo_openloop.registry import DRIVER_EVENT
@@ -83,6 +88,9 @@ class ActuatorDriver(PiezoNode, LifecycleNode):
         self.end_timer = None  # the end-of-run ramp, while it runs
         self.last_stamp = -1
         self.late_count = 0
+        self.samples = 0  # commands taken (per channel)
+        self.foreign_refused = False  # the guard refused voltage_command: safe for good
+        self.last_input_wall = time.monotonic()
         self.tripped_at: int | None = None  # stamp of the last watchdog trip
         self.mid_run_trips: list[int] = []  # trips after which commands came again
         self.end_ramp_samples = 0
@@ -271,6 +279,7 @@ class ActuatorDriver(PiezoNode, LifecycleNode):
                 return
             block = block.tail(start)
         self.last_stamp = int(block.stamps[-1])
+        self.samples += len(block)
         self.last_input_wall = time.monotonic()
         if self.ramp_timer is not None:
             self.ramp_timer.cancel()
@@ -286,19 +295,40 @@ class ActuatorDriver(PiezoNode, LifecycleNode):
             out[:, i] = d.process(values[:, i]) if len(out) > 1 else d.step(float(values[0, i]))
         self.pub.publish(block.stamps, self.names, {"effort": out})
 
-    def on_end(self, stamp: int) -> None:
-        """The run's end-of-stream: ramp to the safe state by design, then forward it."""
+    diagnostic_role = "driver"
+
+    def diagnostic_status(self) -> Health:
+        """docs/interfaces.md "/diagnostics": ERROR for a refused input or a mid-run
+        watchdog trip; WARN for a watchdog or guard trip, rejected commands, or
+        samples clamped to the voltage limits (:data:`AT_LIMITS_WARN`)."""
+        return driver_health(self, super().diagnostic_status())
+
+    def on_foreign_input(self, topic: str, publishers: list[str]) -> None:
+        """The guard refused ``voltage_command``: an event, and the ramp to the safe
+        state at the slew limit (published, stamps continuing the grid), after which the
+        end-of-stream goes downstream; the driver stays there (latched)."""
+        self.foreign_refused = True
+        self.event("foreign_publisher", self.last_stamp, topic=topic, publishers=publishers)
+        if self.last_stamp < 0 or not self.stream_open:
+            return  # nothing driven, or the run already ended: the output is safe
+        self.get_logger().info("input refused: ramping to the safe state at the slew limit")
+        self.on_end(self.last_stamp, reason="foreign_publisher")
+
+    def on_end(self, stamp: int, reason: str = "end_of_run") -> None:
+        """The run's end-of-stream: ramp to the safe state by design, then forward it
+        (``reason`` foreign_publisher: the same ramp, when the guard refused the input)."""
         if self.end_timer is not None or not self.active:
             return
         if self.ramp_timer is not None:  # a watchdog ramp under way: the end ramp goes on
             self.ramp_timer.cancel()
             self.ramp_timer = None
         safe = self.drivers[0].limits.safe_voltage
-        self.get_logger().info(
-            f"end of stream after stamp {max(stamp, self.last_stamp)} ns: ramping to the "
-            f"safe state ({safe:g} V) at the slew limit"
-        )
-        self.event("end_of_run", self.last_stamp, safe_voltage=safe)
+        if reason == "end_of_run":
+            self.get_logger().info(
+                f"end of stream after stamp {max(stamp, self.last_stamp)} ns: ramping to "
+                f"the safe state ({safe:g} V) at the slew limit"
+            )
+            self.event("end_of_run", self.last_stamp, safe_voltage=safe)
         self.end_ramp_samples = 0
         self.end_timer = self.create_timer(
             self.per_message * self.period_ns * 1e-9, self.on_end_ramp, clock=self.steady

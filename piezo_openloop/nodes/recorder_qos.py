@@ -16,6 +16,7 @@ from typing import Any
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import String
 
 from piezo_openloop.io.bag.qos import adapt_to_offers, compatible
 from piezo_openloop.nodes.bag_qos import offer_of
@@ -82,6 +83,9 @@ class OfferFollower:
         self.on_subscribed(topic, offers)
         self.requested[topic] = (reliable, latched)
         self._known[topic] = {bytes(i.endpoint_gid) for i in infos}
+        if cls is not String:  # a sample topic: behind the foreign-publisher guard
+            base = topic.rstrip("/").rpartition("/")[2]
+            callback = self.node.guard.wrap(topic, base, callback)
         self.subs.append(self.node.create_subscription(cls, topic, callback, qos, raw=True))
         self.node.get_logger().debug(
             f"recording {topic} as {_describe(reliable, latched)} ({len(infos)} publisher(s))"

@@ -37,14 +37,11 @@ from piezo_openloop.core.reference import stamp_offsets_ns
 from piezo_openloop.core.stream import ReferenceStream
 from piezo_openloop.nodes.blocks import SampleBlock, SamplePublisher, subscribe_samples
 from piezo_openloop.nodes.common import END_DRAIN_S, SAMPLE_QOS, PiezoNode, StopNode, run_node
+from piezo_openloop.nodes.diagnostics import Health, generator_health
 from piezo_openloop.nodes.graph_watch import PLANT, ChainLag, DriverState, missing_from_graph
+from piezo_openloop.nodes.input_guard import NAME_WAIT_S, UNKNOWN_NODE
 from piezo_openloop.params.schema import subtree
 from piezo_openloop.signals import SIGNALS
-
-#: how rmw names a publisher's node before the node's name has been discovered
-UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"
-#: how long a refusal waits for an unknown foreign node's name (s)
-NAME_WAIT_S = 3.0
 
 
 class ReferenceGenerator(PiezoNode):
@@ -85,6 +82,7 @@ class ReferenceGenerator(PiezoNode):
             else None
         )
         self._matched_at: float | None = None
+        self.stopped_for_lag = ""  # why check_lag stopped the run
         self._created = time.monotonic()
         self._not_before = self._created + p["start_delay_s"]
         self.driver_state: DriverState | None = None  # asked while waiting to start
@@ -93,6 +91,20 @@ class ReferenceGenerator(PiezoNode):
             f"{scenario.get('type', 'step')} scenario: {self.n} samples at {self.fs:g} Hz, "
             f"{p['pacing']} pacing"
         )
+
+    diagnostic_role = "reference"
+
+    def diagnostic_status(self) -> Health:
+        """The run's progress and, in realtime pacing, how far the chain's output
+        (displacement) lags real time (docs/interfaces.md "/diagnostics")."""
+        return generator_health(self, super().diagnostic_status())
+
+    def lag_behind_real_time_s(self) -> float:
+        """Realtime pacing: how far the displacement that came back lags real time (s),
+        as the ``max_lag_s`` bound measures it (:meth:`check_lag`); once stopping, of
+        the samples published (what is still in flight)."""
+        due = min(int((time.monotonic() - self._wall0) * self.fs), self.n, self.n_stop)
+        return (due - self.returned - self.per_message) / self.fs
 
     def try_start(self) -> None:
         now = time.monotonic()
@@ -164,6 +176,9 @@ class ReferenceGenerator(PiezoNode):
             for timer in (getattr(self, "timer", None), getattr(self, "watch", None)):
                 if timer is not None:
                     timer.cancel()
+            if self.started:  # the end-of-stream lets the chain stop without waiting
+                self.n_stop = min(self.published, self.n)
+                self.send_end()
             raise StopNode(3)
 
     def foreign_publishers(self) -> list[str]:
@@ -234,11 +249,11 @@ class ReferenceGenerator(PiezoNode):
         """Realtime: stop the run (status 1, one line) when displacement lags real time
         by more than ``max_lag_s``."""
         bound = self.params["max_lag_s"]
-        due = min(int((time.monotonic() - self._wall0) * self.fs), self.n)
-        lag_s = (due - self.returned - self.per_message) / self.fs
+        lag_s = self.lag_behind_real_time_s()
         if self.lag is None or lag_s <= bound or self.returned >= self.n:
             return
         slowest, behind = self.lag.slowest(self.last_stamp(), self.last_returned_ns)
+        self.stopped_for_lag = f"{lag_s:.2f} s behind real time, slowest node {slowest}"
         self.get_logger().error(
             f"stopping the run: displacement is {lag_s:.2f} s behind real time (max_lag_s "
             f"{bound:g} s; {self.returned} of {self.n} samples back, {self.published} "
