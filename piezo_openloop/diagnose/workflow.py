@@ -341,7 +341,7 @@ def diagnose(
     # a local event's effect (a ringing after a jump), else the whole held-out record
     local = bool(order) and all(CATALOGUE[n].event_local for n in order)
     scope = hold & rec.event_mask if local and rec.event_mask is not None else hold
-    again = rerun(model_out, v, y, y_before, y_after, scope, ts, effects, floor)
+    again = rerun(model_out, rec, y_before, y_after, scope, effects, floor)
     again["scope"] = "events" if scope is not hold else "record"
     return Diagnosis(
         effects=effects,

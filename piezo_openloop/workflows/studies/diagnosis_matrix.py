@@ -53,14 +53,27 @@ COLUMNS = (*ROWS[1:], "hysteresis", "none")
 MATRIX_ROWS = (*ROWS, RINGING_ROW)  # the issue-28 ringing record after the nine rows
 
 
+def case_diagnosis(row: str, seed: int, index: int, anchor: bool = False):
+    """(the diagnosis, the case) of one matrix case: seeds [seed, row index, index]; the
+    ringing row (:func:`.foreign_plants.make_ringing_case`) with the model identified
+    on its steady part and no references, the others (:func:`.foreign_plants.make_case`)
+    with the model identified on the calibration triangles and the case's references."""
+    rng = np.random.default_rng([seed, MATRIX_ROWS.index(row), index])
+    if row == RINGING_ROW:
+        case = make_ringing_case(rng)
+        model = identify_model([("hysteresis", case.steady)], ["hysteresis"]).params
+        return diagnose(case.measured, model), case
+    case = make_case(row, rng)
+    model = identify_nominal(case, identify_model)
+    d = diagnose(case.measured, model, {"anchor": bool(anchor)}, references=case.references)
+    return d, case
+
+
 def run_ringing_case(seed: int, index: int) -> dict[str, Any]:
     """One ringing case (:func:`.foreign_plants.make_ringing_case`, seeds [seed, 9,
     index]): the model ``identify --parts hysteresis`` on the steady part (the sine),
     ``diagnose`` on the whole record without references, as the issue's record was."""
-    rng = np.random.default_rng([seed, len(ROWS), index])
-    case = make_ringing_case(rng)
-    model = identify_model([("hysteresis", case.steady)], ["hysteresis"]).params
-    d = diagnose(case.measured, model)
+    d, case = case_diagnosis(RINGING_ROW, seed, index)
     steady = np.asarray(case.measured.time) >= float(case.steady.time[0])
     stroke = float(np.ptp(d.measured))
     own = float(np.sqrt(np.mean((d.measured - d.predicted_before)[steady] ** 2)))
@@ -81,7 +94,8 @@ def run_ringing_case(seed: int, index: int) -> dict[str, Any]:
 
 def _rerun_figures(d, row: str) -> dict[str, Any]:
     """The rerun with the model as written (:func:`piezo_openloop.diagnose.disagreement.
-    rerun`) and the fitted augmentation, held-out RMS over the nominal model's."""
+    rerun`) and the fitted augmentation, held-out RMS over the nominal model's, on the
+    record and on the named effects' part of it (``effect_ratio``: ``halved``)."""
     again = d.rerun or {}
     before = float(again.get("holdout_rms_before_m", 0.0))
     fitted = float(again.get("holdout_rms_fitted_m", 0.0))
@@ -89,6 +103,8 @@ def _rerun_figures(d, row: str) -> dict[str, Any]:
         "right": bool(d.names[:1] == [expected(row)]),
         "rerun_ratio": float(again.get("ratio", float("nan"))),
         "fitted_ratio": fitted / before if before > 0 else float("nan"),
+        "effect_ratio": float(again.get("effect_ratio", float("nan"))),
+        "effect_ratio_fitted": float(again.get("effect_ratio_fitted", float("nan"))),
         "halved": bool(again.get("halved", False)),
         "unexplained": len(d.unexplained),
     }
@@ -100,10 +116,8 @@ def run_case(row: str, seed: int, index: int, anchor: bool = False) -> dict[str,
     reference-anchored model).  The ringing row: :func:`run_ringing_case`."""
     if row == RINGING_ROW:
         return run_ringing_case(seed, index)
-    rng = np.random.default_rng([seed, ROWS.index(row), index])
-    case = make_case(row, rng)
-    model = identify_nominal(case, identify_model)
-    d = diagnose(case.measured, model, {"anchor": bool(anchor)}, references=case.references)
+    d, case = case_diagnosis(row, seed, index, anchor)
+    model = d.model_in
     return {
         **anchor_figures(case.references, case.measured, model),
         "row": row,

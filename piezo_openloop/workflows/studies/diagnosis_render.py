@@ -165,34 +165,41 @@ def _hits(cases: list[dict], row: str) -> str:
 
 def render_rerun(figures: dict) -> list[str]:
     """Markdown lines: per row, of the cases whose first name is right, how many have
-    the held-out residual halved by the rerun with the model as written (and by the
-    fitted augmentation), the median ratios; and the cases with an unexplained
+    the held-out residual of the named effects' part halved by the rerun with the model
+    file as written (and by the fitted augmentation), the median ratios there and on
+    the whole record (the chain's stages only); and the cases with an unexplained
     disagreement window."""
     lines = [
         "Rerun with the augmented model (issue 28: a name shrinks the gap), cases whose "
         "first name is right: held-out RMS (on the events' windows when every named effect "
-        "is a local event's, else the record) at most half the nominal model's, with the "
-        "model as written (`--out-model`) and with the fitted augmentation; medians of the "
-        "ratio; cases with an unexplained disagreement window (any row).",
+        "is a local event's, else the record) of the named effects' part of the residual "
+        "(as they were judged: within each hold, beyond a refit of the static model; "
+        "`diagnose/disagreement.py: effect_part`; the model's own static error is a level "
+        "per hold that no named effect touches) at most half the nominal model's, with the "
+        "model file as written (`--out-model`, its `diagnosed.*` sections run forward) and "
+        "with the fitted augmentation; medians of that ratio; the median ratio on the whole "
+        "record with the chain's stages only; cases with an unexplained disagreement window "
+        "(any row).",
         "",
         "| hidden | right | halved, as written | halved, fitted | median ratio, written / "
-        "fitted | unexplained windows |",
-        "|---|---|---|---|---|---|",
+        "fitted | median ratio, whole record | unexplained windows |",
+        "|---|---|---|---|---|---|---|",
     ]
     for r in figures["rows"]:
         cs = [c for c in figures["cases"] if c["row"] == r]
         right = [c for c in cs if c.get("right")] if r != "none" else []
         unexplained = sum(1 for c in cs if c.get("unexplained"))
         if not right:
-            lines.append(f"| {r} | 0 | - | - | - | {unexplained}/{len(cs)} |")
+            lines.append(f"| {r} | 0 | - | - | - | - | {unexplained}/{len(cs)} |")
             continue
         w = sum(c["halved"] for c in right)
-        f = sum(c["fitted_ratio"] <= 0.5 for c in right)
-        mw = np.nanmedian([c["rerun_ratio"] for c in right])
-        mf = np.nanmedian([c["fitted_ratio"] for c in right])
+        f = sum(c["effect_ratio_fitted"] <= 0.5 for c in right)
+        mw = np.nanmedian([c["effect_ratio"] for c in right])
+        mf = np.nanmedian([c["effect_ratio_fitted"] for c in right])
+        mr = np.nanmedian([c["rerun_ratio"] for c in right])
         lines.append(
             f"| {r} | {len(right)} | {w}/{len(right)} | {f}/{len(right)} | "
-            f"{mw:.2f} / {mf:.2f} | {unexplained}/{len(cs)} |"
+            f"{mw:.2f} / {mf:.2f} | {mr:.2f} | {unexplained}/{len(cs)} |"
         )
     return lines
 
