@@ -33,6 +33,7 @@ from piezo_openloop.diagnose import diagnose
 from piezo_openloop.identify import identify_model
 from piezo_openloop.workflows.studies.diagnosis_render import (
     expected,
+    is_hit,
     render,
     render_anchor,
     render_by,
@@ -41,6 +42,7 @@ from piezo_openloop.workflows.studies.diagnosis_render import (
     render_real,
     render_rerun,
 )
+from piezo_openloop.workflows.studies.foreign_pairs import PAIR_ROW, make_pair_case
 from piezo_openloop.workflows.studies.foreign_plants import (
     RINGING_ROW,
     ROWS,
@@ -50,7 +52,8 @@ from piezo_openloop.workflows.studies.foreign_plants import (
 )
 
 COLUMNS = (*ROWS[1:], "hysteresis", "none")
-MATRIX_ROWS = (*ROWS, RINGING_ROW)  # the issue-28 ringing record after the nine rows
+# the issue-28 ringing record and the pair (creep + thermal drift) after the nine rows
+MATRIX_ROWS = (*ROWS, RINGING_ROW, PAIR_ROW)
 
 
 def case_diagnosis(row: str, seed: int, index: int, anchor: bool = False):
@@ -63,7 +66,7 @@ def case_diagnosis(row: str, seed: int, index: int, anchor: bool = False):
         case = make_ringing_case(rng)
         model = identify_model([("hysteresis", case.steady)], ["hysteresis"]).params
         return diagnose(case.measured, model), case
-    case = make_case(row, rng)
+    case = make_pair_case(rng) if row == PAIR_ROW else make_case(row, rng)
     model = identify_nominal(case, identify_model)
     d = diagnose(case.measured, model, {"anchor": bool(anchor)}, references=case.references)
     return d, case
@@ -100,7 +103,7 @@ def _rerun_figures(d, row: str) -> dict[str, Any]:
     before = float(again.get("holdout_rms_before_m", 0.0))
     fitted = float(again.get("holdout_rms_fitted_m", 0.0))
     return {
-        "right": bool(d.names[:1] == [expected(row)]),
+        "right": bool(row != "none" and is_hit(row, d.names)),
         "rerun_ratio": float(again.get("ratio", float("nan"))),
         "fitted_ratio": fitted / before if before > 0 else float("nan"),
         "effect_ratio": float(again.get("effect_ratio", float("nan"))),
@@ -187,7 +190,8 @@ def compute(
             cases.append(c)
             if progress:
                 progress(f"{row} {i + 1}/{cases_per_row}: {c['first']} ({c['plant']})")
-    hit = {r: counts[r][expected(r)] / max(1, int(cases_per_row)) for r in rows}
+    hits = {r: sum(is_hit(r, c["names"]) for c in cases if c["row"] == r) for r in rows}
+    hit = {r: hits[r] / max(1, int(cases_per_row)) for r in rows}
     return {
         "cases_per_row": int(cases_per_row),
         "seed": int(seed),

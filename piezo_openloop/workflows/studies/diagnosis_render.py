@@ -14,8 +14,17 @@ EXPECTED = {RINGING_ROW: "vibration"}  # the name a row's hidden effect should g
 
 
 def expected(row: str) -> str:
-    """The column that is a hit on ``row`` (the row itself, ``vibration`` for ringing)."""
-    return EXPECTED.get(row, row)
+    """The column that is a hit on ``row`` (the row itself, ``vibration`` for ringing;
+    a pair row ``a+b``: its first effect, the column in bold)."""
+    return EXPECTED.get(row, row.split("+")[0])
+
+
+def is_hit(row: str, names: list[str]) -> bool:
+    """Whether ``names`` (in order) is a hit on ``row``: the expected name first, nothing
+    named on the null, and for a pair row ``a+b`` both named (in any order)."""
+    if "+" in row:
+        return set(row.split("+")) <= set(names)
+    return (names[:1] or ["none"]) == [expected(row)]
 
 
 def render_anchor(figures: dict) -> list[str]:
@@ -139,6 +148,14 @@ def render(figures: dict) -> str:
             "first-order lag from a delay, (omega tau)^2 / 2, is below the noise.  Either name "
             f"first: rate_dependence row {got[lag[0]]}/{n}, time_delay row {got[lag[1]]}/{n}.",
         ]
+    pairs = [r for r in figures["rows"] if "+" in r]
+    for r in pairs:
+        lines += [
+            "",
+            f"Row `{r}` (issue 28: pairs are both found): the measured run has both effects "
+            "on, each 5..40 x the sensor noise (`workflows/studies/foreign_pairs.py`); a hit "
+            "names both (the hit rate; the row's cells count the first name).",
+        ]
     if RINGING_ROW in figures["rows"]:
         lines += [
             "",
@@ -160,7 +177,7 @@ def _hits(cases: list[dict], row: str) -> str:
     """ "hits/cases" of ``row`` among ``cases`` (for the null: nothing named), or "-"."""
     if not cases:
         return "-"
-    return f"{sum(c['first'] == expected(row) for c in cases)}/{len(cases)}"
+    return f"{sum(is_hit(row, c['names']) for c in cases)}/{len(cases)}"
 
 
 def render_rerun(figures: dict) -> list[str]:

@@ -187,32 +187,32 @@ class ForeignPlant:
     def noise_free(self, t: np.ndarray, v: np.ndarray, temp: np.ndarray) -> np.ndarray:
         ts = float(t[1] - t[0])
         e = self.effect
-        name = e.get("name", "none")
-        if name == "rate_dependence":
+        names = set(e.get("names", [e.get("name", "none")]))  # a pair: both effects on
+        if "rate_dependence" in names:
             v = first_order(v, e["cutoff_hz"], ts)
-        if name == "saturation":
+        if "saturation" in names:
             v = np.minimum(v, e["v_max"])
         y = self.hysteresis(v)
-        if name == "hysteresis_asymmetry":
+        if "hysteresis_asymmetry" in names:
             s = y / self.gain_m
             y = y + self.gain_m * e["bend"] * (s * s - s)
-        if name == "static_gain":
+        if "static_gain" in names:
             y = e["gain"] * y
-        if name == "creep":
+        if "creep" in names:
             k = creep_kernel(t - t[0], self.creep_law, self.creep_t0_s, self.creep_alpha)
             dy = np.diff(y, prepend=y[0])
             y = y + e["lambda"] * fftconvolve(dy, k)[: y.size]
-        if name == "vibration":
+        if "vibration" in names:
             f1, f2 = self.modes_hz
             z = e["zeta"]
             y = self.mode_share * mode_output(y, f1, z, ts) + (1 - self.mode_share) * (
                 mode_output(y, f2, z, ts)
             )
-        if name == "thermal_drift":
+        if "thermal_drift" in names:
             dt = temp - temp[0]
             y = (1 + e["gain_per_k"] * dt) * y + e["offset_m_per_k"] * dt
         y = first_order(y, self.sensor_cutoff_hz, ts)
-        if name == "time_delay":
+        if "time_delay" in names:
             y = np.interp(t - e["delay_s"], t, y)
         return y
 
@@ -315,13 +315,18 @@ STRENGTH_RANGE: dict[str, tuple[float, float]] = {
 }
 
 
-def set_effect_size(plant: ForeignPlant, row: str, t, v, temp, target_rms: float, sign: float):
-    """Bisection (log strength) for the effect's contribution RMS = target_rms (m)."""
-    plant.effect = {}
+def set_effect_size(
+    plant: ForeignPlant, row: str, t, v, temp, target_rms: float, sign: float, on=None
+):
+    """Bisection (log strength) for the effect's contribution RMS = target_rms (m); ``on``:
+    an effect already on (a pair's first: ``{"names": [...], params}``), kept on."""
+    on = dict(on or {})
+    plant.effect = on
     base = plant.noise_free(t, v, temp)
+    names = [*on.get("names", []), row]
 
     def contribution(s: float) -> float:
-        plant.effect = effect_params(row, s, sign, plant, v)
+        plant.effect = {**on, **effect_params(row, s, sign, plant, v), "names": names}
         return float(np.sqrt(np.mean((plant.noise_free(t, v, temp) - base) ** 2)))
 
     lo, hi = np.log(STRENGTH_RANGE[row][0]), np.log(STRENGTH_RANGE[row][1])
@@ -351,6 +356,17 @@ class Case:
 def make_case(row: str, rng: np.random.Generator) -> Case:
     if row not in ROWS:
         raise ValueError(f"row: unknown {row!r}; known: {list(ROWS)}")
+    plant, cal, refs = plant_and_references(rng)
+    t, v, temp = measured_signal(row, rng)
+    size = 0.0
+    if row != "none":
+        target = plant.noise_m * float(np.exp(rng.uniform(*np.log(EFFECT_MULTIPLE))))
+        size = set_effect_size(plant, row, t, v, temp, target, float(rng.choice([-1.0, 1.0])))
+    return Case(row, plant, cal, refs, plant.measure(t, v, temp, rng), size)
+
+
+def plant_and_references(rng: np.random.Generator):
+    """(a random plant, its calibration triangles, its reference records), effect off."""
     plant = ForeignPlant.random(rng)
     flat = 25.0
     cal = []
@@ -365,12 +381,7 @@ def make_case(row: str, rng: np.random.Generator) -> Case:
     f = rng.uniform(0.1, 0.3)
     t, v = sines(rng, 50.0, (f,), 2.0 / f)
     refs.append(plant.measure(t, v, np.full(t.size, flat), rng))
-    t, v, temp = measured_signal(row, rng)
-    size = 0.0
-    if row != "none":
-        target = plant.noise_m * float(np.exp(rng.uniform(*np.log(EFFECT_MULTIPLE))))
-        size = set_effect_size(plant, row, t, v, temp, target, float(rng.choice([-1.0, 1.0])))
-    return Case(row, plant, cal, refs, plant.measure(t, v, temp, rng), size)
+    return plant, cal, refs
 
 
 def identify_nominal(case: Case, identify: Callable[..., Any]) -> dict[str, Any]:
