@@ -35,13 +35,6 @@ PROJECTED_SIGNATURES = {
     "time_delay": "lag against the input rate, beyond a static refit",
     "thermal_drift": "correlation with the temperature term, beyond a static refit",
 }
-# the lag effects must also remove at least this share of the model's own error (its
-# held-out RMS on the reference records, fraction of stroke): a lag fitted beyond the
-# static refit picks up part of that error on a new signal by chance (the null's false
-# alarms on development seed 5: 0.04..0.10 of it, z 2.9..3.2; the lag rows' hits
-# where the lag is at least 0.4 x that error: 0.13 of it or more)
-OWN_ERROR_GATED = ("rate_dependence", "time_delay")
-OWN_ERROR_SHARE = 0.12
 # effects named only with their signature (no "beats every catch-all" route): a clip is
 # a change of the static map, which a catch-all's criterion cannot tell from one
 SIGNATURE_REQUIRED = ("saturation",)
@@ -164,10 +157,6 @@ def _allow(cand: Candidate, allowance: dict[str, Any] | None, stroke: float) -> 
     the slow reference records says little about a faster measured run.)"""
     if allowance is None or cand.params is None:
         return
-    if cand.name in OWN_ERROR_GATED:
-        own = OWN_ERROR_SHARE * float(allowance.get("holdout_rms_fraction", 0.0))
-        _allow_physical(cand, own, stroke)
-        return
     limit = MODEL_ERROR_MULTIPLE * float(allowance["removed_fraction"].get(cand.name, 0.0))
     if cand.name not in CATCH_ALL:
         return
@@ -189,21 +178,6 @@ def _allow(cand: Candidate, allowance: dict[str, Any] | None, stroke: float) -> 
             f"within the model's own error: removes {cand.removed_rms:.3g} m held-out RMS "
             f"(the reference records allow {limit * stroke:.3g} m) of a residual "
             f"{before:.3g} x stroke (the references leave {own:.3g})"
-        )
-
-
-def _allow_physical(cand: Candidate, limit: float, stroke: float) -> None:
-    """A lag effect (OWN_ERROR_GATED) against the model's own error (in place): it must
-    remove more held-out RMS (fraction of stroke) than ``limit``, OWN_ERROR_SHARE x the
-    model's own error on the reference records; recorded in its evidence."""
-    removed = cand.removed_rms / stroke if stroke > 0 else 0.0
-    cand.evidence = {**cand.evidence, "removed_fraction_of_stroke": removed,
-                     "own_error_limit_fraction_of_stroke": limit}  # fmt: skip
-    if cand.earns_place and not removed > limit:
-        cand.earns_place = False
-        cand.note = (
-            f"within the model's own error: removes {removed:.3g} x stroke held-out RMS, "
-            f"below {OWN_ERROR_SHARE} x the model's own error ({limit:.3g} x stroke)"
         )
 
 

@@ -1,6 +1,5 @@
-"""Issue 28 on the foreign family: the lag gate against the model's own error (the null's
-false alarms), the rerun judged on the named effects' part (a broken model file moves
-it), and the pair row (creep + thermal drift both on)."""
+"""Issue 28 on the foreign family: the rerun judged on the named effects' part (a broken
+model file moves it) and the pair row (creep + thermal drift both on)."""
 
 from __future__ import annotations
 
@@ -11,37 +10,12 @@ import pytest
 
 from piezo_openloop.diagnose import diagnose
 from piezo_openloop.diagnose.disagreement import rerun
-from piezo_openloop.diagnose.gates import OWN_ERROR_SHARE
-from piezo_openloop.diagnose.workflow import Candidate, _allow
 from piezo_openloop.identify import identify_model
 from piezo_openloop.workflows.studies.diagnosis_render import is_hit
 from piezo_openloop.workflows.studies.foreign_pairs import PAIR, make_pair_case
 from piezo_openloop.workflows.studies.foreign_plants import ROWS, identify_nominal, make_case
 
 SEED = 2026  # the tests' seed (not the report's 17, nor the development seed 5)
-
-
-def _lag(before: float, after: float) -> Candidate:
-    c = Candidate("rate_dependence", {"cutoff_hz": 5.0})
-    c.holdout_rms_before, c.holdout_rms = before, after
-    c.earns_place = True
-    return c
-
-
-def test_a_lag_below_a_share_of_the_model_error_is_not_named():
-    stroke, own = 100e-6, 0.03
-    allowance = {"holdout_rms_fraction": own, "removed_fraction": {}}
-    small = OWN_ERROR_SHARE * own * stroke * 0.8  # removes less than the share
-    c = _lag(3e-6, float(np.sqrt(3e-6**2 - small**2)))
-    _allow(c, allowance, stroke)
-    assert not c.earns_place and "own error" in c.note
-    big = OWN_ERROR_SHARE * own * stroke * 1.5
-    c = _lag(3e-6, float(np.sqrt(3e-6**2 - big**2)))
-    _allow(c, allowance, stroke)
-    assert c.earns_place
-    assert (
-        c.evidence["removed_fraction_of_stroke"] > c.evidence["own_error_limit_fraction_of_stroke"]
-    )
 
 
 @pytest.fixture(scope="module")
