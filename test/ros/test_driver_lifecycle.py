@@ -30,8 +30,10 @@ HANG_GUARD_S = 120.0
 
 def driver_cmd(*params: str) -> list[str]:
     cmd = [sys.executable, "-m", "piezo_openloop.nodes", "actuator_driver", "--ros-args"]
-    # JointState per sample; managed; the watchdog off (a loaded machine must not trip it)
-    for p in ("samples_per_message:=1", "autostart:=false", "watchdog_timeout_s:=0.0", *params):
+    # JointState per sample; managed; the watchdog off (a loaded machine must not trip it);
+    # the test's probe feeds voltage_command (the foreign-publisher guard accepts it)
+    fixed = ("samples_per_message:=1", "autostart:=false", "watchdog_timeout_s:=0.0")
+    for p in (*fixed, "upstream_node:=/test/test_probe", *params):
         cmd += ["-p", p]
     return cmd
 
