@@ -15,12 +15,21 @@ import pytest
 
 from piezo_openloop.registry import executables
 
-# What no node process may import.  scipy.optimize only where the block needs it: the
-# plant's creep model is fitted when it is built (scipy.optimize.nnls).  The Bouc-Wen
-# inverse (the default hysteresis_inverse) finds its roots itself, jumps included (the
-# probe's last block starts with one): about 0.6 s of CPU less at its start.
-NEVER = ("scipy.signal", "scipy.stats", "scipy.interpolate", "scipy.integrate", "matplotlib")
-NEEDS_OPTIMIZE = ("plant_simulator",)
+# What no node process may import.  scipy.optimize only where the block needs it: none
+# now; the plant's creep model is fitted when it is built, by numpy's NNLS
+# (core/nnls.py), and discretised by numpy's expm (plant/discretise.py), not
+# scipy.linalg: about 0.9 s of CPU less at its start.  The Bouc-Wen inverse (the default
+# hysteresis_inverse) finds its roots itself, jumps included (the probe's last block
+# starts with one): about 0.6 s of CPU less at its start.
+NEVER = (
+    "scipy.signal",
+    "scipy.stats",
+    "scipy.interpolate",
+    "scipy.integrate",
+    "scipy.linalg",
+    "matplotlib",
+)
+NEEDS_OPTIMIZE: tuple[str, ...] = ()
 # rosbags (piezo_openloop.io.bag, .runinfo) only in the recorder, and where B > 1 (the
 # block layout is checked against the rosbags type store).
 NEEDS_ROSBAGS = ("recorder",)

@@ -25,6 +25,7 @@ import numpy as np
 from piezo_openloop.core.block import StreamingBlock
 from piezo_openloop.core.block_lti import LFILTER_ABOVE, ChunkedStateSpace
 from piezo_openloop.core.metrics import fit_percent
+from piezo_openloop.core.nnls import nnls
 
 ArrayLike = Sequence[float] | np.ndarray
 
@@ -40,17 +41,15 @@ def fit_bank_weights(
 
     Finds ``c0 >= 0`` (only with ``constant``, else 0) and ``w_i >= 0`` with
     ``c0 + sum_i w_i (1 - exp(-t/tau_i)) ~= target`` at the times ``t`` (s), ``tau_i`` =
-    ``time_constants`` (s); ``maxiter`` as in ``scipy.optimize.nnls``.  Returns
-    ``(c0, w)``.
+    ``time_constants`` (s); ``maxiter`` as in ``scipy.optimize.nnls``
+    (:func:`piezo_openloop.core.nnls.nnls`, numpy only).  Returns ``(c0, w)``.
     """
     t = np.asarray(t, dtype=float).ravel()
     tau = np.asarray(time_constants, dtype=float).ravel()
     basis = -np.expm1(-t[:, None] / tau)
     if constant:
         basis = np.column_stack([np.ones_like(t), basis])
-    from scipy import optimize  # here, not at the top: see core/__init__.py
-
-    coef, _ = optimize.nnls(basis, np.asarray(target, dtype=float), maxiter=maxiter)
+    coef, _ = nnls(basis, np.asarray(target, dtype=float), maxiter=maxiter)
     return (float(coef[0]), coef[1:]) if constant else (0.0, coef)
 
 
