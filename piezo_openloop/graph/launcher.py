@@ -4,9 +4,10 @@ bag.  No rclpy import here: nodes are child processes.
 
 Order: recorder, plant, driver, stages, and the reference generator last; the generator
 starts publishing once its subscribers match and exits when every sample has come back
-as displacement; then the other nodes are stopped from upstream to downstream, each
-flushing what it published, and the recorder last, which drains and finalizes the bag
-(SIGINT, then SIGTERM, then SIGKILL).  The same happens when the launcher is
+as displacement; then the other nodes are stopped together (signalled from upstream
+to downstream, the recorder last), each draining until the end-of-stream came through
+and flushing what it published; the recorder finalizes the bag (SIGINT, then SIGTERM,
+then SIGKILL).  The same happens when the launcher is
 interrupted (Ctrl-C, SIGTERM, SIGHUP: :func:`piezo_openloop.graph.procs.signals_interrupt`
 in the CLI); the nodes die with the launcher if it is killed, and the domain lease is
 held by every node process until the last is gone.
@@ -160,12 +161,14 @@ def run_graph(
             name = "graph" if single_process else "reference_generator"
             raise GraphError(_failure(name, status, log_dir))
     finally:
-        # Upstream first: every node flushes what it published (acknowledged by the
-        # recorder) as it exits; the recorder last drains and finalizes the bag.
+        # Every node together, signalled upstream first and the recorder last: each
+        # drains until the end-of-stream came through (the recorder: on every topic
+        # that carried samples) and flushes what it published, acknowledged by the
+        # recorder, as it exits (nodes/common.py); the recorder then finalizes the bag.
         # An interruption meanwhile does not cut this short (stop_all).
         order = stop_order(list(procs)) if not single_process else list(procs)
         try:
-            result.statuses.update(stop_all({name: procs[name] for name in order}))
+            result.statuses.update(stop_all([{name: procs[name] for name in order}]))
         finally:
             if lease is not None:
                 lease.release()

@@ -99,15 +99,62 @@ def stop_process(
     return proc.wait()
 
 
-def stop_all(procs: Mapping[str, subprocess.Popen]) -> dict[str, int]:
-    """Stop every process in the given order (:func:`stop_process`), also when a signal
-    interrupts us meanwhile: the interruption is re-raised once all are gone."""
+def _signal_group(proc: subprocess.Popen, sig: int) -> None:
+    if proc.poll() is None:
+        try:
+            os.killpg(proc.pid, sig)
+        except ProcessLookupError:
+            pass
+
+
+def stop_together(
+    procs: Mapping[str, subprocess.Popen], sigint_s: float = SIGINT_WAIT_S, sigterm_s: float = 5.0
+) -> dict[str, int]:
+    """SIGINT to every process at once (in the given order), wait for all; SIGTERM to
+    those left, wait; SIGKILL.  What :func:`stop_process` does to one, to a group whose
+    members each drain and flush on their own (nodes/common.py): their exits overlap
+    (Fast DDS takes about a second to leave under load; seven of them one after the
+    other were most of a short run's stop)."""
+    statuses: dict[str, int] = {}
+    for sig, wait in ((signal.SIGINT, sigint_s), (signal.SIGTERM, sigterm_s)):
+        for proc in procs.values():
+            _signal_group(proc, sig)
+        deadline = time.monotonic() + wait
+        for name, proc in procs.items():
+            if name in statuses:
+                continue
+            try:
+                statuses[name] = proc.wait(timeout=max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                pass
+        if len(statuses) == len(procs):
+            return statuses
+    for name, proc in procs.items():
+        if name not in statuses:
+            _signal_group(proc, signal.SIGKILL)
+            statuses[name] = proc.wait()
+    return statuses
+
+
+def stop_all(
+    procs: Mapping[str, subprocess.Popen] | Sequence[Mapping[str, subprocess.Popen]],
+) -> dict[str, int]:
+    """Stop every process in the given order (:func:`stop_process`), or a sequence of
+    groups one after the other, each group's members together (:func:`stop_together`);
+    also when a signal interrupts us meanwhile: the interruption is re-raised once all
+    are gone."""
+    groups = [{n: p} for n, p in procs.items()] if isinstance(procs, Mapping) else list(procs)
     statuses: dict[str, int] = {}
     pending: BaseException | None = None
-    for name, proc in procs.items():
-        while name not in statuses:
+    for group in groups:
+        while not all(name in statuses for name in group):
             try:
-                statuses[name] = stop_process(proc)
+                left = {n: p for n, p in group.items() if n not in statuses}
+                if len(left) == 1:
+                    ((name, proc),) = left.items()
+                    statuses[name] = stop_process(proc)
+                else:
+                    statuses.update(stop_together(left))
             except KeyboardInterrupt as exc:
                 pending = pending or exc
     if pending is not None:
