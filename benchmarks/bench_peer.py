@@ -98,6 +98,7 @@ def peer_run(tmp: Path, form: str, pacing: str, b: int, n: int, qos: str) -> tup
                         env=env,
                         stdout=log,
                         stderr=subprocess.STDOUT,
+                        start_new_session=True,  # as graph/procs.py starts the nodes
                     )
                 )
         deadline = time.monotonic() + 120.0 + (n / FS if pacing == "realtime" else 0.0)
