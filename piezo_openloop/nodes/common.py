@@ -39,27 +39,22 @@ def ros_environment_defaults() -> None:
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
 
-# Sample topics: the chain's one QoS contract (docs/interfaces.md "QoS"): RELIABLE,
-# VOLATILE, KEEP_LAST(HISTORY_DEPTH).  Lossless by flow control, not by history: lockstep
-# keeps at most ``window`` samples in flight, realtime stops the run at ``max_lag_s``,
-# both far below the depth (10 000 messages).  VOLATILE: the generator publishes its
-# first sample only once every node of the graph is up and every chain topic has its
-# publisher and subscribers, plus ``settle_s`` (graph_watch.missing_from_graph); a
-# subscriber that joins later gets the samples from then on.  TRANSIENT_LOCAL, the
-# contract before issue 26, cost 30-40 % of the lockstep rate of the peer graph
-# (benchmarks/bench_peer.py --peer-qos transient_local) for late joiners the start-up
-# wait already excludes.
+# Sample topics: the chain's one QoS contract (docs/interfaces.md "QoS").  RELIABLE with
+# a deep KEEP_LAST history (10 000 messages of slack for a slow subscriber; the lockstep
+# window and the realtime lag bound stay far below it) and TRANSIENT_LOCAL, so a
+# subscriber whose match completes a moment after the first samples still receives them
+# (discovery can take ~3 s here).  VOLATILE was measured: it lost the first lockstep
+# window of a run at a late match (load 7); TRANSIENT_LOCAL cost the peer graph 12 % of
+# its lockstep rate (benchmarks/bench_peer.py --what qos).
 SAMPLE_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     history=HistoryPolicy.KEEP_LAST,
     depth=HISTORY_DEPTH,
-    durability=DurabilityPolicy.VOLATILE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
 
 # What ``input_qos`` chooses for the subscriptions to the signals that other people's
 # nodes may publish (signals.EXTERNAL_SIGNALS).  Every profile keeps the deep history.
-# ``lossless`` is the chain's contract, which since it is VOLATILE also matches a
-# publisher with the default QoS: the same as ``reliable`` (kept as a name).
 INPUT_QOS = {
     "lossless": SAMPLE_QOS,
     "reliable": QoSProfile(
@@ -166,7 +161,7 @@ class PiezoNode(Node):
                 f"set parameter input_qos (now '{choice}') to 'reliable' for a publisher "
                 "with the default QoS, or 'sensor_data' for any publisher"
                 if choice
-                else "this topic is the package's own; publish it reliable"
+                else "this topic is the package's own; publish it reliable, transient local"
             )
             self.get_logger().error(
                 f"a publisher of {self.resolve_topic_name(topic)} offers an incompatible QoS "

@@ -71,8 +71,8 @@ INPUT_QOS = _s(
     "input_qos",
     "lossless",
     "QoS of the subscriptions to reference/displacement/temperature: lossless (reliable, "
-    "volatile: the chain's QoS, this package's publishers and the default QoS), reliable "
-    "(the same), sensor_data (best effort: any publisher, "
+    "transient local: this package's own publishers, nothing lost), reliable (reliable, "
+    "volatile: publishers with the default QoS), sensor_data (best effort: any publisher, "
     "e.g. a sensor driver with the sensor-data QoS; samples may be lost)",
     ("lossless", "reliable", "sensor_data"),
 )

@@ -60,8 +60,7 @@ def publish_samples(node, pub, field: str, values, channel: str = "tip") -> None
 
 
 @pytest.mark.parametrize(
-    ("publisher_qos", "input_qos"),
-    [("default", "lossless"), ("default", "reliable"), ("sensor_data", "sensor_data")],
+    ("publisher_qos", "input_qos"), [("default", "reliable"), ("sensor_data", "sensor_data")]
 )
 def test_recorder_records_a_lab_sensor_driver(
     probe_node, ros_env, tmp_path, publisher_qos, input_qos
@@ -87,7 +86,7 @@ def test_recorder_records_a_lab_sensor_driver(
     assert status in (0, -2), log.read_text()
     run = load_run(bag)
     received = np.isfinite(run.displacement).sum()
-    if input_qos != "sensor_data":  # the chain's QoS (the default) matches the default QoS
+    if input_qos == "reliable":
         assert received == 200
         assert np.array_equal(run.displacement, values)
     else:  # best effort on loopback at 500 samples/s: a loss is possible, not likely
