@@ -22,6 +22,21 @@ Each round runs, one after the other:
 Printed per round with the load average, then the medians of the per-round ratios
 project / peer (CPU: lower is better; lockstep: higher is better).  The machine is
 shared: absolute figures are noisy, the ratios of runs back to back are what counts.
+Both graphs run each process in its own session (with the kernel's autogroup
+scheduling, seven processes in one session would share one CPU share under load).
+
+Measured (branch perf, 2026-12-24, 2 cores shared with six other developers), one round
+``bench_peer.py --rounds 1`` at load 8.5-9.6, the project with TRANSIENT_LOCAL:
+
+    cpu 10 kHz B=100: project 0.513 core, peer chain 0.465 (1.10x), peer all 0.493 (1.04x)
+    lockstep B=100:   project 19 014 samples/s, peer chain 36 909 (0.52x), all 51 623 (0.37x)
+    lockstep B=1000:  project 86 810 samples/s, peer chain 405 569 (0.21x), all 280 794 (0.31x)
+
+and at load 23 (round 1 of ``--rounds 2``, the project VOLATILE then): cpu 1.81x / 1.36x,
+lockstep B=100 0.52x / 0.49x, B=1000 0.38x / 0.50x (chain / all); ``--what qos
+--samples 100000 --rounds 1`` at load 8: the peer (all) KEEP_ALL 1.05, TRANSIENT_LOCAL
+0.88 of KEEP_LAST VOLATILE.  Targets (issue 26): cpu <= 1.0x, lockstep >= 1.0x at
+B = 100 and >= 0.5x at B = 1000 against the peer whose sink takes every topic: missed.
 """
 
 from __future__ import annotations
@@ -180,7 +195,11 @@ def main() -> None:
                     mine = lockstep_project(tmp, b, a.samples)
                     print(f"  lockstep B={b}: project {mine:.0f} samples/s", flush=True)
                     for form in forms:
-                        peer = lockstep_peer(tmp, form, b, a.samples, a.peer_qos)
+                        try:
+                            peer = lockstep_peer(tmp, form, b, a.samples, a.peer_qos)
+                        except subprocess.TimeoutExpired:  # VOLATILE: a late match at start
+                            print(f"  lockstep B={b} peer {form}: hung (not counted)")
+                            continue
                         ratios.setdefault(f"lockstep B={b} vs peer {form}", []).append(mine / peer)
                         print(
                             f"  lockstep B={b} peer {form}: {peer:.0f} samples/s, "
