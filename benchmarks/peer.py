@@ -10,10 +10,10 @@ The source paces like ``reference_generator``: ``lockstep`` keeps at most ``wind
 samples in flight (the next ones go out as ``p5`` comes back), ``realtime`` publishes a
 message every B / fs s on a timer.  It starts once every topic has its publisher and
 subscribers (as the generator's start-up wait), then ``settle`` 0.5 s; after the last
-sample an empty block (the end) goes down the chain.  The sink takes ``p5`` (form
-``chain``) or every topic (form ``all``, as the recorder does) and writes, as JSON, the
-samples it received per topic and the receive times (ns) of the first and last ``p5``
-message.  QoS: ``--qos`` (see :data:`QOS`).
+sample a message with no points and ``header.frame_id`` "end" goes down the chain.
+The sink takes ``p5`` (form ``chain``) or every topic (form ``all``, as the recorder
+does; it counts, it does not decode) and writes, as JSON, the samples it received per
+topic and the receive times (ns) of the ``p5`` messages.  QoS: ``--qos`` (see :data:`QOS`).
 
 Run by bench_peer.py:  python benchmarks/peer.py ROLE INDEX --form chain --b 100 ...
 """
@@ -219,6 +219,8 @@ def main() -> None:
     executor.add_node(node)
     try:
         while not node.done:
+            # 1 s: with 0.1 s the events executor left ready messages for up to the
+            # timeout now and then (gaps of 0.1-0.28 s in a lockstep run at load 15)
             executor.spin_once(timeout_sec=1.0)
         for pub in node.publishers:
             pub.wait_for_all_acked(rclpy.duration.Duration(seconds=10))
