@@ -4,9 +4,10 @@ bag.  No rclpy import here: nodes are child processes.
 
 Order: recorder, plant, driver, stages, and the reference generator last; the generator
 starts publishing once its subscribers match and exits when every sample has come back
-as displacement; then the other nodes are stopped from upstream to downstream, each
-flushing what it published, and the recorder last, which drains and finalizes the bag
-(SIGINT, then SIGTERM, then SIGKILL).  The same happens when the launcher is
+as displacement; then the other nodes are stopped together (signalled from upstream
+to downstream, the recorder last), each draining until the end-of-stream came through
+and flushing what it published; the recorder finalizes the bag (SIGINT, then SIGTERM,
+then SIGKILL).  The same happens when the launcher is
 interrupted (Ctrl-C, SIGTERM, SIGHUP: :func:`piezo_openloop.graph.procs.signals_interrupt`
 in the CLI); the nodes die with the launcher if it is killed, and the domain lease is
 held by every node process until the last is gone.
@@ -226,14 +227,21 @@ class GraphProcesses:
             raise GraphError(_failure(name, status, log_dir))
 
     def stop(self) -> dict[str, int]:
-        """Stop every node, upstream first: each flushes what it published (acknowledged
-        by the recorder) as it exits; the recorder last drains and finalizes the bag.
-        An interruption meanwhile does not cut this short (stop_all).  Idempotent."""
+        """Stop every node.  The generator and the driver's lifecycle manager first, one
+        after the other (the manager deactivates and shuts down the driver before the
+        driver is stopped); then the others together, signalled upstream first and the
+        recorder last: each drains until the end-of-stream came through (the recorder:
+        on every topic that carried samples) and flushes what it published, acknowledged
+        by the recorder, as it exits (nodes/common.py); the recorder then finalizes the
+        bag.  An interruption meanwhile does not cut this short (stop_all).  Idempotent."""
         procs = self.procs
         order = list(procs) if self.single_process else stop_names(list(procs))
         try:
             pending = {name: procs[name] for name in order if name not in self.result.statuses}
-            self.result.statuses.update(stop_all(pending))
+            first = [n for n in pending if n in ("reference_generator", MANAGER)]
+            rest = {n: p for n, p in pending.items() if n not in first}
+            groups = [{n: pending[n]} for n in first] + ([rest] if rest else [])
+            self.result.statuses.update(stop_all(groups))
         finally:
             if self._lease is not None:
                 self._lease.release()

@@ -41,11 +41,13 @@ def ros_environment_defaults() -> None:
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
 
-# Sample topics: nothing may be lost.  RELIABLE with a deep KEEP_LAST history (10 000
-# samples = 10 s at 1 kHz of slack for a slow subscriber) and TRANSIENT_LOCAL, so a
+# Sample topics: the chain's one QoS contract (docs/interfaces.md "QoS").  RELIABLE with
+# a deep KEEP_LAST history (10 000 messages of slack for a slow subscriber; the lockstep
+# window and the realtime lag bound stay far below it) and TRANSIENT_LOCAL, so a
 # subscriber whose match completes a moment after the first samples still receives them
-# (discovery can take ~3 s here).  Lockstep pacing bounds the samples in flight far below
-# the depth; realtime runs rely on the depth.
+# (discovery can take ~3 s here).  VOLATILE was measured: it lost the first lockstep
+# window of a run at a late match (load 7); TRANSIENT_LOCAL cost the peer graph 12 % of
+# its lockstep rate (benchmarks/bench_peer.py --what qos).
 SAMPLE_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     history=HistoryPolicy.KEEP_LAST,
