@@ -57,14 +57,22 @@ $(STAMP): setup.py setup.cfg package.xml requirements/base.txt $(wildcard requir
 
 install: $(STAMP)
 
+# Bytecode of the package's sources, written once before the graph runs: every node is
+# its own process, and where PYTHONDONTWRITEBYTECODE is set (or the tree was just
+# changed) each would compile the modules it imports again (about 0.3 s of CPU a node).
+BYTECODE = $(PY) -m compileall -q piezo_openloop
+
 demo: $(STAMP)
+	@$(BYTECODE)
 	$(VENV)/bin/piezo-openloop demo
 
 test: $(STAMP)
+	@$(BYTECODE)
 	$(PYTEST)
 
 # The ROS integration tests only (nodes over DDS, bags, the install space).
 test-ros: $(STAMP)
+	@$(BYTECODE)
 	$(PYTEST) -m ros
 
 lint: $(STAMP)
