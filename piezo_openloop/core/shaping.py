@@ -138,9 +138,11 @@ def ei_shaper(wn: float, zeta: float, vtol: float = 0.05) -> Shaper:
 def shaper_from_params(params: Mapping[str, Any]) -> Shaper:
     """(amplitudes, times) from a params mapping.
 
-    Keys: ``type`` in {"zv", "zvd", "zvdd", "n_impulse", "ei", "custom"}; ``wn`` (rad/s)
-    and ``zeta`` for the designed ones; ``n_impulses`` for "n_impulse"; ``vtol`` for "ei"
-    (default 0.05); ``amplitudes`` and ``times`` (s) for "custom".  A second mode
+    Keys: ``type`` in {"zv", "zvd", "zvdd", "n_impulse", "ei", "custom", "none"}; ``wn``
+    (rad/s) and ``zeta`` for the designed ones; ``n_impulses`` for "n_impulse"; ``vtol`` for
+    "ei" (default 0.05); ``amplitudes`` and ``times`` (s) for "custom"; "none" is the unit
+    impulse (no mode shaped: the lag inverse alone).  ``lag_s`` (s, optional) is applied by
+    :func:`streaming_shaper` only (:func:`lag_inverse_taps`), not here.  A second mode
     (``wn2`` rad/s, ``zeta2``, optional ``type2``, default ``type``) gives the convolution
     of the two designs (Singer and Seering's multi-mode shaper: each factor cancels its
     own mode, so the product cancels both; its span is the sum of the two spans).
@@ -179,16 +181,29 @@ def streaming_shaper(params: Mapping[str, Any], sample_period: float) -> InputSh
     (s): each mode's design made exact in discrete time (:class:`InputShaper`), the taps
     of the modes convolved into one FIR."""
     parts = []
+    lead = lag_inverse_taps(float(params.get("lag_s", 0.0)), sample_period)
     for m in shaper_modes(params):
         amplitudes, times = _one_mode(m)
         mode = {k: float(m[k]) for k in ("wn", "zeta") if k in m}
         parts.append(InputShaper(amplitudes, times, sample_period, **mode))
-    if len(parts) == 1:
+    if len(parts) == 1 and lead.size == 1:
         return parts[0]
-    taps = parts[0].coefficients
-    for sh in parts[1:]:
+    taps = lead
+    for sh in parts:
         taps = np.convolve(taps, sh.coefficients)
     return InputShaper(taps, np.arange(taps.size) * sample_period, sample_period)
+
+
+def lag_inverse_taps(lag_s: float, sample_period: float) -> np.ndarray:
+    """The 2-tap FIR (1 - p z^-1) / (1 - p), p = exp(-Ts / lag_s), that inverts the
+    ZOH-discretised first-order lag of time constant ``lag_s`` (s) at ``sample_period``
+    (s), unit DC gain ([1.0] for ``lag_s`` = 0).  docs/models.md s.4 "Lag inversion"."""
+    if not (np.isfinite(lag_s) and lag_s >= 0):
+        raise ValueError(f"lag_s: amplifier lag time constant must be >= 0 (s), got {lag_s}")
+    if lag_s == 0:
+        return np.ones(1)
+    p = float(np.exp(-sample_period / lag_s))
+    return np.array([1.0, -p]) / (1.0 - p)
 
 
 SECOND_MODE_KEYS = ("wn2", "zeta2", "type2")
@@ -196,6 +211,8 @@ SECOND_MODE_KEYS = ("wn2", "zeta2", "type2")
 
 def _one_mode(params: Mapping[str, Any]) -> Shaper:
     kind = str(params.get("type", ""))
+    if kind == "none":  # no mode shaped (the lag inverse alone, ``lag_s``)
+        return np.ones(1), np.zeros(1)
     try:
         if kind == "custom":
             a = np.asarray(params["amplitudes"], dtype=float)
@@ -216,7 +233,9 @@ def _one_mode(params: Mapping[str, Any]) -> Shaper:
         return n_impulse_shaper(int(params.get("n_impulses", 2)), wn, zeta)
     if kind == "ei":
         return ei_shaper(wn, zeta, float(params.get("vtol", 0.05)))
-    raise ValueError(f"type: unknown shaper type '{kind}' (zv, zvd, zvdd, n_impulse, ei, custom)")
+    raise ValueError(
+        f"type: unknown shaper type '{kind}' (zv, zvd, zvdd, n_impulse, ei, custom, none)"
+    )
 
 
 class InputShaper(StreamingBlock):

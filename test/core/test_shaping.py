@@ -231,3 +231,30 @@ def test_two_mode_shaper_cancels_both_sampled_modes_and_one_mode_does_not():
     assert residual_vibration(sh2.coefficients, sh2.tap_times, w1, z1) < 1e-9
     with pytest.raises(ValueError, match="zeta2"):
         shaper_from_params({**one, "wn2": w2})
+
+
+def test_lag_inverse_in_the_shaper_undoes_the_sampled_amplifier_lag():
+    from scipy.signal import lfilter
+
+    from piezo_openloop.core.shaping import lag_inverse_taps, streaming_shaper
+
+    ts, tau = 1.0 / 2000.0, 1.2e-3  # a lag of 2.4 samples
+    p = np.exp(-ts / tau)
+    lead = lag_inverse_taps(tau, ts)
+    assert lead.sum() == pytest.approx(1.0) and lead[0] == pytest.approx(1 / (1 - p))
+    rng = np.random.default_rng(3)
+    r = np.cumsum(rng.normal(size=400))
+    sh = streaming_shaper({"type": "none", "lag_s": tau}, ts)
+    x = sh.process(r)
+    # the ZOH lag (1 - p) / (1 - p z^-1) after the lead gives the reference back
+    assert np.allclose(lfilter([1 - p], [1, -p], x), r, atol=1e-9 * np.abs(r).max())
+    assert not np.allclose(x, r)
+    # with a mode: the lead convolved into the ZV's taps, the mode still cancelled
+    w, z = 2 * np.pi * 150.0, 0.02
+    zv = streaming_shaper({"type": "zv", "wn": w, "zeta": z}, ts)
+    both = streaming_shaper({"type": "zv", "wn": w, "zeta": z, "lag_s": tau}, ts)
+    assert np.allclose(both.coefficients, np.convolve(lead, zv.coefficients))
+    assert residual_vibration(both.coefficients, both.tap_times, w, z) < 1e-9
+    assert np.array_equal(streaming_shaper({"type": "none"}, ts).coefficients, [1.0])
+    with pytest.raises(ValueError, match="lag_s"):
+        lag_inverse_taps(-1e-3, ts)
