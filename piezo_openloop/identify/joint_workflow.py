@@ -49,6 +49,7 @@ from piezo_openloop.identify.joint import (
 )
 from piezo_openloop.identify.joint_models import forced
 from piezo_openloop.identify.linear_fit import LinearDynamics, fit_linear_dynamics
+from piezo_openloop.identify.linear_params import linear_to_params
 from piezo_openloop.identify.options import AUTO_ZV_REL_SIGMA, IdentifyOptions
 from piezo_openloop.identify.selection import data_evidence, reversals
 from piezo_openloop.io.run_data import RunData
@@ -462,6 +463,7 @@ def identify_joint(
         except ValueError as exc:
             raise IdentificationError(f"shaper design failed ({exc})") from None
         params["shaper"] = shaper
+        params["linear"] = linear_to_params(dyn)
         details["dynamics"]["sigma_wn"] = float(dyn.sigmas["wn"])
         details["dynamics"]["sigma_zeta"] = float(dyn.sigmas["zeta"])
         details["dynamics"]["excitation"] = "joint linear fit"

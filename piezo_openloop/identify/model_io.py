@@ -1,7 +1,7 @@
 """Model files: an identified model as a ROS 2 params file (section ``/**``).
 
 The file holds exactly the model keys (``hysteresis``, ``creep``, ``shaper``,
-``static_gain_m_per_v``) under ``/**: ros__parameters:``, so a stage node reads it as
+``static_gain_m_per_v``, ``linear``: :mod:`piezo_openloop.identify.linear_params`) under ``/**: ros__parameters:``, so a stage node reads it as
 its ``model_file`` (or its ``--params-file``) and :func:`piezo_openloop.params.files.load_params`
 reads it offline.  The fit % figures are kept in ``# fit_percent.<part>: value`` comment
 lines at the top (ROS ignores comments; :func:`read_model` reads them back).
@@ -17,7 +17,7 @@ from piezo_openloop.identify.checks import PARTS
 from piezo_openloop.identify.workflow import IdentifiedModel
 from piezo_openloop.params.files import ParamsError, dump_params, load_params
 
-MODEL_KEYS = ("hysteresis", "creep", "shaper", "static_gain_m_per_v")
+MODEL_KEYS = ("hysteresis", "creep", "shaper", "static_gain_m_per_v", "linear")
 _FIT_LINE = re.compile(r"^#\s*fit_percent\.(\w+):\s*([-+0-9.eEinfa]+)\s*$")
 
 

@@ -2,7 +2,8 @@
 
 ``piezo-openloop validate`` and ``calibrate`` use it.  The model's forward chain
 (docs/models.md s.1: hysteresis V -> m, or the straight line ``static_gain_m_per_v``;
-then the linear creep model; then the lightly damped mode of ``shaper``, unit gain) is run
+then the linear creep model; then the linear part ``linear`` (dead time, lag, modes) or
+the lightly damped mode of ``shaper``, unit gain) is run
 over the record's drive from its initial state and compared with the measured
 displacement:
 
@@ -51,8 +52,10 @@ def forward_prediction(
 ) -> np.ndarray:
     """Displacement (m) the model tree ``params`` predicts for the drive ``v`` (V) at
     ``sample_period`` (s), from rest: hysteresis (or the static gain), then the linear
-    creep model about its first input, then the mode (unit gain, ZOH, the measurement
-    closing each hold interval) about its first input."""
+    creep model about its first input, then the linear part ``linear`` (dead time, lag,
+    modes: :mod:`piezo_openloop.identify.linear_params`) or, without it, the mode of
+    ``shaper`` (unit gain, ZOH, the measurement closing each hold interval), about its
+    first input."""
     v = np.asarray(v, dtype=float)
     model = static_model(params)
     model.reset()
@@ -62,8 +65,14 @@ def forward_prediction(
         if creep.get("type") != "linear":
             raise ValueError(f"creep: type {creep.get('type')!r} cannot be predicted (linear only)")
         y = creep_model_output(creep, y - y[0], sample_period) + y[0]
+    linear = params.get("linear")
     shaper = params.get("shaper")
-    if shaper is not None and "wn" in shaper:
+    if linear is not None:  # dead time, lag and modes (docs/models.md s.1 "Model file")
+        from piezo_openloop.identify.linear_params import linear_from_params
+
+        dyn = linear_from_params(linear, sample_period)
+        y = dyn.apply((y - y[0])[None, :])[0] + y[0]
+    elif shaper is not None and "wn" in shaper:
         tf = SecondOrderModel(float(shaper["wn"]), float(shaper["zeta"])).to_discrete(sample_period)
         y = lfilter(tf.b[1:], tf.a, y - y[0]) + y[0]
     return y

@@ -202,3 +202,24 @@ def test_scattered_tares_leave_only_the_free_offsets():
     assert relaxed_starts([rec(2.50e-6), rec(2.49e-6), rec(2.52e-6)])  # one sensor offset
     assert not relaxed_starts([rec(0.66e-6), rec(1.97e-6), rec(-0.30e-6)])  # 4.5 % apart
     assert not relaxed_starts([rec(None), rec(None)])  # nothing to anchor on
+
+
+def test_the_model_file_keeps_the_linear_part_and_validate_scores_step_edges_with_it(
+    joint_model, tmp_path
+):
+    from piezo_openloop.identify.linear_params import linear_from_params
+    from piezo_openloop.identify.model_io import read_model, write_model
+    from piezo_openloop.identify.validation import score_run
+    from piezo_openloop.identify.workflow import IdentifiedModel
+
+    (params, _, _), runs = joint_model
+    write_model(IdentifiedModel(params=params, fits={}), tmp_path / "m.yaml")
+    back = read_model(tmp_path / "m.yaml").params
+    dyn = linear_from_params(back["linear"], TS)
+    assert dyn.delay == TRUE_L.delay and len(dyn.modes) >= 1
+    assert abs(dyn.modes[0][0] / TRUE_L.modes[0][0] - 1) < 0.01
+    steps = next(r for p, r in runs if r.source == "step_train")
+    with_l = score_run(back, steps, tare=True).parts["dynamics"]["max_pct"]
+    mode_only = {k: v for k, v in back.items() if k != "linear"}
+    without = score_run(mode_only, steps, tare=True).parts["dynamics"]["max_pct"]
+    assert with_l < 0.8 * without, (with_l, without)  # the dead time and the lag
