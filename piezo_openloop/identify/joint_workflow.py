@@ -52,6 +52,7 @@ from piezo_openloop.identify.linear_fit import LinearDynamics, fit_linear_dynami
 from piezo_openloop.identify.linear_params import linear_to_params
 from piezo_openloop.identify.options import AUTO_ZV_REL_SIGMA, IdentifyOptions
 from piezo_openloop.identify.selection import data_evidence, reversals
+from piezo_openloop.identify.shaper_choice import choose_shaper
 from piezo_openloop.io.run_data import RunData
 
 PEER = JointCandidate("pi", 10)  # the simple method's structure, always a candidate
@@ -455,9 +456,14 @@ def identify_joint(
         fits["creep"] = _hold_fit(fit, records, dyn, details["creep"])
     if dyn is not None:
         wn, zeta = dyn.modes[0]
-        shaper = {"type": shaper_type(opts.shaper, dyn.sigmas, zeta), "wn": float(wn),
-                  "zeta": float(zeta)}  # fmt: skip
-        shaper.update(second_mode(dyn, records[0].ts))
+        second = second_mode(dyn, records[0].ts)
+        if opts.shaper == "auto":  # by the error it predicts (identify/shaper_choice.py)
+            refs = [r.y for r in hyst if r.ts == dyn.sample_period]
+            shaper, table = choose_shaper(dyn, {"wn": float(wn), "zeta": float(zeta)},
+                                          second, refs)  # fmt: skip
+            details["dynamics"]["shaper_choice"] = table
+        else:
+            shaper = {"type": opts.shaper, "wn": float(wn), "zeta": float(zeta), **second}
         try:
             shaper_from_params(shaper)
         except ValueError as exc:

@@ -1,10 +1,11 @@
 """Model files: an identified model as a ROS 2 params file (section ``/**``).
 
 The file holds exactly the model keys (``hysteresis``, ``creep``, ``shaper``,
-``static_gain_m_per_v``, ``linear``: :mod:`piezo_openloop.identify.linear_params`) under ``/**: ros__parameters:``, so a stage node reads it as
-its ``model_file`` (or its ``--params-file``) and :func:`piezo_openloop.params.files.load_params`
-reads it offline.  The fit % figures are kept in ``# fit_percent.<part>: value`` comment
-lines at the top (ROS ignores comments; :func:`read_model` reads them back).
+``static_gain_m_per_v``, ``linear``: :mod:`piezo_openloop.identify.linear_params`) under
+``/**: ros__parameters:``, so a stage node reads it as its ``model_file`` (or its
+``--params-file``) and :func:`piezo_openloop.params.files.load_params` reads it offline.
+The fit % figures are kept in ``# fit_percent.<part>: value`` comment lines at the top
+(ROS ignores comments; :func:`read_model` reads them back).
 """
 
 from __future__ import annotations
