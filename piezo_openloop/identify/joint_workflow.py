@@ -243,7 +243,7 @@ def _period_s(rec: JointRecord) -> float:
 def shaper_type(option: str, sigmas: Mapping[str, float], zeta: float) -> str:
     """The shaper design for ``option`` (IdentifyOptions.shaper; "auto": zv when the mode
     is known to AUTO_ZV_REL_SIGMA in wn and 20 % in zeta, else zvd)."""
-    if option != "auto":
+    if option not in ("auto", "predicted"):  # predicted: the joint path's own choice
         return option
     precise = sigmas["rel_wn"] <= AUTO_ZV_REL_SIGMA and sigmas["zeta"] <= 0.2 * zeta
     return "zv" if precise else "zvd"
@@ -457,13 +457,14 @@ def identify_joint(
     if dyn is not None:
         wn, zeta = dyn.modes[0]
         second = second_mode(dyn, records[0].ts)
-        if opts.shaper == "auto":  # by the error it predicts (identify/shaper_choice.py)
+        if opts.shaper == "predicted":  # by the error it predicts (identify/shaper_choice.py)
             refs = [r.y for r in hyst if r.ts == dyn.sample_period]
             shaper, table = choose_shaper(dyn, {"wn": float(wn), "zeta": float(zeta)},
                                           second, refs)  # fmt: skip
             details["dynamics"]["shaper_choice"] = table
         else:
-            shaper = {"type": opts.shaper, "wn": float(wn), "zeta": float(zeta), **second}
+            kind = shaper_type(opts.shaper, dyn.sigmas, zeta)
+            shaper = {"type": kind, "wn": float(wn), "zeta": float(zeta), **second}
         try:
             shaper_from_params(shaper)
         except ValueError as exc:

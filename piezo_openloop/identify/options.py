@@ -20,7 +20,7 @@ HYSTERESIS_MODELS = (
 RECORD_STARTS = ("auto", "first_sample", "rest")
 CREEP_FORMS = ("linear", "log", "auto")
 AUTO_ZV_REL_SIGMA = 0.01
-SHAPER_TYPES = ("zv", "zvd", "zvdd", "ei", "auto")
+SHAPER_TYPES = ("zv", "zvd", "zvdd", "ei", "auto", "predicted")
 
 
 @dataclass(frozen=True)
@@ -74,7 +74,10 @@ class IdentifyOptions:
     shaper: input shaper design for the identified mode: zv, zvd, zvdd or ei; "auto"
         (the command line's default) takes zv, the shortest (half the delay of zvd), when
         the mode is known to ``AUTO_ZV_REL_SIGMA`` (relative 1-sigma of wn) and zeta to
-        20 %, and zvd (robust to about +-20 % of wn) otherwise.
+        20 %, and zvd (robust to about +-20 % of wn) otherwise; "predicted" (joint
+        identification; elsewhere as "auto") picks none, zv or zvd, with or without the
+        second mode, by the error each predicts in front of the identified linear part
+        (:mod:`piezo_openloop.identify.shaper_choice`).
     refine_passes: with both hysteresis and creep fitted, how many times to refit the
         hysteresis on the creep-compensated slow runs and then the creep again (0: the
         plain one-pass order of docs/models.md s.1).  The slow runs still contain creep,

@@ -42,3 +42,12 @@ def test_the_predicted_error_grows_with_the_shapers_delay_and_the_detuning():
     assert zvd["periodic_pct"] > zv["periodic_pct"] > 0
     assert zv["step_pct"] < 1.0  # the exact mode: no ringing left but the lag's
     assert predicted_errors({"type": "zv", **mode}, dyn, refs, 0.1)["step_pct"] > 2 * zv["step_pct"]
+
+
+def test_predicted_is_an_option_and_the_sequential_path_takes_it_as_auto():
+    from piezo_openloop.identify.joint_workflow import shaper_type
+    from piezo_openloop.identify.options import IdentifyOptions
+
+    assert IdentifyOptions(shaper="predicted").shaper == "predicted"
+    for sig in ({"rel_wn": 0.001, "zeta": 0.001}, {"rel_wn": 0.05, "zeta": 0.001}):
+        assert shaper_type("predicted", sig, 0.02) == shaper_type("auto", sig, 0.02)

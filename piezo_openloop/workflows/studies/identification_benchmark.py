@@ -92,15 +92,18 @@ def baseline_params(records: Sequence[tuple[str | None, RunData]]) -> dict[str, 
 
 
 def project_params(
-    records: Sequence[tuple[str | None, RunData]], parts: Sequence[str] = PROJECT_PARTS
+    records: Sequence[tuple[str | None, RunData]],
+    parts: Sequence[str] = PROJECT_PARTS,
+    shaper: str = PROJECT_OPTIONS["shaper"],
 ) -> dict[str, Any]:
     """{"params" | None, "error" | None, "cpu_s", "details"} of ``identify_model`` with the
-    CLI's defaults and ``parts`` (default the CLI's)."""
+    CLI's defaults, ``parts`` (default the CLI's) and option ``shaper`` (default the CLI's)."""
     from piezo_openloop.identify.workflow import identify_model
 
     t0 = time.process_time()
     try:
-        model = identify_model(list(records), list(parts), dict(PROJECT_OPTIONS))
+        options = {**PROJECT_OPTIONS, "shaper": shaper}
+        model = identify_model(list(records), list(parts), options)
     except IdentificationError as exc:
         return {"params": None, "error": f"IdentificationError: {exc}",
                 "cpu_s": time.process_time() - t0, "details": {}}  # fmt: skip
@@ -118,14 +121,18 @@ def _score_or_fail(act, params, seed, quick) -> tuple[dict[str, Any], str | None
 
 
 def run_case(
-    i: int, seed: int, quick: bool, project_parts: Sequence[str] = PROJECT_PARTS
+    i: int,
+    seed: int,
+    quick: bool,
+    project_parts: Sequence[str] = PROJECT_PARTS,
+    shaper: str = PROJECT_OPTIONS["shaper"],
 ) -> dict[str, Any]:
     """One actuator: records, three identifications, scores (module docstring)."""
     act = ForeignActuator.random(
         np.random.default_rng([seed, i]), QUICK_FS_HZ if quick else (1000.0, 10000.0)
     )
     records = calibration_records(act, 1000 * seed + 10 * i)
-    proj = project_params(records, project_parts)
+    proj = project_params(records, project_parts, shaper)
     ids = {"baseline": baseline_params(records), "peer": identify_peer(records),
            "project": proj["params"]}  # fmt: skip
     case: dict[str, Any] = {
@@ -211,9 +218,11 @@ def summarise(cases: list[dict[str, Any]]) -> dict[str, Any]:
     }
 
 
-def _timed_case(i: int, seed: int, quick: bool, parts: Sequence[str]) -> dict[str, Any]:
+def _timed_case(
+    i: int, seed: int, quick: bool, parts: Sequence[str], shaper: str
+) -> dict[str, Any]:
     t0 = time.process_time()
-    case = run_case(i, seed, quick, parts)
+    case = run_case(i, seed, quick, parts, shaper)
     case["cpu_case_s"] = time.process_time() - t0
     return case
 
@@ -225,16 +234,19 @@ def compute(
     jobs: int = 1,
     progress=None,
     project_parts: Sequence[str] = PROJECT_PARTS,
+    shaper: str = PROJECT_OPTIONS["shaper"],
 ) -> dict[str, Any]:
     """The benchmark: ``cases`` actuators of ``seed`` (``quick``: ``QUICK_CASES``), on
     ``jobs`` processes (the result does not depend on it); ``progress``: optional
-    callable(str), told each finished actuator."""
+    callable(str), told each finished actuator; ``shaper``: the project's shaper option."""
     n = QUICK_CASES if quick else int(cases)
     if jobs > 1:
         from concurrent.futures import ProcessPoolExecutor
 
         with ProcessPoolExecutor(jobs) as pool:
-            futures = [pool.submit(_timed_case, i, seed, quick, project_parts) for i in range(n)]
+            futures = [
+                pool.submit(_timed_case, i, seed, quick, project_parts, shaper) for i in range(n)
+            ]
             per_case = []
             for i, f in enumerate(futures):
                 per_case.append(f.result())
@@ -242,11 +254,11 @@ def compute(
     else:
         per_case = []
         for i in range(n):
-            per_case.append(_timed_case(i, seed, quick, project_parts))
+            per_case.append(_timed_case(i, seed, quick, project_parts, shaper))
             _tell(progress, i, per_case[-1])
     return {"seed": seed, "quick": quick, "cases": per_case, "summary": summarise(per_case),
             "cpu_total_s": float(sum(c["cpu_case_s"] for c in per_case)),
-            "project_parts": list(project_parts)}  # fmt: skip
+            "project_parts": list(project_parts), "project_shaper": shaper}  # fmt: skip
 
 
 def _tell(progress, i: int, case: dict[str, Any]) -> None:
@@ -279,11 +291,14 @@ def main(argv: Sequence[str] | None = None) -> None:  # pragma: no cover - the c
     ap.add_argument("--jobs", type=int, default=1, help="processes (the result is the same)")
     ap.add_argument("--project-parts", default=",".join(PROJECT_PARTS),
                     help="the parts identify_model fits (default the CLI's)")  # fmt: skip
+    ap.add_argument("--project-shaper", default=PROJECT_OPTIONS["shaper"],
+                    help="the project's shaper option (default the CLI's)")  # fmt: skip
     ap.add_argument("--json", default="", help="also write the result to this JSON file")
     args = ap.parse_args(argv)
     parts = [p.strip() for p in args.project_parts.split(",") if p.strip()]
     result = compute(args.cases, args.seed, args.quick, args.jobs, project_parts=parts,
-                     progress=lambda s: print(s, file=sys.stderr, flush=True))  # fmt: skip
+                     progress=lambda s: print(s, file=sys.stderr, flush=True),
+                     shaper=args.project_shaper)  # fmt: skip
     if args.json:
         Path(args.json).write_text(json.dumps(result, default=_jsonable, indent=1), "utf-8")
     print(render(result))
