@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from piezo_openloop.core.block import StreamingBlock
+from piezo_openloop.core.shaping_taps import discrete_taps
 
 Shaper = tuple[np.ndarray, np.ndarray]
 
@@ -138,9 +139,11 @@ def ei_shaper(wn: float, zeta: float, vtol: float = 0.05) -> Shaper:
 def shaper_from_params(params: Mapping[str, Any]) -> Shaper:
     """(amplitudes, times) from a params mapping.
 
-    Keys: ``type`` in {"zv", "zvd", "zvdd", "n_impulse", "ei", "custom"}; ``wn`` (rad/s)
-    and ``zeta`` for the designed ones; ``n_impulses`` for "n_impulse"; ``vtol`` for "ei"
-    (default 0.05); ``amplitudes`` and ``times`` (s) for "custom".  A second mode
+    Keys: ``type`` in {"zv", "zvd", "zvdd", "n_impulse", "ei", "custom", "none"}; ``wn``
+    (rad/s) and ``zeta`` for the designed ones; ``n_impulses`` for "n_impulse"; ``vtol`` for
+    "ei" (default 0.05); ``amplitudes`` and ``times`` (s) for "custom"; "none" is the unit
+    impulse (no mode shaped: the lag inverse alone).  ``lag_s`` (s, optional) is applied by
+    :func:`streaming_shaper` only (:func:`lag_inverse_taps`), not here.  A second mode
     (``wn2`` rad/s, ``zeta2``, optional ``type2``, default ``type``) gives the convolution
     of the two designs (Singer and Seering's multi-mode shaper: each factor cancels its
     own mode, so the product cancels both; its span is the sum of the two spans).
@@ -179,16 +182,29 @@ def streaming_shaper(params: Mapping[str, Any], sample_period: float) -> InputSh
     (s): each mode's design made exact in discrete time (:class:`InputShaper`), the taps
     of the modes convolved into one FIR."""
     parts = []
+    lead = lag_inverse_taps(float(params.get("lag_s", 0.0)), sample_period)
     for m in shaper_modes(params):
         amplitudes, times = _one_mode(m)
         mode = {k: float(m[k]) for k in ("wn", "zeta") if k in m}
         parts.append(InputShaper(amplitudes, times, sample_period, **mode))
-    if len(parts) == 1:
+    if len(parts) == 1 and lead.size == 1:
         return parts[0]
-    taps = parts[0].coefficients
-    for sh in parts[1:]:
+    taps = lead
+    for sh in parts:
         taps = np.convolve(taps, sh.coefficients)
     return InputShaper(taps, np.arange(taps.size) * sample_period, sample_period)
+
+
+def lag_inverse_taps(lag_s: float, sample_period: float) -> np.ndarray:
+    """The 2-tap FIR (1 - p z^-1) / (1 - p), p = exp(-Ts / lag_s), that inverts the
+    ZOH-discretised first-order lag of time constant ``lag_s`` (s) at ``sample_period``
+    (s), unit DC gain ([1.0] for ``lag_s`` = 0).  docs/models.md s.4 "Lag inversion"."""
+    if not (np.isfinite(lag_s) and lag_s >= 0):
+        raise ValueError(f"lag_s: amplifier lag time constant must be >= 0 (s), got {lag_s}")
+    if lag_s == 0:
+        return np.ones(1)
+    p = float(np.exp(-sample_period / lag_s))
+    return np.array([1.0, -p]) / (1.0 - p)
 
 
 SECOND_MODE_KEYS = ("wn2", "zeta2", "type2")
@@ -196,6 +212,8 @@ SECOND_MODE_KEYS = ("wn2", "zeta2", "type2")
 
 def _one_mode(params: Mapping[str, Any]) -> Shaper:
     kind = str(params.get("type", ""))
+    if kind == "none":  # no mode shaped (the lag inverse alone, ``lag_s``)
+        return np.ones(1), np.zeros(1)
     try:
         if kind == "custom":
             a = np.asarray(params["amplitudes"], dtype=float)
@@ -216,7 +234,9 @@ def _one_mode(params: Mapping[str, Any]) -> Shaper:
         return n_impulse_shaper(int(params.get("n_impulses", 2)), wn, zeta)
     if kind == "ei":
         return ei_shaper(wn, zeta, float(params.get("vtol", 0.05)))
-    raise ValueError(f"type: unknown shaper type '{kind}' (zv, zvd, zvdd, n_impulse, ei, custom)")
+    raise ValueError(
+        f"type: unknown shaper type '{kind}' (zv, zvd, zvdd, n_impulse, ei, custom, none)"
+    )
 
 
 class InputShaper(StreamingBlock):
@@ -285,7 +305,7 @@ class InputShaper(StreamingBlock):
             q = max(0, a.size - 2) if n_derivatives is None else int(n_derivatives)
             if q < 0:
                 raise ValueError(f"n_derivatives: must be >= 0, got {n_derivatives}")
-            dense = _discrete_taps(a, pos, self.wn, self.zeta, self.sample_period, q)
+            dense = discrete_taps(a, pos, self.wn, self.zeta, self.sample_period, q)
         self.coefficients = dense
         nz = np.flatnonzero(dense)
         self._offsets = [int(k) for k in nz]
@@ -372,41 +392,3 @@ class InputShaper(StreamingBlock):
             None if wn is None else float(wn),
             None if zeta is None else float(zeta),
         )
-
-
-def _discrete_taps(
-    a: np.ndarray, pos: np.ndarray, wn: float, zeta: float, ts: float, q: int
-) -> np.ndarray:
-    """Taps on the sample grid matching S(s) at s_p (value + q derivatives) and DC."""
-    s_p = complex(-zeta * wn, wn * np.sqrt(1 - zeta**2)) * ts  # per sample
-    n_eq = 2 * (q + 1) + 1
-    # unknowns: the two samples around each impulse, more after the last if needed
-    below = np.floor(pos + 1e-12).astype(int)
-    idx = np.unique(np.concatenate([below, below + 1]))
-    while idx.size < n_eq:
-        idx = np.append(idx, idx[-1] + 1)
-    # linear-interpolation split, the starting point
-    base = np.zeros(idx.size)
-    where = {int(k): i for i, k in enumerate(idx)}
-    for ai, pi, k in zip(a, pos, below, strict=True):
-        f = pi - k
-        base[where[int(k)]] += ai * (1 - f)
-        base[where[int(k) + 1]] += ai * f
-    rows = []
-    rhs = []
-    for j in range(q + 1):
-        row = (-idx.astype(float)) ** j * np.exp(-s_p * idx)
-        val = np.sum(a * (-pos) ** j * np.exp(-s_p * pos))
-        rows += [row.real, row.imag]
-        rhs += [val.real, val.imag]
-    rows.append(np.ones(idx.size))
-    rhs.append(float(np.sum(a)))
-    m = np.array(rows)
-    r = np.array(rhs)
-    corr, *_ = np.linalg.lstsq(m, r - m @ base, rcond=None)
-    taps = base + corr
-    if np.max(np.abs(m @ taps - r)) > 1e-9 * max(1.0, np.max(np.abs(r))):
-        raise ValueError("sample_period: mode too close to a multiple of the sampling rate")
-    dense = np.zeros(idx[-1] + 1)
-    dense[idx] = taps
-    return dense

@@ -49,8 +49,10 @@ from piezo_openloop.identify.joint import (
 )
 from piezo_openloop.identify.joint_models import forced
 from piezo_openloop.identify.linear_fit import LinearDynamics, fit_linear_dynamics
+from piezo_openloop.identify.linear_params import linear_to_params
 from piezo_openloop.identify.options import AUTO_ZV_REL_SIGMA, IdentifyOptions
 from piezo_openloop.identify.selection import data_evidence, reversals
+from piezo_openloop.identify.shaper_choice import choose_shaper
 from piezo_openloop.io.run_data import RunData
 
 PEER = JointCandidate("pi", 10)  # the simple method's structure, always a candidate
@@ -241,7 +243,7 @@ def _period_s(rec: JointRecord) -> float:
 def shaper_type(option: str, sigmas: Mapping[str, float], zeta: float) -> str:
     """The shaper design for ``option`` (IdentifyOptions.shaper; "auto": zv when the mode
     is known to AUTO_ZV_REL_SIGMA in wn and 20 % in zeta, else zvd)."""
-    if option != "auto":
+    if option not in ("auto", "predicted"):  # predicted: the joint path's own choice
         return option
     precise = sigmas["rel_wn"] <= AUTO_ZV_REL_SIGMA and sigmas["zeta"] <= 0.2 * zeta
     return "zv" if precise else "zvd"
@@ -454,14 +456,21 @@ def identify_joint(
         fits["creep"] = _hold_fit(fit, records, dyn, details["creep"])
     if dyn is not None:
         wn, zeta = dyn.modes[0]
-        shaper = {"type": shaper_type(opts.shaper, dyn.sigmas, zeta), "wn": float(wn),
-                  "zeta": float(zeta)}  # fmt: skip
-        shaper.update(second_mode(dyn, records[0].ts))
+        second = second_mode(dyn, records[0].ts)
+        if opts.shaper == "predicted":  # by the error it predicts (identify/shaper_choice.py)
+            refs = [r.y for r in hyst if r.ts == dyn.sample_period]
+            shaper, table = choose_shaper(dyn, {"wn": float(wn), "zeta": float(zeta)},
+                                          second, refs)  # fmt: skip
+            details["dynamics"]["shaper_choice"] = table
+        else:
+            kind = shaper_type(opts.shaper, dyn.sigmas, zeta)
+            shaper = {"type": kind, "wn": float(wn), "zeta": float(zeta), **second}
         try:
             shaper_from_params(shaper)
         except ValueError as exc:
             raise IdentificationError(f"shaper design failed ({exc})") from None
         params["shaper"] = shaper
+        params["linear"] = linear_to_params(dyn)
         details["dynamics"]["sigma_wn"] = float(dyn.sigmas["wn"])
         details["dynamics"]["sigma_zeta"] = float(dyn.sigmas["zeta"])
         details["dynamics"]["excitation"] = "joint linear fit"
