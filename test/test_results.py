@@ -165,6 +165,9 @@ def test_generate_links_the_thesis_plots_under_results(tmp_path, monkeypatch):
     monkeypatch.setattr(command, "cantilever_results", lambda quick: c)
     seen = []
     monkeypatch.setattr(command, "thesis_section", lambda p: seen.append(p) or "## thesis\n")
+    # every study section stands in: the real ones run the foreign-actuator benchmark and
+    # the diagnosis matrix (tens of minutes; `make results` runs them)
+    monkeypatch.setattr(command, "identification_section", lambda progress: "## identification\n")
     monkeypatch.setattr(command, "out_of_sample_section", lambda: "## out of sample\n")
     monkeypatch.setattr(command, "diagnosis_section", lambda progress: "## diagnosis\n")
     robustness = {"bimorph": {"f_hz": 500.0, "zeta": 0.025, "step_um": 30.0, "rows": []}}
@@ -173,6 +176,7 @@ def test_generate_links_the_thesis_plots_under_results(tmp_path, monkeypatch):
     assert seen == [tmp_path / "docs" / "results.md"]
     text = path.read_text()
     assert text.rstrip().endswith("## thesis")
+    assert text.index("## identification") < text.index("## out of sample")
     assert text.index("## out of sample") < text.index("## diagnosis") < text.index("## thesis")
     assert text.index("## Shaper robustness") < text.index("## out of sample")
     assert "bimorph: mode 500.0 Hz, zeta 0.025, 30 um step." in text
