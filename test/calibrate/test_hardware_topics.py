@@ -33,11 +33,14 @@ V_MIN, V_MAX = -10.0, 60.0
 
 def lab_text(input_qos: str) -> str:
     """LAB.yaml: the driver's limits, 200 Hz, the sensor's QoS for the two nodes that
-    subscribe displacement."""
+    subscribe displacement, a lag bound a loaded CI machine does not reach."""
     return (
         f"/**/actuator_driver:\n  ros__parameters:\n    limits:\n      v_min: {V_MIN}\n"
         f"      v_max: {V_MAX}\n"
         f"/**/reference_generator:\n  ros__parameters:\n    input_qos: {input_qos}\n"
+        # real time on a loaded machine: the lag bound (its own tests are in
+        # test/faults) at 30 s, within what the chain buffers at 200 Hz (50 s)
+        "    max_lag_s: 30.0\n"
         f"/**/recorder:\n  ros__parameters:\n    input_qos: {input_qos}\n"
         "/**:\n  ros__parameters:\n    channels: [tip]\n    sample_rate_hz: 200.0\n"
         "    samples_per_message: 1\n"  # the stand-ins speak JointState per sample
