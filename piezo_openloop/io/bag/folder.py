@@ -3,6 +3,8 @@ metadata.yaml, an mcap without its summary): the advice is ``piezo-openloop rein
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import yaml
@@ -106,3 +108,19 @@ def _mcap_complete(path: Path) -> bool:
             return f.read() == MCAP_MAGIC
     except OSError:
         return False
+
+
+@contextmanager
+def reading(path: Path) -> Iterator[Reader]:
+    """The open bag (:func:`_open_reader`), closed afterwards; an exception rosbags raises
+    on a corrupt file meanwhile (OverflowError, struct.error, ...) becomes the one-line
+    :func:`_unreadable`, a RunDataError passes as it is."""
+    reader = _open_reader(path)
+    try:
+        yield reader
+    except RunDataError:
+        raise
+    except Exception as exc:
+        raise _unreadable(path, exc) from None
+    finally:
+        reader.close()

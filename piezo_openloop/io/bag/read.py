@@ -25,7 +25,7 @@ from ..blocks import decode_block_series
 from ..cdr import decode_joint_states, decode_temperatures
 from ..run_data import DEFAULT_CHANNEL, RunData, ns_to_seconds
 from ..runinfo import RUN_INFO_MSGTYPES, RunInfo, deserialize_run_info, typestore
-from .folder import _open_reader, _unreadable
+from .folder import reading
 from .names import DEFAULT_NAMESPACE, RUN_INFO_TOPIC, topic_name
 
 
@@ -112,16 +112,9 @@ def read_topic_series(
     if field is None:
         base = topic.rpartition("/")[2]
         field = SIGNAL_FIELDS[base][1] if base in SIGNAL_FIELDS else None
-    reader = _open_reader(path)
-    try:
+    with reading(path) as reader:
         connections, msgtype = _topic_connections(path, reader, topic)
         raws = _read_raws(reader, connections)[topic]
-    except RunDataError:
-        raise
-    except Exception as exc:  # rosbags on a corrupt file: OverflowError, struct.error, ...
-        raise _unreadable(path, exc) from None
-    finally:
-        reader.close()
     stamps, values, _ = _decode_series(f"{path}: topic {topic!r}", msgtype, raws, field, channel)
     return stamps, values
 
@@ -130,17 +123,10 @@ def read_raw_topic(bag: str | Path, topic: str) -> tuple[str, list[Any], list[tu
     """(message type, offered QoS profiles, [(bag time ns, CDR bytes)] in bag order) of
     one topic: what a player needs to publish it again as it was recorded."""
     path = Path(bag)
-    reader = _open_reader(path)
-    try:
+    with reading(path) as reader:
         connections, msgtype = _topic_connections(path, reader, topic)
         offers = list(getattr(connections[0].ext, "offered_qos_profiles", []) or [])
         messages = [(int(t), bytes(raw)) for _, t, raw in reader.messages(connections=connections)]
-    except RunDataError:
-        raise
-    except Exception as exc:  # rosbags on a corrupt file
-        raise _unreadable(path, exc) from None
-    finally:
-        reader.close()
     return msgtype, offers, messages
 
 
@@ -206,8 +192,7 @@ def read_bag_run(
     several).  ``channel`` selects a JointState entry by name (default: the first).
     """
     path = Path(path)
-    reader = _open_reader(path)
-    try:
+    with reading(path) as reader:
         ns = namespace or _find_namespace(path, (c.topic for c in reader.connections))
         present = {c.topic for c in reader.connections}
         signals = [s for s in SIGNALS if topic_name(s, ns) in present]
@@ -221,12 +206,6 @@ def read_bag_run(
         events = [c for c in reader.connections if c.topic == topic_name(DRIVER_EVENT, ns)]
         raws = _read_raws(reader, connections + events)
         info = _read_run_info(path, reader, topic_name(RUN_INFO_TOPIC, ns))
-    except RunDataError:
-        raise
-    except Exception as exc:  # rosbags on a corrupt file: OverflowError, struct.error, ...
-        raise _unreadable(path, exc) from None
-    finally:
-        reader.close()
     series: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     # displacement first: its first name is the default channel
     for signal in sorted(signals, key=lambda s: s != "displacement"):
