@@ -6,6 +6,8 @@ each through the graph.  And a second calibrate into the same folder plays no dr
 
 from __future__ import annotations
 
+import contextlib
+import io
 from pathlib import Path
 
 import numpy as np
@@ -40,7 +42,12 @@ def calibrated(request, ros_env, tmp_path_factory):
     lab.write_text(lab_yaml(preset, *PRESETS[preset]), encoding="utf-8")
     out = root / "out"
     args = ["calibrate", "--config", str(lab), "--out", str(out), "--time-scale", str(TIME_SCALE)]
-    assert main(args) == 0
+    err = io.StringIO()  # a module fixture has no capsys: the failure must say why
+    with contextlib.redirect_stderr(err):
+        status = main(args)
+    assert status == 0, f"calibrate {preset}: exit {status}: " + " | ".join(
+        err.getvalue().strip().splitlines()[-4:]
+    )
     return preset, lab, out, args
 
 
