@@ -21,6 +21,7 @@ from piezo_openloop.identify.checks import (
 from piezo_openloop.identify.hysteresis_fit import simulate_records
 from piezo_openloop.identify.options import IdentifyOptions
 from piezo_openloop.identify.selection import (
+    RATE_CLASSES,
     Candidate,
     fit_candidate,
     select_hysteresis,
@@ -170,9 +171,9 @@ def identify_hysteresis(
     of one recording are joined, separate runs each start from rest) and fitted at once
     (:mod:`piezo_openloop.identify.hysteresis_fit`), each from the start state of
     ``opts.record_start``.  Model class and size: ``opts.hysteresis_model`` "auto" or
-    "rate_dependent_pi" choose on held-out data (:mod:`piezo_openloop.identify.selection`,
-    the table in ``details["held_out"]``); the other classes take ``opts.n_operators``
-    or the bimorph paper's selection (see IdentifyOptions).
+    a rate-dependent class choose on held-out data
+    (:mod:`piezo_openloop.identify.selection`, the table in ``details["held_out"]``); the
+    other classes take ``opts.n_operators`` or the bimorph paper's selection (see IdentifyOptions).
 
     With ``creep`` (creep compensator params, refinement pass) each record's
     displacement is first mapped through the creep compensator about ``rest_m`` (the
@@ -197,7 +198,8 @@ def identify_hysteresis(
     table: list[dict[str, Any]] = []
     errors: dict[int, float] = {}
     lag: dict[str, float] = {}
-    if fixed is not None or opts.hysteresis_model in ("auto", "rate_dependent_pi", "bouc_wen"):
+    searched = ("auto", "rate_dependent_pi", "rate_dependent_modified_pi", "bouc_wen")
+    if fixed is not None or opts.hysteresis_model in searched:
         try:
             if fixed is not None:
                 cand = fixed
@@ -207,7 +209,7 @@ def identify_hysteresis(
         except ValueError as exc:
             raise IdentificationError(f"{names}: hysteresis fit failed ({exc})") from None
         chosen = cand.n_operators
-        if cand.model == "rate_dependent_pi":
+        if cand.model in RATE_CLASSES:
             lag = {"delay_samples": cand.delay, "pole": cand.pole}
     else:
         chosen, fitted, errors = _select_operator_count(records, opts, xv, yv, rest, names)

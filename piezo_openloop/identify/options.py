@@ -13,6 +13,7 @@ HYSTERESIS_MODELS = (
     "modified_pi",
     "shaped_pi",
     "rate_dependent_pi",
+    "rate_dependent_modified_pi",
     "bouc_wen",
     "generalized_pi",
     "auto",
@@ -38,6 +39,8 @@ class IdentifyOptions:
         piecewise-linear shape: rising and falling branches shaped independently,
         :class:`~piezo_openloop.core.hysteresis.ShapedPrandtlIshlinskii`),
         "rate_dependent_pi" (a PI in series with a unit-gain lag, fitted jointly),
+        "rate_dependent_modified_pi" (the same lag behind a modified PI with
+        ``n_dead_zones`` one-sided dead zones: :mod:`piezo_openloop.identify.rate_modified_fit`),
         "bouc_wen" (a Duhem-class model without return-point memory:
         :class:`~piezo_openloop.core.hysteresis.bouc_wen.BoucWenHysteresis`),
         "generalized_pi" (plays with their own rising and falling envelopes, fitted by
@@ -46,7 +49,7 @@ class IdentifyOptions:
         :mod:`piezo_openloop.identify.selection`; with creep or dynamics runs beside the
         hysteresis runs, the whole forward model is identified as one instead:
         :mod:`piezo_openloop.identify.joint_workflow`, docs/models.md s.1).  With "auto"
-        or "rate_dependent_pi" the size (and lag) is chosen on held-out data, not by the
+        or a rate-dependent class the size (and lag) is chosen on held-out data, not by the
         Fig. 6 rule.
     holdout_fraction: share of every hysteresis record (its last samples) held out for
         that selection.

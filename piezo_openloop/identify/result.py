@@ -67,8 +67,11 @@ def _part_summary(part: str, params: Mapping[str, Any], d: Mapping[str, Any]) ->
             )
         else:
             pi = h.get("pi", h)
-            n_ops = len(pi["thresholds"])
+            inner = pi.get("pi", pi)  # a rate-dependent modified PI: the PI inside S
+            n_ops = len(inner["thresholds"])
             line = f"model {h['type']}, {n_ops} operators"
+            if inner is not pi:
+                line += f", {len(pi['dead_zone']['thresholds']) - 1} one-sided dead zones"
             if h["type"] in ("shaped_pi", "generalized_pi"):
                 line += f" x {len(h['knots']) // n_ops} knots"
             if h["type"] == "generalized_pi":

@@ -22,7 +22,10 @@ Candidates (:func:`candidates`):
   0..``max_delay_samples`` samples, p = exp(-1 / m) for a time constant of m in
   ``LAG_TIME_CONSTANTS_SAMPLES`` samples (p = 0 for m = 0): the rate dependence (phase
   lag) a loop shows when the record is not quasi-static.  Only for records of one
-  sample rate (G is per sample).
+  sample rate (G is per sample);
+- ``rate_dependent_modified_pi``: the same lags in front of Kuhnen's modified PI with
+  ``n_dead_zones`` one-sided dead zones (:mod:`piezo_openloop.identify.rate_modified_fit`):
+  a lagged loop whose rising and falling branches curve differently.
 
 With ``auto`` the data first says which classes it can inform (:func:`data_evidence`):
 
@@ -59,12 +62,14 @@ from piezo_openloop.identify.hysteresis_fit import (
     simulate_records,
 )
 from piezo_openloop.identify.options import IdentifyOptions
+from piezo_openloop.identify.rate_modified_fit import fit_rate_dependent_modified_pi_records
 
 Record = tuple[np.ndarray, np.ndarray]
 
 OPERATOR_COUNTS = (2, 3, 4, 6, 8, 10, 12, 16, 20)  # sizes tried (capped at max_operators)
 LAG_TIME_CONSTANTS_SAMPLES = (0, 1, 2, 4)  # lag time constants tried (samples; 0: none)
 STATIC_CLASSES = ("pi", "modified_pi", "shaped_pi")
+RATE_CLASSES = ("rate_dependent_pi", "rate_dependent_modified_pi")  # behind a lag G
 MIN_TRAIN_SAMPLES = 20
 RATE_LAG_MIN_SAMPLES = 1.0  # median reversal lag (samples) that shows rate dependence
 SHAPE_MIN_LEVEL_SPREAD = 0.1  # spread of the reversal levels (share of the x range)
@@ -149,8 +154,10 @@ class Candidate:
             return n * (int(opts.shape_knots) - 1) + 1
         if self.model == "modified_pi":
             return n + 1 + 2 * int(opts.n_dead_zones)
-        if self.model == "rate_dependent_pi":
-            return n + 1 + int(self.delay > 0) + int(self.pole > 0)
+        if self.model in RATE_CLASSES:
+            lag = int(self.delay > 0) + int(self.pole > 0)
+            dead = int(opts.n_dead_zones) if self.model == "rate_dependent_modified_pi" else 0
+            return n + 1 + lag + dead
         if self.model == "bouc_wen":
             return 8  # b, g and the 6 output-map coefficients
         return n + 1
@@ -159,7 +166,7 @@ class Candidate:
         if self.model == "bouc_wen":
             return "bouc_wen"
         out = f"{self.model} n={self.n_operators}"
-        if self.model == "rate_dependent_pi":
+        if self.model in RATE_CLASSES:
             out += f" delay={self.delay} pole={self.pole:.3g}"
         return out
 
@@ -176,12 +183,12 @@ def candidates(
         else [n for n in OPERATOR_COUNTS if n <= int(opts.max_operators)] or [1]
     )
     wanted = opts.hysteresis_model
-    classes = [*STATIC_CLASSES, "rate_dependent_pi"] if wanted == "auto" else [wanted]
+    classes = [*STATIC_CLASSES, *RATE_CLASSES] if wanted == "auto" else [wanted]
     if wanted == "auto" and evidence is not None:
         if evidence["rate_dependent"] and one_rate:
             # the plain PI stays a candidate (issue 23: never worse than the simple method
-            # on held-out data); a lagged loop is what the rate-dependent class is for
-            classes = ["pi", "rate_dependent_pi"]
+            # on held-out data); a lagged loop is what the rate-dependent classes are for
+            classes = ["pi", *RATE_CLASSES]
         else:
             classes = [
                 c for c in STATIC_CLASSES if c != "shaped_pi" or evidence["several_amplitudes"]
@@ -194,7 +201,7 @@ def candidates(
         if cls == "bouc_wen":
             out.append(Candidate(cls, 1))
             continue
-        if cls != "rate_dependent_pi":
+        if cls not in RATE_CLASSES:
             out += [Candidate(cls, n) for n in sizes]
             continue
         if not one_rate:
@@ -243,6 +250,11 @@ def fit_candidate(
     if cand.model == "rate_dependent_pi":
         return fit_rate_dependent_pi_records(
             records, r, sample_period, cand.delay, cand.pole, rest=rest, cache=cache
+        )
+    if cand.model == "rate_dependent_modified_pi":
+        n_dz = max(1, int(opts.n_dead_zones))
+        return fit_rate_dependent_modified_pi_records(
+            records, r, sample_period, cand.delay, cand.pole, n_dz, rest=rest, cache=cache
         )
     return fit_pi_records(records, r, rest=rest)
 

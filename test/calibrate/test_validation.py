@@ -62,12 +62,12 @@ def test_validate_reproduces_the_readme_fit_on_the_yan9a_records(yan9a_dir: Path
     assert main(["validate", "--model", str(model), "--data", test_csv, "--tare", "--json"]) == 0
     row = json.loads(capsys.readouterr().out)["records"][0]
     print(f"yan9a test.csv: fit {row['fit_pct']:.2f} % tared, {row['fit_raw_pct']:.2f} % not")
-    assert row["fit_pct"] == pytest.approx(97.19, abs=0.005)  # README
-    assert row["fit_raw_pct"] == pytest.approx(96.07, abs=0.005)
+    assert row["fit_pct"] == pytest.approx(97.73, abs=0.005)  # README
+    assert row["fit_raw_pct"] == pytest.approx(95.03, abs=0.005)
     assert set(row["parts"]) == {"hysteresis", "creep", "dynamics"}
     assert row["baseline"]["fit_pct"] < row["fit_pct"]
     assert main(["validate", "--model", str(model), "--data", test_csv]) == 0
-    assert "96.07" in capsys.readouterr().out
+    assert "95.03" in capsys.readouterr().out
 
 
 def test_validate_of_a_missing_model_is_one_line(tmp_path, capsys):

@@ -1,6 +1,7 @@
 """Measured data (``<repo>/../shared/data/yan9a``, yan9a/DiscreteBacklashOperator, MIT):
 identify the hysteresis on ``model.csv`` with the command line, predict ``test.csv``
-(a different drive with minor loops, never used for fitting) and require fit >= 97 %.
+(a different drive with minor loops, never used for fitting) and require fit >= 97.5 %
+(issue 23), the sensor offset (a tare) the only value taken from ``test.csv``.
 
 The sensor offset of each file is unknown (mean removed per file, see the data's
 README), so the prediction estimates it (:func:`piezo_openloop.identify.predict.predict_run`).
@@ -38,12 +39,14 @@ def identified(yan9a_dir: Path, tmp_path_factory):
     return read_model(out)
 
 
-def test_identify_on_model_predicts_test_above_97_percent(identified, yan9a_dir):
+def test_identify_on_model_predicts_test_above_97_5_percent(identified, yan9a_dir):
     h = identified.params["hysteresis"]
-    # the displacement lags every voltage reversal: the data shows rate dependence
-    assert h["type"] == "rate_dependent_pi"
+    # the displacement lags every voltage reversal: the data shows rate dependence; the
+    # rising and falling branches curve differently: a modified PI behind the lag
+    # (chosen on model.csv's held-out tail, docs/models.md s.2)
+    assert h["type"] == "rate_dependent_pi" and h["pi"]["type"] == "modified_pi"
     pred = predict_run(h, load_run(yan9a_dir / "test.csv"))
-    assert pred.fit_pct >= 97.0, f"test.csv fit {pred.fit_pct:.2f} %"
+    assert pred.fit_pct >= 97.5, f"test.csv fit {pred.fit_pct:.2f} %"
     assert abs(pred.sensor_offset_m) < 5e-6  # a few um of sensor zero, not a misfit
 
 

@@ -4,7 +4,8 @@ docs/models.md s.2 "Rate dependence" (bimorph paper section 2.3, Table 2)::
 
     y = G[ P[x] ],     G(z) = B(z^-1) / A(z^-1) at sample period Ts
 
-P is the static PI (x in V -> v in m, its quasi-static displacement), G a linear model with
+P is the static PI (x in V -> v in m, its quasi-static displacement; or Kuhnen's modified
+PI c + S[P[x]], docs/models.md s.2 "Rate-dependent modified PI"), G a linear model with
 static gain about 1 m/m identified by ARX (least squares) from v to the measured
 displacement.  If the record was taken through the PI inverse (x = P^-1[y_d]), then
 v = y_d, which is the paper's "ARX from the PI-inverse drive to the displacement".
@@ -21,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from piezo_openloop.core.block import StreamingBlock
+from piezo_openloop.core.hysteresis.asymmetric import ModifiedPrandtlIshlinskii
 from piezo_openloop.core.hysteresis.identification import _check_xy, fit_percent
 from piezo_openloop.core.hysteresis.prandtl_ishlinskii import PrandtlIshlinskii, _check_type
 from piezo_openloop.core.linear import DiscreteTransferFunction
@@ -106,13 +108,27 @@ def stable_inverse(
     return DiscreteTransferFunction(a, num, g.sample_period), delay
 
 
-def _rest_output(pi: PrandtlIshlinskii) -> float:
-    """P at its initial state, without stepping it: offset + sum_i w_i z_i(-1) (unit of y)."""
+StaticPI = PrandtlIshlinskii | ModifiedPrandtlIshlinskii
+
+
+def _rest_output(pi: StaticPI) -> float:
+    """P at its initial state, without stepping it: offset + sum_i w_i z_i(-1) (unit of y);
+    for a modified PI, offset + S[that]."""
+    if isinstance(pi, ModifiedPrandtlIshlinskii):
+        return float(pi.offset + pi.dead_zone(_rest_output(pi.pi)))
     return float(pi.offset + np.dot(pi.weights, pi.initial_state))
 
 
+def _static_from_params(params: Mapping[str, Any]) -> StaticPI:
+    """The static part P of ``pi`` params: a PI, or a modified PI (``type: modified_pi``)."""
+    if isinstance(params, Mapping) and params.get("type") == ModifiedPrandtlIshlinskii.type_name:
+        return ModifiedPrandtlIshlinskii.from_params(params)
+    return PrandtlIshlinskii.from_params(params)
+
+
 class RateDependentPI(StreamingBlock):
-    """Rate-dependent PI model y = G[P[x]] (bimorph paper), e.g. V -> m.
+    """Rate-dependent PI model y = G[P[x]] (bimorph paper), e.g. V -> m; P a PI or a
+    modified PI (:class:`~piezo_openloop.core.hysteresis.asymmetric.ModifiedPrandtlIshlinskii`).
 
     ``settled``: False (default) starts G from the zero state; True starts it in the
     equilibrium for P's output at its initial state (an actuator at rest, so that the
@@ -123,13 +139,13 @@ class RateDependentPI(StreamingBlock):
 
     def __init__(
         self,
-        pi: PrandtlIshlinskii,
+        pi: StaticPI,
         linear: DiscreteTransferFunction,
         max_zero_radius: float = 0.9,
         settled: bool = False,
     ) -> None:
-        if not isinstance(pi, PrandtlIshlinskii):
-            raise ValueError("pi must be a PrandtlIshlinskii")
+        if not isinstance(pi, (PrandtlIshlinskii, ModifiedPrandtlIshlinskii)):
+            raise ValueError("pi must be a PrandtlIshlinskii or a ModifiedPrandtlIshlinskii")
         if not isinstance(linear, DiscreteTransferFunction):
             raise ValueError("linear must be a DiscreteTransferFunction")
         if not 0 < max_zero_radius <= 1:
@@ -174,7 +190,7 @@ class RateDependentPI(StreamingBlock):
             if key not in params:
                 raise ValueError(f"rate_dependent_pi params: missing '{key}'")
         return cls(
-            PrandtlIshlinskii.from_params(params["pi"]),
+            _static_from_params(params["pi"]),
             DiscreteTransferFunction.from_params(params["linear"]),
             float(params.get("max_zero_radius", 0.9)),
             bool(params.get("settled", False)),
@@ -195,7 +211,7 @@ class RateDependentPIInverse(StreamingBlock):
 
     def __init__(
         self,
-        pi: PrandtlIshlinskii,
+        pi: StaticPI,
         linear: DiscreteTransferFunction,
         max_zero_radius: float = 0.9,
         settled: bool = False,
