@@ -37,20 +37,26 @@ def handler(args: argparse.Namespace) -> int:
 
     if not Path(args.model).is_file():
         raise CommandError(f"--model {args.model}: no such file")
-    params = read_model(args.model).params
+    from piezo_openloop.identify.model_io import sensor_offset
+
+    model = read_model(args.model)
+    params = model.params
+    # the identification records' sensor offset: the model predicts displacement from rest
+    known = sensor_offset(model) or 0.0
     if "hysteresis" not in params and "static_gain_m_per_v" not in params:
         raise CommandError(f"--model {args.model}: no hysteresis and no static_gain_m_per_v")
     scores, base = [], []
     for path in args.data:
         run = load_run(path, args.channel)
         try:
-            scores.append(score_run(params, run, args.tare, args.from_s, name=str(path)))
+            scores.append(score_run(params, run, args.tare, args.from_s, str(path), known))
             if "static_gain_m_per_v" in params:
                 base.append(score_run(baseline_params(params), run, args.tare, args.from_s))
         except (IdentificationError, ValueError) as exc:
             raise CommandError(f"--data {path}: {exc}") from None
     if args.json:
-        out = {"model": str(args.model), "tare": bool(args.tare), "records": []}
+        out = {"model": str(args.model), "tare": bool(args.tare), "records": [],
+               "identification_sensor_offset_m": known}  # fmt: skip
         for i, s in enumerate(scores):
             row = s.to_dict()
             if base:
@@ -65,7 +71,8 @@ def handler(args: argparse.Namespace) -> int:
     for s in scores:
         tare = f"sensor offset {s.sensor_offset_m * 1e6:.3g} um estimated" if s.tared else "no tare"
         print(
-            f"{s.name}: fit {s.fit_pct:.2f} % ({tare}; {s.fit_raw_pct:.2f} % without the tare), "
+            f"{s.name}: fit {s.fit_pct:.2f} % ({tare}; {s.fit_raw_pct:.2f} % without the tare, "
+            f"with the identification's sensor offset {known * 1e6:.4g} um), "
             f"max error {s.max_error_pct:.2f} % of the {s.stroke_m * 1e6:.4g} um stroke"
         )
     return 0

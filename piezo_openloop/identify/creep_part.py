@@ -326,7 +326,10 @@ def _fit_creep_part(
     table = details["hysteresis"].get("held_out")
     select_now = opts.hysteresis_model == "auto"
     while passes < max(int(opts.refine_passes), int(select_now)):
+        # the rest reading: H's rest output (reference frame) + the records' sensor offset
+        offsets = details["hysteresis"].get("sensor_offsets_m") or {"": 0.0}
         rest = float(static_model(params).process(np.zeros(1))[0])
+        rest += float(np.mean(list(offsets.values())))
         if select_now:
             params["hysteresis"], fits["hysteresis"], details["hysteresis"] = identify_hysteresis(
                 assigned["hysteresis"], opts, params["creep"], rest

@@ -1,5 +1,7 @@
 """The hysteresis part of the sequential identification (docs/models.md s.2; no ROS
-import): records from runs, start state, operator count, the held-out selection.
+import): records from runs, start state, operator count, the held-out selection, and the
+reference frame (docs/models.md s.1 "Reference frame"): the fitted offset is split into
+the records' sensor offset (reported) and H's own level, as the joint path does.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from piezo_openloop.core.creep import (
     at_sample_period,
     creep_compensator_from_params,
 )
+from piezo_openloop.core.hysteresis import hysteresis_from_params
 from piezo_openloop.identify.checks import (
     IdentificationError,
     check_hysteresis_run,
@@ -157,6 +160,56 @@ def _select_operator_count(
     return chosen, fitted, errors
 
 
+def shift_hysteresis(tree: Mapping[str, Any], delta: float) -> dict[str, Any]:
+    """Forward hysteresis params whose output is the original's + ``delta`` (m): the
+    offset of a PI, modified, shaped or generalized PI (of the static part of a
+    rate-dependent PI: its lag has unit DC gain and starts settled), or the constant
+    coefficient of a Bouc-Wen output map."""
+    import copy
+
+    out = copy.deepcopy(dict(tree))
+    if out.get("type") == "rate_dependent_pi":
+        out["pi"] = shift_hysteresis(out["pi"], delta)
+    elif out.get("type") == "bouc_wen":
+        out["coefficients"] = [float(out["coefficients"][0]) + delta, *out["coefficients"][1:]]
+    else:
+        out["offset"] = float(out.get("offset", 0.0)) + float(delta)
+    return out
+
+
+def rest_frame(
+    tree: Mapping[str, Any],
+    grouped: Sequence[tuple[list[str], float, np.ndarray, np.ndarray]],
+    rest: float | None,
+    rest_voltage: float = 0.0,
+) -> tuple[dict[str, Any], float, str]:
+    """(H in the reference frame, the records' sensor offset m, the frame's name): as
+    the joint path (docs/models.md s.1 "Reference frame").  When every record starts at
+    rest and their tares (mean reading before the drive moves) agree, the tare is the
+    sensor offset and H keeps its fitted level relative to it ("rest-anchored");
+    otherwise the offset is H's output at rest, and H(rest) = 0 ("free offset").  H's
+    rest is ``rest`` (V), or the first record's first voltage when records start there;
+    records that start at ``rest_voltage`` (V) are tared there (as the joint path).
+    """
+    from piezo_openloop.identify.joint_workflow import TARE_SPREAD_SHARE, _tare
+
+    at_rest = rest
+    if at_rest is None and all(float(x[0]) == float(rest_voltage) for _, _, x, _ in grouped):
+        at_rest = float(rest_voltage)
+    tares = [_tare(x, y, at_rest, 1.0 / fs) for _, fs, x, y in grouped]
+    stroke = float(np.ptp(np.concatenate([y for *_, y in grouped]))) or 1.0
+    if all(t is not None for t in tares) and (
+        max(tares) - min(tares) <= TARE_SPREAD_SHARE * stroke  # type: ignore[type-var]
+    ):
+        offset, frame = float(np.mean(tares)), "rest-anchored"  # type: ignore[arg-type]
+    else:
+        model = hysteresis_from_params(tree)
+        model.reset()
+        at = float(grouped[0][2][0]) if rest is None else float(rest)
+        offset, frame = float(np.asarray(model.process(np.array([at])))[0]), "free offset"
+    return shift_hysteresis(tree, -offset), offset, frame
+
+
 def identify_hysteresis(
     named_runs: Sequence[tuple[str, RunData]],
     opts: IdentifyOptions,
@@ -215,6 +268,7 @@ def identify_hysteresis(
         chosen, fitted, errors = _select_operator_count(records, opts, xv, yv, rest, names)
         model, fit = fitted[chosen]
     err = y_all - np.concatenate(simulate_records(model, records))
+    tree, offset, frame = rest_frame(model.to_params(), grouped, rest, opts.rest_voltage_v)
     details = {
         "runs": [n for n, _ in named_runs],
         "records": len(records),
@@ -224,13 +278,15 @@ def identify_hysteresis(
         "error_range_m": (float(np.min(err)), float(np.max(err))),
         "stroke_m": float(np.ptp(y_all)),
         "record_start": "first sample" if rest is None else f"rest at {rest:g} V",
+        "sensor_offsets_m": {n: offset for names, *_ in grouped for n in names},
+        "frame": frame,
         "candidate": vars(
             cand if (fixed is not None or table) else Candidate(opts.hysteresis_model, chosen)
         ).copy(),
         **({"held_out": table} if table else {}),
         **({"lag": lag} if lag else {}),
     }
-    return model.to_params(), float(fit), details
+    return tree, float(fit), details
 
 
 def linear_static_gain(x: np.ndarray, y: np.ndarray) -> float:

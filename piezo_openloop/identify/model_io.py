@@ -5,7 +5,10 @@ The file holds exactly the model keys (``hysteresis``, ``creep``, ``shaper``,
 ``/**: ros__parameters:``, so a stage node reads it as its ``model_file`` (or its
 ``--params-file``) and :func:`piezo_openloop.params.files.load_params` reads it offline.
 The fit % figures are kept in ``# fit_percent.<part>: value`` comment lines at the top
-(ROS ignores comments; :func:`read_model` reads them back).
+(ROS ignores comments; :func:`read_model` reads them back), and the identification
+records' sensor offset (m, their mean: docs/models.md s.1 "Reference frame"; a report of
+the sensor, no stage reads it) in ``# sensor_offset_m: value``, read back into
+``details["sensor"]["offset_m"]``.
 """
 
 from __future__ import annotations
@@ -20,6 +23,17 @@ from piezo_openloop.params.files import ParamsError, dump_params, load_params
 
 MODEL_KEYS = ("hysteresis", "creep", "shaper", "static_gain_m_per_v", "linear")
 _FIT_LINE = re.compile(r"^#\s*fit_percent\.(\w+):\s*([-+0-9.eEinfa]+)\s*$")
+_OFFSET_LINE = re.compile(r"^#\s*sensor_offset_m:\s*([-+0-9.eE]+)\s*$")
+
+
+def sensor_offset(model: IdentifiedModel) -> float | None:
+    """The identification records' sensor offset (m): the mean of the
+    ``sensor_offsets_m`` the hysteresis part reports, None without them."""
+    offsets = model.details.get("hysteresis", {}).get("sensor_offsets_m")
+    if not offsets:
+        sensor = model.details.get("sensor", {})
+        return float(sensor["offset_m"]) if "offset_m" in sensor else None
+    return float(sum(offsets.values()) / len(offsets))
 
 
 def write_model(model: IdentifiedModel, path: str | Path) -> None:
@@ -35,6 +49,9 @@ def write_model(model: IdentifiedModel, path: str | Path) -> None:
     dump_params(params, path)
     header = ["# piezo_openloop model written by `piezo-openloop identify` (SI units)"]
     header += [f"# fit_percent.{p}: {model.fits[p]!r}" for p in PARTS if p in model.fits]
+    offset = sensor_offset(model)
+    if offset is not None:
+        header.append(f"# sensor_offset_m: {offset!r}")
     path.write_text("\n".join(header) + "\n" + path.read_text(encoding="utf-8"), encoding="utf-8")
 
 
@@ -53,11 +70,19 @@ def read_model(path: str | Path) -> IdentifiedModel:
     if bad is not None:
         raise ParamsError(f"{path}: parameter '{bad[0]}' is not finite ({bad[1]})")
     fits: dict[str, float] = {}
+    details: dict[str, dict] = {}
     for line in path.read_text(encoding="utf-8").splitlines():
+        o = _OFFSET_LINE.match(line.strip())
+        if o:
+            try:
+                details["sensor"] = {"offset_m": float(o.group(1))}
+            except ValueError:
+                pass
+            continue
         m = _FIT_LINE.match(line.strip())
         if m and m.group(1) in PARTS:
             try:
                 fits[m.group(1)] = float(m.group(2))
             except ValueError:
                 continue
-    return IdentifiedModel(params=found, fits=fits)
+    return IdentifiedModel(params=found, fits=fits, details=details)

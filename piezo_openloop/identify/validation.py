@@ -8,9 +8,13 @@ over the record's drive from its initial state and compared with the measured
 displacement:
 
 - fit % = 100 (1 - rms(y - y_model) / std(y)) (docs/models.md s.6, as ``predict_run``);
+- ``sensor_offset_m``: the identification records' sensor offset (m, the model file's
+  ``# sensor_offset_m``; docs/models.md s.1 "Reference frame": the model predicts
+  displacement from rest) is added to the prediction: nothing taken from the record;
 - with the tare, the record's sensor offset c = mean(y - y_model) (m; one constant, the
   least-squares one) is added to the prediction first; the figure without it is kept
-  beside it (``fit_raw_pct``);
+  beside it (``fit_raw_pct``); the offset reported is the whole one (c plus
+  ``sensor_offset_m``);
 - the largest |y - y_model| in % of the record's stroke (peak-to-peak of y);
 - per-part residuals: rms and largest |residual| (% of stroke) over three windows of the
   drive (:func:`part_windows`): ``dynamics`` (the ``DYNAMICS_WINDOW_S`` after each jump of
@@ -25,7 +29,7 @@ record, as ``calibrate`` validates).
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -171,14 +175,17 @@ def score_run(
     tare: bool = False,
     score_from: float = 0.0,
     name: str | None = None,
+    sensor_offset_m: float = 0.0,
 ) -> Score:
-    """Score the model tree ``params`` on ``run`` from ``score_from`` (s) on."""
+    """Score the model tree ``params`` on ``run`` from ``score_from`` (s) on, the
+    identification's ``sensor_offset_m`` (m) added to the prediction (module docstring)."""
     v, y, fs = recorded(run)
     mask = None
     if score_from > 0:
         mask = np.arange(v.size) >= round(score_from * fs)
-    y_model = forward_prediction(params, v, 1.0 / fs)
-    return score_prediction(name or run_name(run, 0), v, y, y_model, fs, tare, mask)
+    y_model = forward_prediction(params, v, 1.0 / fs) + float(sensor_offset_m)
+    s = score_prediction(name or run_name(run, 0), v, y, y_model, fs, tare, mask)
+    return replace(s, sensor_offset_m=s.sensor_offset_m + float(sensor_offset_m))
 
 
 def baseline_params(params: Mapping[str, Any]) -> dict[str, Any]:

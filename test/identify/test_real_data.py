@@ -47,7 +47,11 @@ def test_identify_on_model_predicts_test_above_97_5_percent(identified, yan9a_di
     assert h["type"] == "rate_dependent_pi" and h["pi"]["type"] == "modified_pi"
     pred = predict_run(h, load_run(yan9a_dir / "test.csv"))
     assert pred.fit_pct >= 97.5, f"test.csv fit {pred.fit_pct:.2f} %"
-    assert abs(pred.sensor_offset_m) < 5e-6  # a few um of sensor zero, not a misfit
+    # the model predicts displacement from rest (H(0 V) = 0: the records start at 1.8 V,
+    # docs/models.md s.1 "Reference frame"); model.csv's sensor offset is in the file
+    assert identified.details["sensor"]["offset_m"] < -20e-6
+    # test.csv's offset differs from model.csv's by a few um (each file mean-removed)
+    assert abs(pred.sensor_offset_m - identified.details["sensor"]["offset_m"]) < 5e-6
 
 
 def test_static_pi_of_the_plain_reference_stays_below(identified, yan9a_dir):
