@@ -43,6 +43,7 @@ MAX_ROWS_PER_RECORD = 4000
 CREEP_PASSES = 3
 CREEP_T0_S = 0.05  # the creep input is scaled to the measured step this long after it
 SKIP_S = 0.02  # the first 20 ms of a held-out record are not scored (start transient)
+MIN_CREEP_TAU_S = 0.02  # the shortest creep time constant (s)
 
 
 @dataclass
@@ -72,12 +73,13 @@ class JointFit:
 
 
 def creep_time_constants(records: Sequence[JointRecord]) -> np.ndarray:
-    """Creep element time constants (s): log-spaced from 20 ms to a third of the longest
-    record, two per decade."""
+    """Creep element time constants (s): log-spaced from ``MIN_CREEP_TAU_S`` to a third of
+    the longest record, two per decade."""
+    lo = MIN_CREEP_TAU_S
     longest = max(r.x.size * r.ts for r in records)
-    hi = max(0.05, longest / 3.0)
-    n = max(1, math.ceil(2 * math.log10(hi / 0.02)) + 1)
-    return np.geomspace(0.02, hi, n)
+    hi = max(2.5 * lo, longest / 3.0)
+    n = max(1, math.ceil(2 * math.log10(hi / lo)) + 1)
+    return np.geomspace(lo, hi, n)
 
 
 def _solve(columns: np.ndarray, rhs: np.ndarray, lower: np.ndarray) -> np.ndarray:
