@@ -44,10 +44,6 @@ CREEP_PASSES = 3
 CREEP_T0_S = 0.05  # the creep input is scaled to the measured step this long after it
 SKIP_S = 0.02  # the first 20 ms of a held-out record are not scored (start transient)
 MIN_CREEP_TAU_S = 0.02  # the shortest creep time constant (s)
-# elements faster than this are bounded at the lag the loops show (bound_fast_creep): the
-# hold does not inform them (its level is free until CREEP_T0_S), the loops do
-FAST_CREEP_TAU_S = 0.05
-BOUND_FAST_CREEP = True
 
 
 @dataclass
@@ -60,22 +56,20 @@ class JointFit:
     creep_gains: np.ndarray
     creep_taus: np.ndarray
     offsets: dict[str, float]
-    creep_max_lags: np.ndarray | None = None  # per element (m), 0 = unbounded
 
     def creep_params(self, ts: float) -> dict[str, Any]:
-        """Linear creep compensator params (a = 1, Gcr = the Kelvin-Voigt bank, its fast
-        elements bounded when ``creep_max_lags`` is set: :func:`bound_fast_creep`)."""
-        gcr = {
-            "type": "kelvin_voigt",
-            "static_gain": 0.0,
-            "weights": [float(v) for v in self.creep_gains],
-            "time_constants": [float(v) for v in self.creep_taus],
-            "sample_period": float(ts),
+        """Linear creep compensator params (a = 1, Gcr = the Kelvin-Voigt bank)."""
+        return {
+            "type": "linear",
+            "static_gain": 1.0,
+            "gcr": {
+                "type": "kelvin_voigt",
+                "static_gain": 0.0,
+                "weights": [float(v) for v in self.creep_gains],
+                "time_constants": [float(v) for v in self.creep_taus],
+                "sample_period": float(ts),
+            },
         }
-        lags = self.creep_max_lags
-        if lags is not None and np.any(lags > 0):
-            gcr["max_lags"] = [float(v) for v in lags]
-        return {"type": "linear", "static_gain": 1.0, "gcr": gcr}
 
 
 def creep_time_constants(records: Sequence[JointRecord]) -> np.ndarray:
@@ -252,24 +246,6 @@ class JointProblem:
         return fit, u
 
 
-def bound_fast_creep(fit: JointFit, records: Sequence[JointRecord]) -> np.ndarray:
-    """Per creep element, the largest lag (m) of its state behind its input over the
-    hysteresis records (the input the fit gave it: H's output), for the elements faster
-    than ``FAST_CREEP_TAU_S``; 0 (unbounded) for the others (docs/models.md s.1 "Bounded
-    fast creep").  Sets and returns ``fit.creep_max_lags``."""
-    lags = np.zeros(fit.creep_taus.size)
-    fast = np.flatnonzero(fit.creep_taus < FAST_CREEP_TAU_S)
-    for rec in records:
-        if rec.part != "hysteresis" or not fast.size:
-            continue
-        u = _run(fit.hysteresis, rec)
-        states = kelvin_voigt_states(u, fit.creep_taus[fast], rec.ts)
-        q = np.exp(-rec.ts / fit.creep_taus[fast])
-        lags[fast] = np.maximum(lags[fast], q * np.max(np.abs(u[None, :] - states), axis=1))
-    fit.creep_max_lags = lags
-    return lags
-
-
 def _anchored(rec: JointRecord) -> bool:
     return rec.anchored and rec.tare is not None
 
@@ -327,7 +303,6 @@ __all__ = [
     "JointCandidate",
     "JointFit",
     "JointRecord",
-    "bound_fast_creep",
     "creep_time_constants",
     "fit_joint",
     "held_out_error_pct",

@@ -32,7 +32,6 @@ from typing import Any
 import numpy as np
 
 from piezo_openloop.core.shaping import shaper_from_params
-from piezo_openloop.identify import joint
 from piezo_openloop.identify.checks import (
     MIN_SAMPLE_RATE_HZ,
     MIN_SAMPLES_PER_PERIOD,
@@ -447,8 +446,6 @@ def identify_joint(
         "sensor_offsets_m": dict(fit.offsets),
     }
     if creep:
-        if joint.BOUND_FAST_CREEP:
-            joint.bound_fast_creep(fit, records)
         params["creep"] = fit.creep_params(records[0].ts)
         details["creep"] = {
             "runs": [n for n, _ in assigned["creep"]],

@@ -177,38 +177,6 @@ def test_linear_creep_compensator_makes_plant_track_exactly(kind):
     assert np.max(np.abs(comp2.process(ref) - comp.process(ref))) == 0.0
 
 
-def test_a_bounded_fast_element_is_linear_within_its_bound_and_bounded_at_a_jump():
-    """docs/models.md s.1 "Bounded fast creep": an element bounded at E follows a slow
-    input as the linear element does, lags a jump by at most E, and the compensator
-    built on it still makes its plant track exactly (the bound is in the model)."""
-    ts, e = 1e-4, 0.2e-6
-    lin = KelvinVoigtCreep(1.0, [0.03, 0.02], [0.02, 5.0], ts)
-    bnd = KelvinVoigtCreep(1.0, [0.03, 0.02], [0.02, 5.0], ts, max_lags=[e, 0.0])
-    t = np.arange(0, 0.5, ts)
-    slow = 0.5e-6 * np.sin(2 * np.pi * 2.0 * t)  # lags the 20 ms element by <= 0.13 um
-    assert np.max(np.abs(lin.process(slow) - bnd.process(slow))) <= 1e-12 * 0.5e-6
-    lin.reset()
-    bnd.reset()
-    jump = np.where(t >= 0.1, 20e-6, 0.0)
-    y_lin, y_bnd = lin.process(jump), bnd.process(jump)
-    k = round(0.1 / ts)
-    # the 20 ms element creeps by 0.03 x 20 um after the jump unbounded; bounded, it
-    # answers the jump at once but for 0.03 x E, which it creeps
-    slow_part = 0.02 * 20e-6 * (1 - np.exp(-0.2 / 5.0))
-    assert abs(y_lin[k + 2000] - y_lin[k] - 0.03 * 20e-6 - slow_part) < 2e-9
-    assert abs(y_bnd[k + 2000] - y_bnd[k] - 0.03 * e - slow_part) < 2e-9
-    assert abs(y_bnd[k] - (1.03 * 20e-6 - 0.03 * e)) < 1e-12
-    comp = LinearCreepCompensator.from_model(bnd)
-    bnd.reset()
-    ref = np.concatenate([jump, 20e-6 + slow])
-    y = bnd.process(comp.process(ref))
-    assert np.max(np.abs(y - ref)) <= 1e-12 * np.max(np.abs(ref))
-    comp2 = creep_compensator_from_params(comp.to_params())
-    assert comp2.gcr.bounded and list(comp2.gcr.max_lags) == [e, 0.0]
-    with pytest.raises(ValueError, match="max_lags"):
-        KelvinVoigtCreep(1.0, [0.03], [0.02], ts, max_lags=[-1.0])
-
-
 def test_linear_creep_compensator_bad_arguments():
     with pytest.raises(ValueError, match="a"):
         LinearCreepCompensator(0.0, KelvinVoigtCreep(0.0, [0.1], [1.0], 0.01))

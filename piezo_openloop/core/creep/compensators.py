@@ -41,19 +41,6 @@ def creep_model_from_params(params: Mapping[str, Any]) -> StreamingBlock:
     raise ValueError(f"type: unknown creep model type '{kind}'")
 
 
-BOUNDED_WINDOW = 4096  # samples per linear run of a bounded bank (bounds the re-runs)
-BOUNDED_SETTLE = 8  # samples stepped after a bounded element last came near its bound
-
-
-def _first_order(p: float, c: float, u: np.ndarray, x0: float) -> tuple[np.ndarray, float]:
-    """States x(k) at the start of each sample of x(k+1) = p x(k) + c u(k) from x0, and
-    the state after the last sample."""
-    from scipy.signal import lfilter  # here, not at the top: see core/__init__.py
-
-    after, _ = lfilter([c], [1.0, -p], u, zi=[p * x0])
-    return np.concatenate([[x0], after[:-1]]), float(after[-1])
-
-
 class LinearCreepCompensator(StreamingBlock):
     """Cantilever form y_r'(k) = (y_r(k) - Gcr[y_r'](k)) / a (cantilever paper s.IV-A, eq. (7)).
 
@@ -92,12 +79,7 @@ class LinearCreepCompensator(StreamingBlock):
         self.gcr.reset()
 
     def step(self, u: float) -> float:
-        gcr = self.gcr
-        if isinstance(gcr, KelvinVoigtCreep) and gcr.bounded:  # its output depends on v
-            v = gcr.loop_input(float(u), self.a)
-            gcr.clip_to(v)
-        else:
-            v = (float(u) - self._free()) * self._inv
+        v = (float(u) - self._free()) * self._inv
         self._advance(v)
         return v
 
@@ -119,48 +101,9 @@ class LinearCreepCompensator(StreamingBlock):
             c, w, inv = gcr.input_gains, gcr.weights, self._inv
             a = np.diag(gcr.poles) - inv * np.outer(c, w)
             self._chunked = ChunkedStateSpace(a, inv * c, -inv * w, inv)
-        if gcr.bounded:
-            return self._process_bounded(x)
         v, x_end = self._chunked.run(gcr._x, x)
         gcr._x[:] = x_end
         return v
-
-    def _process_bounded(self, x: np.ndarray) -> np.ndarray:
-        """A bounded bank: the linear recursion while no element's lag reaches its bound
-        (checked on the run's own states), ``step`` per sample from the first sample where
-        one does until ``BOUNDED_SETTLE`` samples after the last such sample (equal to
-        ``step`` throughout, to rounding)."""
-        gcr = self.gcr
-        assert isinstance(gcr, KelvinVoigtCreep) and self._chunked is not None
-        idx = np.flatnonzero(gcr.max_lags > 0)
-        p, c, bound = gcr.poles[idx], gcr.input_gains[idx], gcr.max_lags[idx]
-        out = np.empty(x.size)
-        pos = 0
-        while pos < x.size:
-            seg = x[pos : pos + BOUNDED_WINDOW]
-            v, x_end = self._chunked.run(gcr._x, seg)
-            # the bounded elements' states at the start of each sample of the linear run
-            states = np.empty((idx.size, seg.size))
-            for j in range(idx.size):
-                s_j, _ = _first_order(p[j], c[j], v, gcr._x[idx[j]])
-                states[j] = s_j
-            over = np.flatnonzero(np.any(np.abs(v[None, :] - states) > bound[:, None], axis=0))
-            if over.size == 0:
-                out[pos : pos + seg.size] = v
-                gcr._x[:] = x_end
-                pos += seg.size
-                continue
-            k0 = int(over[0])
-            if k0:
-                out[pos : pos + k0], gcr._x[:] = self._chunked.run(gcr._x, seg[:k0])
-            pos += k0
-            quiet = 0
-            while pos < x.size and quiet < BOUNDED_SETTLE:
-                lag = np.abs(gcr._x[idx] - float(x[pos]))
-                out[pos] = self.step(float(x[pos]))
-                quiet = 0 if np.any(lag > 0.5 * bound) else quiet + 1
-                pos += 1
-        return out
 
     def to_params(self) -> dict[str, Any]:
         return {"type": "linear", "static_gain": self.a, "gcr": self.gcr.to_params()}  # type: ignore[attr-defined]

@@ -89,12 +89,6 @@ class KelvinVoigtCreep(StreamingBlock):
     ``static_gain`` a (output unit per input unit, e.g. m/m), ``weights`` w_i (same unit),
     ``time_constants`` tau_i (s), ``sample_period`` Ts (s).  ``feedthrough`` = a and
     :meth:`free_response` = sum_i w_i x_i(k) let a compensator close a loop through it.
-    ``max_lags`` (optional, input units, one per element; 0 = unbounded): element i never
-    lags its input by more than E_i: at each sample its state is first clipped to
-    u(k) -+ E_i, then read and updated (a bounded lag: docs/models.md s.1 "Bounded fast
-    creep"); linear while every lag is within its bound.  A bounded element answers a
-    jump at once except for E_i, so its output depends on u(k): :meth:`loop_input`
-    solves a compensator's loop through it.
     """
 
     def __init__(
@@ -103,7 +97,6 @@ class KelvinVoigtCreep(StreamingBlock):
         weights: ArrayLike,
         time_constants: ArrayLike,
         sample_period: float,
-        max_lags: ArrayLike | None = None,
     ) -> None:
         w = np.atleast_1d(np.asarray(weights, dtype=float)).ravel()
         tau = np.atleast_1d(np.asarray(time_constants, dtype=float)).ravel()
@@ -124,12 +117,6 @@ class KelvinVoigtCreep(StreamingBlock):
         self.sample_period = float(sample_period)
         self.poles = np.exp(-self.sample_period / tau)
         self.input_gains = -np.expm1(-self.sample_period / tau)  # 1 - p, accurate
-        lags = np.zeros(w.size) if max_lags is None else np.asarray(max_lags, dtype=float)
-        if lags.shape != w.shape or not np.all(np.isfinite(lags)) or np.any(lags < 0):
-            raise ValueError("max_lags: need one finite value >= 0 per weight (0 = unbounded)")
-        self.max_lags = lags
-        self._bound = np.where(lags > 0, lags, np.inf)
-        self.bounded = bool(np.any(lags > 0))
         self._x = np.zeros(w.size)
         self._tmp = np.zeros(w.size)
         self._chunked: ChunkedStateSpace | None = None  # built on the first short process()
@@ -176,9 +163,7 @@ class KelvinVoigtCreep(StreamingBlock):
 
     def creep_part(self) -> KelvinVoigtCreep:
         """Gcr alone (static_gain 0): the strictly proper drift model."""
-        return KelvinVoigtCreep(
-            0.0, self.weights, self.time_constants, self.sample_period, self.max_lags
-        )
+        return KelvinVoigtCreep(0.0, self.weights, self.time_constants, self.sample_period)
 
     @property
     def state(self) -> np.ndarray:
@@ -191,31 +176,6 @@ class KelvinVoigtCreep(StreamingBlock):
 
     def reset(self) -> None:
         self._x[:] = 0.0
-
-    def loop_input(self, r: float, a: float) -> float:
-        """The input v with a v + static_gain v + sum_i w_i clip(x_i, v -+ E_i) = r (the
-        compensator's loop through a bounded bank; the elements' states are not changed).
-        Piecewise linear in v and increasing when a + static_gain > 0 and the bounded
-        weights are >= 0: the clipped set is found by iterating from the linear answer."""
-        a_tot = float(a) + self.static_gain
-        v = (float(r) - float(self.weights @ self._x)) / a_tot
-        for _ in range(self.weights.size + 2):
-            hi = self._x < v - self._bound  # clipped at v - E: lags behind a rise
-            lo = self._x > v + self._bound  # clipped at v + E: lags behind a fall
-            free = ~(hi | lo)
-            w = self.weights
-            num = float(r) - float(w[free] @ self._x[free])
-            num += float(w[hi] @ self._bound[hi]) - float(w[lo] @ self._bound[lo])
-            v_new = num / (a_tot + float(np.sum(w[hi | lo])))
-            if v_new == v:
-                break
-            v = v_new
-        return v
-
-    def clip_to(self, u: float) -> None:
-        """Clip the bounded elements' states to ``u`` -+ E_i (the start of a sample)."""
-        if self.bounded:
-            np.clip(self._x, float(u) - self._bound, float(u) + self._bound, out=self._x)
 
     def free_response(self) -> float:
         """Output at the current sample for u = 0: sum_i w_i x_i (no state change)."""
@@ -230,7 +190,6 @@ class KelvinVoigtCreep(StreamingBlock):
 
     def step(self, u: float) -> float:
         u = float(u)
-        self.clip_to(u)
         y = self.static_gain * u + float(self.weights @ self._x)
         self.advance(u)
         return y
@@ -241,8 +200,6 @@ class KelvinVoigtCreep(StreamingBlock):
             raise ValueError(f"u: process() takes a 1-D array, got shape {x_in.shape}")
         if x_in.size == 0:
             return x_in.copy()
-        if self.bounded:  # not linear: per sample
-            return np.array([self.step(v) for v in x_in])
         if x_in.size <= LFILTER_ABOVE:  # blocks: a few matrix products (core/block_lti.py)
             if self._chunked is None:
                 a = np.diag(self.poles)
@@ -268,7 +225,6 @@ class KelvinVoigtCreep(StreamingBlock):
             "weights": [float(v) for v in self.weights],
             "time_constants": [float(v) for v in self.time_constants],
             "sample_period": self.sample_period,
-            **({"max_lags": [float(v) for v in self.max_lags]} if self.bounded else {}),
         }
 
     @classmethod
@@ -279,7 +235,6 @@ class KelvinVoigtCreep(StreamingBlock):
                 params["weights"],
                 params["time_constants"],
                 float(params["sample_period"]),
-                params.get("max_lags"),
             )
         except KeyError as exc:
             raise ValueError(f"{exc.args[0]}: missing from Kelvin-Voigt creep parameters") from None
