@@ -13,7 +13,9 @@ shortest creep time constant raised to ``--min-tau`` (s; the joint fit's
 vibration (um) as the benchmark scores them (:func:`identification_scoring.step_metrics`),
 and beside them the project's creep model against the actuator's true creep: the creep
 compensator's Gcr step response sum_j w_j (1 - exp(-t / tau_j)) and the actuator's
-lam K(t) at t = 2 ms .. 60 s after a step (per unit step).
+lam K(t) at t = 2 ms .. 60 s after a step (per unit step).  ``--full``: also every metric
+of :func:`identification_scoring.score` (the periodic references, the 60 s hold) for the
+project, the peer and the project with the raised time constant.
 
     python -m piezo_openloop.workflows.studies.step_blocks --seed 1001 --case 10 --min-tau 0.1
 """
@@ -66,7 +68,7 @@ def creep_responses(act: ForeignActuator, params: dict[str, Any]) -> dict[str, n
     return out
 
 
-def variants(seed: int, case: int, min_tau: float) -> dict[str, Any]:
+def variants(seed: int, case: int, min_tau: float, full: bool = False) -> dict[str, Any]:
     """{variant: (overshoot %, residual um)}, the creep responses and the chosen classes
     for actuator ``case`` of ``seed`` (module docstring)."""
     from piezo_openloop.identify import joint
@@ -99,7 +101,12 @@ def variants(seed: int, case: int, min_tau: float) -> dict[str, Any]:
             chosen[name] = again["details"]["hysteresis"]["joint"]["chosen"]
             creep[name] = creep_responses(act, again["params"])
     scores = {name: step_scores(act, params) for name, params in table.items()}
-    return {"actuator": act.describe(), "scores": scores, "chosen": chosen, "creep": creep}
+    sc = 1000 * seed + 10 * case + 5  # the benchmark's scoring seed
+    every = {k: scoring.score(act, table[k], sc) for k in table if full and k in chosen}
+    if full:
+        every["peer"] = scoring.score(act, q, sc)
+    return {"actuator": act.describe(), "scores": scores, "chosen": chosen, "creep": creep,
+            "full": every}  # fmt: skip
 
 
 def main(argv: Sequence[str] | None = None) -> None:  # pragma: no cover - the command
@@ -108,8 +115,9 @@ def main(argv: Sequence[str] | None = None) -> None:  # pragma: no cover - the c
     ap.add_argument("--case", type=int, default=10)
     ap.add_argument("--min-tau", type=float, default=0.1,
                     help="shortest creep time constant, second identification (s)")  # fmt: skip
+    ap.add_argument("--full", action="store_true", help="also every benchmark metric")
     args = ap.parse_args(argv)
-    res = variants(args.seed, args.case, args.min_tau)
+    res = variants(args.seed, args.case, args.min_tau, args.full)
     print(res["actuator"])
     print("| variant | overshoot % | residual um |\n|---|---|---|")
     for name, (over, resid) in res["scores"].items():
@@ -120,6 +128,8 @@ def main(argv: Sequence[str] | None = None) -> None:  # pragma: no cover - the c
     print("  actuator: " + " ".join(f"{v:.4f}" for v in true))
     for name, c in res["creep"].items():
         print(f"  {name}: " + " ".join(f"{v:.4f}" for v in c["model"]))
+    for name, m in res["full"].items():
+        print(f"{name}: " + ", ".join(f"{k} {m[k]:.3g}" for k in scoring.METRICS))
 
 
 if __name__ == "__main__":  # pragma: no cover
