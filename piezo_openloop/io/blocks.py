@@ -14,13 +14,16 @@ So every sample's exact stamp is header.stamp + time_from_start.  The nodes publ
 take the serialised bytes (no per-point Python message objects): :func:`encode_block`
 writes them into a cached template with numpy, :func:`decode_block` reads them back and
 falls back to rosbags for any message of another shape (big endian, ragged points).
-Each template is compared once with rosbags' own serialisation of the same message.
+Each template is checked once (:func:`use_layout_check`): by default it must be
+rosbags' own serialisation of the same message, byte for byte; the ROS nodes check it
+with rclpy's deserialiser instead (nodes/blocks.py: rclpy is loaded there already, and
+rosbags' type store would cost each node about 0.4 s of CPU at start-up).
 """
 
 from __future__ import annotations
 
 import struct
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -137,7 +140,7 @@ def block_layout(
         count_words=np.asarray(count_words, dtype=np.int64),
         periodic=periodic,
     )
-    _check_against_rosbags(layout, frame_id)
+    _CHECK[0](layout.template.tobytes(), names, fields, n_points, frame_id)
     return layout
 
 
@@ -193,31 +196,51 @@ def _scatter(units: np.ndarray, layout: BlockLayout, offset_of, data: np.ndarray
         units[:, at : at + width] = data[q::k]
 
 
-def _check_against_rosbags(layout: BlockLayout, frame_id: str) -> None:
-    """The template must be rosbags' serialisation of the same message, byte for byte."""
+#: (template, names, fields, n_points, frame_id) -> None: raises RuntimeError unless the
+#: CDR bytes ``template`` are the JointTrajectory with zero stamps, durations and values,
+#: one float64 per name in each of ``fields`` per point
+LayoutCheck = Callable[[bytes, tuple[str, ...], tuple[str, ...], int, str], None]
+
+
+def rosbags_reference(
+    names: tuple[str, ...], fields: tuple[str, ...], n_points: int, frame_id: str
+) -> bytes:
+    """rosbags' serialisation of the zero JointTrajectory of a layout."""
     from .runinfo import typestore
 
     store = typestore()
     types = store.types
-    n = len(layout.names)
-    zero = np.zeros(n)
+    zero = np.zeros(len(names))
     empty = np.zeros(0)
     points = [
         types["trajectory_msgs/msg/JointTrajectoryPoint"](
-            **{POINT_FIELDS[f]: zero if f in layout.fields else empty for f in _POINT_ORDER},
+            **{POINT_FIELDS[f]: zero if f in fields else empty for f in _POINT_ORDER},
             time_from_start=types["builtin_interfaces/msg/Duration"](sec=0, nanosec=0),
         )
-        for _ in range(layout.n_points)
+        for _ in range(n_points)
     ]
     header = types["std_msgs/msg/Header"](
         stamp=types["builtin_interfaces/msg/Time"](sec=0, nanosec=0), frame_id=frame_id
     )
-    msg = types[JOINT_TRAJECTORY_MSGTYPE](
-        header=header, joint_names=list(layout.names), points=points
-    )
-    want = bytes(store.serialize_cdr(msg, JOINT_TRAJECTORY_MSGTYPE, little_endian=True))
-    if want != layout.template.tobytes():
+    msg = types[JOINT_TRAJECTORY_MSGTYPE](header=header, joint_names=list(names), points=points)
+    return bytes(store.serialize_cdr(msg, JOINT_TRAJECTORY_MSGTYPE, little_endian=True))
+
+
+def rosbags_check(
+    template: bytes, names: tuple[str, ...], fields: tuple[str, ...], n_points: int, frame_id: str
+) -> None:
+    """The default :data:`LayoutCheck`: ``template`` is :func:`rosbags_reference`."""
+    if template != rosbags_reference(names, fields, n_points, frame_id):
         raise RuntimeError("JointTrajectory block layout differs from rosbags' serialisation")
+
+
+_CHECK: list[LayoutCheck] = [rosbags_check]
+
+
+def use_layout_check(check: LayoutCheck) -> None:
+    """Check the layouts made from now on with ``check`` (a ROS node: rclpy's
+    deserialiser, nodes/blocks.py) instead of :func:`rosbags_check`."""
+    _CHECK[0] = check
 
 
 def encode_block(
@@ -421,5 +444,8 @@ __all__ = [
     "decode_block",
     "decode_block_series",
     "encode_block",
+    "rosbags_check",
+    "rosbags_reference",
     "split_blocks",
+    "use_layout_check",
 ]

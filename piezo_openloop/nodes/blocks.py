@@ -24,7 +24,12 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 
-from piezo_openloop.io.blocks import decode_block, encode_block
+from piezo_openloop.io.blocks import (
+    POINT_FIELDS,
+    decode_block,
+    encode_block,
+    use_layout_check,
+)
 from piezo_openloop.nodes.common import set_stamp, stamp_ns
 from piezo_openloop.signals import END_OF_STREAM
 
@@ -58,12 +63,41 @@ def message_type(samples_per_message: int) -> type:
         return JointState
     from trajectory_msgs.msg import JointTrajectory
 
-    from piezo_openloop.io.runinfo import typestore  # rosbags: only where B > 1
-
-    # Load the rosbags type store now (each block layout is checked against it once),
-    # not on the first message: that would hold up the first samples by a second.
-    typestore()
+    # each block layout is checked once with rclpy's deserialiser (loaded already), not
+    # against rosbags: its type store cost every node ~0.4 s of CPU at start-up
+    use_layout_check(rclpy_check)
     return JointTrajectory
+
+
+def rclpy_check(
+    template: bytes, names: tuple[str, ...], fields: tuple[str, ...], n_points: int, frame_id: str
+) -> None:
+    """The nodes' check of a new block layout (:func:`piezo_openloop.io.blocks.use_layout_check`):
+    rclpy reads ``template`` as the zero JointTrajectory of the layout (rclpy's own
+    serialisation is no byte-for-byte reference: it leaves alignment padding unset)."""
+    from rclpy.serialization import deserialize_message
+    from trajectory_msgs.msg import JointTrajectory
+
+    try:
+        msg = deserialize_message(template, JointTrajectory)
+    except Exception as exc:  # rclpy raises several types on malformed input
+        raise RuntimeError(f"JointTrajectory block layout unreadable by rclpy ({exc})") from None
+    n = len(names)
+    want = {POINT_FIELDS[f]: n if f in fields else 0 for f in POINT_FIELDS}
+    ok = (
+        msg.header.frame_id == frame_id
+        and list(msg.joint_names) == list(names)
+        and len(msg.points) == n_points
+        and all(
+            all(len(getattr(p, attr)) == size for attr, size in want.items())
+            and not any(v for attr in want for v in getattr(p, attr))
+            and p.time_from_start.sec == 0
+            and p.time_from_start.nanosec == 0
+            for p in msg.points
+        )
+    )
+    if not ok:
+        raise RuntimeError("JointTrajectory block layout differs from what rclpy reads")
 
 
 def _from_joint_state(msg: JointState) -> SampleBlock:
@@ -216,5 +250,6 @@ __all__ = [
     "is_end_of_stream",
     "message_type",
     "newer_than",
+    "rclpy_check",
     "subscribe_samples",
 ]

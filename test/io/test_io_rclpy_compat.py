@@ -64,3 +64,46 @@ def test_rclpy_bytes_through_recorder_to_run(tmp_path):
     assert np.array_equal(run.displacement, k * 1e-7)
     assert np.array_equal(run.drive_voltage, k * 1e-7 * 1e7)
     assert np.array_equal(run.stamp_ns, stamps)
+
+
+@pytest.mark.parametrize("fields", [("position",), ("effort",), ("position", "velocity")])
+@pytest.mark.parametrize("n_points", [1, 2, 3, 10, 101])
+@pytest.mark.parametrize(("names", "frame_id"), [(("tip",), ""), (("a", "bc", "def"), "end")])
+def test_the_nodes_layout_check_takes_every_template_and_refuses_a_wrong_one(
+    fields, n_points, names, frame_id
+):
+    """The nodes check a new block layout with rclpy's deserialiser (nodes/blocks.py,
+    not rosbags' type store: 0.4 s of CPU per node at start-up): it takes each template
+    rosbags serialises byte for byte, and refuses one of another shape."""
+    from piezo_openloop.io.blocks import rosbags_reference
+    from piezo_openloop.nodes.blocks import rclpy_check
+
+    template = rosbags_reference(names, fields, n_points, frame_id)
+    rclpy_check(template, names, fields, n_points, frame_id)
+    other = ("velocity",) if fields != ("velocity",) else ("position",)
+    for wrong in (
+        (template, names, other, n_points, frame_id),
+        (template, names, fields, n_points + 1, frame_id),
+        (template, names[::-1] + ("x",), fields, n_points, frame_id),
+        (template[:-8], names, fields, n_points, frame_id),
+    ):
+        with pytest.raises(RuntimeError, match="block layout"):
+            rclpy_check(*wrong)
+
+
+def test_the_nodes_block_topics_load_no_rosbags():
+    """A node with B > 1 (message_type) checks its layouts without rosbags."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, numpy as np\n"
+        "from piezo_openloop.nodes.blocks import message_type\n"
+        "from piezo_openloop.io.blocks import decode_block, encode_block\n"
+        "message_type(10)\n"
+        "raw = encode_block(np.arange(10) + 5, ['tip'], {'position': np.ones((10, 1))})\n"
+        "assert decode_block(raw)[2]['position'].sum() == 10\n"
+        "print(sorted(m for m in sys.modules if m.split('.')[0] == 'rosbags'))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
