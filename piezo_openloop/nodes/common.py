@@ -36,7 +36,6 @@ from piezo_openloop.nodes.parameters import (
 from piezo_openloop.params.files import ParamsError
 from piezo_openloop.signals import EXTERNAL_SIGNALS, HISTORY_DEPTH
 
-
 #: Fast DDS profile of the node processes (Jazzy's Fast DDS 2 reads it from this
 #: variable): reliable writers send a heartbeat every 0.1 s, not every 3 s, so the last
 #: samples are acknowledged at once and a flush before exit does not wait ~1 s for it

@@ -84,7 +84,7 @@ def test_the_nodes_layout_check_takes_every_template_and_refuses_a_wrong_one(
     for wrong in (
         (template, names, other, n_points, frame_id),
         (template, names, fields, n_points + 1, frame_id),
-        (template, names[::-1] + ("x",), fields, n_points, frame_id),
+        (template, (*names[::-1], "x"), fields, n_points, frame_id),
         (template[:-8], names, fields, n_points, frame_id),
     ):
         with pytest.raises(RuntimeError, match="block layout"):
