@@ -360,12 +360,54 @@ class SafeDriver:
             raise ValueError(f"v_command must be a 1-D array, got shape {x.shape}")
         step = self.step
         if t is None:  # Python floats: the same values as numpy scalars, faster to step
-            return np.array([step(v) for v in x.tolist()], dtype=float).reshape(x.shape)
+            return np.array(self._steps(x.tolist()), dtype=float).reshape(x.shape)
         tt = np.asarray(t, dtype=float)
         if tt.shape != x.shape:
             raise ValueError(f"t must have the shape of v_command {x.shape}, got {tt.shape}")
         out = [step(v, tk) for v, tk in zip(x.tolist(), tt.tolist(), strict=True)]
         return np.array(out, dtype=float).reshape(x.shape)
+
+    def _steps(self, commands: list[float]) -> list[float]:
+        """:meth:`step` of each command (floats) on the driver's own clock, inlined: the
+        same arithmetic, states and counters (the node's hot path: a call per sample
+        cost 1.4-2.9 us, about 2x this).  A sample that is not finite, or whose time
+        would not be, goes through :meth:`step` itself."""
+        out: list[float] = []
+        append = out.append
+        isfinite = math.isfinite
+        period, v_min, v_max, dv = self.sample_period, self._v_min, self._v_max, self._dv
+        guard, soft_start = self._guard, self._soft_dv is not None
+        for v in commands:
+            t = self.t + period  # _time(None)
+            if not (isfinite(v) and isfinite(t)):
+                append(self.step(v))
+                continue
+            self.t = self.last_input_t = t
+            if self.state in ("safe", "watchdog"):  # a start from rest (or from a fault)
+                self._soft = soft_start
+            if v > v_max:
+                v = v_max
+                self.range_count += 1
+            elif v < v_min:
+                v = v_min
+                self.range_count += 1
+            if guard:
+                v = self._frequency_guard(v, t)
+            else:
+                self.state = "running"
+            if self._soft:
+                v = self._soft_start(v)
+            vo = self.v_out  # _slew_to(v)
+            if v - vo > dv:
+                v = vo + dv
+                self.slew_count += 1
+            elif v - vo < -dv:
+                v = vo - dv
+                self.slew_count += 1
+            v = min(max(v, v_min), v_max)
+            self.v_out = v
+            append(v)
+        return out
 
     def end_ramp(self, max_samples: int) -> np.ndarray:
         """The end of a run by design (not a fault): up to ``max_samples`` drive values

@@ -208,6 +208,29 @@ def test_process_equals_step_with_times():
     assert a.v_out == lim.safe_voltage and a.state == "safe" and a.rejected_count == 0
 
 
+@pytest.mark.parametrize("soft", [None, 0.005])
+@pytest.mark.parametrize("guard", [True, False])
+def test_process_equals_step_on_its_own_clock(guard, soft):
+    """process() without times (the node's path, inlined) gives step()'s values, state,
+    clock and counters: range, slew, guard, soft start again after rejected samples."""
+    kw = {"max_frequency_hz": 150.0, "max_amplitude_v": 20.0} if guard else {}
+    lim = limits(slew_rate_v_per_s=3e5, soft_start_s=soft, **kw)
+    rng = np.random.default_rng(4)
+    x = np.concatenate([sine(400.0, 60.0, 500), rng.uniform(-100, 300, 500), sine(50, 9, 300)])
+    x[::37] = np.nan
+    x[400:420] = np.inf
+    a, b = SafeDriver(lim, TS), SafeDriver(lim, TS)
+    stepped = np.array([a.step(xi) for xi in x])
+    batch = np.concatenate([b.process(x[:301]), b.process(x[301:])])
+    np.testing.assert_array_equal(stepped, batch)
+    assert a.counters() == b.counters() and a.counters()["rejected"] > 0
+    assert (a.state, a.t, a.last_input_t, a.v_out) == (b.state, b.t, b.last_input_t, b.v_out)
+    if guard:
+        assert a.guard_trips > 0
+    if soft:
+        assert a.soft_start_count > 0
+
+
 def test_limits_params_round_trip_yaml(tmp_path):
     lim = limits(max_frequency_hz=150.0, max_amplitude_v=20.0)
     dump_params({"driver": lim.to_params()}, tmp_path / "d.yaml")
