@@ -5,6 +5,7 @@ node), so a bag says what ran whoever started it."""
 
 from __future__ import annotations
 
+import math
 import time
 from typing import Any
 
@@ -24,20 +25,32 @@ def _plain(value: Any) -> Any:
 
 class GraphParameters:
     """Ask every registry node that is up in ``node``'s namespace for its parameters
-    (those of its schema and model subtrees); :meth:`poll` until :attr:`done` or
-    ``timeout_s``, then :meth:`snapshot`."""
+    (those of its schema and model subtrees): :meth:`poll` asks the nodes up by then
+    (also those that came up since the last poll), until :attr:`done` (every node asked
+    answered) or ``timeout_s`` after :meth:`start_deadline`; then :meth:`snapshot`.
+    Polled from the recorder's start, the answers come while the generator waits for
+    the graph, before a short run can end and its nodes exit."""
 
     def __init__(self, node: Node, timeout_s: float = 5.0) -> None:
         self.node = node
-        ns = node.get_namespace().rstrip("/")
-        up = {
-            n for n, space in node.get_node_names_and_namespaces() if space == node.get_namespace()
-        }
-        names = [n for n in registry.NODES if n in up and n != node.get_name()]
-        self.clients = {n: AsyncParameterClient(node, f"{ns}/{n}") for n in names}
+        self.clients: dict[str, AsyncParameterClient] = {}
         self.values: dict[str, dict[str, Any]] = {}
         self.asked: set[str] = set()
-        self.deadline = time.monotonic() + timeout_s
+        self.timeout_s = timeout_s
+        self.deadline = math.inf
+        self._add_nodes_up()
+
+    def _add_nodes_up(self) -> None:
+        node = self.node
+        ns = node.get_namespace()
+        up = {n for n, space in node.get_node_names_and_namespaces() if space == ns}
+        for n in registry.NODES:
+            if n in up and n != node.get_name() and n not in self.clients:
+                self.clients[n] = AsyncParameterClient(node, f"{ns.rstrip('/')}/{n}")
+
+    def start_deadline(self) -> None:
+        """From now on, :attr:`done` at the latest after ``timeout_s``."""
+        self.deadline = min(self.deadline, time.monotonic() + self.timeout_s)
 
     @property
     def done(self) -> bool:
@@ -45,6 +58,7 @@ class GraphParameters:
 
     def poll(self) -> None:
         """Send the questions whose services are there (answers arrive on the executor)."""
+        self._add_nodes_up()
         for name, client in self.clients.items():
             if name not in self.asked and client.services_are_ready():
                 self.asked.add(name)

@@ -78,6 +78,12 @@ class Recorder(PiezoNode):
         self.last_raw: dict[str, bytes] = {}  # the newest message per topic
         self.open_topics: set[str] = set()  # sample topics with samples and no end yet
         self.run_info_written = False
+        self.graph_params = None  # without a snapshot: asked from the start (nodes/graph_params.py)
+        if not p["config_snapshot"]:
+            from piezo_openloop.nodes.graph_params import GraphParameters
+
+            self.graph_params = GraphParameters(self)
+            self.info_timer = self.create_timer(0.1, self._poll_graph_params)
         # <namespace>/run_info where piezo_openloop_interfaces is built (nodes/run_info.py)
         self.publish_run_info = run_info_publisher(self)  # None: into the bag only
         self.subs = []
@@ -205,19 +211,17 @@ class Recorder(PiezoNode):
         if p["config_snapshot"]:
             self._write_info(start_ns, p["config_snapshot"], p["scenario_name"], p["plant_preset"])
             return
-        from piezo_openloop.nodes.graph_params import GraphParameters
-
-        self.graph_params = GraphParameters(self)
         self.info_start_ns = start_ns
-        self.info_timer = self.create_timer(0.1, self._poll_graph_params)
-        if self.graph_params.done:  # no other node of the graph is up: nothing to wait for
-            self._poll_graph_params(final=True)
+        self.graph_params.start_deadline()
+        self._poll_graph_params()
 
     def _poll_graph_params(self, final: bool = False) -> None:
-        gp = getattr(self, "graph_params", None)
+        gp = self.graph_params
         if gp is None:
             return
         gp.poll()
+        if not self.run_info_written:  # no reference sample yet: only ask
+            return
         if not (gp.done or final):
             return
         self.info_timer.cancel()
