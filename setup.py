@@ -47,7 +47,7 @@ setup(
         (f"share/{PACKAGE}/launch", glob("launch/*.py")),
     ],
     # io/RunInfo.msg: a link to piezo_openloop_interfaces/msg/RunInfo.msg (copied on install)
-    package_data={PACKAGE: ["data/*.yaml", "io/RunInfo.msg", "nodes/fastdds.xml"]},
+    package_data={PACKAGE: ["data/*.yaml", "io/RunInfo.msg"]},
     include_package_data=False,
     install_requires=["setuptools", "numpy", "scipy", "PyYAML", "rosbags", "matplotlib"],
     zip_safe=True,

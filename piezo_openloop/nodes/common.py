@@ -11,7 +11,6 @@ import os
 import signal
 import sys
 from collections.abc import Callable, Sequence
-from pathlib import Path
 from typing import Any
 
 import rclpy
@@ -36,19 +35,10 @@ from piezo_openloop.nodes.parameters import (
 from piezo_openloop.params.files import ParamsError
 from piezo_openloop.signals import EXTERNAL_SIGNALS, HISTORY_DEPTH
 
-#: Fast DDS profile of the node processes (Jazzy's Fast DDS 2 reads it from this
-#: variable): reliable writers send a heartbeat every 0.1 s, not every 3 s, so the last
-#: samples are acknowledged at once and a flush before exit does not wait ~1 s for it
-#: (nodes/fastdds.xml)
-FASTDDS_PROFILE_ENV = "FASTRTPS_DEFAULT_PROFILES_FILE"
-FASTDDS_PROFILE = Path(__file__).with_name("fastdds.xml")
-
 
 def ros_environment_defaults() -> None:
-    """DDS stays on loopback, and Fast DDS takes :data:`FASTDDS_PROFILE`, unless the
-    user chose otherwise (set before rclpy.init)."""
+    """DDS stays on loopback unless the user chose otherwise (set before rclpy.init)."""
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    os.environ.setdefault(FASTDDS_PROFILE_ENV, str(FASTDDS_PROFILE))
 
 
 # Sample topics: the chain's one QoS contract (docs/interfaces.md "QoS").  RELIABLE with
