@@ -37,6 +37,18 @@ lockstep B=100 0.52x / 0.49x, B=1000 0.38x / 0.50x (chain / all); ``--what qos
 --samples 100000 --rounds 1`` at load 8: the peer (all) KEEP_ALL 1.05, TRANSIENT_LOCAL
 0.88 of KEEP_LAST VOLATILE.  Targets (issue 26): cpu <= 1.0x, lockstep >= 1.0x at
 B = 100 and >= 0.5x at B = 1000 against the peer whose sink takes every topic: missed.
+
+Again on branch perf (2026-12-24, after the driver's inlined steps and the nodes'
+layout check without rosbags), ``bench_peer.py --rounds 1`` at load 19.8-20.2:
+
+    cpu 10 kHz B=100: project 0.680 core, peer chain 0.488 (1.39x), peer all 0.426 (1.59x)
+    lockstep B=100:   project 10 348 samples/s, peer chain 26 751 (0.39x), all 28 417 (0.36x)
+    lockstep B=1000:  project 46 936 samples/s, peer chain 164 067 (0.29x), all 147 563 (0.32x)
+
+and an earlier round that day at load 18.5-19.5 (with a 0.1 s Fast DDS heartbeat
+profile, since dropped): cpu 1.66x / 1.43x, lockstep B=100 0.52x / 0.73x, B=1000
+0.26x / 0.33x (chain / all).  Targets: still missed; at load 20 one round's ratios
+move by 2x from round to round (B=100 against the peer all: 0.36x and 0.73x).
 """
 
 from __future__ import annotations
