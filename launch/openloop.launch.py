@@ -6,7 +6,12 @@ The nodes of one graph of the registry (piezo_openloop/registry.py), in its star
 by default the open-loop chain (reference_generator, input_shaper, creep_compensator,
 hysteresis_inverse, actuator_driver, plant_simulator, recorder), or with
 ``graph:=closed_loop`` the thesis's PI baseline (pi_controller in place of the three
-stages; give ``config:=.../closed_loop_pi.yaml`` for its gains).  Every node reads the same
+stages).  The two arguments default together, as ``piezo-openloop run`` does: no ``config``
+gives ``config/default.yaml``, or for ``graph:=closed_loop`` the thesis's PI configuration
+``config/closed_loop_pi.yaml`` (the open-loop configuration would run the PI's 10 kHz
+gains on the 1 kHz bimorph, whose frequency guard then holds half the samples); no
+``graph`` gives ``closed_loop`` when the config has a ``pi_controller`` section, else
+``open_loop`` (:func:`graph_and_config`).  Every node reads the same
 ROS 2 params files as ``piezo-openloop run`` (keyed ``/**/<node>``, so any namespace
 works).  The launch shuts down when the reference generator has finished the run; the
 recorder then finalizes the bag.  Each node gets ``sigterm_timeout`` = :data:`SIGTERM_TIMEOUT`
@@ -30,7 +35,7 @@ executables as separate processes.
 
 import os
 
-from piezo_openloop.registry import GRAPHS, OPEN_LOOP, start_order
+from piezo_openloop.registry import CLOSED_LOOP, GRAPHS, OPEN_LOOP, start_order
 
 PACKAGE = "piezo_openloop"
 #: seconds between launch's SIGINT and SIGTERM to a node (covers drain and flush)
@@ -38,6 +43,32 @@ SIGTERM_TIMEOUT = "30"
 #: values of the ``lifecycle`` argument: who drives the driver's transitions
 LIFECYCLE = ("autostart", "launch", "external")
 DRIVER = "actuator_driver"
+
+
+#: the configuration of each graph when ``config`` is not given (config/NAME.yaml)
+GRAPH_CONFIG = {OPEN_LOOP: "default.yaml", CLOSED_LOOP: "closed_loop_pi.yaml"}
+
+
+def graph_and_config(graph: str, config: str, share: str) -> tuple[str, str]:
+    """The graph and the configuration file a launch runs, from the ``graph`` and
+    ``config`` arguments ('' = not given) and the package's share directory: a missing
+    config is the graph's own (:data:`GRAPH_CONFIG`), a missing graph the config's (the
+    closed loop when it has a ``pi_controller`` section, as ``piezo-openloop run``
+    chooses; a file that does not read gives the open loop, and the nodes name it)."""
+    if not graph and config:
+        from pathlib import Path
+
+        from piezo_openloop.errors import UserError
+        from piezo_openloop.graph.runconfig import names_node
+
+        try:
+            graph = CLOSED_LOOP if names_node(Path(config), "pi_controller") else OPEN_LOOP
+        except (UserError, OSError, ValueError):
+            graph = OPEN_LOOP
+    graph = graph or OPEN_LOOP
+    if graph not in GRAPHS:
+        raise ValueError(f"graph:='{graph}' is not one of {list(GRAPHS)}")
+    return graph, config or os.path.join(share, "config", GRAPH_CONFIG[graph])
 
 
 def node_plan(graph: str) -> list[str]:
@@ -93,12 +124,17 @@ def managed_driver(driver) -> list:
 
 
 def _nodes(context, *args, **kwargs):
+    from ament_index_python.packages import get_package_share_directory
     from launch.actions import EmitEvent, RegisterEventHandler
     from launch.event_handlers import OnProcessExit
     from launch.events import Shutdown
     from launch_ros.actions import Node
 
-    config = context.launch_configurations
+    config = dict(context.launch_configurations)
+    share = get_package_share_directory(PACKAGE)
+    config["graph"], config["config"] = graph_and_config(
+        config.get("graph", ""), config.get("config", ""), share
+    )
     params = [config["config"], config["scenario"]]
     bag = config.get("bag", "")
     lifecycle = config.get("lifecycle", "autostart")
@@ -157,12 +193,17 @@ def generate_launch_description():
                 os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST"),
             ),
             DeclareLaunchArgument(
-                "graph", default_value=OPEN_LOOP, description=f"one of {list(GRAPHS)}"
+                "graph",
+                default_value="",
+                description=f"one of {list(GRAPHS)}; '' = closed_loop when the config has a "
+                "pi_controller section, else open_loop",
             ),
             DeclareLaunchArgument(
                 "config",
-                default_value=os.path.join(share, "config", "default.yaml"),
-                description="run configuration (ROS 2 params file)",
+                default_value="",
+                description="run configuration (ROS 2 params file); '' = config/"
+                f"{GRAPH_CONFIG[OPEN_LOOP]}, or config/{GRAPH_CONFIG[CLOSED_LOOP]} for "
+                "graph:=closed_loop",
             ),
             DeclareLaunchArgument(
                 "scenario",

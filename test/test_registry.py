@@ -174,7 +174,7 @@ def _launched(monkeypatch, tmp_path, **arguments) -> list:
     }
     assert set(declared) == {"graph", "config", "scenario", "bag", "namespace", "lifecycle"}
     assert declared["lifecycle"] == "autostart"
-    assert declared["config"] == str(tmp_path / "config" / "default.yaml")
+    assert declared["config"] == declared["graph"] == ""  # chosen together (graph_and_config)
     (opaque,) = [a for a in entities if type(a).__name__ == "OpaqueFunction"]
     context = types.SimpleNamespace(launch_configurations={**declared, **arguments})
     return opaque.kwargs["function"](context)
@@ -271,3 +271,39 @@ def test_launch_file_fills_run_info_waits_for_its_graph_and_covers_the_flush(mon
     assert info["scenario_name"] == "default" and info["plant_preset"] == "thesis_phs"
     assert "/**/pi_controller" in info["config_snapshot"]
     assert "23164" in info["config_snapshot"]  # the config file's gain
+
+
+def test_launch_file_chooses_graph_and_config_together(monkeypatch, tmp_path):
+    """graph:=closed_loop alone runs the PI configuration (config/closed_loop_pi.yaml):
+    with the open-loop default.yaml its 10 kHz gains drove the 1 kHz bimorph into the
+    driver's frequency guard (949 of 2000 samples held, 44 trips, measured with the real
+    ros2 launch); config:=<a PI configuration> alone runs the closed loop, as
+    ``piezo-openloop run --config`` does; no argument runs the open loop on default.yaml."""
+
+    def started(**arguments):
+        actions = _launched(monkeypatch, tmp_path, **arguments)
+        nodes = {n.kwargs["executable"]: n for n in actions if type(n).__name__ == "Node"}
+        files = {p for n in nodes.values() for p in n.kwargs["parameters"] if isinstance(p, str)}
+        return nodes, files
+
+    default = tmp_path / "config" / "default.yaml"
+    scenario = tmp_path / "config" / "scenarios" / "default.yaml"
+    nodes, files = started()
+    assert list(nodes) == list(registry.start_order("open_loop"))
+    assert files == {str(default), str(scenario)}
+    assert {"graph": "open_loop"} in nodes["reference_generator"].kwargs["parameters"]
+
+    nodes, files = started(graph="closed_loop")
+    assert list(nodes) == list(registry.start_order("closed_loop"))
+    assert files == {str(tmp_path / "config" / "closed_loop_pi.yaml"), str(scenario)}
+
+    pi_config = REPO / "config" / "closed_loop_pi.yaml"
+    nodes, files = started(config=str(pi_config))
+    assert list(nodes) == list(registry.start_order("closed_loop"))
+    assert {"graph": "closed_loop"} in nodes["reference_generator"].kwargs["parameters"]
+    assert str(pi_config) in files
+
+    nodes, _ = started(config=str(REPO / "config" / "default.yaml"))
+    assert list(nodes) == list(registry.start_order("open_loop"))
+    nodes, files = started(graph="open_loop", config=str(pi_config))  # both given: as given
+    assert list(nodes) == list(registry.start_order("open_loop")) and str(pi_config) in files
