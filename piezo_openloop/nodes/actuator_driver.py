@@ -295,6 +295,11 @@ class ActuatorDriver(PiezoNode, LifecycleNode):
             out[:, i] = d.process(values[:, i]) if len(out) > 1 else d.step(float(values[0, i]))
         self.pub.publish(block.stamps, self.names, {"effort": out})
 
+    def awaiting_end(self) -> bool:
+        """As every chain node (:meth:`PiezoNode.awaiting_end`), while active (inactive,
+        it drops every command: nothing of the run passes it)."""
+        return self.stream_open or (self.active and super().awaiting_end())
+
     diagnostic_role = "driver"
 
     def diagnostic_status(self) -> Health:

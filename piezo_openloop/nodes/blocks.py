@@ -109,7 +109,15 @@ def subscribe_samples(
 ):
     """Subscribe ``topic`` in the form of B; ``callback`` gets each message as a block,
     ``on_end`` the stamp of the end-of-stream message (without ``on_end`` it is
-    ignored)."""
+    ignored; with it, the node's ``end_seen`` is set first: the input that ends the
+    node's run has ended, :meth:`piezo_openloop.nodes.common.PiezoNode.awaiting_end`)."""
+    if on_end is not None:
+        forward = on_end
+
+        def on_end(stamp: int) -> None:
+            node.end_seen = True
+            forward(stamp)
+
     if samples_per_message == 1:
 
         def on_msg(msg: JointState) -> None:

@@ -8,7 +8,6 @@ sample, publish.
 from __future__ import annotations
 
 import os
-import signal
 import sys
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -32,6 +31,7 @@ from piezo_openloop.nodes.parameters import (
     refuse_fixed,
     warn_near_misses,
 )
+from piezo_openloop.nodes.stop_signals import StopFlag, ignore_stop_signals
 from piezo_openloop.params.files import ParamsError
 from piezo_openloop.signals import EXTERNAL_SIGNALS, HISTORY_DEPTH
 
@@ -157,14 +157,25 @@ class PiezoNode(Node):
     #: between keeps spinning until then (bounded: :data:`END_DRAIN_S`), so no sample in
     #: flight is lost
     stream_open: bool = False
+    #: the end-of-stream came on the node's input (nodes/blocks.py subscribe_samples)
+    end_seen: bool = False
 
     def begin_stop(self) -> None:
         """The first stop signal: the node's part in ending the run (the reference
         generator stops publishing and sends the end-of-stream)."""
 
     def awaiting_end(self) -> bool:
-        """Whether the node still waits for the end-of-stream of a run it took part in."""
-        return self.stream_open
+        """Whether the node still waits for the end-of-stream of a run: it took samples
+        and has not forwarded the end yet, or it has taken none and no end came while a
+        publisher feeds its input (the run's samples may still be on their way to it: a
+        Ctrl-C of ``ros2 launch`` at load reached a node before its first sample, which
+        exited at once, and none of the 3870 samples in flight reached the bag)."""
+        if self.stream_open:
+            return True
+        inputs = self.registry_info.subscribes
+        if self.end_seen or not inputs or self.guard.refused:
+            return False
+        return self.count_publishers(self.resolve_topic_name(inputs[0])) > 0
 
     def on_stop(self, loop: NodeLoop) -> None:
         """At shutdown, before the node is destroyed: flush what it published."""
@@ -237,26 +248,6 @@ def input_qos_hint(choice: str, policy: str, recorder: bool = False) -> str:
     return f"set parameter input_qos (now '{choice}') to " + ", or ".join(values)
 
 
-class StopFlag:
-    """Set by SIGINT/SIGTERM/SIGHUP in place of rclpy's handler, so that a node can finish
-    its work (flush what it published, drain a bag) before the context goes down.  The
-    first signal also arms an alarm: a node whose clean-up hangs is ended by SIGALRM
-    ``deadline_s`` later (a node never outlives its launcher for long)."""
-
-    def __init__(self, deadline_s: int = 30) -> None:
-        self.set = False
-        self.signum = 0
-        self.deadline_s = deadline_s
-        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
-            signal.signal(sig, self._on_signal)
-
-    def _on_signal(self, signum, frame) -> None:
-        if not self.set:
-            signal.alarm(self.deadline_s)
-        self.set = True
-        self.signum = signum
-
-
 FLUSH_TIMEOUT = Duration(seconds=10.0)
 #: after a stop signal, how long a node waits at most for the end-of-stream of a run it
 #: took part in (s); with the flush, within the launch files' ``sigterm_timeout``
@@ -271,6 +262,10 @@ def drain_until_end(loop: NodeLoop, nodes: Sequence[Node], timeout_s: float) -> 
 
     deadline = time.monotonic() + timeout_s
     waiting = [n for n in nodes if getattr(n, "awaiting_end", lambda: False)()]
+    for n in waiting:
+        n.get_logger().info(
+            f"stopping: waiting for the end of the stream (at most {timeout_s:g} s)"
+        )
     while waiting and time.monotonic() < deadline:
         try:
             loop.spin_once(timeout_sec=0.05)
@@ -349,7 +344,8 @@ def run_nodes(factories: Sequence[Callable[[], Node]], args: list[str] | None = 
     """Create the nodes, spin them in one executor until SIGINT/SIGTERM or a StopNode;
     then let each finish in reverse order of creation (``on_stop``: by default flush its
     publishers; the recorder drains and finalizes its bag) and always clean up (Fast DDS
-    hangs at exit otherwise).  Returns the exit status."""
+    hangs at exit otherwise).  Returns the exit status; from then on the process ignores
+    stop signals (:func:`ignore_stop_signals`): call it only as a process's main loop."""
     ros_environment_defaults()
     NODE_ARGS[:] = list(sys.argv if args is None else args)
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
@@ -398,6 +394,7 @@ def run_nodes(factories: Sequence[Callable[[], Node]], args: list[str] | None = 
         for node in reversed(nodes):
             node.destroy_node()
         rclpy.try_shutdown()
+        ignore_stop_signals()  # this is a process's main loop: only its exit follows
     return status
 
 

@@ -77,6 +77,9 @@ class Recorder(PiezoNode):
         self.counts: dict[str, int] = {}  # messages written per topic
         self.last_raw: dict[str, bytes] = {}  # the newest message per topic
         self.open_topics: set[str] = set()  # sample topics with samples and no end yet
+        self.carried: set[str] = set()  # sample topics that carried samples
+        self.ended: set[str] = set()  # sample topics whose end-of-stream came
+        self.sample_topics: list[str] = []
         self.run_info_written = False
         # <namespace>/run_info where piezo_openloop_interfaces is built (nodes/run_info.py)
         self.publish_run_info = run_info_publisher(self)  # None: into the bag only
@@ -89,6 +92,7 @@ class Recorder(PiezoNode):
                 wanted[full] = (Temperature, self._writer_for(full, False), SAMPLE_QOS.depth)
             else:
                 writer = self._sample_writer_for(full, full.endswith("/reference"))
+                self.sample_topics.append(full)
                 wanted[full] = (message_type(self.per_message), writer, SAMPLE_QOS.depth)
         if p["input_qos"] == "adapt":
             from piezo_openloop.nodes.recorder_qos import OfferFollower
@@ -151,13 +155,15 @@ class Recorder(PiezoNode):
     def _sample_writer_for(self, topic: str, is_reference: bool):
         """A sample topic's writer: the end-of-stream closes the topic, unwritten."""
         write = self._writer_for(topic, is_reference)
-        open_topics = self.open_topics
+        open_topics, carried, ended = self.open_topics, self.carried, self.ended
 
         def on_raw(data: bytes) -> None:
             if is_end_of_stream(data):
                 open_topics.discard(topic)
+                ended.add(topic)
                 return
             open_topics.add(topic)
+            carried.add(topic)
             write(data)
 
         return on_raw
@@ -165,10 +171,19 @@ class Recorder(PiezoNode):
     def on_foreign_input(self, topic: str, publishers: list[str]) -> None:
         """A refused topic is recorded no further: a stop does not wait for its end."""
         self.open_topics.discard(topic)
+        self.ended.add(topic)
 
     def awaiting_end(self) -> bool:
-        """A stop waits until every sample topic that carried samples has ended."""
-        return bool(self.open_topics)
+        """A stop waits until every sample topic that carried samples has ended and,
+        once the run has begun, every other sample topic with a publisher too (its
+        node may not have published the run's samples yet: at load the end of
+        creep_compensated_reference came before hysteresis_inverse's first sample)."""
+        if self.open_topics:
+            return True
+        if not self.carried:
+            return False
+        waiting = (t for t in self.sample_topics if t not in self.ended)
+        return any(self.count_publishers(t) > 0 for t in waiting)
 
     def on_stop(self, loop: NodeLoop, quiet_s: float = 0.5) -> None:
         """Drain: keep taking samples until nothing new has arrived for ``quiet_s``; then
