@@ -51,9 +51,15 @@
     input_qos: reliable     # LAB: QoS of YOUR sensor's displacement publisher:
                             # reliable (the default QoS), sensor_data (best effort,
                             # samples may be lost) or lossless (this package's QoS)
+    upstream_node: ""       # LAB: YOUR sensor node's full name (e.g. /lab/sensor_driver):
+                            # the only node besides the graph's own whose displacement
+                            # is taken; "" = the one publisher of displacement is taken
+                            # as your sensor, a second one is refused (docs/interfaces.md
+                            # "Foreign-publisher guard")
 /**/recorder:
   ros__parameters:
     input_qos: reliable     # LAB: the same as reference_generator's
+    upstream_node: ""       # LAB: the same as reference_generator's
 /**/input_shaper:
   ros__parameters:
     enabled: false          # LAB: false until identified; then true and model_file

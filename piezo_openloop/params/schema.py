@@ -304,8 +304,9 @@ RECORDER = [
 #: What a lab sets for its own hardware, per node ("*": every node, the ``/**`` section):
 #: ``config/lab_template.yaml`` names each one, commented (test/test_lab_template.py);
 #: everything else keeps its default.  The driver's limits, watchdog and soft start; the
-#: rate, channels and block size of the DAQ; the QoS of the lab's sensor publisher for
-#: the nodes that subscribe ``displacement``; the stages' models once identified.
+#: rate, channels and block size of the DAQ; the QoS and the node name
+#: (``upstream_node``) of the lab's sensor for the nodes that subscribe ``displacement``;
+#: the stages' models once identified.
 LAB_PARAMETERS: dict[str, tuple[str, ...]] = {
     "*": ("channels", "sample_rate_hz", "samples_per_message"),
     "actuator_driver": (
@@ -318,8 +319,8 @@ LAB_PARAMETERS: dict[str, tuple[str, ...]] = {
         "watchdog_timeout_s",
         "soft_start_s",
     ),
-    "reference_generator": ("pacing", "input_qos"),
-    "recorder": ("input_qos",),
+    "reference_generator": ("pacing", "input_qos", "upstream_node"),
+    "recorder": ("input_qos", "upstream_node"),
     "input_shaper": ("enabled", "model_file"),
     "creep_compensator": ("enabled", "model_file"),
     "hysteresis_inverse": ("enabled", "model_file", "static_gain_m_per_v"),
