@@ -16,7 +16,7 @@ ROS 2 params files as ``piezo-openloop run`` (keyed ``/**/<node>``, so any names
 works).  The launch shuts down when the reference generator has finished the run; the
 recorder then finalizes the bag.  Each node gets ``sigterm_timeout`` = :data:`SIGTERM_TIMEOUT`
 (launch's SIGINT, then SIGTERM after that many seconds): long enough for a node's drain
-until the end-of-stream came through (10 s at most) and its flush (10 s at most).  The
+until the end-of-stream came through (40 s at most) and its flush (10 s at most).  The
 recorder gets the run's configuration snapshot (RunInfo ``config_yaml``, ``scenario``,
 ``plant_preset``), resolved from the same files as ``piezo-openloop run`` does; the
 generator gets ``graph``, so it waits for every node of that graph.
@@ -39,7 +39,7 @@ from piezo_openloop.registry import CLOSED_LOOP, GRAPHS, OPEN_LOOP, start_order
 
 PACKAGE = "piezo_openloop"
 #: seconds between launch's SIGINT and SIGTERM to a node (covers drain and flush)
-SIGTERM_TIMEOUT = "30"
+SIGTERM_TIMEOUT = "60"
 #: values of the ``lifecycle`` argument: who drives the driver's transitions
 LIFECYCLE = ("autostart", "launch", "external")
 DRIVER = "actuator_driver"

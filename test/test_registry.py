@@ -265,7 +265,7 @@ def test_launch_file_fills_run_info_waits_for_its_graph_and_covers_the_flush(mon
         monkeypatch, tmp_path, graph="closed_loop", config=str(config), scenario=str(scenario)
     )
     nodes = {n.kwargs["executable"]: n for n in actions if type(n).__name__ == "Node"}
-    assert {n.kwargs["sigterm_timeout"] for n in nodes.values()} == {"30"}
+    assert {n.kwargs["sigterm_timeout"] for n in nodes.values()} == {"60"}
     assert {"graph": "closed_loop"} in nodes["reference_generator"].kwargs["parameters"]
     (info,) = [p for p in nodes["recorder"].kwargs["parameters"] if isinstance(p, dict)]
     assert info["scenario_name"] == "default" and info["plant_preset"] == "thesis_phs"

@@ -72,8 +72,8 @@ def start_process(
 
 
 #: how long a node may take after SIGINT: its drain until the end-of-stream came
-#: through (nodes/common.py END_DRAIN_S, 10 s) and its flush (10 s), with margin
-SIGINT_WAIT_S = 25.0
+#: through (nodes/common.py DRAIN_CAP_S, 40 s) and its flush (10 s), with margin
+SIGINT_WAIT_S = 55.0
 
 
 def stop_process(

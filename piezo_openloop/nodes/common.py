@@ -159,6 +159,8 @@ class PiezoNode(Node):
     stream_open: bool = False
     #: the end-of-stream came on the node's input (nodes/blocks.py subscribe_samples)
     end_seen: bool = False
+    #: messages taken on the node's subscriptions (:func:`drain_until_end`)
+    messages_in: int = 0
 
     def begin_stop(self) -> None:
         """The first stop signal: the node's part in ending the run (the reference
@@ -206,7 +208,12 @@ class PiezoNode(Node):
             )
 
         events = SubscriptionEventCallbacks(incompatible_qos=on_incompatible)
-        callback = self.guard.wrap(self.resolve_topic_name(topic), base, callback)
+        guarded = self.guard.wrap(self.resolve_topic_name(topic), base, callback)
+
+        def callback(msg: Any) -> None:
+            self.messages_in += 1  # the stop's drain goes on while messages arrive
+            guarded(msg)
+
         return self.create_subscription(
             msg_type, topic, callback, qos, event_callbacks=events, raw=raw
         )
@@ -249,33 +256,51 @@ def input_qos_hint(choice: str, policy: str, recorder: bool = False) -> str:
 
 
 FLUSH_TIMEOUT = Duration(seconds=10.0)
-#: after a stop signal, how long a node waits at most for the end-of-stream of a run it
-#: took part in (s); with the flush, within the launch files' ``sigterm_timeout``
+#: after a stop signal, how long a node waits for the end-of-stream of a run with no
+#: message arriving (s)
 END_DRAIN_S = 10.0
+#: ... and at most in all while messages keep arriving (s): a chain slower than real
+#: time at load drains its backlog (the plant took 14 s after a Ctrl-C 4 s into a
+#: realtime run at load 20).  With the flush (10 s), within the launch file's
+#: ``sigterm_timeout`` and ``run``'s SIGINT wait (60 and 55 s).
+DRAIN_CAP_S = 40.0
 
 
-def drain_until_end(loop: NodeLoop, nodes: Sequence[Node], timeout_s: float) -> bool:
+def _messages_in(nodes: Sequence[Node]) -> int:
+    return sum(getattr(n, "messages_in", 0) for n in nodes)
+
+
+def drain_until_end(
+    loop: NodeLoop, nodes: Sequence[Node], quiet_s: float, cap_s: float = DRAIN_CAP_S
+) -> bool:
     """Spin until no node :meth:`~PiezoNode.awaiting_end` (every sample in flight went
-    through), at most ``timeout_s``; True if it got there.  A StopNode meanwhile ends
-    the wait."""
+    through); give up when no message arrived for ``quiet_s`` or after ``cap_s`` in
+    all.  True if it got there.  A StopNode meanwhile ends the wait."""
     import time
 
-    deadline = time.monotonic() + timeout_s
+    start = quiet_since = time.monotonic()
+    seen = _messages_in(nodes)
     waiting = [n for n in nodes if getattr(n, "awaiting_end", lambda: False)()]
     for n in waiting:
         n.get_logger().info(
-            f"stopping: waiting for the end of the stream (at most {timeout_s:g} s)"
+            f"stopping: waiting for the end of the stream (while samples arrive, at most "
+            f"{cap_s:g} s)"
         )
-    while waiting and time.monotonic() < deadline:
+    while waiting:
+        now = time.monotonic()
+        if now - quiet_since > quiet_s or now - start > cap_s:
+            break
         try:
             loop.spin_once(timeout_sec=0.05)
         except StopNode:
             break
+        if (count := _messages_in(nodes)) != seen:
+            seen, quiet_since = count, time.monotonic()
         waiting = [n for n in nodes if n.awaiting_end()]
     for n in waiting:
         n.get_logger().warning(
-            f"stopping without the end of the stream ({timeout_s:g} s): samples still in "
-            "flight upstream are not processed"
+            f"stopping without the end of the stream (nothing for {quiet_s:g} s, or "
+            f"{cap_s:g} s in all): samples still in flight upstream are not processed"
         )
     return not waiting
 

@@ -173,6 +173,15 @@ class Recorder(PiezoNode):
         self.open_topics.discard(topic)
         self.ended.add(topic)
 
+    @property
+    def messages_in(self) -> int:
+        """The stop's drain goes on while messages arrive: every message written."""
+        return self.received
+
+    @messages_in.setter
+    def messages_in(self, value: int) -> None:  # PiezoNode.subscribe counts; received does
+        pass
+
     def awaiting_end(self) -> bool:
         """A stop waits until every sample topic that carried samples has ended and,
         once the run has begun, every other sample topic with a publisher too (its

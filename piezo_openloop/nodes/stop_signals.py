@@ -8,8 +8,9 @@ import signal
 
 from piezo_openloop.graph.procs import STOP_SIGNALS
 
-#: after its clean-up, how long a node process may take to exit at most (s; SIGALRM)
-EXIT_DEADLINE_S = 30
+#: after its first stop signal (drain, flush: nodes/common.py), and again after its
+#: clean-up, how long a node process may take to exit at most (s; SIGALRM)
+EXIT_DEADLINE_S = 70
 
 
 class StopFlag:
