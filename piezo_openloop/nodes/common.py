@@ -8,7 +8,6 @@ sample, publish.
 from __future__ import annotations
 
 import os
-import signal
 import sys
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -32,6 +31,7 @@ from piezo_openloop.nodes.parameters import (
     refuse_fixed,
     warn_near_misses,
 )
+from piezo_openloop.nodes.stop_signals import StopFlag, ignore_stop_signals
 from piezo_openloop.params.files import ParamsError
 from piezo_openloop.signals import EXTERNAL_SIGNALS, HISTORY_DEPTH
 
@@ -157,14 +157,27 @@ class PiezoNode(Node):
     #: between keeps spinning until then (bounded: :data:`END_DRAIN_S`), so no sample in
     #: flight is lost
     stream_open: bool = False
+    #: the end-of-stream came on the node's input (nodes/blocks.py subscribe_samples)
+    end_seen: bool = False
+    #: messages taken on the node's subscriptions (:func:`drain_until_end`)
+    messages_in: int = 0
 
     def begin_stop(self) -> None:
         """The first stop signal: the node's part in ending the run (the reference
         generator stops publishing and sends the end-of-stream)."""
 
     def awaiting_end(self) -> bool:
-        """Whether the node still waits for the end-of-stream of a run it took part in."""
-        return self.stream_open
+        """Whether the node still waits for the end-of-stream of a run: it took samples
+        and has not forwarded the end yet, or it has taken none and no end came while a
+        publisher feeds its input (the run's samples may still be on their way to it: a
+        Ctrl-C of ``ros2 launch`` at load reached a node before its first sample, which
+        exited at once, and none of the 3870 samples in flight reached the bag)."""
+        if self.stream_open:
+            return True
+        inputs = self.registry_info.subscribes
+        if self.end_seen or not inputs or self.guard.refused:
+            return False
+        return self.count_publishers(self.resolve_topic_name(inputs[0])) > 0
 
     def on_stop(self, loop: NodeLoop) -> None:
         """At shutdown, before the node is destroyed: flush what it published."""
@@ -195,7 +208,12 @@ class PiezoNode(Node):
             )
 
         events = SubscriptionEventCallbacks(incompatible_qos=on_incompatible)
-        callback = self.guard.wrap(self.resolve_topic_name(topic), base, callback)
+        guarded = self.guard.wrap(self.resolve_topic_name(topic), base, callback)
+
+        def callback(msg: Any) -> None:
+            self.messages_in += 1  # the stop's drain goes on while messages arrive
+            guarded(msg)
+
         return self.create_subscription(
             msg_type, topic, callback, qos, event_callbacks=events, raw=raw
         )
@@ -237,50 +255,52 @@ def input_qos_hint(choice: str, policy: str, recorder: bool = False) -> str:
     return f"set parameter input_qos (now '{choice}') to " + ", or ".join(values)
 
 
-class StopFlag:
-    """Set by SIGINT/SIGTERM/SIGHUP in place of rclpy's handler, so that a node can finish
-    its work (flush what it published, drain a bag) before the context goes down.  The
-    first signal also arms an alarm: a node whose clean-up hangs is ended by SIGALRM
-    ``deadline_s`` later (a node never outlives its launcher for long)."""
-
-    def __init__(self, deadline_s: int = 30) -> None:
-        self.set = False
-        self.signum = 0
-        self.deadline_s = deadline_s
-        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
-            signal.signal(sig, self._on_signal)
-
-    def _on_signal(self, signum, frame) -> None:
-        if not self.set:
-            signal.alarm(self.deadline_s)
-        self.set = True
-        self.signum = signum
-
-
 FLUSH_TIMEOUT = Duration(seconds=10.0)
-#: after a stop signal, how long a node waits at most for the end-of-stream of a run it
-#: took part in (s); with the flush, within the launch files' ``sigterm_timeout``
+#: after a stop signal, how long a node waits for the end-of-stream of a run with no
+#: message arriving (s)
 END_DRAIN_S = 10.0
+#: ... and at most in all while messages keep arriving (s): a chain slower than real
+#: time at load drains its backlog (the plant took 14 s after a Ctrl-C 4 s into a
+#: realtime run at load 20).  With the flush (10 s), within the launch file's
+#: ``sigterm_timeout`` and ``run``'s SIGINT wait (60 and 55 s).
+DRAIN_CAP_S = 40.0
 
 
-def drain_until_end(loop: NodeLoop, nodes: Sequence[Node], timeout_s: float) -> bool:
+def _messages_in(nodes: Sequence[Node]) -> int:
+    return sum(getattr(n, "messages_in", 0) for n in nodes)
+
+
+def drain_until_end(
+    loop: NodeLoop, nodes: Sequence[Node], quiet_s: float, cap_s: float = DRAIN_CAP_S
+) -> bool:
     """Spin until no node :meth:`~PiezoNode.awaiting_end` (every sample in flight went
-    through), at most ``timeout_s``; True if it got there.  A StopNode meanwhile ends
-    the wait."""
+    through); give up when no message arrived for ``quiet_s`` or after ``cap_s`` in
+    all.  True if it got there.  A StopNode meanwhile ends the wait."""
     import time
 
-    deadline = time.monotonic() + timeout_s
+    start = quiet_since = time.monotonic()
+    seen = _messages_in(nodes)
     waiting = [n for n in nodes if getattr(n, "awaiting_end", lambda: False)()]
-    while waiting and time.monotonic() < deadline:
+    for n in waiting:
+        n.get_logger().info(
+            f"stopping: waiting for the end of the stream (while samples arrive, at most "
+            f"{cap_s:g} s)"
+        )
+    while waiting:
+        now = time.monotonic()
+        if now - quiet_since > quiet_s or now - start > cap_s:
+            break
         try:
             loop.spin_once(timeout_sec=0.05)
         except StopNode:
             break
+        if (count := _messages_in(nodes)) != seen:
+            seen, quiet_since = count, time.monotonic()
         waiting = [n for n in nodes if n.awaiting_end()]
     for n in waiting:
         n.get_logger().warning(
-            f"stopping without the end of the stream ({timeout_s:g} s): samples still in "
-            "flight upstream are not processed"
+            f"stopping without the end of the stream (nothing for {quiet_s:g} s, or "
+            f"{cap_s:g} s in all): samples still in flight upstream are not processed"
         )
     return not waiting
 
@@ -349,7 +369,8 @@ def run_nodes(factories: Sequence[Callable[[], Node]], args: list[str] | None = 
     """Create the nodes, spin them in one executor until SIGINT/SIGTERM or a StopNode;
     then let each finish in reverse order of creation (``on_stop``: by default flush its
     publishers; the recorder drains and finalizes its bag) and always clean up (Fast DDS
-    hangs at exit otherwise).  Returns the exit status."""
+    hangs at exit otherwise).  Returns the exit status; from then on the process ignores
+    stop signals (:func:`ignore_stop_signals`): call it only as a process's main loop."""
     ros_environment_defaults()
     NODE_ARGS[:] = list(sys.argv if args is None else args)
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
@@ -398,6 +419,7 @@ def run_nodes(factories: Sequence[Callable[[], Node]], args: list[str] | None = 
         for node in reversed(nodes):
             node.destroy_node()
         rclpy.try_shutdown()
+        ignore_stop_signals()  # this is a process's main loop: only its exit follows
     return status
 
 
