@@ -3,7 +3,9 @@
 - :mod:`.scenario`: what kind of run this is (step, periodic, sweep, hold), its steps
   and reversals, which compensator stages ran.
 - :mod:`.figures`: the docs/models.md s.6 figures of one run (through ``core.metrics`` only).
-- :mod:`.report`: terminal table, JSON document, PNG plots.
+- :mod:`.compared`: one run of the comparison (:class:`ComparedRun`).
+- :mod:`.report`: terminal table, JSON document (re-exports the plots' names).
+- :mod:`.plots`: PNG plots.
 - :mod:`.cli`: ``register(parser)`` and ``handler(args) -> int`` for the CLI.
 
 Plain numpy / matplotlib (Agg); no ROS import.
