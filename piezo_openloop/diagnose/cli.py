@@ -39,7 +39,7 @@ def handler(args: argparse.Namespace) -> int:
     from piezo_openloop.diagnose.report import write_json, write_model_out, write_plots
     from piezo_openloop.diagnose.workflow import diagnose
     from piezo_openloop.errors import CommandError
-    from piezo_openloop.identify.model_io import MODEL_KEYS
+    from piezo_openloop.identify.model_io import MODEL_KEYS, read_model, sensor_offset
     from piezo_openloop.io import load_run
 
     run = load_run(args.measured, args.channel)
@@ -61,7 +61,9 @@ def handler(args: argparse.Namespace) -> int:
     with np.errstate(all="ignore"), warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         try:
-            d = diagnose(run, model, {"anchor": bool(args.anchor)}, references=refs or None)
+            offset = sensor_offset(read_model(args.model)) or 0.0  # '# sensor_offset_m'
+            opts = {"anchor": bool(args.anchor), "sensor_offset_m": offset}
+            d = diagnose(run, model, opts, references=refs or None)
         except ValueError as exc:
             raise CommandError(f"{args.measured} / {args.model}: {exc}") from None
         finite = all(map(math.isfinite, (d.residual_rms_before, d.residual_rms_after)))

@@ -36,6 +36,12 @@ class DiagnoseOptions:
         each reference with the model anchored on the others.  Off by default: on the
         foreign plants it did not raise the hit rates (seed 17: static gain 4 -> 2,
         null 24 -> 23, rate dependence 13 -> 17 of 30; ``diagnosis_matrix --anchor``).
+    sensor_offset_m: the identification records' sensor offset (m; the model file's
+        ``# sensor_offset_m`` line, docs/models.md s.1 "Reference frame"), subtracted from
+        the measured displacement of the run and of the references before anything is
+        compared: the model predicts the actuator about its rest, the sensor adds its
+        offset.  None: the model's own (an identified model passed to ``diagnose``),
+        else 0.
     """
 
     n_blocks: int = 8
@@ -47,6 +53,7 @@ class DiagnoseOptions:
     refine_tolerance: float = 0.005
     noise_multiple: float = 1.0
     anchor: bool = False
+    sensor_offset_m: float | None = None
 
     def __post_init__(self) -> None:
         for name, low in (("n_blocks", 2), ("n_windows", 1), ("max_effects", 0), ("lags", 1)):
@@ -57,6 +64,9 @@ class DiagnoseOptions:
             val = getattr(self, name)
             if isinstance(val, bool) or not (np.isfinite(val) and val >= 0):
                 raise ValueError(f"{name}: must be a number >= 0, got {val!r}")
+        off = self.sensor_offset_m
+        if off is not None and (isinstance(off, bool) or not np.isfinite(off)):
+            raise ValueError(f"sensor_offset_m: must be a finite number (m), got {off!r}")
         if not isinstance(self.anchor, bool):
             raise ValueError(f"anchor: must be true or false, got {self.anchor!r}")
         if not 0 < self.alpha < 1:

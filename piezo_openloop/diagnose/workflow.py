@@ -101,6 +101,8 @@ from piezo_openloop.diagnose.search import (
     model_error_allowance,
     reference_anchor,
 )
+from piezo_openloop.identify.model_io import sensor_offset
+from piezo_openloop.identify.result import IdentifiedModel
 from piezo_openloop.io.run_data import RunData
 
 # the compensator stage that reads each model section diagnose writes
@@ -188,18 +190,36 @@ class Diagnosis:
         return self._rms(self.predicted_after, self.holdout)
 
 
+def _less_offset(run: RunData, offset_m: float) -> RunData:
+    """A copy of ``run`` whose displacement is less ``offset_m`` (m): the model's frame."""
+    if not isinstance(run, RunData) or run.displacement is None:
+        return run  # _signals names what is wrong
+    return dataclasses.replace(run, displacement=run.displacement - offset_m)
+
+
 def diagnose(
     run: RunData,
-    model: Mapping[str, Any],
+    model: Mapping[str, Any] | IdentifiedModel,
     options: DiagnoseOptions | Mapping[str, Any] | None = None,
     references: Sequence[RunData] | None = None,
 ) -> Diagnosis:
-    """Find the effects missing from ``model`` (a model tree as identify writes) that
-    explain ``run`` (measured drive voltage V and displacement m); see the module
-    docstring.  ``references``: calibration-like runs of the same actuator that the
-    model was not fitted to (the null: what the model's own error looks like).  Raises
-    ValueError naming the run signal or model part at fault."""
+    """Find the effects missing from ``model`` (a model tree as identify writes, or
+    the IdentifiedModel identify returns or :func:`read_model` reads: then its sensor
+    offset too) that explain ``run`` (measured drive voltage V and displacement m); see
+    the module docstring.  ``references``: calibration-like runs of the same actuator
+    that the model was not fitted to (the null: what the model's own error looks like).
+    The displacement is compared in the model's frame (less ``sensor_offset_m``,
+    :class:`DiagnoseOptions`), and so are the predictions returned.  Raises ValueError
+    naming the run signal or model part at fault."""
     opts = DiagnoseOptions.from_any(options)
+    offset = opts.sensor_offset_m
+    if isinstance(model, IdentifiedModel):
+        if offset is None:
+            offset = sensor_offset(model) or 0.0
+        model = model.params
+    if offset:
+        run = _less_offset(run, float(offset))
+        references = [_less_offset(r, float(offset)) for r in references or []] or None
     t, v_raw, y_raw, temp = _signals(run)
     v, v_ok = _fill(v_raw)
     y, y_ok = _fill(y_raw)

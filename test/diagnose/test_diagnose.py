@@ -242,7 +242,7 @@ def test_the_hysteresis_correction_is_fitted_where_the_path_leaves_weights_undet
     )
 
     case = make_case("none", np.random.default_rng([99, ROWS.index("none"), 2]))
-    model = identify_nominal(case, identify_model)
+    model = identify_nominal(case, identify_model).params
     ref = case.references[1]  # the staircase
     v, y, fs = ref.voltage, ref.displacement, float(ref.sample_rate_hz)
     train, _, _, units = validation_masks(v, 8)

@@ -119,12 +119,12 @@ def test_cli_takes_reference_runs_and_prints_the_evidence(tmp_path, capsys):
     from piezo_openloop.diagnose.cli import handler, register
     from piezo_openloop.errors import CommandError
     from piezo_openloop.identify import identify_model
+    from piezo_openloop.identify.model_io import write_model
     from piezo_openloop.io import write_lab_csv
-    from piezo_openloop.params.files import dump_params
     from piezo_openloop.workflows.studies.foreign_plants import identify_nominal, make_case
 
     case = make_case("creep", np.random.default_rng([17, ROWS.index("creep"), 0]))
-    dump_params(identify_nominal(case, identify_model), tmp_path / "model.yaml")
+    write_model(identify_nominal(case, identify_model), tmp_path / "model.yaml")
     write_lab_csv(tmp_path / "measured.csv", case.measured)
     refs = []
     for i, ref in enumerate(case.references):

@@ -19,7 +19,9 @@ from piezo_openloop.diagnose.report import report_dict
 from piezo_openloop.diagnose.workflow import compensation
 from piezo_openloop.identify import identify_model
 from piezo_openloop.identify.checks import PARTS
+from piezo_openloop.identify.model_io import write_model
 from piezo_openloop.identify.options import CREEP_FORMS, HYSTERESIS_MODELS
+from piezo_openloop.identify.result import IdentifiedModel
 from piezo_openloop.io import write_lab_csv
 from piezo_openloop.io.run_data import RunData
 from piezo_openloop.params.files import dump_params
@@ -34,9 +36,14 @@ from piezo_openloop.workflows.studies.foreign_plants import (
 FS = 5000.0
 
 
-def _cli(tmp_path, run: RunData, model: dict, capsys) -> tuple[dict, str]:
+def _cli(tmp_path, run: RunData, model, capsys) -> tuple[dict, str]:
+    """``diagnose`` as a user runs it; ``model`` a model tree or an identified model
+    (written as identify writes it: its sensor offset line too)."""
     write_lab_csv(tmp_path / "run.csv", run)
-    dump_params(model, tmp_path / "model.yaml")
+    if isinstance(model, IdentifiedModel):
+        write_model(model, tmp_path / "model.yaml")
+    else:
+        dump_params(model, tmp_path / "model.yaml")
     parser = argparse.ArgumentParser()
     register(parser)
     args = parser.parse_args(
@@ -116,11 +123,11 @@ def test_the_issue_record_rings_after_a_smeared_jump_and_vibration_is_named(tmp_
     assert 12e-6 < np.ptp((y - clean)[after]) < 16e-6
     y = y + 0.1e-6 * np.random.default_rng(3).standard_normal(t.size)
     run = RunData(time=t, drive_voltage=v, displacement=y, sample_rate_hz=FS)
-    model = identify_model([("hysteresis", run.select(t >= 0.7))], ["hysteresis"]).params
+    model = identify_model([("hysteresis", run.select(t >= 0.7))], ["hysteresis"])
     (event,) = find_events(v, y, FS)
     assert abs(t[event] - 0.1) < 0.002
     d = diagnose(run, model)
-    (local,) = local_events(t, v, y, d.predicted_before, FS)
+    (local,) = local_events(t, v, d.measured, d.predicted_before, FS)  # the model's frame
     assert local["rings"] and abs(local["peak_hz"] - 970.0) < 0.05 * 970.0
     assert 0.001 < local["decay_s"] < 0.01  # 1/e time; 5 % after 3 of them
     assert d.names == ["vibration"], d.names
@@ -141,7 +148,7 @@ def test_the_foreign_ringing_case_is_named_vibration(index):
     and the model as written halves the held-out residual on the event."""
     case = make_ringing_case(np.random.default_rng([28, 9, index]))
     assert case.ring_peak_m >= RINGING_MULTIPLE[0] * case.plant.noise_m * 0.999
-    model = identify_model([("hysteresis", case.steady)], ["hysteresis"]).params
+    model = identify_model([("hysteresis", case.steady)], ["hysteresis"])
     d = diagnose(case.measured, model)
     assert d.names[:1] == ["vibration"], d.names
     f = d.effects[0]["parameters"]["wn"] / (2 * np.pi)

@@ -64,7 +64,7 @@ def case_diagnosis(row: str, seed: int, index: int, anchor: bool = False):
     rng = np.random.default_rng([seed, MATRIX_ROWS.index(row), index])
     if row == RINGING_ROW:
         case = make_ringing_case(rng)
-        model = identify_model([("hysteresis", case.steady)], ["hysteresis"]).params
+        model = identify_model([("hysteresis", case.steady)], ["hysteresis"])
         return diagnose(case.measured, model), case
     case = make_pair_case(rng) if row == PAIR_ROW else make_case(row, rng)
     model = identify_nominal(case, identify_model)
@@ -218,7 +218,8 @@ def compensation_case(row: str, seed: int, index: int, folder: str | Path) -> di
     from piezo_openloop.diagnose.effects import centre_units
     from piezo_openloop.diagnose.events import event_units, find_steps
     from piezo_openloop.diagnose.report import write_model_out
-    from piezo_openloop.params.files import dump_params, load_params
+    from piezo_openloop.identify.model_io import write_model
+    from piezo_openloop.params.files import load_params
     from piezo_openloop.workflows.studies.foreign_plants import feedforward_drive
 
     rng = np.random.default_rng([seed, ROWS.index(row), index])
@@ -227,7 +228,7 @@ def compensation_case(row: str, seed: int, index: int, folder: str | Path) -> di
     d = diagnose(case.measured, model, references=case.references)
     folder = Path(folder)
     nominal = folder / f"{row}_{index}_nominal.yaml"
-    dump_params(model, nominal)
+    write_model(model, nominal)
     augmented = write_model_out(d, folder / f"{row}_{index}_augmented.yaml")
     m = case.measured
     ref = np.asarray(m.reference, dtype=float)
@@ -265,11 +266,11 @@ def real_data(folder: str | Path) -> dict[str, Any]:
     cal = load_run(folder / "model.csv")
     measured = load_run(folder / "test.csv")
     k = int(REAL_FIT_FRACTION * len(cal))
-    model = identify_model([("hysteresis", cal.select(slice(0, k)))], ["hysteresis"]).params
+    model = identify_model([("hysteresis", cal.select(slice(0, k)))], ["hysteresis"])
     refs = [cal.select(slice(k, None))]
     d = diagnose(measured, model, references=refs)
     return {
-        **anchor_figures(refs, measured, model),
+        **anchor_figures(refs, measured, model.params),
         "folder": str(folder),
         "names": list(d.names),
         "validation": d.validation,

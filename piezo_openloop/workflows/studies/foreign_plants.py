@@ -186,9 +186,11 @@ def plant_and_references(rng: np.random.Generator):
     return plant, cal, refs
 
 
-def identify_nominal(case: Case, identify: Callable[..., Any]) -> dict[str, Any]:
-    """The nominal model: ``identify(runs, parts)`` on the calibration triangles."""
-    return identify([("hysteresis", r) for r in case.calibration], ["hysteresis"]).params
+def identify_nominal(case: Case, identify: Callable[..., Any]) -> Any:
+    """The nominal model: ``identify(runs, parts)`` on the calibration triangles (the
+    IdentifiedModel: its params and the records' sensor offset, which ``diagnose``
+    takes from it)."""
+    return identify([("hysteresis", r) for r in case.calibration], ["hysteresis"])
 
 
 __all__ = [
