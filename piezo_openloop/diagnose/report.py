@@ -72,6 +72,7 @@ def report_dict(d: Diagnosis, model_out: str | None = None) -> dict[str, Any]:
         "holdout_rms_after": d.holdout_rms_after,
         "model_out": str(model_out) if model_out else "",
         "noise_floor_m": float(d.noise_floor_m),
+        "sensor_offset_m": float(d.sensor_offset_m),
         "validation": d.validation,
         "model_error": plain_values(d.model_error),
         "nuisance": plain_values(d.nuisance),

@@ -159,6 +159,8 @@ class Diagnosis:
     nuisance: list[dict[str, Any]] = field(default_factory=list)
     disagreement: list[dict[str, Any]] = field(default_factory=list)  # .disagreement
     rerun: dict[str, Any] = field(default_factory=dict)  # .disagreement.rerun
+    #: taken off the measured displacement (m; ``measured`` is in the model's frame)
+    sensor_offset_m: float = 0.0
 
     @property
     def unexplained(self) -> list[str]:
@@ -385,6 +387,7 @@ def diagnose(
         nuisance=[entry(name) for name in nuisance],
         disagreement=flagged,
         rerun=again,
+        sensor_offset_m=float(offset or 0.0),
     )
 
 

@@ -99,8 +99,14 @@ def level_of(status: DiagnosticStatus) -> int:
 def input_health(node: Node) -> Health:
     """What every node of the package says about its inputs: ERROR while the
     foreign-publisher guard refuses an input (nodes/input_guard.py), WARN once a
-    publisher offered an incompatible QoS (its samples are not received)."""
+    publisher offered an incompatible QoS (its samples are not received).
+    ``input_publishers``: the publishers the node sees on its first input (its view of
+    the graph: a stage fed by nothing shows 0)."""
     health = Health()
+    info = getattr(node, "registry_info", None)
+    if info is not None and info.subscribes:
+        topic = node.resolve_topic_name(info.subscribes[0])
+        health.update({"input_publishers": node.count_publishers(topic)})
     guard = getattr(node, "guard", None)
     qos = getattr(node, "qos_incompatible", 0)
     if guard is not None:

@@ -19,7 +19,7 @@ from piezo_openloop.diagnose.report import report_dict
 from piezo_openloop.diagnose.workflow import compensation
 from piezo_openloop.identify import identify_model
 from piezo_openloop.identify.checks import PARTS
-from piezo_openloop.identify.model_io import write_model
+from piezo_openloop.identify.model_io import sensor_offset, write_model
 from piezo_openloop.identify.options import CREEP_FORMS, HYSTERESIS_MODELS
 from piezo_openloop.identify.result import IdentifiedModel
 from piezo_openloop.io import write_lab_csv
@@ -136,6 +136,9 @@ def test_the_issue_record_rings_after_a_smeared_jump_and_vibration_is_named(tmp_
     assert eff["evidence"]["present"] and eff["compensated_by"] == "input_shaper"
     assert d.rerun["scope"] == "events" and d.rerun["halved"], d.rerun
     rep, out = _cli(tmp_path, run, model, capsys)
+    # the model file's '# sensor_offset_m' line is what the CLI takes off the record
+    assert rep["sensor_offset_m"] == pytest.approx(sensor_offset(model), abs=1e-12)
+    assert rep["sensor_offset_m"] == pytest.approx(d.sensor_offset_m, abs=1e-12)
     assert rep["effects"][0]["name"] == "vibration" and rep["effects"][0]["action"]
     assert "missing effects: vibration" in out and "halved" in out
     assert all(w["explained_by"] for w in rep["disagreement_windows"])

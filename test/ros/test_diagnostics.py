@@ -107,6 +107,10 @@ def test_a_graph_run_publishes_every_nodes_status(probe_node, ros_env, tmp_path)
 
     bag = tmp_path / "bag"
     cmd = [*CLI, "run", "--bag", str(bag)]  # the defaults: no sample at the driver's limits
+    # 6 s, not the default 2 s: with a fast start-up the generator published its two
+    # statuses of a 2 s run before this listener had matched its /diagnostics publisher
+    # (VOLATILE), 1 run in 6 here at low load
+    cmd += ["--set", "reference_generator:scenario.duration_s=6"]
     log = tmp_path / "run.log"
     listen = Listener(probe_node)
     proc = start_process(cmd, ros_env, log)

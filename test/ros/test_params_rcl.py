@@ -89,6 +89,20 @@ def _value(msg) -> object:
     return list(value) if field.endswith("array_value") else value
 
 
+def _call(executor, request, log: Path, attempts: int = 6, each_s: float = 20.0):
+    """The response of ``request()`` (a service call's future), asked again when none
+    came: a client's request can go out before the server's response writer has matched
+    the client's reader (DDS discovery is not symmetric), and that response is lost (a
+    CI run at load waited 120 s for a list_parameters that never came back)."""
+    for _ in range(attempts):
+        future = request()
+        executor.spin_until_future_complete(future, timeout_sec=each_s)
+        if future.done():
+            return future.result()
+        future.cancel()
+    raise AssertionError(f"no response in {attempts} requests: {log.read_text()}")
+
+
 def _node_parameters(probe_node, fqn: str, log: Path) -> tuple[dict[str, object], object, object]:
     """Every parameter of the node ``fqn``, read over its parameter services; the client
     and the executor (to remove the probe from, and destroy the client)."""
@@ -100,12 +114,9 @@ def _node_parameters(probe_node, fqn: str, log: Path) -> tuple[dict[str, object]
     executor.add_node(probe_node)
     try:
         assert wait_until(client.services_are_ready, 120.0), log.read_text()
-        listed = client.list_parameters()
-        executor.spin_until_future_complete(listed, timeout_sec=120.0)
-        names = list(listed.result().result.names)
-        got = client.get_parameters(names)
-        executor.spin_until_future_complete(got, timeout_sec=120.0)
-        values = dict(zip(names, (_value(v) for v in got.result().values), strict=True))
+        names = list(_call(executor, client.list_parameters, log).result.names)
+        got = _call(executor, lambda: client.get_parameters(names), log)
+        values = dict(zip(names, (_value(v) for v in got.values), strict=True))
         return values, client, executor
     except BaseException:
         executor.remove_node(probe_node)
@@ -161,11 +172,8 @@ def test_a_node_on_awkward_scalars_has_the_offline_loaders_parameters(
     try:
         node, client, executor = _node_parameters(probe_node, "/piezo/actuator_driver", log)
         try:
-            refused = client.set_parameters(
-                [Parameter("limits.v_max", value=10.0), Parameter("use_sim_time", value=True)]
-            )
-            executor.spin_until_future_complete(refused, timeout_sec=120.0)
-            results = refused.result().results
+            asked = [Parameter("limits.v_max", value=10.0), Parameter("use_sim_time", value=True)]
+            results = _call(executor, lambda: client.set_parameters(asked), log).results
         finally:
             executor.remove_node(probe_node)
             _destroy(probe_node, client)

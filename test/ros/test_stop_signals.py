@@ -78,9 +78,24 @@ def test_a_node_stopped_before_its_first_sample_takes_the_run_in_flight(
         cmd += ["-p", p]
     reference = ros_probe.publisher("reference")
     shaped = ros_probe.reader("shaped_reference")
+    fed: list[str] = []  # the shaper's own view: it sees the probe's publisher
+
+    def on_diagnostics(msg) -> None:
+        for status in msg.status:
+            values = {kv.key: kv.value for kv in status.values}
+            if status.name.startswith("input_shaper") and values.get("input_publishers"):
+                fed.append(values["input_publishers"])
+
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    diag = ros_probe.node.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics, 10)
     proc = start_process(cmd, ros_env, log)
     try:
         assert wait_until(lambda: reference.subscription_count() >= 1, 120), log.read_text()
+        # discovery is not symmetric: under load the probe saw the shaper's subscription
+        # while the shaper did not yet see the probe's publisher, and (rightly) exited
+        # at once on the SIGINT, seeing nothing that could feed it
+        assert wait_until(lambda: any(n != "0" for n in fed), 120), (fed, log.read_text())
         proc.send_signal(signal.SIGINT)  # before any sample of the run
         stopping = "stopping: waiting for the end of the stream"
         assert wait_until(lambda: stopping in log.read_text() or proc.poll() is not None, 120)
@@ -93,3 +108,4 @@ def test_a_node_stopped_before_its_first_sample_takes_the_run_in_flight(
         assert np.array_equal(shaped.stamps, stamps)
     finally:
         stop_process(proc)
+        ros_probe.node.destroy_subscription(diag)

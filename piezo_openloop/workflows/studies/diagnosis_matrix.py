@@ -122,7 +122,7 @@ def run_case(row: str, seed: int, index: int, anchor: bool = False) -> dict[str,
     d, case = case_diagnosis(row, seed, index, anchor)
     model = d.model_in
     return {
-        **anchor_figures(case.references, case.measured, model),
+        **anchor_figures(case.references, case.measured, model, d.sensor_offset_m),
         "row": row,
         "first": d.names[0] if d.names else "none",
         "names": list(d.names),
@@ -137,18 +137,23 @@ def run_case(row: str, seed: int, index: int, anchor: bool = False) -> dict[str,
     }
 
 
-def anchor_figures(references, measured, model: dict[str, Any]) -> dict[str, Any]:
+def anchor_figures(
+    references, measured, model: dict[str, Any], sensor_offset_m: float = 0.0
+) -> dict[str, Any]:
     """The reference anchor (:mod:`piezo_openloop.diagnose.anchor`) of one case: the
     model's own error on each reference held out, nominal and anchored (fractions of
     stroke, mean square over the references, as a RMS), whether leave-one-reference-out
     chose a correction at all, and the measured run's error nominal and anchored (the
-    null row: the effect-free run; other rows include their effect)."""
+    null row: the effect-free run; other rows include their effect).  The records in
+    the model's frame: ``sensor_offset_m`` (the identification's) taken off, as
+    ``diagnose`` does."""
     from piezo_openloop.diagnose.anchor import AnchorRecord, anchored_model, fit_anchor
     from piezo_openloop.diagnose.events import validation_masks
     from piezo_openloop.diagnose.predictor import ModelPredictor
 
     def record(run) -> AnchorRecord:
-        v, y = np.asarray(run.voltage, float), np.asarray(run.displacement, float)
+        v = np.asarray(run.voltage, float)
+        y = np.asarray(run.displacement, float) - sensor_offset_m
         train, hold, *_ = validation_masks(v, 8)
         return AnchorRecord(v, y, np.isfinite(y) & np.isfinite(v), train, hold,
                             1.0 / float(run.sample_rate_hz))  # fmt: skip
@@ -157,7 +162,7 @@ def anchor_figures(references, measured, model: dict[str, Any]) -> dict[str, Any
     if anchor is None:
         return {}
     m = measured
-    y = np.asarray(m.displacement, float)
+    y = np.asarray(m.displacement, float) - sensor_offset_m
 
     def error(tree: dict[str, Any]) -> float:
         e = y - ModelPredictor(tree, 1.0 / float(m.sample_rate_hz)).predict(m.voltage)
@@ -270,7 +275,7 @@ def real_data(folder: str | Path) -> dict[str, Any]:
     refs = [cal.select(slice(k, None))]
     d = diagnose(measured, model, references=refs)
     return {
-        **anchor_figures(refs, measured, model.params),
+        **anchor_figures(refs, measured, model.params, d.sensor_offset_m),
         "folder": str(folder),
         "names": list(d.names),
         "validation": d.validation,
