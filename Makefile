@@ -30,6 +30,10 @@ CONSTRAINTS := $(if $(SYSTEM_RCLPY),,-c requirements/constraints-$(ROS_DISTRO).t
 # session by the tests (piezo_openloop/graph/rosenv.py), not set here.
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export MPLBACKEND := Agg
+# One BLAS thread per process unless the caller set one, as test/conftest.py does for the
+# tests (there: OpenBLAS's spinning workers on two cores made identify's least squares
+# take 4.5 times the CPU time), so that `make results`' CPU figures do not depend on it.
+export OPENBLAS_NUM_THREADS ?= 1
 # The ROS 2 wheels keep their ament index inside the venv.
 export AMENT_PREFIX_PATH := $(abspath $(VENV))$(if $(AMENT_PREFIX_PATH),:$(AMENT_PREFIX_PATH))
 
