@@ -65,7 +65,9 @@ class DiagnoseOptions:
             if isinstance(val, bool) or not (np.isfinite(val) and val >= 0):
                 raise ValueError(f"{name}: must be a number >= 0, got {val!r}")
         off = self.sensor_offset_m
-        if off is not None and (isinstance(off, bool) or not np.isfinite(off)):
+        if off is not None and (
+            isinstance(off, bool) or not isinstance(off, (int, float)) or not np.isfinite(off)
+        ):
             raise ValueError(f"sensor_offset_m: must be a finite number (m), got {off!r}")
         if not isinstance(self.anchor, bool):
             raise ValueError(f"anchor: must be true or false, got {self.anchor!r}")

@@ -157,3 +157,24 @@ def test_the_foreign_ringing_case_is_named_vibration(index):
     f = d.effects[0]["parameters"]["wn"] / (2 * np.pi)
     assert abs(f - case.mode_hz) < 0.1 * case.mode_hz, (f, case.mode_hz)
     assert d.rerun["halved"], d.rerun
+
+
+def test_diagnose_compares_in_the_model_frame():
+    """A sensor offset shifts the record, not the diagnosis: the same ringing case read
+    5 um higher, with the sensor offset 5 um higher, gives the same names and residuals;
+    ignoring the offset does not (the offset alone then looks like a missing effect)."""
+    import dataclasses
+
+    case = make_ringing_case(np.random.default_rng([28, 9, 1]))
+    model = identify_model([("hysteresis", case.steady)], ["hysteresis"])
+    d = diagnose(case.measured, model)
+    m = case.measured
+    shifted = dataclasses.replace(m, displacement=m.displacement + 5e-6)
+    again = diagnose(shifted, model.params, {"sensor_offset_m": sensor_offset(model) + 5e-6})
+    assert again.names == d.names
+    assert again.holdout_rms_before == pytest.approx(d.holdout_rms_before, rel=1e-6)
+    ignored = diagnose(shifted, model.params)
+    assert ignored.holdout_rms_before > 2 * d.holdout_rms_before
+    for bad in ("5e-6", float("nan"), True):
+        with pytest.raises(ValueError, match="sensor_offset_m"):
+            diagnose(m, model.params, {"sensor_offset_m": bad})
