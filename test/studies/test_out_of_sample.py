@@ -99,3 +99,13 @@ def test_render_has_one_table_row_per_trajectory(figures):
 def test_render_says_when_the_real_data_is_missing(figures):
     text = out_of_sample.render({**figures, "real_data": {"missing": "/nowhere/yan9a"}})
     assert "the data was missing (no model.csv at `/nowhere/yan9a`)" in text
+
+
+def test_the_real_data_line_names_the_class_chosen(yan9a_dir, monkeypatch):
+    """The report's yan9a line names the class identify chose on model.csv (the
+    rate-dependent modified PI, README), not the model file's type key, which is
+    ``rate_dependent_pi`` for both rate classes."""
+    monkeypatch.setattr(out_of_sample, "REAL_DATA", yan9a_dir)
+    real = out_of_sample._real_data()
+    assert real["model"] == "rate_dependent_modified_pi", real
+    assert real["fit_out_of_sample_pct"] > 97.5

@@ -260,8 +260,11 @@ def _real_data() -> dict[str, Any]:
         [("hysteresis", model_run)], ["hysteresis"], {"hysteresis_model": "auto"}
     )
     h = model.params["hysteresis"]
+    # the class chosen (e.g. rate_dependent_modified_pi), not the file's type key
+    # (rate_dependent_pi, whose static part is then a modified PI)
+    chosen = model.details.get("hysteresis", {}).get("candidate", {}).get("model", h["type"])
     return {
-        "model": h["type"],
+        "model": chosen,
         "fit_in_sample_pct": predict_run(h, model_run).fit_pct,
         "fit_out_of_sample_pct": predict_run(h, load_run(root / "test.csv")).fit_pct,
     }
