@@ -8,7 +8,8 @@ Scored as the report scores a triangle: the worst |y - y_r| in % of the stroke, 
 the first period, with only the actuator's known constant sensor offset
 (``foreign_plant.OFFSET_M``) removed (no mean error removed: a gain or offset the model
 gets wrong counts).  The +-1 % target of the simulated presets is not met on this
-foreign actuator (about 6.6 % measured, baseline about 48 %); the bars checked are the
+foreign actuator (1.38 % measured, baseline 48 %; 6.6 % before the sequential path took
+the joint path's reference frame); the bars checked are the
 ones README states: at most FOREIGN_BAR_PCT, and below a quarter of the baseline's.
 ``pytest -s`` prints the figures."""
 
