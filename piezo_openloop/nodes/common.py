@@ -174,10 +174,15 @@ class PiezoNode(Node):
         exited at once, and none of the 3870 samples in flight reached the bag)."""
         if self.stream_open:
             return True
-        inputs = self.registry_info.subscribes
-        if self.end_seen or not inputs or self.guard.refused:
+        if self.end_seen or self.guard.refused:
             return False
-        return self.count_publishers(self.resolve_topic_name(inputs[0])) > 0
+        return bool(self.input_publishers())
+
+    def input_publishers(self) -> int | None:
+        """The publishers this node sees on its first input (its own view of the graph,
+        which discovery may give later than the publisher's); None without an input."""
+        inputs = self.registry_info.subscribes
+        return self.count_publishers(self.resolve_topic_name(inputs[0])) if inputs else None
 
     def on_stop(self, loop: NodeLoop) -> None:
         """At shutdown, before the node is destroyed: flush what it published."""

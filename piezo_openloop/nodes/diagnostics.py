@@ -103,10 +103,9 @@ def input_health(node: Node) -> Health:
     ``input_publishers``: the publishers the node sees on its first input (its view of
     the graph: a stage fed by nothing shows 0)."""
     health = Health()
-    info = getattr(node, "registry_info", None)
-    if info is not None and info.subscribes:
-        topic = node.resolve_topic_name(info.subscribes[0])
-        health.update({"input_publishers": node.count_publishers(topic)})
+    count = getattr(node, "input_publishers", lambda: None)()
+    if count is not None:
+        health.update({"input_publishers": count})
     guard = getattr(node, "guard", None)
     qos = getattr(node, "qos_incompatible", 0)
     if guard is not None:
